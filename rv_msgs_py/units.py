@@ -1,0 +1,41 @@
+"""Unit conversions used at the edges (CLI, reports, YAML). Everything inside the code is SI."""
+
+from __future__ import annotations
+
+import math
+
+RAD_PER_ARCMIN: float = math.pi / (180.0 * 60.0)
+RAD_PER_ARCSEC: float = math.pi / (180.0 * 3600.0)
+RAD_PER_DEG: float = math.pi / 180.0
+RAD_S_PER_RPM: float = 2.0 * math.pi / 60.0
+STANDARD_GRAVITY_M_S2: float = 9.80665
+
+
+def rad_to_arcmin(angle_rad):
+    """Angle in rad -> arcmin (works on floats and numpy arrays)."""
+    return angle_rad / RAD_PER_ARCMIN
+
+
+def rad_to_arcsec(angle_rad):
+    """Angle in rad -> arcsec."""
+    return angle_rad / RAD_PER_ARCSEC
+
+
+def rpm_to_rad_s(speed_rpm):
+    """Speed in rpm -> rad/s."""
+    return speed_rpm * RAD_S_PER_RPM
+
+
+def rad_s_to_rpm(speed_rad_s):
+    """Speed in rad/s -> rpm."""
+    return speed_rad_s / RAD_S_PER_RPM
+
+
+def nm_per_rad_to_nm_per_arcmin(stiffness_nm_per_rad):
+    """Torsional stiffness Nm/rad -> Nm/arcmin."""
+    return stiffness_nm_per_rad * RAD_PER_ARCMIN
+
+
+def m_s2_to_g(accel_m_s2):
+    """Acceleration m/s^2 -> g (standard gravity)."""
+    return accel_m_s2 / STANDARD_GRAVITY_M_S2

@@ -1,0 +1,394 @@
+"""Assembly: a Reducer (+ rig mechanics) and a fidelity -> DOFs, mass matrix, element tables for the kernel.
+
+Coordinates are absolute (ground frame): angles in rad, translations in m, so the mass matrix is constant and diagonal
+(the cranks' orbit about the output axis is lumped into the carrier's inertia; Coriolis terms of the slowly turning
+carrier, 15 rpm rated, are neglected). The equations of motion have the form of seed 000 eq. (7):
+M q'' + C q' + K(t, q) q + f_nl = F(t), with C, K, f_nl produced element by element in the kernel.
+
+Fidelities:
+- ``torsional`` (seed 001's torsional model, plus the rig): drive rotor, sun/input shaft, per crank its planet end and
+  its eccentric end (joined by the crank's GJ/L), per disc its rotation and its orbit angle (the disc centre kept on
+  the eccentric circle, orbit inertia m e^2), carrier (output), load rotor; the housing angle is held (its reaction
+  is the housing torque).
+- ``bending_torsional`` (seed 000's in-plane DOFs): adds x, y of sun, crank centres, disc centres (replacing the
+  orbit angle), carrier and housing, and the housing rotation on its mount.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rv_sim_node.dynamics.elements import (
+    MAX_OFFSETS,
+    NO_DOF,
+    Bearing,
+    GearMesh,
+    Point,
+    Ring,
+    Spring,
+    damping_from_ratio,
+    hertz_line_stiffness_n_m,
+    involute_contact_ratio,
+    mesh_stiffness_series,
+)
+from rv_sim_node.kinematics import reduction_ratio, stage_teeth
+from rv_sim_node.params.reducer import CycloidStage, Reducer
+
+CONTACT_REF_M = 1e-6  # reference deflection of the power-law contact F = k d_ref^(1-e) d^e
+
+
+class Fidelity(str, enum.Enum):
+    TORSIONAL = "torsional"
+    BENDING_TORSIONAL = "bending_torsional"
+
+
+@dataclass
+class Tables:
+    """Flat arrays consumed by the compiled kernel (see kernel.py for the layout)."""
+
+    spr_i: np.ndarray
+    spr_f: np.ndarray
+    pt_t: np.ndarray
+    pt_n: np.ndarray
+    pt_dof: np.ndarray
+    pt_rf: np.ndarray
+    brg_i: np.ndarray
+    brg_f: np.ndarray
+    mesh_i: np.ndarray
+    mesh_f: np.ndarray
+    ring_i: np.ndarray
+    ring_f: np.ndarray
+    ring_pins: np.ndarray
+    ring_cs: np.ndarray
+
+    def as_tuple(self) -> tuple:
+        return (self.spr_i, self.spr_f, self.pt_t, self.pt_n, self.pt_dof, self.pt_rf, self.brg_i, self.brg_f,
+                self.mesh_i, self.mesh_f, self.ring_i, self.ring_f, self.ring_pins, self.ring_cs)
+
+
+@dataclass
+class Model:
+    """An assembled reducer-on-rig model."""
+
+    reducer: Reducer
+    fidelity: Fidelity
+    ratio: float
+    dof_names: list[str]
+    mass: np.ndarray  # diagonal of M, kg or kg m^2
+    rigid_velocity: np.ndarray  # q' of rigid rotation per rad/s of input
+    springs: list[Spring]
+    bearings: list[Bearing]
+    meshes: list[GearMesh]
+    rings: list[Ring]
+    held: list[int]  # DOFs held by the model itself (housing in torsional fidelity)
+    q_nominal: np.ndarray  # undeformed configuration at zero input angle
+    tables: Tables = field(repr=False, default=None)  # type: ignore[assignment]
+
+    @property
+    def n(self) -> int:
+        return len(self.dof_names)
+
+    def dof(self, name: str) -> int:
+        return self.dof_names.index(name)
+
+    @property
+    def drive(self) -> int:
+        return self.dof("drive.theta")
+
+    @property
+    def sun(self) -> int:
+        return self.dof("sun.theta")
+
+    @property
+    def carrier(self) -> int:
+        return self.dof("carrier.theta")
+
+    @property
+    def load(self) -> int:
+        return self.dof("load.theta")
+
+    def spring_index(self, name: str) -> int:
+        return [s.name for s in self.springs].index(name)
+
+    def rigid_velocity_at(self, q: np.ndarray, omega_in_rad_s: float) -> np.ndarray:
+        """q' of rigid rotation at input speed omega through configuration q (disc centres move on their orbit)."""
+        v = self.rigid_velocity * omega_in_rad_s
+        if self.fidelity is Fidelity.BENDING_TORSIONAL:
+            w_crank = v[self.dof("crank1.theta")]
+            for k in range(self.reducer.second_stage.n_discs):
+                ix, iy = self.dof(f"disc{k + 1}.x"), self.dof(f"disc{k + 1}.y")
+                v[ix], v[iy] = -q[iy] * w_crank, q[ix] * w_crank
+        return v
+
+
+class _Dofs:
+    def __init__(self) -> None:
+        self.names: list[str] = []
+        self.mass: list[float] = []
+
+    def add(self, name: str, m: float) -> int:
+        self.names.append(name)
+        self.mass.append(float(m))
+        return len(self.names) - 1
+
+
+def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL) -> Model:
+    """Assemble the model of `reducer` on its rig at the given fidelity."""
+    fidelity = Fidelity(fidelity)
+    bend = fidelity is Fidelity.BENDING_TORSIONAL
+    fs, s2, cr, ca, ho, rig, err = (reducer.first_stage, reducer.second_stage, reducer.cranks, reducer.carrier,
+                                    reducer.housing, reducer.rig, reducer.errors)
+    teeth = stage_teeth(reducer)
+    ratio = reduction_ratio(reducer)
+    cyc = isinstance(s2, CycloidStage)
+    n_cr = fs.n_planets
+    n_disc = s2.n_discs
+    ecc = s2.eccentricity_m if cyc else s2.working_centre_distance_m
+    rc = cr.crank_circle_radius_m
+    alphas = [2.0 * math.pi * j / n_cr for j in range(n_cr)]
+    phases = [math.pi * k for k in range(n_disc)]
+
+    d = _Dofs()
+    i_drive = d.add("drive.theta", rig.drive_inertia_kg_m2)
+    i_sun = d.add("sun.theta", fs.sun_inertia_kg_m2)
+    sun_xy = (d.add("sun.x", fs.sun_mass_kg), d.add("sun.y", fs.sun_mass_kg)) if bend else (NO_DOF, NO_DOF)
+    i_pl, i_ec, cr_xy = [], [], []
+    for j in range(n_cr):
+        i_pl.append(d.add(f"planet{j + 1}.theta", fs.planet_inertia_kg_m2 + 0.5 * cr.crank_inertia_kg_m2))
+        i_ec.append(d.add(f"crank{j + 1}.theta", 0.5 * cr.crank_inertia_kg_m2))
+        if bend:
+            m = cr.crank_mass_kg + fs.planet_mass_kg
+            cr_xy.append((d.add(f"crank{j + 1}.x", m), d.add(f"crank{j + 1}.y", m)))
+        else:
+            cr_xy.append((NO_DOF, NO_DOF))
+    i_dr, i_psi, d_xy = [], [], []
+    for k in range(n_disc):
+        i_dr.append(d.add(f"disc{k + 1}.theta", s2.disc_inertia_kg_m2))
+        if bend:
+            i_psi.append(NO_DOF)
+            d_xy.append((d.add(f"disc{k + 1}.x", s2.disc_mass_kg), d.add(f"disc{k + 1}.y", s2.disc_mass_kg)))
+        else:
+            i_psi.append(d.add(f"disc{k + 1}.psi", s2.disc_mass_kg * ecc ** 2))
+            d_xy.append((NO_DOF, NO_DOF))
+    orbit = n_cr * (cr.crank_mass_kg + fs.planet_mass_kg) * rc ** 2
+    i_car = d.add("carrier.theta", ca.inertia_kg_m2 + orbit)
+    car_xy = (d.add("carrier.x", ca.mass_kg), d.add("carrier.y", ca.mass_kg)) if bend else (NO_DOF, NO_DOF)
+    i_h = d.add("housing.theta", ho.inertia_kg_m2)
+    h_xy = (d.add("housing.x", ho.mass_kg), d.add("housing.y", ho.mass_kg)) if bend else (NO_DOF, NO_DOF)
+    i_load = d.add("load.theta", rig.load_inertia_kg_m2)
+    mass = np.array(d.mass)
+
+    springs: list[Spring] = []
+    bearings: list[Bearing] = []
+    meshes: list[GearMesh] = []
+    rings: list[Ring] = []
+
+    # rig couplings (the torque flanges sit in them): delta = th_drive - th_sun, th_carrier - th_load
+    m_in = 1.0 / (1.0 / mass[i_drive] + 1.0 / mass[i_sun])
+    springs.append(Spring("input_coupling", i_drive, i_sun, 1.0, -1.0, rig.input_coupling_stiffness_nm_rad,
+                          damping_from_ratio(rig.coupling_damping_ratio, rig.input_coupling_stiffness_nm_rad, m_in)))
+    m_out = 1.0 / (1.0 / mass[i_car] + 1.0 / mass[i_load])
+    springs.append(Spring("output_coupling", i_car, i_load, 1.0, -1.0, rig.output_coupling_stiffness_nm_rad,
+                          damping_from_ratio(rig.coupling_damping_ratio, rig.output_coupling_stiffness_nm_rad, m_out)))
+    # crank torsion GJ/L (seed 002): planet end vs eccentric end
+    kt = cr.torsional_stiffness
+    for j in range(n_cr):
+        m_eq = 1.0 / (1.0 / mass[i_pl[j]] + 1.0 / mass[i_ec[j]])
+        springs.append(Spring(f"crank{j + 1}_torsion", i_pl[j], i_ec[j], 1.0, -1.0, kt,
+                              damping_from_ratio(cr.torsion_damping_ratio, kt, m_eq)))
+    if bend:
+        m_eq = mass[i_h]
+        springs.append(Spring("housing_mount_torsion", i_h, i_h, 1.0, 0.0, ho.mount_torsional_stiffness_nm_rad,
+                              damping_from_ratio(ho.mount_damping_ratio, ho.mount_torsional_stiffness_nm_rad, m_eq)))
+
+    # first stage: sun-planet meshes
+    alpha = fs.pressure_angle_rad
+    rbs = fs.module_m * fs.z_sun / 2.0 * math.cos(alpha)
+    rbp = fs.module_m * fs.z_planet / 2.0 * math.cos(alpha)
+    eps1 = fs.contact_ratio if fs.contact_ratio is not None else involute_contact_ratio(
+        fs.z_sun, fs.z_planet, fs.module_m, alpha, fs.addendum_coefficient)
+    k1, h1 = mesh_stiffness_series(fs.single_tooth_stiffness_n_m, fs.double_tooth_stiffness_n_m, eps1,
+                                   fs.mesh_stiffness_harmonics)
+    m_mesh = 1.0 / (rbs ** 2 / mass[i_sun] + rbp ** 2 / mass[i_pl[0]])
+    c_mesh = damping_from_ratio(fs.mesh_damping_ratio, k1, m_mesh)
+
+    def hole_error_offsets(point: Point, j: int) -> Point:
+        """Carrier-hole errors of crank 1 (seed 000 E_rec, E_theta_ec) as offsets rotating with the carrier."""
+        if j == 0:
+            point.add(i_car, err.e_rec_m, alphas[0])
+            point.add(i_car, rc * err.e_theta_ec_rad, alphas[0] + math.pi / 2.0)
+        return point
+
+    for j in range(n_cr):
+        sun_pt = Point(*sun_xy)
+        if bend:
+            pl_pt = Point(*cr_xy[j])  # the crank centre is a DOF; hole errors act through its support bearing
+        else:
+            pl_pt = hole_error_offsets(Point(), j)
+        meshes.append(GearMesh(
+            name=f"sun_planet{j + 1}", sun=i_sun, planet=i_pl[j], carrier=i_car, r_base_sun_m=rbs,
+            r_base_planet_m=rbp, sun_point=sun_pt, planet_point=pl_pt,
+            loa_angle_rad=alphas[j] + math.pi / 2.0 - alpha, loa_angle_reverse_rad=alphas[j] - math.pi / 2.0 + alpha,
+            z_mesh=float(fs.z_sun), mesh_phase_rad=(fs.z_sun * alphas[j]) % (2.0 * math.pi), k_mean_n_m=k1,
+            harmonics=h1, c_ns_m=c_mesh, backlash_m=fs.backlash_m, static_te_m=fs.static_te_amplitude_m))
+
+    # crank centres (ground frame): nominal hole on the carrier circle + DOF deviation or the hole errors
+    def crank_centre(j: int) -> Point:
+        p = Point(*cr_xy[j]).add(i_car, rc, alphas[j])
+        return p if bend else hole_error_offsets(p, j)
+
+    # crank support bearings (bending only): crank centre deviation vs the (erroneous) carrier hole
+    if bend:
+        m_eq = 1.0 / (1.0 / mass[cr_xy[0][0]] + 1.0 / mass[car_xy[0]])
+        c_sb = damping_from_ratio(cr.support_bearing_damping_ratio, cr.support_bearing_stiffness_n_m, m_eq)
+        for j in range(n_cr):
+            bearings.append(Bearing(f"crank{j + 1}_support", Point(*cr_xy[j]), hole_error_offsets(Point(*car_xy), j),
+                                    cr.support_bearing_stiffness_n_m, c_sb))
+        c_mb = damping_from_ratio(ca.main_bearing_damping_ratio, ca.main_bearing_stiffness_n_m, mass[car_xy[0]])
+        bearings.append(Bearing("carrier_main", Point(*car_xy), Point(*h_xy), ca.main_bearing_stiffness_n_m, c_mb))
+        c_sun = damping_from_ratio(ca.main_bearing_damping_ratio, ca.sun_bearing_stiffness_n_m, mass[sun_xy[0]])
+        bearings.append(Bearing("sun_support", Point(*sun_xy), Point(*h_xy), ca.sun_bearing_stiffness_n_m, c_sun))
+        c_mt = damping_from_ratio(ho.mount_damping_ratio, ho.mount_stiffness_n_m, mass[h_xy[0]])
+        bearings.append(Bearing("housing_mount", Point(*h_xy), Point(), ho.mount_stiffness_n_m, c_mt))
+
+    # crank bearings: eccentric of crank j vs its hole in disc k
+    m_cb = (s2.disc_mass_kg if bend else mass[i_psi[0]] / ecc ** 2)
+    c_cb = damping_from_ratio(cr.crank_bearing_damping_ratio, cr.crank_bearing_stiffness_n_m, m_cb / n_cr)
+    for j in range(n_cr):
+        for k in range(n_disc):
+            e_j = ecc + err.eccentricity_error_m + (err.e_rep_m if j == 0 else 0.0)
+            ecc_pt = crank_centre(j).add(i_ec[j], e_j, phases[k] + (err.e_theta_ep_rad if j == 0 else 0.0))
+            hole_phi = alphas[j] + (err.e_theta_eg_rad if (j == 0 and k == 0) else 0.0)
+            disc_c = Point(*d_xy[k]) if bend else Point().add(i_psi[k], ecc, phases[k])
+            hole_pt = disc_c.add(i_dr[k], rc, hole_phi)
+            bearings.append(Bearing(f"crank{j + 1}_disc{k + 1}", ecc_pt, hole_pt, cr.crank_bearing_stiffness_n_m,
+                                    c_cb, cr.crank_bearing_clearance_m))
+
+    # second stage: disc against the housing ring
+    for k in range(n_disc):
+        disc_c = Point(*d_xy[k]) if bend else Point().add(i_psi[k], ecc, phases[k])
+        h_c = Point(*h_xy)
+        if cyc:
+            pins = np.asarray(err.pin_position_errors_m or [0.0] * s2.z_pin, dtype=float)
+            kscale = hertz_line_stiffness_n_m(s2.face_width_m, s2.youngs_modulus_pa, s2.poisson_ratio) * \
+                s2.pin_stiffness_scale
+            lever = ecc * s2.z_cycloid * 0.7  # representative lever arm for the per-pin equivalent mass
+            rings.append(Ring(
+                name=f"disc{k + 1}_pins", kind=0, disc_rot=i_dr[k], disc_centre=disc_c, housing_rot=i_h,
+                housing_centre=h_c, unwrap_ref=i_ec[0], phase_rad=phases[k], eccentricity_m=ecc,
+                z_disc=s2.z_cycloid, z_ring=s2.z_pin, pin_circle_radius_m=s2.pin_circle_radius_m,
+                pin_radius_m=s2.pin_radius_m, pin_errors_m=pins, pin_k_scale_n_m=kscale,
+                pin_clearance_m=s2.pin_clearance_m, exponent=s2.contact_exponent,
+                pin_damping_ratio=s2.contact_damping_ratio, pin_mass_eq_kg=s2.disc_inertia_kg_m2 / lever ** 2))
+        else:
+            rb4 = s2.module_m * s2.z4 / 2.0 * math.cos(math.radians(20.0))
+            k_m, h_m = mesh_stiffness_series(s2.single_tooth_stiffness_n_m, s2.double_tooth_stiffness_n_m,
+                                             s2.contact_ratio, s2.mesh_stiffness_harmonics)
+            # disc spring in series: the cone angle turns tangential mesh force into axial thrust on the disc spring
+            t2 = math.tan(s2.cone_angle_rad) ** 2
+            k_eff = 1.0 / (1.0 / k_m + t2 / s2.disc_spring_stiffness_n_m)
+            scale = k_eff / k_m
+            c_m = damping_from_ratio(s2.mesh_damping_ratio, k_eff, s2.disc_inertia_kg_m2 / rb4 ** 2)
+            rings.append(Ring(
+                name=f"disc{k + 1}_internal_mesh", kind=1, disc_rot=i_dr[k], disc_centre=disc_c, housing_rot=i_h,
+                housing_centre=h_c, unwrap_ref=i_ec[0], phase_rad=phases[k], eccentricity_m=ecc, z_disc=s2.z4,
+                z_ring=s2.z5, r_base_m=rb4, pressure_angle_rad=s2.pressure_angle_rad, k_mean_n_m=k_eff,
+                harmonics=h_m * scale, c_ns_m=c_m, backlash_m=s2.backlash_m))
+
+    rigid = np.zeros(len(mass))
+    rigid[[i_drive, i_sun]] = 1.0
+    w_out = 1.0 / ratio
+    w_crank = w_out - (teeth.z_sun / teeth.z_planet) * (1.0 - w_out)
+    rigid[[i_car, i_load]] = w_out
+    for j in range(n_cr):
+        rigid[[i_pl[j], i_ec[j]]] = w_crank
+    for k in range(n_disc):
+        rigid[i_dr[k]] = w_out
+        if i_psi[k] != NO_DOF:
+            rigid[i_psi[k]] = w_crank
+
+    held = [] if bend else [i_h]
+    q_nominal = np.zeros(len(mass))
+    for k in range(n_disc):
+        if bend:  # disc centres start on the eccentric circle, at their eccentric's phase
+            q_nominal[d_xy[k][0]] = ecc * math.cos(phases[k])
+            q_nominal[d_xy[k][1]] = ecc * math.sin(phases[k])
+    model = Model(reducer, fidelity, ratio, d.names, mass, rigid, springs, bearings, meshes, rings, held, q_nominal)
+    model.tables = pack(model)
+    return model
+
+
+def _pack_points(points: list[Point]) -> tuple[np.ndarray, ...]:
+    n = max(len(points), 1)
+    pt_t = np.full((n, 2), NO_DOF, dtype=np.int64)
+    pt_n = np.zeros(n, dtype=np.int64)
+    pt_dof = np.full((n, MAX_OFFSETS), NO_DOF, dtype=np.int64)
+    pt_rf = np.zeros((n, MAX_OFFSETS, 2))
+    for p_i, p in enumerate(points):
+        if len(p.offsets) > MAX_OFFSETS:
+            raise ValueError(f"point with {len(p.offsets)} offsets; at most {MAX_OFFSETS}")
+        pt_t[p_i] = (p.tx, p.ty)
+        pt_n[p_i] = len(p.offsets)
+        for o_i, (dof, r, phi) in enumerate(p.offsets):
+            pt_dof[p_i, o_i] = dof
+            pt_rf[p_i, o_i] = (r, phi)
+    return pt_t, pt_n, pt_dof, pt_rf
+
+
+def pack(model: Model) -> Tables:
+    """Element lists -> flat arrays for the kernel. Layouts are documented in kernel.py."""
+    points: list[Point] = []
+
+    def pid(p: Point) -> int:
+        points.append(p)
+        return len(points) - 1
+
+    ns = max(len(model.springs), 1)
+    spr_i = np.zeros((ns, 2), dtype=np.int64)
+    spr_f = np.zeros((ns, 4))
+    for n, s in enumerate(model.springs):
+        spr_i[n] = (s.i, s.j)
+        spr_f[n] = (s.a, s.b, s.k, s.c)
+    nb = max(len(model.bearings), 1)
+    brg_i = np.zeros((nb, 2), dtype=np.int64)
+    brg_f = np.zeros((nb, 3))
+    for n, b in enumerate(model.bearings):
+        brg_i[n] = (pid(b.a), pid(b.b))
+        brg_f[n] = (b.k_n_m, b.c_ns_m, b.clearance_m)
+    nh_mesh = max([len(m.harmonics) for m in model.meshes] + [0])
+    mesh_i = np.zeros((max(len(model.meshes), 1), 5), dtype=np.int64)
+    mesh_f = np.zeros((max(len(model.meshes), 1), 12 + nh_mesh))
+    for n, m in enumerate(model.meshes):
+        mesh_i[n] = (m.sun, m.planet, m.carrier, pid(m.sun_point), pid(m.planet_point))
+        mesh_f[n, :12] = (m.r_base_sun_m, m.r_base_planet_m, m.loa_angle_rad, m.loa_angle_reverse_rad, m.z_mesh,
+                          m.mesh_phase_rad, m.k_mean_n_m, m.c_ns_m, m.backlash_m, m.static_te_m, m.error_m,
+                          len(m.harmonics))
+        mesh_f[n, 12:12 + len(m.harmonics)] = m.harmonics
+    nh_ring = max([len(r.harmonics) for r in model.rings] + [0])
+    ring_i = np.zeros((max(len(model.rings), 1), 6), dtype=np.int64)
+    ring_f = np.zeros((max(len(model.rings), 1), 20 + nh_ring))
+    zmax = max([r.z_ring for r in model.rings] + [1])
+    ring_pins = np.zeros((max(len(model.rings), 1), zmax))
+    ring_cs = np.zeros((max(len(model.rings), 1), zmax, 2))
+    for n, r in enumerate(model.rings):
+        ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref)
+        ring_f[n, :20] = (r.phase_rad, r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m, r.pin_radius_m,
+                          r.pin_k_scale_n_m, r.pin_clearance_m, r.exponent, r.pin_damping_ratio,
+                          math.sqrt(r.pin_mass_eq_kg), r.r_base_m, r.pressure_angle_rad, r.k_mean_n_m, r.c_ns_m,
+                          r.backlash_m, len(r.harmonics), CONTACT_REF_M, 0.0, 0.0)
+        ring_f[n, 20:20 + len(r.harmonics)] = r.harmonics
+        if r.kind == 0:
+            ring_pins[n, :len(r.pin_errors_m)] = r.pin_errors_m
+            ang = 2.0 * np.pi * np.arange(r.z_ring) / r.z_ring
+            ring_cs[n, :r.z_ring, 0] = np.cos(ang)
+            ring_cs[n, :r.z_ring, 1] = np.sin(ang)
+    pt_t, pt_n, pt_dof, pt_rf = _pack_points(points)
+    nspr = len(model.springs)
+    return Tables(spr_i[:nspr] if nspr else spr_i[:0], spr_f[:nspr] if nspr else spr_f[:0], pt_t, pt_n, pt_dof,
+                  pt_rf, brg_i[:len(model.bearings)], brg_f[:len(model.bearings)], mesh_i[:len(model.meshes)],
+                  mesh_f[:len(model.meshes)], ring_i[:len(model.rings)], ring_f[:len(model.rings)],
+                  ring_pins[:len(model.rings)], ring_cs[:len(model.rings)])

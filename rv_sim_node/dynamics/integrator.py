@@ -1,0 +1,267 @@
+"""Fixed-step stepping of an assembled model, in chunks, with imposed (held) DOFs and external loads.
+
+The step is chosen from the model's highest eigenfrequency: h = 1 / (points_per_period * f), f = min(f_max,
+resolve_hz). The scheme (Newmark average acceleration) is unconditionally stable, so modes above `resolve_hz` stay
+bounded and undamped by the integrator, only their frequency is warped (period elongation); everything up to
+`resolve_hz` is resolved with `points_per_period` steps per period. The step is then shortened so that an output
+sample period is a whole number of steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, transmission_error_rad, twist_rad
+from rv_msgs_py.units import rpm_to_rad_s
+from rv_sim_node.dynamics.assembly import Fidelity, Model
+from rv_sim_node.dynamics.kernel import iteration_matrix, newmark_chunk
+from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
+from rv_sim_node.dynamics.modal import modal_analysis
+
+DEFAULT_RESOLVE_HZ = 5000.0
+DEFAULT_POINTS_PER_PERIOD = 10.0
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """How the step was chosen."""
+
+    h_s: float
+    highest_eigenfrequency_hz: float
+    resolved_hz: float
+    points_per_period: float
+
+
+def plan_step(model: Model, output_period_s: float, resolve_hz: float = DEFAULT_RESOLVE_HZ,
+              points_per_period: float = DEFAULT_POINTS_PER_PERIOD, f_max_hz: float | None = None) -> StepPlan:
+    """Choose h from the highest eigenfrequency (at rated load), aligned to the output period."""
+    if f_max_hz is None:
+        f_max_hz = max(modal_analysis(model).frequencies_hz())
+    f_res = min(f_max_hz, resolve_hz)
+    h = 1.0 / (points_per_period * f_res)
+    n_sub = max(1, math.ceil(output_period_s / h - 1e-9))
+    return StepPlan(output_period_s / n_sub, f_max_hz, f_res, points_per_period)
+
+
+@dataclass
+class RunResult:
+    """Recorded samples of a run: coordinates, velocities, accelerations and internal forces per sample."""
+
+    model: Model
+    t_s: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    f: np.ndarray
+    plan: StepPlan
+    stats: dict = field(default_factory=dict)
+
+    def coord(self, name: str) -> np.ndarray:
+        return self.q[:, self.model.dof(name)]
+
+    @property
+    def theta_in_rad(self) -> np.ndarray:
+        """Input shaft (sun) angle."""
+        return self.q[:, self.model.sun]
+
+    @property
+    def theta_out_rad(self) -> np.ndarray:
+        """Output (carrier) angle."""
+        return self.q[:, self.model.carrier]
+
+    @property
+    def twist_rad(self) -> np.ndarray:
+        return twist_rad(self.theta_in_rad, self.theta_out_rad, self.model.ratio)
+
+    @property
+    def te_rad(self) -> np.ndarray:
+        return transmission_error_rad(self.theta_in_rad, self.theta_out_rad, self.model.ratio)
+
+    def spring_torque_nm(self, name: str) -> np.ndarray:
+        s = self.model.springs[self.model.spring_index(name)]
+        d = s.a * self.q[:, s.i] + s.b * self.q[:, s.j]
+        dd = s.a * self.v[:, s.i] + s.b * self.v[:, s.j]
+        return s.k * d + s.c * dd
+
+    @property
+    def torque_in_nm(self) -> np.ndarray:
+        """Torque through the input flange (drive -> input shaft)."""
+        return self.spring_torque_nm("input_coupling")
+
+    @property
+    def torque_out_nm(self) -> np.ndarray:
+        """Torque through the output flange (carrier -> load), positive when the load brakes."""
+        return self.spring_torque_nm("output_coupling")
+
+    @property
+    def housing_torque_nm(self) -> np.ndarray:
+        """Reaction torque of the reducer on its housing (from the pins or the internal gear)."""
+        i_h = self.model.dof("housing.theta")
+        if i_h in self.model.held:
+            return -self.f[:, i_h]
+        return self.model.springs[self.model.spring_index("housing_mount_torsion")].k * self.q[:, i_h]
+
+    @property
+    def dynamic_stiffness_nm_per_rad(self) -> np.ndarray:
+        """Seed 000 eq. (8) with the output flange torque."""
+        return dynamic_torsional_stiffness_nm_per_rad(self.torque_out_nm, self.theta_in_rad, self.theta_out_rad,
+                                                      self.model.ratio)
+
+    def to_npz(self, path: str, extra: dict | None = None) -> None:
+        """Write the time series (SI units) and the channel names to an .npz file."""
+        np.savez_compressed(
+            path, t_s=self.t_s, q=self.q, v=self.v, a=self.a, f=self.f, dof_names=np.array(self.model.dof_names),
+            ratio=self.model.ratio, preset=self.model.reducer.name, fidelity=self.model.fidelity.value,
+            theta_in_rad=self.theta_in_rad, theta_out_rad=self.theta_out_rad, twist_rad=self.twist_rad,
+            te_rad=self.te_rad, torque_in_nm=self.torque_in_nm, torque_out_nm=self.torque_out_nm,
+            housing_torque_nm=self.housing_torque_nm, dynamic_stiffness_nm_per_rad=self.dynamic_stiffness_nm_per_rad,
+            h_s=self.plan.h_s, **(extra or {}))
+
+
+HeldFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+class Stepper:
+    """State (q, v, a, t) of a model advanced in chunks by the compiled kernel.
+
+    held: DOFs whose motion is imposed each step by `held_fn(t_end_of_steps) -> (q, v, a)` arrays of shape
+    (n_steps, len(held)); ext_fn(t) -> (n_steps, n) external generalized forces.
+    """
+
+    def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
+                 tol_q: float = 1e-13, max_iter: int = 40):
+        self.model = model
+        self.h = float(h_s)
+        self.q = np.array(q0, float)
+        self.v = np.array(v0, float)
+        self.t = 0.0
+        self.step_count = 0
+        self.held = np.array(sorted(set(held)), dtype=np.int64)
+        self.free = np.array([i for i in range(model.n) if i not in set(held)], dtype=np.int64)
+        self.tol_q = tol_q
+        self.max_iter = max_iter
+        self.stats = {"iterations": 0, "worst_iterations": 0, "unconverged_steps": 0}
+        self.fd_step = fd_steps(model)
+        self.s_inv = iteration_matrix(self.q, self.v, self.h, self.free, model.mass, self.fd_step,
+                                      *model.tables.as_tuple())
+        # In bending-torsional fidelity the load paths (eccentrics, orbiting discs) turn with the cranks in the
+        # ground frame, so the iteration matrix is refreshed every ~1 degree of crank rotation (at most every 2 ms).
+        self.refresh_every = 0
+        if model.fidelity is Fidelity.BENDING_TORSIONAL:
+            w_crank = abs(self.v[model.dof("crank1.theta")])
+            period = min(2e-3, math.radians(1.0) / w_crank) if w_crank > 0 else 2e-3
+            self.refresh_every = max(1, int(period / self.h))
+        f, _ = forces(model, self.q, self.v)
+        self.a = np.zeros(model.n)
+        self.a[self.free] = f[self.free] / model.mass[self.free]
+
+    def set_initial_acceleration(self, ext: np.ndarray) -> None:
+        f, _ = forces(self.model, self.q, self.v)
+        self.a[self.free] = (f + ext)[self.free] / self.model.mass[self.free]
+
+    def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],
+                record_every: int = 1) -> tuple[np.ndarray, ...]:
+        """Advance n_steps; returns (t, q, v, a, f) of every record_every-th step."""
+        t_end = self.t + self.h * np.arange(1, n_steps + 1)
+        hq, hv, ha = held_fn(t_end)
+        ext = np.ascontiguousarray(ext_fn(t_end))
+        n_rec = n_steps // record_every
+        rec = [np.empty((n_rec, self.model.n)) for _ in range(4)]
+        it, worst, unconv = newmark_chunk(
+            self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
+            np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
+            self.max_iter, self.refresh_every, self.fd_step, record_every, *rec, *self.model.tables.as_tuple())
+        self.stats["iterations"] += int(it)
+        self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
+        self.stats["unconverged_steps"] += int(unconv)
+        self.step_count += n_steps
+        self.t = self.step_count * self.h
+        return (t_end[record_every - 1::record_every][:n_rec], *rec)
+
+
+@dataclass(frozen=True)
+class SteadyCase:
+    """A constant-speed, constant-load run: the input turns at input_rpm (imposed), the load brakes with load_nm."""
+
+    input_rpm: float
+    load_nm: float
+    duration_s: float
+    output_rate_hz: float = 10000.0
+
+
+class Simulator:
+    """Runs cases on a model: picks the step, finds the initial state, steps in chunks, collects the samples."""
+
+    def __init__(self, model: Model, resolve_hz: float = DEFAULT_RESOLVE_HZ,
+                 points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
+                 tol_q: float = 1e-13, f_max_hz: float | None = None):
+        self.model = model
+        self.resolve_hz = resolve_hz
+        self.points_per_period = points_per_period
+        self.h_s = h_s
+        self.tol_q = tol_q
+        self._f_max = f_max_hz
+
+    def plan(self, output_period_s: float) -> StepPlan:
+        if self.h_s is not None:
+            n_sub = max(1, round(output_period_s / self.h_s))
+            return StepPlan(output_period_s / n_sub, float("nan"), float("nan"), float("nan"))
+        if self._f_max is None:
+            self._f_max = max(modal_analysis(self.model).frequencies_hz())
+        return plan_step(self.model, output_period_s, self.resolve_hz, self.points_per_period, self._f_max)
+
+    def steady_initial_state(self, case: SteadyCase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Static equilibrium under the load with every body at its kinematic speed (so the run starts steady)."""
+        m = self.model
+        ext = np.zeros(m.n)
+        ext[m.load] = -case.load_nm
+        q0 = static_equilibrium(m, ext, held=[m.drive] + m.held, q_start=m.q_nominal, mean_only=False)
+        v0 = m.rigid_velocity_at(q0, rpm_to_rad_s(case.input_rpm))
+        return q0, v0, ext
+
+    def run_steady(self, case: SteadyCase, chunk_s: float = 0.01,
+                   progress: Callable[[float, float], None] | None = None) -> RunResult:
+        """Run a SteadyCase; `progress(t_sim, wall_s)` is called after each chunk."""
+        m = self.model
+        plan = self.plan(1.0 / case.output_rate_hz)
+        q0, v0, ext0 = self.steady_initial_state(case)
+        held = [m.drive] + m.held
+        stepper = Stepper(m, plan.h_s, q0, v0, held, tol_q=self.tol_q)
+        stepper.set_initial_acceleration(ext0)
+        omega = rpm_to_rad_s(case.input_rpm)
+        held_idx = stepper.held
+        q_held0 = q0[held_idx].copy()
+        v_held = np.zeros(len(held_idx))
+        v_held[list(held_idx).index(m.drive)] = omega
+
+        def held_fn(t: np.ndarray):
+            hq = q_held0[None, :] + v_held[None, :] * t[:, None]
+            return hq, np.broadcast_to(v_held, hq.shape).copy(), np.zeros_like(hq)
+
+        def ext_fn(t: np.ndarray) -> np.ndarray:
+            return np.broadcast_to(ext0, (len(t), m.n)).copy()
+
+        record_every = max(1, round((1.0 / case.output_rate_hz) / plan.h_s))
+        steps_per_chunk = record_every * max(1, round(chunk_s * case.output_rate_hz))
+        n_total = round(case.duration_s / plan.h_s)
+        parts = []
+        wall0 = time.perf_counter()
+        done = 0
+        while done < n_total:
+            n = min(steps_per_chunk, n_total - done)
+            n -= n % record_every
+            if n <= 0:
+                break
+            parts.append(stepper.advance(n, held_fn, ext_fn, record_every))
+            done += n
+            if progress is not None:
+                progress(stepper.t, time.perf_counter() - wall0)
+        wall = time.perf_counter() - wall0
+        t, q, v, a, f = (np.concatenate([p[i] for p in parts]) for i in range(5))
+        stats = dict(stepper.stats, steps=done, wall_s=wall, realtime_factor=stepper.t / wall if wall > 0 else 0.0)
+        return RunResult(m, t, q, v, a, f, plan, stats)

@@ -1,0 +1,122 @@
+"""Linearization of the assembled model: tangent stiffness and damping, static equilibrium. Plain numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rv_sim_node.dynamics.assembly import Model
+from rv_sim_node.dynamics.kernel import internal_forces
+
+
+def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False, tables=None) -> tuple[np.ndarray, float]:
+    """Internal generalized forces and potential energy at (q, v)."""
+    out = np.zeros(model.n)
+    tabs = (tables or model.tables).as_tuple()
+    energy = internal_forces(np.asarray(q, float), np.asarray(v, float), mean_only, out, *tabs)
+    return out, energy
+
+
+def fd_steps(model: Model) -> np.ndarray:
+    """Finite-difference step per DOF: 1e-9 rad for angles, 1e-11 m for translations."""
+    return np.array([1e-9 if name.endswith((".theta", ".psi")) else 1e-11 for name in model.dof_names])
+
+
+def tangent(model: Model, q: np.ndarray, v: np.ndarray | None = None, mean_only: bool = True, tables=None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """K = -dF/dq and C = -dF/dv by central differences of the compiled element forces.
+
+    Not symmetrized: the contact laws neglect the second-order geometric terms (the change of the pins' lever arms
+    and normals with the orbit angle), which leaves K very slightly non-symmetric. Newton needs the true derivative;
+    the eigenproblem symmetrizes (modal.py)."""
+    v = np.zeros(model.n) if v is None else np.asarray(v, float)
+    q = np.asarray(q, float)
+    steps = fd_steps(model)
+    k_mat = np.zeros((model.n, model.n))
+    c_mat = np.zeros((model.n, model.n))
+    for j in range(model.n):
+        dq = np.zeros(model.n)
+        dq[j] = steps[j]
+        fp, _ = forces(model, q + dq, v, mean_only, tables)
+        fm, _ = forces(model, q - dq, v, mean_only, tables)
+        k_mat[:, j] = -(fp - fm) / (2.0 * steps[j])
+        fp, _ = forces(model, q, v + dq, mean_only, tables)
+        fm, _ = forces(model, q, v - dq, mean_only, tables)
+        c_mat[:, j] = -(fp - fm) / (2.0 * steps[j])
+    return k_mat, c_mat
+
+
+class StaticSolveError(RuntimeError):
+    """The static equilibrium did not converge."""
+
+
+def static_equilibrium(model: Model, ext: np.ndarray, held: list[int], q_start: np.ndarray | None = None,
+                       mean_only: bool = True, tol_force: float = 1e-8, max_iter: int = 100) -> np.ndarray:
+    """Solve F_int(q) + ext = 0 on the free DOFs, the held DOFs kept at q_start (Levenberg-Marquardt damped Newton).
+
+    tol_force is relative to the largest external load (N or Nm).
+    """
+    q = np.zeros(model.n) if q_start is None else np.array(q_start, float)
+    free = np.array([i for i in range(model.n) if i not in held])
+    v = np.zeros(model.n)
+    scale = max(np.max(np.abs(ext)), 1.0)
+
+    def residual(qq: np.ndarray) -> np.ndarray:
+        f, _ = forces(model, qq, v, mean_only)
+        return (f + ext)[free]
+
+    # Newton with the finite-difference tangent and a backtracking line search. Pins entering and leaving contact
+    # make the forces piecewise smooth: keep the best iterate, and regularize a singular tangent (a DOF with no
+    # stiffness yet, e.g. a disc inside its pin clearance, gets a small fraction of the mean diagonal).
+    r = residual(q)
+    best_q, best_r = q.copy(), np.max(np.abs(r))
+    for _ in range(max_iter):
+        if best_r <= tol_force * scale:
+            return best_q
+        k_mat, _ = tangent(model, q, v, mean_only)
+        kff = k_mat[np.ix_(free, free)]
+        reg = np.mean(np.abs(np.diag(kff))) * 1e-9
+        try:
+            dq = np.linalg.solve(kff + reg * np.eye(len(free)), r)
+        except np.linalg.LinAlgError:
+            raise StaticSolveError("static equilibrium: singular tangent stiffness (a free DOF has no stiffness)"
+                                   ) from None
+        norm0 = np.linalg.norm(r)
+        step = 1.0
+        for _ls in range(12):
+            q_try = q.copy()
+            q_try[free] += step * dq
+            r_try = residual(q_try)
+            if np.all(np.isfinite(r_try)) and np.linalg.norm(r_try) < norm0:
+                break
+            step *= 0.5
+        if not np.all(np.isfinite(r_try)):
+            raise StaticSolveError("static equilibrium diverged (non-finite forces)")
+        q, r = q_try, r_try
+        err = np.max(np.abs(r))
+        if err < best_r:
+            best_q, best_r = q.copy(), err
+    if best_r > tol_force * scale:
+        # Newton chatters when few contacts carry the load (inside clearances): Powell's hybrid method from the best
+        # iterate, with the tangent as its Jacobian, is more robust there.
+        import scipy.optimize
+
+        def jac(x: np.ndarray) -> np.ndarray:
+            qq = best_q.copy()
+            qq[free] = x
+            k_mat, _ = tangent(model, qq, v, mean_only)
+            return -k_mat[np.ix_(free, free)]
+
+        def fun(x: np.ndarray) -> np.ndarray:
+            qq = best_q.copy()
+            qq[free] = x
+            return residual(qq)
+
+        sol = scipy.optimize.root(fun, best_q[free], jac=jac, method="hybr", options={"xtol": 1e-14})
+        r_sol = np.max(np.abs(fun(sol.x)))
+        if r_sol < best_r:
+            best_q = best_q.copy()
+            best_q[free] = sol.x
+            best_r = r_sol
+    if best_r > tol_force * scale:
+        raise StaticSolveError(f"static equilibrium did not converge: residual {best_r:.3g} (N or Nm)")
+    return best_q

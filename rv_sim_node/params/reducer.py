@@ -1,0 +1,297 @@
+"""The reducer description: typed dataclasses, validation rules and the shipped presets.
+
+A preset is a YAML file in ``rv_sim_node/presets/`` named after the paper or catalogue it comes from; it cites its
+source and lists every value it had to assume (``assumed``). Units: SI in the field names, edge units allowed by
+suffix (see ``schema``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import yaml
+
+from rv_sim_node.params.errors import ParameterError, Problem
+from rv_sim_node.params.schema import build, spec
+
+POS = {"lo": 0.0, "lo_open": True}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rated:
+    """Catalogue ratings."""
+
+    torque_nm: float = spec(lo=0.0, lo_open=True, doc="rated output torque")
+    output_speed_rad_s: float = spec(lo=0.0, lo_open=True, doc="rated output speed")
+    ratio: float | None = spec(None, lo=1.0, doc="stated reduction ratio; must equal the ratio of the teeth")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FirstStage:
+    """Involute planetary first stage: sun (input) and 2-3 planets, each on a crankshaft."""
+
+    z_sun: int = spec(lo=6, hi=200)
+    z_planet: int = spec(lo=6, hi=400)
+    n_planets: int = spec(lo=2, hi=3, doc="planets = crankshafts, 2 or 3")
+    module_m: float = spec(lo=1e-4, hi=0.02)
+    pressure_angle_rad: float = spec(lo=0.1, hi=0.8)
+    face_width_m: float = spec(lo=1e-3, hi=0.2)
+    addendum_coefficient: float = spec(1.0, lo=0.5, hi=1.5)
+    contact_ratio: float | None = spec(None, lo=1.0, hi=2.0, hi_open=True,
+                                       doc="transverse contact ratio; computed from the geometry when omitted")
+    single_tooth_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11)
+    double_tooth_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11)
+    mesh_stiffness_harmonics: int = spec(5, lo=0, hi=50, doc="Fourier harmonics of k(t) (seed 001); 0 = mean only")
+    mesh_damping_ratio: float = spec(0.03, lo=0.0, hi=1.0)
+    backlash_m: float = spec(0.0, lo=0.0, hi=1e-3, doc="circumferential backlash on the base circle, total")
+    static_te_amplitude_m: float = spec(0.0, lo=0.0, hi=1e-4, doc="static TE excitation amplitude at mesh frequency")
+    sun_mass_kg: float = spec(lo=0.0, lo_open=True)
+    sun_inertia_kg_m2: float = spec(lo=0.0, lo_open=True, doc="sun + input shaft")
+    planet_mass_kg: float = spec(lo=0.0, lo_open=True)
+    planet_inertia_kg_m2: float = spec(lo=0.0, lo_open=True)
+
+    def check(self, path: str, problems: list[Problem]) -> None:
+        if self.double_tooth_stiffness_n_m < self.single_tooth_stiffness_n_m:
+            problems.append(Problem(f"{path}.double_tooth_stiffness_n_m", self.double_tooth_stiffness_n_m,
+                                    "double-tooth stiffness must not be below the single-tooth stiffness"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class CycloidStage:
+    """Cycloid-pin second stage of an RV reducer."""
+
+    TYPE_TAG = "cycloid"
+    type: Literal["cycloid"] = "cycloid"
+    z_cycloid: int = spec(lo=10, hi=200)
+    z_pin: int = spec(lo=11, hi=201)
+    eccentricity_m: float = spec(lo=1e-4, hi=0.02)
+    pin_radius_m: float = spec(lo=2e-4, hi=0.05)
+    pin_circle_radius_m: float = spec(lo=5e-3, hi=1.0)
+    n_discs: int = spec(2, lo=1, hi=2)
+    face_width_m: float = spec(lo=1e-3, hi=0.2, doc="disc thickness")
+    youngs_modulus_pa: float = spec(2.06e11, lo=1e9, hi=1e12)
+    poisson_ratio: float = spec(0.3, lo=0.0, hi=0.5, hi_open=True)
+    pin_clearance_m: float = spec(0.0, lo=0.0, hi=1e-4, doc="profile modification / clearance per pin, along normal")
+    pin_stiffness_scale: float = spec(1.0, lo=0.0, lo_open=True, hi=100.0,
+                                      doc="factor on the Hertz per-pin stiffness (a calibration knob)")
+    contact_exponent: float = spec(1.0, lo=1.0, hi=2.0, doc="F = k d^e + c d' (seed 002); 1 = linear")
+    contact_damping_ratio: float = spec(0.03, lo=0.0, hi=1.0)
+    disc_mass_kg: float = spec(lo=0.0, lo_open=True)
+    disc_inertia_kg_m2: float = spec(lo=0.0, lo_open=True)
+
+    @property
+    def shortening_coefficient(self) -> float:
+        """K1 = e * z_pin / R_p (seed 002 Table 1 gives 0.8125)."""
+        return self.eccentricity_m * self.z_pin / self.pin_circle_radius_m
+
+    def check(self, path: str, problems: list[Problem]) -> None:
+        if self.z_pin - self.z_cycloid != 1:
+            problems.append(Problem(f"{path}.z_pin", self.z_pin,
+                                    f"z_pin - z_cycloid must be 1 for a cycloid stage (z_cycloid = {self.z_cycloid})"))
+        k1 = self.shortening_coefficient
+        if not 0.2 <= k1 < 1.0:
+            problems.append(Problem(f"{path}.eccentricity_m", self.eccentricity_m,
+                                    f"shortening coefficient e*z_pin/R_p = {k1:.3f} must be in [0.2, 1) "
+                                    "(>= 1 gives a looped, undercut profile)"))
+        if self.pin_radius_m >= math.pi * self.pin_circle_radius_m / self.z_pin:
+            problems.append(Problem(f"{path}.pin_radius_m", self.pin_radius_m,
+                                    "pins overlap: pin radius must be below half the pin pitch"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class InvoluteSmallToothStage:
+    """PRVT second stage (seed 000): beveloid (variable tooth thickness) gear z4 inside internal gear z5."""
+
+    TYPE_TAG = "small_tooth_difference_involute"
+    type: Literal["small_tooth_difference_involute"] = "small_tooth_difference_involute"
+    z4: int = spec(lo=10, hi=400, doc="external beveloid gear on the cranks")
+    z5: int = spec(lo=11, hi=401, doc="internal gear in the housing")
+    module_m: float = spec(lo=1e-4, hi=0.02)
+    pressure_angle_rad: float = spec(lo=0.1, hi=1.2, doc="working (engagement) pressure angle")
+    cone_angle_rad: float = spec(0.0, lo=0.0, hi=0.3)
+    face_width_m: float = spec(lo=1e-3, hi=0.2)
+    contact_ratio: float = spec(lo=1.0, hi=3.0, hi_open=True)
+    single_tooth_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11)
+    double_tooth_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11)
+    mesh_stiffness_harmonics: int = spec(5, lo=0, hi=50)
+    mesh_damping_ratio: float = spec(0.03, lo=0.0, hi=1.0)
+    disc_spring_stiffness_n_m: float = spec(lo=0.0, lo_open=True, doc="axial disc spring, seed 000: 4.5e6 N/m")
+    backlash_m: float = spec(0.0, lo=0.0, hi=1e-3)
+    eccentricity_m: float | None = spec(None, lo=1e-4, hi=0.02,
+                                        doc="crank eccentricity = working centre distance; computed when omitted")
+    disc_mass_kg: float = spec(lo=0.0, lo_open=True)
+    disc_inertia_kg_m2: float = spec(lo=0.0, lo_open=True)
+    n_discs: int = spec(2, lo=1, hi=2)
+
+    @property
+    def working_centre_distance_m(self) -> float:
+        """a_w = m (z5 - z4)/2 * cos(20 deg) / cos(alpha_w) for a standard 20 deg rack."""
+        if self.eccentricity_m is not None:
+            return self.eccentricity_m
+        return self.module_m * (self.z5 - self.z4) / 2.0 * math.cos(math.radians(20.0)) / math.cos(
+            self.pressure_angle_rad)
+
+    def check(self, path: str, problems: list[Problem]) -> None:
+        if not 1 <= self.z5 - self.z4 <= 4:
+            problems.append(Problem(f"{path}.z5", self.z5,
+                                    f"z5 - z4 must be 1..4 for a small-tooth-difference stage (z4 = {self.z4})"))
+        if self.double_tooth_stiffness_n_m < self.single_tooth_stiffness_n_m:
+            problems.append(Problem(f"{path}.double_tooth_stiffness_n_m", self.double_tooth_stiffness_n_m,
+                                    "double-tooth stiffness must not be below the single-tooth stiffness"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Cranks:
+    """Crankshafts: their bearings in the carrier (support) and in the discs (crank bearings), and their torsion."""
+
+    crank_circle_radius_m: float = spec(lo=1e-3, hi=1.0, doc="distribution circle of the cranks in the carrier")
+    torsional_stiffness_nm_rad: float | None = spec(None, lo=0.0, lo_open=True,
+                                                    doc="GJ/L; computed from the shaft when omitted (seed 002)")
+    shear_modulus_pa: float = spec(8.4e10, lo=1e9, hi=5e11)
+    shaft_diameter_m: float = spec(0.02, lo=1e-3, hi=0.3)
+    shaft_length_m: float = spec(0.03, lo=1e-3, hi=1.0, doc="planet gear to eccentric")
+    crank_bearing_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11, doc="radial, eccentric to disc")
+    crank_bearing_clearance_m: float = spec(0.0, lo=0.0, hi=1e-4, doc="radial clearance")
+    crank_bearing_damping_ratio: float = spec(0.03, lo=0.0, hi=1.0)
+    support_bearing_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11, doc="radial, crank to carrier")
+    support_bearing_damping_ratio: float = spec(0.03, lo=0.0, hi=1.0)
+    torsion_damping_ratio: float = spec(0.02, lo=0.0, hi=1.0)
+    crank_mass_kg: float = spec(lo=0.0, lo_open=True)
+    crank_inertia_kg_m2: float = spec(lo=0.0, lo_open=True, doc="eccentric part, without the planet")
+
+    @property
+    def torsional_stiffness(self) -> float:
+        """GJ/L with J = pi d^4 / 32 (seed 002), unless given."""
+        if self.torsional_stiffness_nm_rad is not None:
+            return self.torsional_stiffness_nm_rad
+        j = math.pi * self.shaft_diameter_m ** 4 / 32.0
+        return self.shear_modulus_pa * j / self.shaft_length_m
+
+
+@dataclass(frozen=True, kw_only=True)
+class Carrier:
+    """Output carrier (support plates), with its main bearings in the housing."""
+
+    mass_kg: float = spec(lo=0.0, lo_open=True)
+    inertia_kg_m2: float = spec(lo=0.0, lo_open=True, doc="without the cranks' orbit, which is added")
+    main_bearing_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11)
+    main_bearing_damping_ratio: float = spec(0.03, lo=0.0, hi=1.0)
+    sun_bearing_stiffness_n_m: float = spec(1e8, lo=0.0, lo_open=True, hi=1e11, doc="input shaft support, radial")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Housing:
+    """Reducer housing (pin ring / internal gear) on the rig's mount."""
+
+    mass_kg: float = spec(lo=0.0, lo_open=True)
+    inertia_kg_m2: float = spec(lo=0.0, lo_open=True)
+    mount_stiffness_n_m: float = spec(5e8, lo=0.0, lo_open=True, hi=1e12)
+    mount_torsional_stiffness_nm_rad: float = spec(5e7, lo=0.0, lo_open=True, hi=1e12)
+    mount_damping_ratio: float = spec(0.05, lo=0.0, hi=1.0)
+    accelerometer_radius_m: float = spec(0.1, lo=0.0, hi=2.0, doc="mounting point radius from the axis")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigMechanics:
+    """The rig's rotating parts around the reducer: drive rotor, load rotor and the couplings (torque flanges)."""
+
+    drive_inertia_kg_m2: float = spec(2e-4, lo=0.0, lo_open=True)
+    load_inertia_kg_m2: float = spec(0.5, lo=0.0, lo_open=True)
+    input_coupling_stiffness_nm_rad: float = spec(2e4, lo=0.0, lo_open=True)
+    output_coupling_stiffness_nm_rad: float = spec(1e6, lo=0.0, lo_open=True)
+    coupling_damping_ratio: float = spec(0.05, lo=0.0, hi=1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MachiningErrors:
+    """Machining errors (seed 000 section 4 names), applied to crank No. 1 and disc No. 1; SI units."""
+
+    e_rep_m: float = spec(0.0, lo=-1e-3, hi=1e-3, doc="eccentric (crank distribution circle) radius error, crank 1")
+    e_rec_m: float = spec(0.0, lo=-1e-3, hi=1e-3, doc="radius error of crank 1's bearing hole in the carrier")
+    e_theta_ec_rad: float = spec(0.0, lo=-0.01, hi=0.01, doc="angle error of crank 1's bearing hole in the carrier")
+    e_theta_eg_rad: float = spec(0.0, lo=-0.01, hi=0.01, doc="angle error of crank 1's bearing hole in disc 1")
+    e_theta_ep_rad: float = spec(0.0, lo=-0.01, hi=0.01, doc="crank angle (eccentric phase) error, crank 1")
+    eccentricity_error_m: float = spec(0.0, lo=-1e-3, hi=1e-3, doc="common eccentricity error of all cranks")
+    pin_position_errors_m: list[float] = spec([], doc="radial position error per pin (empty = none)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Reducer:
+    """A whole reducer description, as one preset file."""
+
+    name: str
+    source: str
+    rated: Rated
+    first_stage: FirstStage
+    second_stage: CycloidStage | InvoluteSmallToothStage
+    cranks: Cranks
+    carrier: Carrier
+    housing: Housing
+    rig: RigMechanics = spec(RigMechanics())
+    errors: MachiningErrors = spec(MachiningErrors())
+    assumed: list[str] = spec([])
+    notes: str = ""
+    description: str = ""
+
+    def check(self, path: str, problems: list[Problem]) -> None:
+        from rv_sim_node.kinematics import reduction_ratio
+
+        ratio = reduction_ratio(self)
+        if self.rated.ratio is not None and abs(self.rated.ratio - ratio) > 1e-9 * ratio:
+            problems.append(Problem("rated.ratio", self.rated.ratio,
+                                    f"disagrees with the teeth: 1 + (z_planet/z_sun) * z_pin/(z_pin - z_cycloid) "
+                                    f"= {ratio:.6g}"))
+        pins = self.second_stage.z_pin if isinstance(self.second_stage, CycloidStage) else self.second_stage.z5
+        if self.errors.pin_position_errors_m and len(self.errors.pin_position_errors_m) != pins:
+            problems.append(Problem("errors.pin_position_errors_m", len(self.errors.pin_position_errors_m),
+                                    f"must list one error per pin ({pins}) or be empty"))
+
+
+PRESET_PACKAGE = "rv_sim_node.presets"
+
+
+def list_presets() -> list[str]:
+    """Names of the presets shipped with the code."""
+    return sorted(p.name[:-5] for p in resources.files(PRESET_PACKAGE).iterdir() if p.name.endswith(".yaml"))
+
+
+def preset_path(name: str) -> Path:
+    """Path of a shipped preset by name."""
+    path = Path(str(resources.files(PRESET_PACKAGE).joinpath(f"{name}.yaml")))
+    if not path.is_file():
+        raise ParameterError(name, [Problem("preset", name, f"unknown preset; shipped: {', '.join(list_presets())}")])
+    return path
+
+
+def reducer_from_dict(data: object, source: str = "<dict>") -> Reducer:
+    """Validate a parsed mapping into a Reducer, raising ParameterError with every problem found."""
+    if not isinstance(data, dict):
+        raise ParameterError(source, [Problem("<file>", type(data).__name__, "top level must be a mapping")])
+    problems: list[Problem] = []
+    reducer = build(Reducer, data, "", problems)
+    if problems:
+        raise ParameterError(source, problems)
+    return reducer
+
+
+def load_reducer(name_or_path: str | Path) -> Reducer:
+    """Load a reducer from a shipped preset name or a YAML file path."""
+    path = Path(name_or_path)
+    if not (path.suffix in (".yaml", ".yml") or path.exists()):
+        path = preset_path(str(name_or_path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(str(path), [Problem("<file>", str(path), f"cannot read: {exc.strerror}")]) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown position"
+        raise ParameterError(str(path), [Problem("<file>", where, f"not valid YAML: {getattr(exc, 'problem', exc)}")]
+                             ) from None
+    return reducer_from_dict(data, str(path))

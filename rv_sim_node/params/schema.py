@@ -1,0 +1,174 @@
+"""A small declarative loader: YAML mappings -> frozen dataclasses, with ranges, units and one message per problem.
+
+Fields carry their SI unit in the name (``eccentricity_m``). A file may give the same quantity in a customary unit by
+using that unit's suffix instead (``eccentricity_mm: 1.3``, ``pressure_angle_deg: 20``, ``speed_rpm``); the loader
+converts at this edge, so everything inside the code is SI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import MISSING, field
+from typing import Any, Literal, get_args, get_origin
+
+from rv_sim_node.params.errors import Problem
+
+# SI suffix -> {edge suffix: factor to SI}
+EDGE_UNITS: dict[str, dict[str, float]] = {
+    "_m": {"_mm": 1e-3, "_um": 1e-6},
+    "_rad": {"_deg": math.pi / 180.0, "_arcmin": math.pi / 10800.0, "_arcsec": math.pi / 648000.0},
+    "_rad_s": {"_rpm": 2.0 * math.pi / 60.0},
+    "_pa": {"_mpa": 1e6, "_gpa": 1e9},
+    "_kg_m2": {"_kg_mm2": 1e-6, "_kg_cm2": 1e-4},
+    "_n_m": {"_n_mm": 1e3, "_n_um": 1e6},
+    "_nm_rad": {"_nm_arcmin": 10800.0 / math.pi},
+}
+
+
+def spec(default: Any = MISSING, *, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
+         hi_open: bool = False, doc: str = "") -> Any:
+    """Declare a field with an allowed range [lo, hi] (open ends if lo_open/hi_open) and a one-line doc."""
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "doc": doc}
+    if default is MISSING:
+        return field(metadata=meta)
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda d=default: type(d)(d), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _range_text(meta: dict) -> str:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    left = "(" if meta.get("lo_open") else "["
+    right = ")" if meta.get("hi_open") else "]"
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+
+
+def _check_range(path: str, value: float, meta: dict, problems: list[Problem]) -> None:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    bad = False
+    if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+        bad = True
+    if hi is not None and (value > hi or (meta.get("hi_open") and value == hi)):
+        bad = True
+    if bad:
+        problems.append(Problem(path, value, f"out of range, allowed {_range_text(meta)} (SI units)"))
+
+
+def _find_key(name: str, data: dict) -> tuple[str | None, float]:
+    """Which key of `data` supplies field `name`, and the factor to SI."""
+    if name in data:
+        return name, 1.0
+    for si_suffix, edges in EDGE_UNITS.items():
+        if name.endswith(si_suffix):
+            stem = name[: -len(si_suffix)]
+            for edge_suffix, factor in edges.items():
+                if stem + edge_suffix in data:
+                    return stem + edge_suffix, factor
+    return None, 1.0
+
+
+def _convert(path: str, raw: Any, tp: Any, factor: float, meta: dict, problems: list[Problem]) -> Any:
+    origin = get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        if raw is None:
+            return None
+        if len(args) > 1 and all(dataclasses.is_dataclass(a) for a in args):
+            # tagged union of dataclasses: the mapping's `type` field picks the member
+            tags = {a.TYPE_TAG: a for a in args}
+            tag = raw.get("type") if isinstance(raw, dict) else None
+            if tag not in tags:
+                problems.append(Problem(f"{path}.type", tag, f"must be one of {sorted(tags)}"))
+                return None
+            return _convert(path, raw, tags[tag], factor, meta, problems)
+        return _convert(path, raw, args[0], factor, meta, problems)
+    if origin is Literal:
+        choices = get_args(tp)
+        if raw not in choices:
+            problems.append(Problem(path, raw, f"must be one of {list(choices)}"))
+            return choices[0]
+        return raw
+    if origin is list:
+        (item_tp,) = get_args(tp)
+        if not isinstance(raw, list):
+            problems.append(Problem(path, raw, "must be a list"))
+            return []
+        return [_convert(f"{path}[{i}]", v, item_tp, factor, meta, problems) for i, v in enumerate(raw)]
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(raw, dict):
+            problems.append(Problem(path, raw, "must be a mapping"))
+            return None
+        return build(tp, raw, path, problems)
+    if tp is bool:
+        if not isinstance(raw, bool):
+            problems.append(Problem(path, raw, "must be true or false"))
+            return False
+        return raw
+    if tp is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            problems.append(Problem(path, raw, "must be an integer"))
+            return 0
+        _check_range(path, raw, meta, problems)
+        return raw
+    if tp is float:
+        if isinstance(raw, str):
+            # PyYAML (YAML 1.1) reads 1.1e8 (no sign in the exponent) as a string: accept numeric strings
+            try:
+                raw = float(raw)
+            except ValueError:
+                pass
+        if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            problems.append(Problem(path, raw, "must be a number"))
+            return 0.0
+        if not math.isfinite(float(raw)):
+            problems.append(Problem(path, raw, "must be a finite number"))
+            return 0.0
+        value = float(raw) * factor
+        _check_range(path, value, meta, problems)
+        return value
+    if tp is str:
+        if not isinstance(raw, str):
+            problems.append(Problem(path, raw, "must be a string"))
+            return ""
+        return raw
+    raise TypeError(f"schema: unsupported field type {tp!r} at {path}")
+
+
+def build(cls: type, data: dict, path: str, problems: list[Problem]) -> Any:
+    """Build dataclass `cls` from mapping `data`, appending every problem found to `problems`.
+
+    After the fields are read, the dataclass's optional ``check(path, problems)`` runs the cross-field rules, but only
+    when its own fields were all valid (so that a rule never trips over a value already reported).
+    """
+    hints = typing.get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    used: set[str] = set()
+    n_before = len(problems)
+    for f in dataclasses.fields(cls):
+        fpath = f"{path}.{f.name}" if path else f.name
+        if f.name == "type" and hasattr(cls, "TYPE_TAG"):
+            used.add("type")
+            kwargs["type"] = cls.TYPE_TAG
+            continue
+        key, factor = _find_key(f.name, data)
+        if key is None:
+            if f.default is MISSING and f.default_factory is MISSING:
+                problems.append(Problem(fpath, None, "required field is missing"))
+                kwargs[f.name] = None
+            continue
+        used.add(key)
+        kwargs[f.name] = _convert(f"{path}.{key}" if path else key, data[key], hints[f.name], factor,
+                                  dict(f.metadata), problems)
+    for key in data:
+        if key not in used:
+            known = ", ".join(f.name for f in dataclasses.fields(cls))
+            problems.append(Problem(f"{path}.{key}" if path else key, data[key],
+                                    f"unknown field (known: {known})"))
+    obj = cls(**kwargs)
+    check = getattr(obj, "check", None)
+    if check is not None and len(problems) == n_before:
+        check(path, problems)
+    return obj

@@ -1,0 +1,63 @@
+# Industrial 412 Nm RV reducer of the RV-40E / RV-42N catalogue class (rated 412 Nm, ratios 57-153).
+name: rv40e_class
+source: >-
+  Geometry and rating of seed002_rv (seed 002 Tables 1-2: z 16/32/39/40, ratio 81, 412 Nm at 15 rpm); stiffness
+  calibrated to the RV-40E catalogue class (torsional rigidity 100-130 Nm/arcmin) by studies/calibrate_rv40e_class.py.
+description: RV-40E class reducer, ratio 81, 412 Nm, crank-bearing stiffness calibrated to 115 Nm/arcmin static rigidity.
+notes: >-
+  Calibration (reproducible: python studies/calibrate_rv40e_class.py): Brent's method on the crank-bearing stiffness,
+  the value no source gives and the one that dominates the compliance, until the static curve with the input locked
+  gives 115 Nm/arcmin between 50 % and 100 % rated torque (both directions). Lost motion is not calibrated yet (the
+  pin clearance needs a static solver that converges inside the clearance): the model gives 0.215 arcmin at +-3 %
+  rated, the elastic part only, below the catalogue class's 0.3-0.6 arcmin.
+assumed:
+  - "everything seed002_rv assumes (see that preset), except the crank-bearing stiffness, which is calibrated"
+rated:
+  torque_nm: 412
+  output_speed_rpm: 15
+  ratio: 81
+first_stage:
+  z_sun: 16
+  z_planet: 32
+  n_planets: 2
+  module_mm: 1.5
+  pressure_angle_deg: 20
+  face_width_mm: 8
+  single_tooth_stiffness_n_m: 1.1e8
+  double_tooth_stiffness_n_m: 1.9e8
+  mesh_stiffness_harmonics: 5
+  mesh_damping_ratio: 0.03
+  sun_mass_kg: 0.12
+  sun_inertia_kg_m2: 4.2e-6
+  planet_mass_kg: 0.114
+  planet_inertia_kg_m2: 3.3e-5
+second_stage:
+  type: cycloid
+  z_cycloid: 39
+  z_pin: 40
+  eccentricity_mm: 1.3
+  pin_radius_mm: 3
+  pin_circle_radius_mm: 64
+  n_discs: 2
+  face_width_mm: 10
+  youngs_modulus_gpa: 219
+  poisson_ratio: 0.3
+  contact_damping_ratio: 0.03
+  disc_mass_kg: 0.65
+  disc_inertia_kg_m2: 1.2e-3
+cranks:
+  crank_circle_radius_mm: 38
+  shear_modulus_gpa: 84.2
+  shaft_diameter_mm: 20
+  shaft_length_mm: 30
+  crank_bearing_stiffness_n_m: 9.9928e+7  # calibrated: studies/calibrate_rv40e_class.py -> 115.0 Nm/arcmin
+  support_bearing_stiffness_n_m: 3.0e8
+  crank_mass_kg: 0.15
+  crank_inertia_kg_m2: 7.4e-6
+carrier:
+  mass_kg: 2.0
+  inertia_kg_m2: 4.0e-3
+  main_bearing_stiffness_n_m: 1.0e9
+housing:
+  mass_kg: 6.0
+  inertia_kg_m2: 0.03
