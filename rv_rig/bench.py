@@ -1,0 +1,71 @@
+"""Speed benchmark of the dynamics core (`rv-rig bench core`, `python bench/bench_core.py`).
+
+Measures, for seed002_rv at 1215 rpm and rated load: sim-seconds per wall-second of the compiled kernel on one core
+for each fidelity; the same equations through scipy solve_ivp (LSODA, tangent Jacobian, rtol 1e-6) in the same run,
+and the speedup; and the time from process start to the first step with a warm compile cache.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+FIRST_STEP_SCRIPT = (
+    "import time; t0=time.perf_counter();"
+    "from rv_sim_node.params import load_reducer;"
+    "from rv_sim_node.dynamics import build_model, Simulator, SteadyCase;"
+    "m=build_model(load_reducer('seed002_rv'));"
+    "Simulator(m).run_steady(SteadyCase(1215,412,1e-3));"
+    "print(time.perf_counter()-t0)")
+
+
+def bench_core(sim_s_torsional: float = 0.5, sim_s_bending: float = 0.2, sim_s_ivp: float = 0.05) -> dict:
+    from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
+    from rv_sim_node.dynamics.reference import solve_steady_reference
+    from rv_sim_node.params import load_reducer
+
+    red = load_reducer("seed002_rv")
+    out: dict = {"preset": "seed002_rv", "input_rpm": 1215.0, "load_nm": red.rated.torque_nm, "fidelities": {}}
+    for fid, dur in (("torsional", sim_s_torsional), ("bending_torsional", sim_s_bending)):
+        model = build_model(red, fid)
+        sim = Simulator(model)
+        sim.run_steady(SteadyCase(1215.0, red.rated.torque_nm, 2e-3))  # compile / warm the cache
+        res = sim.run_steady(SteadyCase(1215.0, red.rated.torque_nm, dur))
+        rtf = res.stats["realtime_factor"]
+        entry = {"sim_s": dur, "wall_s": res.stats["wall_s"], "sim_s_per_wall_s": rtf, "h_s": res.plan.h_s,
+                 "iterations_per_step": res.stats["iterations"] / res.stats["steps"]}
+        t_eval = res.t_s[res.t_s <= sim_s_ivp]
+        ref = solve_steady_reference(model, SteadyCase(1215.0, red.rated.torque_nm, sim_s_ivp), t_eval, rtol=1e-6)
+        ivp_rtf = t_eval[-1] / ref.wall_s
+        entry.update({"solve_ivp_sim_s": float(t_eval[-1]), "solve_ivp_wall_s": ref.wall_s,
+                      "solve_ivp_sim_s_per_wall_s": ivp_rtf, "speedup_over_solve_ivp": rtf / ivp_rtf,
+                      "max_te_difference_arcsec": float(np.max(np.abs(
+                          ref.te_rad(model) - res.te_rad[: len(t_eval)])) * 206264.806)})
+        out["fidelities"][fid] = entry
+    walls = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", FIRST_STEP_SCRIPT], check=True, capture_output=True)
+        walls.append(time.perf_counter() - t0)
+    out["process_start_to_first_step_s"] = min(walls)
+    out["targets"] = {"torsional_sim_s_per_wall_s": 100.0, "bending_torsional_sim_s_per_wall_s": 30.0,
+                      "speedup_over_solve_ivp": 500.0, "process_start_to_first_step_s": 1.5}
+    return out
+
+
+def format_core(r: dict) -> str:
+    lines = [f"rv-rig bench core: {r['preset']} at {r['input_rpm']:g} rpm, {r['load_nm']:g} Nm (one core)"]
+    for fid, e in r["fidelities"].items():
+        lines.append(f"  {fid:18s} kernel {e['sim_s_per_wall_s']:7.2f} x real time (h = {e['h_s'] * 1e6:.1f} us, "
+                     f"{e['iterations_per_step']:.2f} iterations/step); solve_ivp LSODA rtol 1e-6 "
+                     f"{e['solve_ivp_sim_s_per_wall_s']:.3f} x; speedup {e['speedup_over_solve_ivp']:.1f} x; "
+                     f"TE difference {e['max_te_difference_arcsec']:.4f} arcsec")
+    lines.append(f"  process start to first step (warm cache): {r['process_start_to_first_step_s']:.2f} s")
+    t = r["targets"]
+    lines.append(f"  targets: torsional >= {t['torsional_sim_s_per_wall_s']:g} x, bending-torsional >= "
+                 f"{t['bending_torsional_sim_s_per_wall_s']:g} x, speedup >= {t['speedup_over_solve_ivp']:g} x, "
+                 f"start <= {t['process_start_to_first_step_s']:g} s")
+    return "\n".join(lines)

@@ -1,0 +1,190 @@
+"""The `rv-rig` command line. Every subcommand prints a human-readable report, or JSON with --json."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
+    print(json.dumps(data, indent=2, default=float) if args.json else text)
+
+
+def cmd_presets(args: argparse.Namespace) -> int:
+    from rv_sim_node.kinematics import reduction_ratio
+    from rv_sim_node.params import list_presets, load_reducer
+
+    rows = []
+    for name in list_presets():
+        r = load_reducer(name)
+        rows.append({"name": name, "type": r.second_stage.type, "ratio": reduction_ratio(r),
+                     "rated_torque_nm": r.rated.torque_nm, "cranks": r.first_stage.n_planets,
+                     "description": r.description, "source": r.source, "assumed": r.assumed})
+    text = "\n".join(f"{x['name']:14s} {x['type']:32s} i = {x['ratio']:<7.4g} {x['rated_torque_nm']:6g} Nm  "
+                     f"{x['description']}" for x in rows)
+    _emit(args, {"presets": rows}, text)
+    return 0
+
+
+def cmd_kinematics(args: argparse.Namespace) -> int:
+    from rv_sim_node.kinematics import characteristic_frequencies
+    from rv_sim_node.params import load_reducer
+
+    cf = characteristic_frequencies(load_reducer(args.preset), args.input_rpm)
+    hz, orders = cf.frequencies_hz(), cf.orders()
+    lines = [f"{args.preset}: i = 1 + (z_planet/z_sun) * z_pin/(z_pin - z_cycloid) = {cf.ratio:.6g}, "
+             f"input {args.input_rpm:g} rpm", f"{'':22s}{'Hz':>12s}{'orders of output':>20s}"]
+    lines += [f"{k.removesuffix('_hz'):22s}{hz[k]:12.6g}{orders[k]:20.6g}" for k in hz]
+    _emit(args, {"preset": args.preset, "input_rpm": args.input_rpm, "ratio": cf.ratio, "frequencies_hz": hz,
+                 "orders": orders}, "\n".join(lines))
+    return 0
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    from rv_sim_node.dynamics import build_model
+    from rv_sim_node.dynamics.modal import modal_analysis
+    from rv_sim_node.params import load_reducer
+
+    res = modal_analysis(build_model(load_reducer(args.preset), args.fidelity), args.load_nm)
+    lines = [f"{args.preset} ({res.fidelity}) at {res.load_nm:g} Nm, mean mesh stiffness; "
+             f"{res.rigid_modes} rigid-body mode(s) left out"]
+    for i, m in enumerate(res.modes[: args.count]):
+        kin = ", ".join(f"{k} {v:.0%}" for k, v in sorted(m.kinetic_share.items(), key=lambda x: -x[1])[:3])
+        strain = ", ".join(f"{k} {v:.0%}" for k, v in sorted(m.strain_share.items(), key=lambda x: -x[1])[:3])
+        lines.append(f"{i + 1:3d} {m.frequency_hz:10.1f} Hz  kinetic: {kin}  |  strain: {strain}")
+    data = {"preset": args.preset, "fidelity": res.fidelity, "load_nm": res.load_nm, "rigid_modes": res.rigid_modes,
+            "modes": [m.__dict__ for m in res.modes[: args.count]]}
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from rv_msgs_py.units import RAD_PER_ARCMIN, RAD_PER_ARCSEC
+    from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
+    from rv_sim_node.params import load_reducer
+
+    red = load_reducer(args.preset)
+    load = red.rated.torque_nm if args.load_nm is None else args.load_nm
+    model = build_model(red, args.fidelity)
+    case = SteadyCase(args.input_rpm, load, args.duration, args.output_rate)
+
+    def progress(t: float, wall: float) -> None:
+        if not args.quiet:
+            print(f"\r  simulated {t:8.3f} / {args.duration:g} s  ({t / wall if wall else 0:.2f} x real time)",
+                  end="", file=sys.stderr, flush=True)
+
+    res = Simulator(model, resolve_hz=args.resolve_hz).run_steady(case, progress=progress)
+    if not args.quiet:
+        print(file=sys.stderr)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    res.to_npz(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load})
+    k = res.dynamic_stiffness_nm_per_rad * RAD_PER_ARCMIN
+    summary = {"out": str(out), "preset": args.preset, "fidelity": model.fidelity.value, "samples": len(res.t_s),
+               "step_s": res.plan.h_s, "realtime_factor": res.stats["realtime_factor"],
+               "unconverged_steps": res.stats["unconverged_steps"],
+               "mean_twist_arcmin": float(np.mean(res.twist_rad) / RAD_PER_ARCMIN),
+               "te_peak_to_peak_arcsec": float(np.ptp(res.te_rad) / RAD_PER_ARCSEC),
+               "dynamic_stiffness_mean_nm_per_arcmin": float(np.nanmean(k)),
+               "dynamic_stiffness_pp_nm_per_arcmin": float(np.nanmax(k) - np.nanmin(k)),
+               "output_torque_mean_nm": float(np.mean(res.torque_out_nm)),
+               "input_torque_mean_nm": float(np.mean(res.torque_in_nm))}
+    text = "\n".join([f"wrote {out} ({len(res.t_s)} samples at {args.output_rate:g} Hz, step {res.plan.h_s * 1e6:.2f} us,"
+                      f" {res.stats['realtime_factor']:.2f} x real time)"] +
+                     [f"  {k_}: {v:.6g}" if isinstance(v, float) else f"  {k_}: {v}" for k_, v in summary.items()
+                      if k_ not in ("out",)])
+    _emit(args, summary, text)
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from rv_rig.bench import bench_core, format_core
+
+    if args.what != "core":
+        print(f"rv-rig bench: unknown benchmark {args.what!r} (available: core)", file=sys.stderr)
+        return 2
+    res = bench_core()
+    _emit(args, res, format_core(res))
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from rv_rig import validate
+
+    def progress(msg: str) -> None:
+        if not args.json:
+            print("  " + msg, file=sys.stderr)
+
+    data = validate.run_all(progress)
+    lines = [data["seed002_table4"]["study"]]
+    lines += [f"  {r['component']:22s} model {r['model_hz']:8.4g} Hz  paper {r['paper_hz']:8.4g} Hz  "
+              f"{'exact' if r['match'] else 'DIFFERENT'}" for r in data["seed002_table4"]["rows"]]
+    s1 = data["seed001_table2"]
+    lines += ["", s1["study"]] + [f"  mode {r['mode']}: model {r['model_hz']:9.1f} Hz   paper {r['paper_hz']:7d} Hz"
+                                  for r in s1["rows"]] + ["  " + s1["note"]]
+    s0 = data["seed000_sweeps"]
+    lines += ["", s0["study"]]
+    for sw in s0["sweeps"]:
+        lines.append(f"  {sw['error']}: p-p model " + " ".join(f"{x:.4f}" for x in sw["model_pp_nm_per_arcmin"]) +
+                     "  paper " + " ".join(f"{x:.2f}" for x in sw["paper_pp_nm_per_arcmin"]))
+        lines.append(f"  {'':{len(sw['error'])}s}  mean model " + " ".join(f"{x:.2f}" for x in sw["model_mean_nm_per_arcmin"])
+                     + "  paper " + " ".join(f"{x:.2f}" for x in sw["paper_mean_nm_per_arcmin"]))
+        lines.append(f"  {'':{len(sw['error'])}s}  p-p slope model {sw['model_pp_slope']:+.4g} {sw['slope_unit']}, paper "
+                     f"{sw['paper_pp_slope_from_its_table']:+.4g} from its table ({sw['paper_pp_slope_printed']})")
+    lines.append("  " + s0["note"])
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rv-rig", description="Virtual test rig for RV precision reducers.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def add(name: str, fn, help_: str) -> argparse.ArgumentParser:
+        sp = sub.add_parser(name, help=help_, description=help_)
+        sp.add_argument("--json", action="store_true", help="print JSON instead of a report")
+        sp.set_defaults(fn=fn)
+        return sp
+
+    add("presets", cmd_presets, "list the shipped reducer presets")
+    sp = add("kinematics", cmd_kinematics, "exact ratio and characteristic frequencies of a preset")
+    sp.add_argument("preset", help="preset name or YAML file")
+    sp.add_argument("--input-rpm", type=float, default=1215.0, help="input speed, rpm (default 1215)")
+    sp = add("modes", cmd_modes, "natural frequencies, mode shapes and energy shares at mean mesh stiffness")
+    sp.add_argument("preset")
+    sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
+    sp.add_argument("--load-nm", type=float, default=None, help="static load for the contact state (default rated)")
+    sp.add_argument("--count", type=int, default=12, help="how many modes to print")
+    sp = add("simulate", cmd_simulate, "constant-speed, constant-load run; writes the time series (npz)")
+    sp.add_argument("preset")
+    sp.add_argument("--input-rpm", type=float, default=1215.0)
+    sp.add_argument("--load-nm", type=float, default=None, help="braking load at the output (default rated)")
+    sp.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
+    sp.add_argument("--output-rate", type=float, default=10000.0, help="samples per second written")
+    sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
+    sp.add_argument("--resolve-hz", type=float, default=5000.0, help="highest frequency resolved by the step")
+    sp.add_argument("--out", required=True, help="output .npz file")
+    sp.add_argument("--quiet", action="store_true", help="no progress output")
+    sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp)")
+    sp.add_argument("what", nargs="?", default="core")
+    add("validate", cmd_validate, "reproduce the seeds' studies and print model and paper side by side")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from rv_sim_node.params import ParameterError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except ParameterError as exc:
+        print(f"rv-rig: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
