@@ -114,6 +114,17 @@ class Model:
     def spring_index(self, name: str) -> int:
         return [s.name for s in self.springs].index(name)
 
+    def rigid_configuration(self, theta_in_rad: float) -> np.ndarray:
+        """Undeformed configuration after a rigid rotation of the input by theta_in at the kinematic ratio."""
+        q = self.q_nominal + self.rigid_velocity * theta_in_rad
+        if self.fidelity is Fidelity.BENDING_TORSIONAL:
+            crank = q[self.dof("crank1.theta")]
+            for k in range(self.reducer.second_stage.n_discs):
+                ix, iy = self.dof(f"disc{k + 1}.x"), self.dof(f"disc{k + 1}.y")
+                r = float(np.hypot(self.q_nominal[ix], self.q_nominal[iy]))
+                q[ix], q[iy] = r * np.cos(crank + np.pi * k), r * np.sin(crank + np.pi * k)
+        return q
+
     def rigid_velocity_at(self, q: np.ndarray, omega_in_rad_s: float) -> np.ndarray:
         """q' of rigid rotation at input speed omega through configuration q (disc centres move on their orbit)."""
         v = self.rigid_velocity * omega_in_rad_s

@@ -1,0 +1,178 @@
+"""Physics invariants of the assembled model and the integrator."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from rv_msgs_py.definitions import twist_rad
+from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
+from rv_sim_node.dynamics.assembly import Model, pack
+from rv_sim_node.dynamics.elements import Spring, mesh_stiffness_series
+from rv_sim_node.dynamics.integrator import Stepper
+from rv_sim_node.dynamics.linearize import forces, static_equilibrium, tangent
+from rv_sim_node.params import list_presets, load_reducer
+
+FIDELITIES = ["torsional", "bending_torsional"]
+
+
+@pytest.mark.parametrize("name", list_presets())
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_rigid_rotation_strains_no_element(name, fidelity):
+    red = load_reducer(name)
+    red = dataclasses.replace(red, errors=dataclasses.replace(red.errors))  # nominal geometry, no errors
+    model = build_model(red, fidelity)
+    for theta in (0.0, 0.3, 2.0, 17.0):
+        q = model.rigid_configuration(theta)
+        v = model.rigid_velocity_at(q, 50.0)
+        f, energy = forces(model, q, v)
+        assert np.max(np.abs(f)) < 1e-6, (theta, dict(zip(model.dof_names, f)))
+        assert abs(energy) < 1e-12
+
+
+def test_mesh_stiffness_series_mean_and_extremes():
+    k0, h = mesh_stiffness_series(1e8, 2e8, 1.6, 200)
+    assert k0 == pytest.approx(2e8 * 0.6 + 1e8 * 0.4)  # double-pair share eps - 1
+    phi = np.linspace(-math.pi, math.pi, 2001)
+    k = k0 + sum(h[n] * np.cos((n + 1) * phi) for n in range(len(h)))
+    assert np.mean(k[:-1]) == pytest.approx(k0, rel=1e-9)
+    assert k[1000] == pytest.approx(2e8, rel=0.02) and k[0] == pytest.approx(1e8, rel=0.02)
+
+
+def _chain_model(seed002, inertias, stiffnesses):
+    """Hand-solvable assembly: ground -k1- J1 -k2- J2 (-k3- J3)."""
+    names = [f"b{i}.theta" for i in range(len(inertias))]
+    springs = [Spring("ground", 0, 0, 1.0, 0.0, stiffnesses[0])]
+    springs += [Spring(f"k{i}", i - 1, i, 1.0, -1.0, stiffnesses[i]) for i in range(1, len(inertias))]
+    m = Model(seed002, build_model(seed002).fidelity, 1.0, names, np.array(inertias, float), np.zeros(len(names)),
+              springs, [], [], [], [], np.zeros(len(names)))
+    m.tables = pack(m)
+    return m
+
+
+def test_eigenfrequencies_two_dof_closed_form(seed002):
+    j, k = 2e-3, 5e4
+    m = _chain_model(seed002, [j, j], [k, k])
+    kk, _ = tangent(m, np.zeros(2))
+    w2 = scipy.linalg.eigh(kk, np.diag(m.mass), eigvals_only=True)
+    assert w2 == pytest.approx([(3 - math.sqrt(5)) / 2 * k / j, (3 + math.sqrt(5)) / 2 * k / j], rel=1e-7)
+
+
+def test_eigenfrequencies_three_dof_closed_form(seed002):
+    # equal J and k, fixed-free chain: w_n = 2 sqrt(k/J) sin((2n-1) pi / (2(2N+1)))
+    j, k = 1e-3, 2e5
+    m = _chain_model(seed002, [j, j, j], [k, k, k])
+    kk, _ = tangent(m, np.zeros(3))
+    w = np.sqrt(scipy.linalg.eigh(kk, np.diag(m.mass), eigvals_only=True))
+    expected = [2 * math.sqrt(k / j) * math.sin((2 * n - 1) * math.pi / 14) for n in (1, 2, 3)]
+    assert w == pytest.approx(expected, rel=1e-7)
+
+
+@pytest.mark.parametrize("fidelity", FIDELITIES)
+def test_static_twist_equals_load_over_assembled_stiffness(seed002, fidelity):
+    model = build_model(seed002, fidelity)
+    held = [model.drive] + model.held
+    free = [i for i in range(model.n) if i not in held]
+    load = seed002.rated.torque_nm
+    ext = np.zeros(model.n)
+    ext[model.load] = -load
+    q = static_equilibrium(model, ext, held, q_start=model.q_nominal)
+    kk, _ = tangent(model, q)
+    dq = np.linalg.solve(kk[np.ix_(free, free)], ext[free])
+    q_lin = model.q_nominal.copy()
+    q_lin[free] += dq
+    tw = twist_rad(q[model.sun], q[model.carrier], model.ratio)
+    tw_lin = twist_rad(q_lin[model.sun], q_lin[model.carrier], model.ratio)
+    # zero clearances: every contact force is homogeneous of degree one in the deformation, so the secant equals the
+    # tangent stiffness up to the geometric nonlinearity (lever arms move with the deformation, ~deformation/lever)
+    assert tw == pytest.approx(tw_lin, rel=1e-4)
+    assert tw > 0
+
+
+def _undamped(red):
+    fs = dataclasses.replace(red.first_stage, mesh_damping_ratio=0.0, mesh_stiffness_harmonics=0)
+    s2 = dataclasses.replace(red.second_stage, contact_damping_ratio=0.0)
+    cr = dataclasses.replace(red.cranks, crank_bearing_damping_ratio=0.0, support_bearing_damping_ratio=0.0,
+                             torsion_damping_ratio=0.0)
+    rig = dataclasses.replace(red.rig, coupling_damping_ratio=0.0)
+    ca = dataclasses.replace(red.carrier, main_bearing_damping_ratio=0.0)
+    ho = dataclasses.replace(red.housing, mount_damping_ratio=0.0)
+    return dataclasses.replace(red, first_stage=fs, second_stage=s2, cranks=cr, rig=rig, carrier=ca, housing=ho)
+
+
+def test_energy_conserved_without_damping(seed002):
+    """Zero damping, constant mesh stiffness, a constant (conservative) load: 1e5 steps keep the energy."""
+    model = build_model(_undamped(seed002))
+    held = [model.drive] + model.held
+    ext = np.zeros(model.n)
+    ext[model.load] = -seed002.rated.torque_nm
+    q0 = static_equilibrium(model, ext, held, q_start=model.q_nominal)
+    q0[model.load] -= 2e-5  # pluck the output: 10 % more twist, pins stay engaged
+    v0 = np.zeros(model.n)
+    h = 2e-5
+    st = Stepper(model, h, q0, v0, held, tol_q=1e-15, max_iter=60)
+    st.set_initial_acceleration(ext)
+
+    def energy(q, v):
+        return 0.5 * np.sum(model.mass * v * v) + forces(model, q, v)[1] - ext @ q
+
+    e0 = energy(st.q, st.v)
+    still = (lambda t: (np.tile(q0[st.held], (len(t), 1)), np.zeros((len(t), len(st.held))),
+                        np.zeros((len(t), len(st.held)))))
+    ext_fn = lambda t: np.tile(ext, (len(t), 1))  # noqa: E731
+    es = []
+    for _ in range(10):
+        st.advance(10000, still, ext_fn, record_every=10000)
+        es.append(energy(st.q, st.v))
+    strain = forces(model, q0, v0)[1]
+    assert st.step_count == 100000
+    assert np.max(np.abs(np.array(es) - e0)) / strain < 1e-6
+
+
+def test_deterministic_bit_identical(seed002):
+    model = build_model(seed002)
+    a = Simulator(model).run_steady(SteadyCase(1215, 412, 0.01))
+    b = Simulator(model).run_steady(SteadyCase(1215, 412, 0.01))
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
+
+
+def test_steady_run_torque_balance_and_stiffness(seed002):
+    res = Simulator(build_model(seed002)).run_steady(SteadyCase(1215, 412, 0.05))
+    assert res.stats["unconverged_steps"] == 0
+    assert np.mean(res.torque_out_nm) == pytest.approx(412, rel=1e-3)
+    assert np.mean(res.torque_in_nm) == pytest.approx(412 / 81, rel=2e-3)  # lossless model: T_in = T_out / i
+    assert np.mean(res.housing_torque_nm) == pytest.approx(412 - 412 / 81, rel=2e-3)
+    k = res.dynamic_stiffness_nm_per_rad
+    assert np.allclose(k, res.torque_out_nm / res.twist_rad)
+
+
+def test_kernel_matches_solve_ivp(seed002):
+    from rv_sim_node.dynamics.reference import solve_steady_reference
+
+    model = build_model(seed002)
+    case = SteadyCase(1215, 412, 0.05)
+    res = Simulator(model).run_steady(case)
+    ref = solve_steady_reference(model, case, res.t_s, rtol=1e-9)
+    te_diff_arcsec = np.max(np.abs(ref.te_rad(model) - res.te_rad)) * 206264.806
+    tw_diff_arcsec = np.max(np.abs(ref.twist_rad(model) - res.twist_rad)) * 206264.806
+    assert te_diff_arcsec < 0.05 and tw_diff_arcsec < 0.05
+
+
+def test_modes_positive_sorted_and_energy_shares(seed002):
+    from rv_sim_node.dynamics.modal import modal_analysis
+
+    res = modal_analysis(build_model(seed002))
+    f = res.frequencies_hz()
+    assert res.rigid_modes == 1 and all(x > 0 for x in f) and f == sorted(f)
+    for m in res.modes:
+        assert sum(m.kinetic_share.values()) == pytest.approx(1.0)
+        assert sum(m.strain_share.values()) == pytest.approx(1.0)
+
+
+def test_rv40e_class_static_rigidity_calibrated():
+    from rv_sim_node.statics import static_figures
+
+    fig = static_figures(load_reducer("rv40e_class"))
+    assert 100.0 <= fig.torsional_rigidity_nm_per_arcmin <= 130.0

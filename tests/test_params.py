@@ -1,0 +1,102 @@
+"""Each kind of invalid parameter file gives its own clear error naming the field, the value and the reason."""
+
+import copy
+
+import pytest
+import yaml
+
+from rv_sim_node.params import ParameterError, load_reducer, preset_path
+from rv_sim_node.params.reducer import reducer_from_dict
+
+
+@pytest.fixture
+def base():
+    return yaml.safe_load(preset_path("seed002_rv").read_text())
+
+
+def problems(data):
+    with pytest.raises(ParameterError) as exc:
+        reducer_from_dict(data, "test.yaml")
+    return exc.value.problems, str(exc.value)
+
+
+def test_presets_load():
+    for name in ("seed002_rv", "seed000_prvt", "rv320e", "rv40e_class"):
+        red = load_reducer(name)
+        assert red.source and red.assumed
+
+
+def test_unit_suffix_converted(base):
+    red = reducer_from_dict(base)
+    assert red.second_stage.eccentricity_m == pytest.approx(1.3e-3)
+    assert red.first_stage.pressure_angle_rad == pytest.approx(0.3490658504)
+
+
+def test_tooth_difference_must_be_one(base):
+    base["second_stage"]["z_pin"] = 41
+    probs, text = problems(base)
+    assert any(p.field == "second_stage.z_pin" and "must be 1" in p.reason for p in probs)
+    assert "41" in text
+
+
+def test_negative_stiffness(base):
+    base["cranks"]["crank_bearing_stiffness_n_m"] = -5.0
+    probs, text = problems(base)
+    assert [p.field for p in probs] == ["cranks.crank_bearing_stiffness_n_m"]
+    assert "out of range" in probs[0].reason and "-5" in text
+
+
+def test_ratio_disagrees(base):
+    base["rated"]["ratio"] = 120
+    probs, _ = problems(base)
+    assert probs[0].field == "rated.ratio" and "81" in probs[0].reason
+
+
+def test_unknown_and_missing_fields_reported_together(base):
+    d = copy.deepcopy(base)
+    d["first_stage"]["z_sunn"] = 16
+    del d["first_stage"]["z_sun"]
+    d["housing"]["mass_kg"] = "heavy"
+    probs, _ = problems(d)
+    fields = {p.field for p in probs}
+    assert {"first_stage.z_sunn", "first_stage.z_sun", "housing.mass_kg"} <= fields
+
+
+def test_bad_stage_type_and_planets(base):
+    base["second_stage"]["type"] = "harmonic"
+    base["first_stage"]["n_planets"] = 4
+    probs, _ = problems(base)
+    fields = {p.field for p in probs}
+    assert "second_stage.type" in fields and "first_stage.n_planets" in fields
+
+
+def test_malformed_yaml(tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text("first_stage: [1, 2\n")
+    with pytest.raises(ParameterError) as exc:
+        load_reducer(f)
+    assert "not valid YAML" in str(exc.value) and "line" in str(exc.value)
+
+
+def test_top_level_not_mapping(tmp_path):
+    f = tmp_path / "list.yaml"
+    f.write_text("- 1\n- 2\n")
+    with pytest.raises(ParameterError, match="top level must be a mapping"):
+        load_reducer(f)
+
+
+def test_unknown_preset():
+    with pytest.raises(ParameterError, match="unknown preset"):
+        load_reducer("rv9000")
+
+
+def test_nan_rejected(base):
+    base["carrier"]["mass_kg"] = float("nan")
+    probs, _ = problems(base)
+    assert probs[0].field == "carrier.mass_kg" and "finite" in probs[0].reason
+
+
+def test_shortening_coefficient(base):
+    base["second_stage"]["eccentricity_mm"] = 1.7  # K1 = 1.7 * 40 / 64 > 1
+    probs, _ = problems(base)
+    assert any("shortening coefficient" in p.reason for p in probs)
