@@ -64,10 +64,16 @@ class Tables:
     ring_f: np.ndarray
     ring_pins: np.ndarray
     ring_cs: np.ndarray
+    angle_dofs: np.ndarray
+
+    @property
+    def n_rank(self) -> int:
+        """Number of meshes (the kernel's rank elements)."""
+        return self.mesh_i.shape[0] + self.ring_i.shape[0]
 
     def as_tuple(self) -> tuple:
         return (self.spr_i, self.spr_f, self.pt_t, self.pt_n, self.pt_dof, self.pt_rf, self.brg_i, self.brg_f,
-                self.mesh_i, self.mesh_f, self.ring_i, self.ring_f, self.ring_pins, self.ring_cs)
+                self.mesh_i, self.mesh_f, self.ring_i, self.ring_f, self.ring_pins, self.ring_cs, self.angle_dofs)
 
 
 @dataclass
@@ -338,7 +344,7 @@ def _pack_points(points: list[Point]) -> tuple[np.ndarray, ...]:
     pt_t = np.full((n, 2), NO_DOF, dtype=np.int64)
     pt_n = np.zeros(n, dtype=np.int64)
     pt_dof = np.full((n, MAX_OFFSETS), NO_DOF, dtype=np.int64)
-    pt_rf = np.zeros((n, MAX_OFFSETS, 2))
+    pt_rf = np.zeros((n, MAX_OFFSETS, 4))
     for p_i, p in enumerate(points):
         if len(p.offsets) > MAX_OFFSETS:
             raise ValueError(f"point with {len(p.offsets)} offsets; at most {MAX_OFFSETS}")
@@ -346,7 +352,7 @@ def _pack_points(points: list[Point]) -> tuple[np.ndarray, ...]:
         pt_n[p_i] = len(p.offsets)
         for o_i, (dof, r, phi) in enumerate(p.offsets):
             pt_dof[p_i, o_i] = dof
-            pt_rf[p_i, o_i] = (r, phi)
+            pt_rf[p_i, o_i] = (r, phi, math.cos(phi), math.sin(phi))
     return pt_t, pt_n, pt_dof, pt_rf
 
 
@@ -372,13 +378,15 @@ def pack(model: Model) -> Tables:
         brg_f[n] = (b.k_n_m, b.c_ns_m, b.clearance_m)
     nh_mesh = max([len(m.harmonics) for m in model.meshes] + [0])
     mesh_i = np.zeros((max(len(model.meshes), 1), 5), dtype=np.int64)
-    mesh_f = np.zeros((max(len(model.meshes), 1), 12 + nh_mesh))
+    mesh_f = np.zeros((max(len(model.meshes), 1), 16 + nh_mesh))
     for n, m in enumerate(model.meshes):
         mesh_i[n] = (m.sun, m.planet, m.carrier, pid(m.sun_point), pid(m.planet_point))
         mesh_f[n, :12] = (m.r_base_sun_m, m.r_base_planet_m, m.loa_angle_rad, m.loa_angle_reverse_rad, m.z_mesh,
                           m.mesh_phase_rad, m.k_mean_n_m, m.c_ns_m, m.backlash_m, m.static_te_m, m.error_m,
                           len(m.harmonics))
-        mesh_f[n, 12:12 + len(m.harmonics)] = m.harmonics
+        mesh_f[n, 12:16] = (math.cos(m.loa_angle_rad), math.sin(m.loa_angle_rad), math.cos(m.loa_angle_reverse_rad),
+                            math.sin(m.loa_angle_reverse_rad))
+        mesh_f[n, 16:16 + len(m.harmonics)] = m.harmonics
     nh_ring = max([len(r.harmonics) for r in model.rings] + [0])
     ring_i = np.zeros((max(len(model.rings), 1), 6), dtype=np.int64)
     ring_f = np.zeros((max(len(model.rings), 1), 20 + nh_ring))
@@ -390,7 +398,8 @@ def pack(model: Model) -> Tables:
         ring_f[n, :20] = (r.phase_rad, r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m, r.pin_radius_m,
                           r.pin_k_scale_n_m, r.pin_clearance_m, r.exponent, r.pin_damping_ratio,
                           math.sqrt(r.pin_mass_eq_kg), r.r_base_m, r.pressure_angle_rad, r.k_mean_n_m, r.c_ns_m,
-                          r.backlash_m, len(r.harmonics), CONTACT_REF_M, 0.0, 0.0)
+                          r.backlash_m, len(r.harmonics), CONTACT_REF_M,
+                          float(np.max(np.abs(r.pin_errors_m))) if len(r.pin_errors_m) else 0.0, 0.0)
         ring_f[n, 20:20 + len(r.harmonics)] = r.harmonics
         if r.kind == 0:
             ring_pins[n, :len(r.pin_errors_m)] = r.pin_errors_m
@@ -398,8 +407,11 @@ def pack(model: Model) -> Tables:
             ring_cs[n, :r.z_ring, 0] = np.cos(ang)
             ring_cs[n, :r.z_ring, 1] = np.sin(ang)
     pt_t, pt_n, pt_dof, pt_rf = _pack_points(points)
+    angles = {int(d) for d in pt_dof.ravel() if d >= 0}
+    angles |= {m.carrier for m in model.meshes} | {r.housing_rot for r in model.rings if r.housing_rot >= 0}
+    angle_dofs = np.array(sorted(angles), dtype=np.int64)
     nspr = len(model.springs)
     return Tables(spr_i[:nspr] if nspr else spr_i[:0], spr_f[:nspr] if nspr else spr_f[:0], pt_t, pt_n, pt_dof,
                   pt_rf, brg_i[:len(model.bearings)], brg_f[:len(model.bearings)], mesh_i[:len(model.meshes)],
                   mesh_f[:len(model.meshes)], ring_i[:len(model.rings)], ring_f[:len(model.rings)],
-                  ring_pins[:len(model.rings)], ring_cs[:len(model.rings)])
+                  ring_pins[:len(model.rings)], ring_cs[:len(model.rings)], angle_dofs)

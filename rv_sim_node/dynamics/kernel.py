@@ -2,22 +2,28 @@
 
 Table layouts (built by assembly.pack):
 - spr_i[n] = (i, j); spr_f[n] = (a, b, k, c): delta = a q_i + b q_j.
-- points: pt_t[p] = (tx, ty) translation DOFs; pt_n[p] offsets; pt_dof[p, o]; pt_rf[p, o] = (r, phi):
-  P = (q_tx, q_ty) + sum_o r u(q_dof + phi), u(a) = (cos a, sin a).
+- points: pt_t[p] = (tx, ty) translation DOFs; pt_n[p] offsets; pt_dof[p, o];
+  pt_rf[p, o] = (r, phi, cos phi, sin phi): P = (q_tx, q_ty) + sum_o r u(q_dof + phi), u(a) = (cos a, sin a).
 - brg_i[n] = (point A, point B); brg_f[n] = (k, c, radial clearance).
 - mesh_i[n] = (sun, planet, carrier, sun point, planet point);
-  mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm, harm...).
+  mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm,
+  cos loa, sin loa, cos loa_rev, sin loa_rev, harm...).
 - ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref);
   ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta, sqrt(m_eq),
-  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, -, -, harm...); ring_pins[n, i] = radial pin error;
-  ring_cs[n, i] = (cos, sin) of pin i's angle in the housing frame.
+  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, max |pin error|, -, harm...);
+  ring_pins[n, i] = radial pin error; ring_cs[n, i] = (cos, sin) of pin i's angle in the housing frame.
+- angle_dofs: the DOFs whose cos/sin the elements need (computed once per force evaluation into trig[dof]).
 
 A DOF index of -1 means "not a DOF of this fidelity" (value 0, force discarded).
 
+The meshes (sun-planet, and the PRVT's internal mesh) are the "rank elements": their stiffness varies along the mesh
+cycle (seed 001's series), and the kernel reports each one's current stiffness (0 when out of contact) in kcur.
+
 Integrator: Newmark average acceleration (trapezoidal rule, beta = 1/4, gamma = 1/2): unconditionally stable, second
-order, no numerical damping, and it conserves energy exactly for a linear undamped system. Each step solves the
-implicit equations by a fixed-point (modified Newton) iteration with the constant matrix S = M + h/2 C0 + h^2/4 K0
-(K0, C0: the tangent at the start of the run), whose inverse is precomputed: no factorization inside the loop.
+order, no numerical damping, and energy-conserving for a linear undamped system. The implicit equations of each step
+are solved by a modified Newton iteration with S = M + h/2 C0 + h^2/4 K0 (the tangent at mean mesh stiffness, inverse
+precomputed), corrected exactly for the current stiffness of every mesh by a Sherman-Morrison-Woodbury update of
+rank = number of meshes (U: their deformation gradients). The pins' varying contact pattern is left to the iteration.
 """
 
 from __future__ import annotations
@@ -35,8 +41,16 @@ def _val(x, i):
     return x[i] if i >= 0 else 0.0
 
 
-@njit(cache=True, fastmath=False)
-def point_state(q, v, p, pt_t, pt_n, pt_dof, pt_rf):
+@njit(cache=True, inline="always")
+def fill_trig(q, trig, angle_dofs):
+    for k in range(angle_dofs.shape[0]):
+        d = angle_dofs[k]
+        trig[d, 0] = math.cos(q[d])
+        trig[d, 1] = math.sin(q[d])
+
+
+@njit(cache=True, inline="always")
+def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     """Position and velocity of body point p."""
     px = _val(q, pt_t[p, 0])
     py = _val(q, pt_t[p, 1])
@@ -45,10 +59,16 @@ def point_state(q, v, p, pt_t, pt_n, pt_dof, pt_rf):
     for o in range(pt_n[p]):
         dof = pt_dof[p, o]
         r = pt_rf[p, o, 0]
-        ang = _val(q, dof) + pt_rf[p, o, 1]
-        c = math.cos(ang)
-        s = math.sin(ang)
-        w = _val(v, dof)
+        cf = pt_rf[p, o, 2]
+        sf = pt_rf[p, o, 3]
+        if dof >= 0:
+            c = trig[dof, 0] * cf - trig[dof, 1] * sf
+            s = trig[dof, 1] * cf + trig[dof, 0] * sf
+            w = v[dof]
+        else:
+            c = cf
+            s = sf
+            w = 0.0
         px += r * c
         py += r * s
         vx -= r * s * w
@@ -56,9 +76,9 @@ def point_state(q, v, p, pt_t, pt_n, pt_dof, pt_rf):
     return px, py, vx, vy
 
 
-@njit(cache=True, fastmath=False)
-def point_force(out, q, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
-    """Add the generalized forces of force (fx, fy) acting at body point p."""
+@njit(cache=True, inline="always")
+def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
+    """Add the generalized forces of force (fx, fy) acting at body point p (the transposed point Jacobian)."""
     if pt_t[p, 0] >= 0:
         out[pt_t[p, 0]] += fx
     if pt_t[p, 1] >= 0:
@@ -67,12 +87,15 @@ def point_force(out, q, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
         dof = pt_dof[p, o]
         if dof >= 0:
             r = pt_rf[p, o, 0]
-            ang = q[dof] + pt_rf[p, o, 1]
-            out[dof] += r * (-math.sin(ang) * fx + math.cos(ang) * fy)
+            cf = pt_rf[p, o, 2]
+            sf = pt_rf[p, o, 3]
+            c = trig[dof, 0] * cf - trig[dof, 1] * sf
+            s = trig[dof, 1] * cf + trig[dof, 0] * sf
+            out[dof] += r * (-s * fx + c * fy)
 
 
-@njit(cache=True, fastmath=False)
-def _mesh_k(k_mean, harm_row, offset, nh, phi, mean_only):
+@njit(cache=True, inline="always")
+def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
     k = k_mean
     if not mean_only and nh > 0:
         # cos((n+1) phi) by the Chebyshev recurrence: one cosine call for all harmonics
@@ -80,23 +103,61 @@ def _mesh_k(k_mean, harm_row, offset, nh, phi, mean_only):
         c_prev = 1.0
         c_cur = c1
         for n in range(nh):
-            k += harm_row[offset + n] * c_cur
+            k += row[offset + n] * c_cur
             c_next = 2.0 * c1 * c_cur - c_prev
             c_prev = c_cur
             c_cur = c_next
     return k
 
 
-@njit(cache=True, fastmath=False)
-def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                    ring_i, ring_f, ring_pins, ring_cs):
+MESH_HARM = 16
+RING_HARM = 20
+
+
+@njit(cache=True, inline="always")
+def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
+    """Disc pose relative to the ring: (ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi)."""
+    drot = ring_i[n, 1]
+    hrot = ring_i[n, 3]
+    phase = ring_f[n, 0]
+    zd = ring_f[n, 2]
+    dz = ring_f[n, 3] - zd
+    ddx, ddy, dvx, dvy = point_state(q, v, trig, ring_i[n, 2], pt_t, pt_n, pt_dof, pt_rf)
+    hx, hy, hvx, hvy = point_state(q, v, trig, ring_i[n, 4], pt_t, pt_n, pt_dof, pt_rf)
+    dx = ddx - hx
+    dy = ddy - hy
+    rvx = dvx - hvx
+    rvy = dvy - hvy
+    rho = math.sqrt(dx * dx + dy * dy)
+    ux = dx / rho
+    uy = dy / rho
+    ref = _val(q, ring_i[n, 5]) + phase
+    wrap = math.atan2(dy, dx) - ref
+    wrap -= TWO_PI * math.floor((wrap + math.pi) / TWO_PI)
+    psi = ref + wrap
+    psi_d = (dx * rvy - dy * rvx) / (rho * rho)
+    rho_d = (dx * rvx + dy * rvy) / rho
+    th = _val(q, hrot)
+    th_d = _val(v, hrot)
+    gr = dz / zd
+    eps = (q[drot] - th) + gr * (psi - phase - th)
+    eps_d = (v[drot] - th_d) + gr * (psi_d - th_d)
+    gpx = -uy / rho * gr
+    gpy = ux / rho * gr
+    return ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi
+
+
+@njit(cache=True)
+def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                    mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
 
-    mean_only: mesh stiffness at its mean and no static-TE excitation (for modal analysis and static solutions).
+    kcur[m]: current stiffness of mesh m (sun-planet meshes, then the PRVT internal meshes), 0 out of contact.
+    mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
     """
+    fill_trig(q, trig, angle_dofs)
     out[:] = 0.0
     energy = 0.0
-    # scalar springs
     for n in range(spr_i.shape[0]):
         i = spr_i[n, 0]
         j = spr_i[n, 1]
@@ -108,12 +169,11 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
         out[i] -= a * f
         out[j] -= b * f
         energy += 0.5 * spr_f[n, 2] * d * d
-    # 2-D bearings
     for n in range(brg_i.shape[0]):
         pa = brg_i[n, 0]
         pb = brg_i[n, 1]
-        ax, ay, avx, avy = point_state(q, v, pa, pt_t, pt_n, pt_dof, pt_rf)
-        bx, by, bvx, bvy = point_state(q, v, pb, pt_t, pt_n, pt_dof, pt_rf)
+        ax, ay, avx, avy = point_state(q, v, trig, pa, pt_t, pt_n, pt_dof, pt_rf)
+        bx, by, bvx, bvy = point_state(q, v, trig, pb, pt_t, pt_n, pt_dof, pt_rf)
         dx = ax - bx
         dy = ay - by
         k = brg_f[n, 0]
@@ -128,15 +188,13 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
             if dist <= clr:
                 continue
             pen = dist - clr
-            ex = dx / dist
-            ey = dy / dist
-            fx = k * pen * ex + c * (avx - bvx)
-            fy = k * pen * ey + c * (avy - bvy)
+            fx = k * pen * dx / dist + c * (avx - bvx)
+            fy = k * pen * dy / dist + c * (avy - bvy)
             energy += 0.5 * k * pen * pen
-        point_force(out, q, pa, -fx, -fy, pt_t, pt_n, pt_dof, pt_rf)
-        point_force(out, q, pb, fx, fy, pt_t, pt_n, pt_dof, pt_rf)
-    # external involute meshes (sun-planet)
-    for n in range(mesh_i.shape[0]):
+        point_force(out, trig, pa, -fx, -fy, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(out, trig, pb, fx, fy, pt_t, pt_n, pt_dof, pt_rf)
+    nm = mesh_i.shape[0]
+    for n in range(nm):
         s = mesh_i[n, 0]
         p = mesh_i[n, 1]
         cc = mesh_i[n, 2]
@@ -144,34 +202,39 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
         rbp = mesh_f[n, 1]
         tc = q[cc]
         phi = mesh_f[n, 4] * (q[s] - tc) + mesh_f[n, 5]
-        k = _mesh_k(mesh_f[n, 6], mesh_f[n], 12, int(mesh_f[n, 11]), phi, mean_only)
+        k = _mesh_k(mesh_f[n, 6], mesh_f[n], MESH_HARM, int(mesh_f[n, 11]), phi, mean_only)
         c = mesh_f[n, 7]
         half_b = 0.5 * mesh_f[n, 8]
         exc = mesh_f[n, 10]
-        if not mean_only:
+        if not mean_only and mesh_f[n, 9] != 0.0:
             exc += mesh_f[n, 9] * math.sin(phi)
         dr = rbs * (q[s] - tc) + rbp * (q[p] - tc) - exc
         dr_d = rbs * (v[s] - v[cc]) + rbp * (v[p] - v[cc])
-        sx, sy, svx, svy = point_state(q, v, mesh_i[n, 3], pt_t, pt_n, pt_dof, pt_rf)
-        plx, ply, plvx, plvy = point_state(q, v, mesh_i[n, 4], pt_t, pt_n, pt_dof, pt_rf)
-        nx = math.cos(tc + mesh_f[n, 2])
-        ny = math.sin(tc + mesh_f[n, 2])
-        mx = math.cos(tc + mesh_f[n, 3])
-        my = math.sin(tc + mesh_f[n, 3])
+        sx, sy, svx, svy = point_state(q, v, trig, mesh_i[n, 3], pt_t, pt_n, pt_dof, pt_rf)
+        plx, ply, plvx, plvy = point_state(q, v, trig, mesh_i[n, 4], pt_t, pt_n, pt_dof, pt_rf)
+        ct = trig[cc, 0]
+        st = trig[cc, 1]
+        nx = ct * mesh_f[n, 12] - st * mesh_f[n, 13]
+        ny = st * mesh_f[n, 12] + ct * mesh_f[n, 13]
+        mx = ct * mesh_f[n, 14] - st * mesh_f[n, 15]
+        my = st * mesh_f[n, 14] + ct * mesh_f[n, 15]
         relx = sx - plx
         rely = sy - ply
         relvx = svx - plvx
         relvy = svy - plvy
         fpos = 0.0
         fneg = 0.0
+        kcur[n] = 0.0
         dpos = dr + nx * relx + ny * rely - half_b
         if dpos > 0.0:
+            kcur[n] = k
             fpos = k * dpos + c * (dr_d + nx * relvx + ny * relvy)
             if fpos < 0.0:
                 fpos = 0.0
             energy += 0.5 * k * dpos * dpos
         dneg = -dr + mx * relx + my * rely - half_b
         if dneg > 0.0:
+            kcur[n] = k
             fneg = k * dneg + c * (-dr_d + mx * relvx + my * relvy)
             if fneg < 0.0:
                 fneg = 0.0
@@ -182,78 +245,55 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
         out[cc] += fr * (rbs + rbp)
         gx = fpos * nx + fneg * mx
         gy = fpos * ny + fneg * my
-        point_force(out, q, mesh_i[n, 3], -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
-        point_force(out, q, mesh_i[n, 4], gx, gy, pt_t, pt_n, pt_dof, pt_rf)
-    # discs in the housing ring
+        point_force(out, trig, mesh_i[n, 3], -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(out, trig, mesh_i[n, 4], gx, gy, pt_t, pt_n, pt_dof, pt_rf)
     for n in range(ring_i.shape[0]):
         kind = ring_i[n, 0]
         drot = ring_i[n, 1]
-        dpt = ring_i[n, 2]
         hrot = ring_i[n, 3]
-        hpt = ring_i[n, 4]
-        phase = ring_f[n, 0]
         e = ring_f[n, 1]
         zd = ring_f[n, 2]
         zr = ring_f[n, 3]
-        dz = zr - zd
-        ddx, ddy, dvx, dvy = point_state(q, v, dpt, pt_t, pt_n, pt_dof, pt_rf)
-        hx, hy, hvx, hvy = point_state(q, v, hpt, pt_t, pt_n, pt_dof, pt_rf)
-        dx = ddx - hx
-        dy = ddy - hy
-        rvx = dvx - hvx
-        rvy = dvy - hvy
-        rho = math.sqrt(dx * dx + dy * dy)
-        ux = dx / rho
-        uy = dy / rho
-        ref = _val(q, ring_i[n, 5]) + phase
-        wrap = math.atan2(dy, dx) - ref
-        wrap -= TWO_PI * math.floor((wrap + math.pi) / TWO_PI)
-        psi = ref + wrap
-        psi_d = (dx * rvy - dy * rvx) / (rho * rho)
-        rho_d = (dx * rvx + dy * rvy) / rho
-        th = _val(q, hrot)
-        th_d = _val(v, hrot)
-        gr = dz / zd
-        eps = (q[drot] - th) + gr * (psi - phase - th)
-        eps_d = (v[drot] - th_d) + gr * (psi_d - th_d)
-        # gradients of eps w.r.t. the disc centre (through psi): gr * u_perp / rho
-        gpx = -uy / rho * gr
-        gpy = ux / rho * gr
+        ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi = _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n,
+                                                                       pt_dof, pt_rf)
         gx = 0.0
         gy = 0.0
-        tq = 0.0  # sum F * d(delta)/d(eps)
+        tq = 0.0
         if kind == 0:
             rp = ring_f[n, 4]
-            kscale = ring_f[n, 6]
+            kp = ring_f[n, 6]
             clr = ring_f[n, 7]
             expo = ring_f[n, 8]
-            zeta = ring_f[n, 9]
-            sqm = ring_f[n, 10]
+            cpin = 2.0 * ring_f[n, 9] * math.sqrt(kp) * ring_f[n, 10]
             dref = ring_f[n, 17]
-            rpitch = e * zr / dz
+            slack = abs(rho - e) + ring_f[n, 18] - clr  # bound on the non-lever part of every pin's deflection
+            rpitch = e * zr / (zr - zd)
             px = rpitch * ux
             py = rpitch * uy
             arm = rpitch - rho
-            nz = int(zr)
-            cth = math.cos(th)
-            sth = math.sin(th)
-            for i in range(nz):
+            if hrot >= 0:
+                cth = trig[hrot, 0]
+                sth = trig[hrot, 1]
+            else:
+                cth = 1.0
+                sth = 0.0
+            for i in range(int(zr)):
                 cb = cth * ring_cs[n, i, 0] - sth * ring_cs[n, i, 1]
                 sb = sth * ring_cs[n, i, 0] + cth * ring_cs[n, i, 1]
+                # lever arm sign = sign(u x C): a pin on the unloaded side cannot be compressed beyond `slack`
+                if (ux * sb - uy * cb) * eps <= 0.0 and slack <= 0.0:
+                    continue
                 perr = ring_pins[n, i]
-                cx = (rp + perr) * cb
-                cy = (rp + perr) * sb
-                wx = cx - px
-                wy = cy - py
-                wl = math.sqrt(wx * wx + wy * wy)
-                nx = wx / wl
-                ny = wy / wl
+                wx = (rp + perr) * cb - px
+                wy = (rp + perr) * sb - py
+                inv_wl = 1.0 / math.sqrt(wx * wx + wy * wy)
+                nx = wx * inv_wl
+                ny = wy * inv_wl
                 lever = arm * (ux * ny - uy * nx)
                 un = ux * nx + uy * ny
                 dlt = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
                 if dlt <= 0.0:
                     continue
-                kp = kscale
                 if expo == 1.0:
                     fel = kp * dlt
                     energy += 0.5 * kp * dlt * dlt
@@ -261,7 +301,7 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
                     kk = kp * dref ** (1.0 - expo)
                     fel = kk * dlt ** expo
                     energy += kk * dlt ** (expo + 1.0) / (expo + 1.0)
-                f = fel + 2.0 * zeta * math.sqrt(kp) * sqm * (rho_d * un + lever * eps_d)
+                f = fel + cpin * (rho_d * un + lever * eps_d)
                 if f <= 0.0:
                     continue
                 gx += f * (un * ux + lever * gpx)
@@ -272,12 +312,14 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
             sa = math.sin(ring_f[n, 12])
             cmesh = ring_f[n, 14]
             half_b = 0.5 * ring_f[n, 15]
-            phi = zd * (psi - phase - q[drot])
-            k = _mesh_k(ring_f[n, 13], ring_f[n], 20, int(ring_f[n, 16]), phi, mean_only)
+            phi = zd * (psi - ring_f[n, 0] - q[drot])
+            k = _mesh_k(ring_f[n, 13], ring_f[n], RING_HARM, int(ring_f[n, 16]), phi, mean_only)
             rad = (rho - e) * sa
             rad_d = rho_d * sa
+            kcur[nm + n] = 0.0
             dpos = rb * eps + rad - half_b
             if dpos > 0.0:
+                kcur[nm + n] = k
                 f = k * dpos + cmesh * (rb * eps_d + rad_d)
                 if f > 0.0:
                     energy += 0.5 * k * dpos * dpos
@@ -286,6 +328,7 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
                     tq += f * rb
             dneg = -rb * eps + rad - half_b
             if dneg > 0.0:
+                kcur[nm + n] = k
                 f = k * dneg + cmesh * (-rb * eps_d + rad_d)
                 if f > 0.0:
                     energy += 0.5 * k * dneg * dneg
@@ -295,69 +338,174 @@ def internal_forces(q, v, mean_only, out, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_r
         out[drot] -= tq
         if hrot >= 0:
             out[hrot] += tq * (1.0 + gr)
-        point_force(out, q, dpt, -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
-        point_force(out, q, hpt, gx, gy, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(out, trig, ring_i[n, 2], -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(out, trig, ring_i[n, 4], gx, gy, pt_t, pt_n, pt_dof, pt_rf)
     return energy
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True)
+def rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
+                 ring_pins, ring_cs, angle_dofs):
+    """ut[m, :] = gradient of mesh m's (loaded-flank) deformation w.r.t. q: the directions of the stiffness changes."""
+    fill_trig(q, trig, angle_dofs)
+    ut[:, :] = 0.0
+    nm = mesh_i.shape[0]
+    for n in range(nm):
+        s = mesh_i[n, 0]
+        cc = mesh_i[n, 2]
+        ut[n, s] += mesh_f[n, 0]
+        ut[n, mesh_i[n, 1]] += mesh_f[n, 1]
+        ut[n, cc] -= mesh_f[n, 0] + mesh_f[n, 1]
+        ct = trig[cc, 0]
+        st = trig[cc, 1]
+        nx = ct * mesh_f[n, 12] - st * mesh_f[n, 13]
+        ny = st * mesh_f[n, 12] + ct * mesh_f[n, 13]
+        point_force(ut[n], trig, mesh_i[n, 3], nx, ny, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(ut[n], trig, mesh_i[n, 4], -nx, -ny, pt_t, pt_n, pt_dof, pt_rf)
+    v0 = np.zeros(q.shape[0])
+    for n in range(ring_i.shape[0]):
+        if ring_i[n, 0] != 1:
+            continue
+        ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi = _ring_pose(q, v0, trig, n, ring_i, ring_f, pt_t, pt_n,
+                                                                       pt_dof, pt_rf)
+        rb = ring_f[n, 11]
+        sa = math.sin(ring_f[n, 12])
+        row = nm + n
+        ut[row, ring_i[n, 1]] += rb
+        if ring_i[n, 3] >= 0:
+            ut[row, ring_i[n, 3]] -= rb * (1.0 + gr)
+        point_force(ut[row], trig, ring_i[n, 2], sa * ux + rb * gpx, sa * uy + rb * gpy, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(ut[row], trig, ring_i[n, 4], -(sa * ux + rb * gpx), -(sa * uy + rb * gpy), pt_t, pt_n, pt_dof,
+                    pt_rf)
+
+
+@njit(cache=True)
 def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                     mesh_f, ring_i, ring_f, ring_pins, ring_cs):
-    """inv(M + h/2 C + h^2/4 K) on the free DOFs, K and C by central differences of the element forces at (q, v)."""
+                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
+    """inv(M + h/2 C + h^2/4 K) on the free DOFs, K and C by central differences of the element forces at (q, v)
+    with mean mesh stiffness."""
     n = q.shape[0]
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
     fp = np.empty(n)
     fm = np.empty(n)
+    trig = np.zeros((n, 2))
+    kc = np.zeros(mesh_i.shape[0] + ring_i.shape[0])
     qq = q.copy()
     vv = v.copy()
     for c in range(nf):
         j = free[c]
         d = fd_step[j]
         qq[j] = q[j] + d
-        internal_forces(qq, v, True, fp, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                        ring_i, ring_f, ring_pins, ring_cs)
+        internal_forces(qq, v, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
         qq[j] = q[j] - d
-        internal_forces(qq, v, True, fm, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                        ring_i, ring_f, ring_pins, ring_cs)
+        internal_forces(qq, v, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
         qq[j] = q[j]
         for r in range(nf):
             s_mat[r, c] -= 0.25 * h * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
         vv[j] = v[j] + d
-        internal_forces(q, vv, True, fp, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                        ring_i, ring_f, ring_pins, ring_cs)
+        internal_forces(q, vv, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
         vv[j] = v[j] - d
-        internal_forces(q, vv, True, fm, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                        ring_i, ring_f, ring_pins, ring_cs)
+        internal_forces(q, vv, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
         vv[j] = v[j]
         for r in range(nf):
             s_mat[r, c] -= 0.5 * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
         s_mat[c, c] += mass[j]
-    return np.linalg.inv(0.5 * (s_mat + s_mat.T))
+    return np.linalg.inv(s_mat)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True)
+def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
+    """Mesh directions (ut), W = S0^-1 U, P = U^T W and the reference mesh stiffnesses in S0 at (q, v)."""
+    n = q.shape[0]
+    nf = free.shape[0]
+    nr = kref.shape[0]
+    trig = np.zeros((n, 2))
+    rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
+                 ring_pins, ring_cs, angle_dofs)
+    tmp = np.empty(n)
+    internal_forces(q, v, True, tmp, trig, kref, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                    mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+    for m in range(nr):
+        for r in range(nf):
+            acc = 0.0
+            for c in range(nf):
+                acc += s_inv[r, c] * ut[m, free[c]]
+            w[r, m] = acc
+    for a in range(nr):
+        for b in range(nr):
+            acc = 0.0
+            for r in range(nf):
+                acc += ut[a, free[r]] * w[r, b]
+            p_mat[a, b] = acc
+
+
+@njit(cache=True)
+def _small_solve(a, b, m):
+    """Solve a x = b in place (Gaussian elimination with partial pivoting, m <= a few); returns x in b."""
+    for col in range(m):
+        piv = col
+        for r in range(col + 1, m):
+            if abs(a[r, col]) > abs(a[piv, col]):
+                piv = r
+        if piv != col:
+            for c in range(m):
+                t = a[col, c]
+                a[col, c] = a[piv, c]
+                a[piv, c] = t
+            t = b[col]
+            b[col] = b[piv]
+            b[piv] = t
+        for r in range(col + 1, m):
+            f = a[r, col] / a[col, col]
+            for c in range(col, m):
+                a[r, c] -= f * a[col, c]
+            b[r] -= f * b[col]
+    for r in range(m - 1, -1, -1):
+        acc = b[r]
+        for c in range(r + 1, m):
+            acc -= a[r, c] * b[c]
+        b[r] = acc / a[r, r]
+
+
+@njit(cache=True)
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, fd_step, record_every, rec_q, rec_v, rec_a, rec_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                  mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs):
+                  refresh_every, fd_step, record_every, rec_q, rec_v, rec_a, rec_f, spr_i, spr_f, pt_t, pt_n, pt_dof,
+                  pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
-    generalized forces (N or Nm) over the step's end. refresh_every > 0: recompute s_inv every that many steps (and
-    the caller's s_inv is updated in place). Every `record_every`-th step end is written to rec_* (rec_f:
-    internal forces, whose entries at held DOFs are the reactions). Returns (iterations, worst iteration count,
-    steps that hit max_iter).
+    generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
+    is updated in place). Every `record_every`-th step end is written to rec_* (rec_f: internal forces, whose entries
+    at held DOFs are the reactions). Returns (iterations, worst iteration count, steps that hit max_iter).
     """
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
+    nr = mesh_i.shape[0] + ring_i.shape[0]
     q1 = np.empty(n)
     v1 = np.empty(n)
     f = np.empty(n)
     r = np.empty(nf)
+    x0 = np.empty(nf)
     a1 = np.empty(n)
+    trig = np.zeros((n, 2))
+    kcur = np.zeros(nr)
+    kref = np.zeros(nr)
+    ut = np.zeros((nr, n))
+    w = np.zeros((nf, nr))
+    p_mat = np.zeros((nr, nr))
+    g = np.zeros((nr, nr))
+    z = np.zeros(nr)
     c1 = 0.25 * h * h
     c2 = 0.5 * h
+    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
@@ -365,9 +513,12 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     a_old = a.copy()
     for step in range(n_steps):
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
-            # rotating load paths (bending-torsional): re-linearize the iteration matrix
+            # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
             s_inv[:, :] = iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
-                                           brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs)
+                                           brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                                           angle_dofs)
+            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+                      brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
@@ -383,16 +534,32 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                 d = free[k]
                 q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
                 v1[d] = v[d] + c2 * (a[d] + a1[d])
-            internal_forces(q1, v1, False, f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                            mesh_f, ring_i, ring_f, ring_pins, ring_cs)
+            internal_forces(q1, v1, False, f, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
             for k in range(nf):
                 d = free[k]
                 r[k] = f[d] + ext[step, d] - mass[d] * a1[d]
-            worst_dq = 0.0
             for k in range(nf):
                 acc = 0.0
                 for m in range(nf):
                     acc += s_inv[k, m] * r[m]
+                x0[k] = acc
+            # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 (k_now - k_ref)
+            for mi in range(nr):
+                dm = c1 * (kcur[mi] - kref[mi])
+                acc = 0.0
+                for k in range(nf):
+                    acc += ut[mi, free[k]] * x0[k]
+                z[mi] = dm * acc
+                for mj in range(nr):
+                    g[mi, mj] = dm * p_mat[mi, mj]
+                g[mi, mi] += 1.0
+            _small_solve(g, z, nr)
+            worst_dq = 0.0
+            for k in range(nf):
+                acc = x0[k]
+                for mi in range(nr):
+                    acc -= w[k, mi] * z[mi]
                 a1[free[k]] += acc
                 dq = abs(acc) * c1
                 if dq > worst_dq:

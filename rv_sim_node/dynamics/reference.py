@@ -53,6 +53,8 @@ def solve_steady_reference(model: Model, case: SteadyCase, t_eval: np.ndarray, m
     qf = np.empty(model.n)
     vf = np.empty(model.n)
     out = np.empty(model.n)
+    trig = np.zeros((model.n, 2))
+    kcur = np.zeros(max(model.tables.n_rank, 1))
 
     def fill(t: float, y: np.ndarray) -> None:
         qf[held] = held_q0 + held_v * t
@@ -62,7 +64,7 @@ def solve_steady_reference(model: Model, case: SteadyCase, t_eval: np.ndarray, m
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         fill(t, y)
-        internal_forces(qf, vf, False, out, *tabs)
+        internal_forces(qf, vf, False, out, trig, kcur, *tabs)
         return np.concatenate([y[nf:], (out[free] + ext[free]) * inv_m])
 
     def jac(t: float, y: np.ndarray) -> np.ndarray:
