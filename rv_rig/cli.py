@@ -166,7 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
     sp.add_argument("--output-rate", type=float, default=10000.0, help="samples per second written")
     sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
-    sp.add_argument("--resolve-hz", type=float, default=5000.0, help="highest frequency resolved by the step")
+    sp.add_argument("--resolve-hz", type=float, default=None,
+                    help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
     sp.add_argument("--out", required=True, help="output .npz file")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp)")

@@ -85,18 +85,28 @@ def static_figures(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSION
 @dataclass(frozen=True)
 class Calibration:
     crank_bearing_stiffness_n_m: float
+    pin_clearance_m: float
     figures: StaticFigures
 
 
-def calibrate_crank_bearing_stiffness(reducer: Reducer, rigidity_target: float,
+def calibrate_stiffness_and_clearance(reducer: Reducer, rigidity_target: float, lost_motion_target: float,
                                       fidelity: Fidelity | str = Fidelity.TORSIONAL) -> Calibration:
-    """Find the crank-bearing stiffness that gives the target torsional rigidity (Nm/arcmin): Brent's method on
-    log10(k) in [7, 9]. (The crank bearings carry the disc torque to the carrier and dominate the compliance.)"""
+    """Find the crank-bearing stiffness and the pin clearance that give the target torsional rigidity (Nm/arcmin)
+    and lost motion (arcmin): Brent's method on each knob in turn (log10 k in [7, 9], clearance in [0, 5 um]); they
+    interact weakly (rigidity is taken at 50-100 % rated, where the clearance is closed), so two rounds suffice."""
 
-    def with_kb(kb: float) -> Reducer:
-        return dataclasses.replace(reducer, cranks=dataclasses.replace(reducer.cranks, crank_bearing_stiffness_n_m=kb))
+    def with_values(kb: float, clr: float) -> Reducer:
+        return dataclasses.replace(reducer,
+                                   cranks=dataclasses.replace(reducer.cranks, crank_bearing_stiffness_n_m=kb),
+                                   second_stage=dataclasses.replace(reducer.second_stage, pin_clearance_m=clr))
 
-    lk = scipy.optimize.brentq(
-        lambda x: static_figures(with_kb(10 ** x), fidelity).torsional_rigidity_nm_per_arcmin - rigidity_target,
-        7.0, 9.0, xtol=1e-6)
-    return Calibration(10 ** lk, static_figures(with_kb(10 ** lk), fidelity))
+    kb, clr = reducer.cranks.crank_bearing_stiffness_n_m, reducer.second_stage.pin_clearance_m
+    for _ in range(2):
+        lk = scipy.optimize.brentq(
+            lambda x: static_figures(with_values(10 ** x, clr), fidelity).torsional_rigidity_nm_per_arcmin
+            - rigidity_target, 7.0, 9.0, xtol=1e-6)
+        kb = 10 ** lk
+        clr = scipy.optimize.brentq(
+            lambda c: static_figures(with_values(kb, c), fidelity).lost_motion_arcmin - lost_motion_target,
+            0.0, 5e-6, xtol=1e-12)
+    return Calibration(kb, clr, static_figures(with_values(kb, clr), fidelity))

@@ -171,8 +171,29 @@ def test_modes_positive_sorted_and_energy_shares(seed002):
         assert sum(m.strain_share.values()) == pytest.approx(1.0)
 
 
-def test_rv40e_class_static_rigidity_calibrated():
+def test_rv40e_class_static_figures_in_catalogue_class():
     from rv_sim_node.statics import static_figures
 
     fig = static_figures(load_reducer("rv40e_class"))
     assert 100.0 <= fig.torsional_rigidity_nm_per_arcmin <= 130.0
+    assert 0.3 <= fig.lost_motion_arcmin <= 0.6
+
+
+def test_table_pin_form_equals_full_pin_loop(seed002):
+    """The reduced pin form (torsional, no clearance) gives the forces of the explicit loop over every pin."""
+    import copy
+
+    model = build_model(seed002)
+    assert np.all(model.tables.ring_f[:, 19] == 1.0)
+    full = copy.copy(model)
+    full.tables = copy.deepcopy(model.tables)
+    full.tables.ring_f[:, 19] = 0.0
+    q0, _, _ = Simulator(model).steady_initial_state(SteadyCase(1215, 412, 0.1))
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q = model.rigid_configuration(rng.uniform(0, 60)) + (q0 - model.q_nominal) * rng.uniform(-1.5, 1.5)
+        v = model.rigid_velocity * 120.0 + rng.normal(0.0, 1e-3, model.n)
+        f_tab, e_tab = forces(model, q, v)
+        f_loop, e_loop = forces(full, q, v)
+        assert np.max(np.abs(f_tab - f_loop)) <= 1e-8 * np.max(np.abs(f_loop))
+        assert e_tab == pytest.approx(e_loop, rel=1e-9)

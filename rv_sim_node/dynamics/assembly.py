@@ -64,6 +64,7 @@ class Tables:
     ring_f: np.ndarray
     ring_pins: np.ndarray
     ring_cs: np.ndarray
+    ring_tab: np.ndarray
     angle_dofs: np.ndarray
 
     @property
@@ -73,7 +74,8 @@ class Tables:
 
     def as_tuple(self) -> tuple:
         return (self.spr_i, self.spr_f, self.pt_t, self.pt_n, self.pt_dof, self.pt_rf, self.brg_i, self.brg_f,
-                self.mesh_i, self.mesh_f, self.ring_i, self.ring_f, self.ring_pins, self.ring_cs, self.angle_dofs)
+                self.mesh_i, self.mesh_f, self.ring_i, self.ring_f, self.ring_pins, self.ring_cs, self.ring_tab,
+                self.angle_dofs)
 
 
 @dataclass
@@ -339,6 +341,30 @@ def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL)
     return model
 
 
+PIN_TABLE_POINTS = 2048
+
+
+def pin_lever_table(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: float,
+                    points: int = PIN_TABLE_POINTS) -> np.ndarray:
+    """Sum of squared pin lever arms on each loaded side, over one pin pitch of orbit angle (disc on its orbit).
+
+    Lever arm of pin i about the disc centre: l_i = (r_p' - e) (u x n_i), with the pitch point at r_p' = e z_p/dz on
+    the line of centres u and n_i the unit normal from the pitch point to pin i (seed 001's cycloid geometry).
+    """
+    x = np.linspace(0.0, 2.0 * np.pi / z_ring, points + 1)
+    beta = 2.0 * np.pi * np.arange(z_ring) / z_ring
+    rpitch = ecc * z_ring / (z_ring - z_disc)
+    ux, uy = np.cos(x)[:, None], np.sin(x)[:, None]
+    wx = pin_circle_radius * np.cos(beta)[None, :] - rpitch * ux
+    wy = pin_circle_radius * np.sin(beta)[None, :] - rpitch * uy
+    wl = np.hypot(wx, wy)
+    lever = (rpitch - ecc) * (ux * wy - uy * wx) / wl
+    out = np.empty((points + 1, 2))
+    out[:, 0] = np.sum(np.where(lever > 0.0, lever ** 2, 0.0), axis=1)
+    out[:, 1] = np.sum(np.where(lever < 0.0, lever ** 2, 0.0), axis=1)
+    return out
+
+
 def _pack_points(points: list[Point]) -> tuple[np.ndarray, ...]:
     n = max(len(points), 1)
     pt_t = np.full((n, 2), NO_DOF, dtype=np.int64)
@@ -393,6 +419,7 @@ def pack(model: Model) -> Tables:
     zmax = max([r.z_ring for r in model.rings] + [1])
     ring_pins = np.zeros((max(len(model.rings), 1), zmax))
     ring_cs = np.zeros((max(len(model.rings), 1), zmax, 2))
+    ring_tab = np.zeros((max(len(model.rings), 1), PIN_TABLE_POINTS + 1, 2))
     for n, r in enumerate(model.rings):
         ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref)
         ring_f[n, :20] = (r.phase_rad, r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m, r.pin_radius_m,
@@ -406,6 +433,10 @@ def pack(model: Model) -> Tables:
             ang = 2.0 * np.pi * np.arange(r.z_ring) / r.z_ring
             ring_cs[n, :r.z_ring, 0] = np.cos(ang)
             ring_cs[n, :r.z_ring, 1] = np.sin(ang)
+            on_orbit = r.disc_centre.tx == NO_DOF and r.disc_centre.ty == NO_DOF
+            if on_orbit and r.pin_clearance_m == 0.0 and r.exponent == 1.0 and not np.any(r.pin_errors_m):
+                ring_f[n, 19] = 1.0
+                ring_tab[n] = pin_lever_table(r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m)
     pt_t, pt_n, pt_dof, pt_rf = _pack_points(points)
     angles = {int(d) for d in pt_dof.ravel() if d >= 0}
     angles |= {m.carrier for m in model.meshes} | {r.housing_rot for r in model.rings if r.housing_rot >= 0}
@@ -414,4 +445,4 @@ def pack(model: Model) -> Tables:
     return Tables(spr_i[:nspr] if nspr else spr_i[:0], spr_f[:nspr] if nspr else spr_f[:0], pt_t, pt_n, pt_dof,
                   pt_rf, brg_i[:len(model.bearings)], brg_f[:len(model.bearings)], mesh_i[:len(model.meshes)],
                   mesh_f[:len(model.meshes)], ring_i[:len(model.rings)], ring_f[:len(model.rings)],
-                  ring_pins[:len(model.rings)], ring_cs[:len(model.rings)], angle_dofs)
+                  ring_pins[:len(model.rings)], ring_cs[:len(model.rings)], ring_tab[:len(model.rings)], angle_dofs)

@@ -23,8 +23,11 @@ from rv_sim_node.dynamics.kernel import iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
 
-DEFAULT_RESOLVE_HZ = 5000.0
+# Highest frequency the step resolves, per fidelity: the torsional model carries TE, torque and stiffness content
+# (mesh harmonics up to ~2 kHz at rated speeds); the bending-torsional model also drives the housing accelerometer.
+DEFAULT_RESOLVE_HZ = {"torsional": 2000.0, "bending_torsional": 5000.0}
 DEFAULT_POINTS_PER_PERIOD = 10.0
+DEFAULT_REFRESH_DEG = 6.0
 
 
 @dataclass(frozen=True)
@@ -37,11 +40,13 @@ class StepPlan:
     points_per_period: float
 
 
-def plan_step(model: Model, output_period_s: float, resolve_hz: float = DEFAULT_RESOLVE_HZ,
+def plan_step(model: Model, output_period_s: float, resolve_hz: float | None = None,
               points_per_period: float = DEFAULT_POINTS_PER_PERIOD, f_max_hz: float | None = None) -> StepPlan:
     """Choose h from the highest eigenfrequency (at rated load), aligned to the output period."""
     if f_max_hz is None:
         f_max_hz = max(modal_analysis(model).frequencies_hz())
+    if resolve_hz is None:
+        resolve_hz = DEFAULT_RESOLVE_HZ[model.fidelity.value]
     f_res = min(f_max_hz, resolve_hz)
     h = 1.0 / (points_per_period * f_res)
     n_sub = max(1, math.ceil(output_period_s / h - 1e-9))
@@ -134,7 +139,7 @@ class Stepper:
     """
 
     def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
-                 tol_q: float = 1e-13, max_iter: int = 40):
+                 tol_q: float = 1e-11, max_iter: int = 40, refresh_deg: float = DEFAULT_REFRESH_DEG):
         self.model = model
         self.h = float(h_s)
         self.q = np.array(q0, float)
@@ -150,11 +155,11 @@ class Stepper:
         self.s_inv = iteration_matrix(self.q, self.v, self.h, self.free, model.mass, self.fd_step,
                                       *model.tables.as_tuple())
         # In bending-torsional fidelity the load paths (eccentrics, orbiting discs) turn with the cranks in the
-        # ground frame, so the iteration matrix is refreshed every ~1 degree of crank rotation (at most every 2 ms).
+        # ground frame, so the iteration matrix is refreshed every refresh_deg of crank rotation (at most every 2 ms).
         self.refresh_every = 0
         if model.fidelity is Fidelity.BENDING_TORSIONAL:
             w_crank = abs(self.v[model.dof("crank1.theta")])
-            period = min(2e-3, math.radians(1.0) / w_crank) if w_crank > 0 else 2e-3
+            period = min(2e-3, math.radians(refresh_deg) / w_crank) if w_crank > 0 else 2e-3
             self.refresh_every = max(1, int(period / self.h))
         f, _ = forces(model, self.q, self.v)
         self.a = np.zeros(model.n)
@@ -197,15 +202,17 @@ class SteadyCase:
 class Simulator:
     """Runs cases on a model: picks the step, finds the initial state, steps in chunks, collects the samples."""
 
-    def __init__(self, model: Model, resolve_hz: float = DEFAULT_RESOLVE_HZ,
+    def __init__(self, model: Model, resolve_hz: float | None = None,
                  points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
-                 tol_q: float = 1e-13, f_max_hz: float | None = None):
+                 tol_q: float = 1e-11, f_max_hz: float | None = None,
+                 refresh_deg: float = DEFAULT_REFRESH_DEG):
         self.model = model
         self.resolve_hz = resolve_hz
         self.points_per_period = points_per_period
         self.h_s = h_s
         self.tol_q = tol_q
         self._f_max = f_max_hz
+        self.refresh_deg = refresh_deg
 
     def plan(self, output_period_s: float) -> StepPlan:
         if self.h_s is not None:
@@ -231,7 +238,7 @@ class Simulator:
         plan = self.plan(1.0 / case.output_rate_hz)
         q0, v0, ext0 = self.steady_initial_state(case)
         held = [m.drive] + m.held
-        stepper = Stepper(m, plan.h_s, q0, v0, held, tol_q=self.tol_q)
+        stepper = Stepper(m, plan.h_s, q0, v0, held, tol_q=self.tol_q, refresh_deg=self.refresh_deg)
         stepper.set_initial_acceleration(ext0)
         omega = rpm_to_rad_s(case.input_rpm)
         held_idx = stepper.held

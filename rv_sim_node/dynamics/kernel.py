@@ -11,7 +11,9 @@ Table layouts (built by assembly.pack):
 - ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref);
   ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta, sqrt(m_eq),
   r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, max |pin error|, -, harm...);
-  ring_pins[n, i] = radial pin error; ring_cs[n, i] = (cos, sin) of pin i's angle in the housing frame.
+  ring_pins[n, i] = radial pin error; ring_cs[n, i] = (cos, sin) of pin i's angle in the housing frame;
+  ring_f[n, 19] = 1 when the exact reduced pin form applies, with ring_tab[n, :, side] = sum of l_i^2 over the pins
+  loaded by eps >= 0 (side 0) or eps < 0 (side 1), sampled over one pin pitch of orbit angle.
 - angle_dofs: the DOFs whose cos/sin the elements need (computed once per force evaluation into trig[dof]).
 
 A DOF index of -1 means "not a DOF of this fidelity" (value 0, force discarded).
@@ -110,6 +112,21 @@ def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
     return k
 
 
+@njit(cache=True, inline="always")
+def _pin_table(ring_tab, n, rel_angle, z_ring, side):
+    """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad)."""
+    nt = ring_tab.shape[1] - 1
+    pitch = TWO_PI / z_ring
+    x = rel_angle / pitch
+    x -= math.floor(x)
+    xi = x * nt
+    i = int(xi)
+    if i >= nt:
+        i = nt - 1
+    fr = xi - i
+    return ring_tab[n, i, side] * (1.0 - fr) + ring_tab[n, i + 1, side] * fr
+
+
 MESH_HARM = 16
 RING_HARM = 20
 
@@ -149,7 +166,7 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
 
 @njit(cache=True)
 def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                    mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
+                    mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
 
     kcur[m]: current stiffness of mesh m (sun-planet meshes, then the PRVT internal meshes), 0 out of contact.
@@ -259,13 +276,28 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
         gx = 0.0
         gy = 0.0
         tq = 0.0
-        if kind == 0:
+        if kind == 0 and ring_f[n, 19] > 0.0:
+            # exact reduced form (torsional fidelity, linear pins, no clearance, no pin errors): every loaded pin
+            # deflects by l_i eps, so the pin torque is (k eps + c eps') * sum(l_i^2) over the loaded side, a
+            # function of the orbit angle within one pin pitch only, tabulated at assembly (ring_tab)
+            kp = ring_f[n, 6]
+            cpin = 2.0 * ring_f[n, 9] * math.sqrt(kp) * ring_f[n, 10]
+            l2 = _pin_table(ring_tab, n, psi - _val(q, hrot), zr, 0 if eps >= 0.0 else 1)
+            kcur[nm + n] = kp * l2
+            s_ = kp * eps + cpin * eps_d
+            if (eps >= 0.0 and s_ > 0.0) or (eps < 0.0 and s_ < 0.0):
+                tq = s_ * l2
+                gx = tq * gpx
+                gy = tq * gpy
+            energy += 0.5 * kp * eps * eps * l2
+        elif kind == 0:
             rp = ring_f[n, 4]
             kp = ring_f[n, 6]
             clr = ring_f[n, 7]
             expo = ring_f[n, 8]
             cpin = 2.0 * ring_f[n, 9] * math.sqrt(kp) * ring_f[n, 10]
             dref = ring_f[n, 17]
+            ksum = 0.0
             slack = abs(rho - e) + ring_f[n, 18] - clr  # bound on the non-lever part of every pin's deflection
             rpitch = e * zr / (zr - zd)
             px = rpitch * ux
@@ -281,7 +313,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                 cb = cth * ring_cs[n, i, 0] - sth * ring_cs[n, i, 1]
                 sb = sth * ring_cs[n, i, 0] + cth * ring_cs[n, i, 1]
                 # lever arm sign = sign(u x C): a pin on the unloaded side cannot be compressed beyond `slack`
-                if (ux * sb - uy * cb) * eps <= 0.0 and slack <= 0.0:
+                if (ux * sb - uy * cb) * eps <= 0.0 and slack <= 1e-15:
                     continue
                 perr = ring_pins[n, i]
                 wx = (rp + perr) * cb - px
@@ -294,6 +326,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                 dlt = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
                 if dlt <= 0.0:
                     continue
+                ksum += kp * lever * lever
                 if expo == 1.0:
                     fel = kp * dlt
                     energy += 0.5 * kp * dlt * dlt
@@ -307,6 +340,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                 gx += f * (un * ux + lever * gpx)
                 gy += f * (un * uy + lever * gpy)
                 tq += f * lever
+            kcur[nm + n] = ksum
         else:
             rb = ring_f[n, 11]
             sa = math.sin(ring_f[n, 12])
@@ -345,7 +379,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
 
 @njit(cache=True)
 def rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
-                 ring_pins, ring_cs, angle_dofs):
+                 ring_pins, ring_cs, ring_tab, angle_dofs):
     """ut[m, :] = gradient of mesh m's (loaded-flank) deformation w.r.t. q: the directions of the stiffness changes."""
     fill_trig(q, trig, angle_dofs)
     ut[:, :] = 0.0
@@ -364,12 +398,14 @@ def rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, br
         point_force(ut[n], trig, mesh_i[n, 4], -nx, -ny, pt_t, pt_n, pt_dof, pt_rf)
     v0 = np.zeros(q.shape[0])
     for n in range(ring_i.shape[0]):
-        if ring_i[n, 0] != 1:
-            continue
         ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi = _ring_pose(q, v0, trig, n, ring_i, ring_f, pt_t, pt_n,
                                                                        pt_dof, pt_rf)
-        rb = ring_f[n, 11]
-        sa = math.sin(ring_f[n, 12])
+        if ring_i[n, 0] == 0:  # cycloid: the pin stiffness acts on eps (k_pins = k sum(l_i^2))
+            rb = 1.0
+            sa = 0.0
+        else:
+            rb = ring_f[n, 11]
+            sa = math.sin(ring_f[n, 12])
         row = nm + n
         ut[row, ring_i[n, 1]] += rb
         if ring_i[n, 3] >= 0:
@@ -381,7 +417,7 @@ def rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, br
 
 @njit(cache=True)
 def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
+                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """inv(M + h/2 C + h^2/4 K) on the free DOFs, K and C by central differences of the element forces at (q, v)
     with mean mesh stiffness."""
     n = q.shape[0]
@@ -398,19 +434,19 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
         d = fd_step[j]
         qq[j] = q[j] + d
         internal_forces(qq, v, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         qq[j] = q[j] - d
         internal_forces(qq, v, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         qq[j] = q[j]
         for r in range(nf):
             s_mat[r, c] -= 0.25 * h * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
         vv[j] = v[j] + d
         internal_forces(q, vv, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         vv[j] = v[j] - d
         internal_forces(q, vv, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         vv[j] = v[j]
         for r in range(nf):
             s_mat[r, c] -= 0.5 * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
@@ -420,17 +456,17 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
 
 @njit(cache=True)
 def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
+              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Mesh directions (ut), W = S0^-1 U, P = U^T W and the reference mesh stiffnesses in S0 at (q, v)."""
     n = q.shape[0]
     nf = free.shape[0]
     nr = kref.shape[0]
     trig = np.zeros((n, 2))
     rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
-                 ring_pins, ring_cs, angle_dofs)
+                 ring_pins, ring_cs, ring_tab, angle_dofs)
     tmp = np.empty(n)
     internal_forces(q, v, True, tmp, trig, kref, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                    mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+                    mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     for m in range(nr):
         for r in range(nf):
             acc = 0.0
@@ -476,7 +512,7 @@ def _small_solve(a, b, m):
 @njit(cache=True)
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                   refresh_every, fd_step, record_every, rec_q, rec_v, rec_a, rec_f, spr_i, spr_f, pt_t, pt_n, pt_dof,
-                  pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs):
+                  pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
@@ -505,7 +541,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     c1 = 0.25 * h * h
     c2 = 0.5 * h
     _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
@@ -516,9 +552,9 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
             s_inv[:, :] = iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
                                            brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                                           angle_dofs)
+                                           ring_tab, angle_dofs)
             _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-                      brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+                      brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
@@ -535,7 +571,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                 q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
                 v1[d] = v[d] + c2 * (a[d] + a1[d])
             internal_forces(q1, v1, False, f, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, angle_dofs)
+                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             for k in range(nf):
                 d = free[k]
                 r[k] = f[d] + ext[step, d] - mass[d] * a1[d]

@@ -77,7 +77,7 @@ def static_equilibrium(model: Model, ext: np.ndarray, held: list[int], q_start: 
             return best_q
         k_mat, _ = tangent(model, q, v, mean_only)
         kff = k_mat[np.ix_(free, free)]
-        reg = np.mean(np.abs(np.diag(kff))) * 1e-9
+        reg = np.mean(np.abs(np.diag(kff))) * 1e-6
         try:
             dq = np.linalg.solve(kff + reg * np.eye(len(free)), r)
         except np.linalg.LinAlgError:
@@ -85,7 +85,8 @@ def static_equilibrium(model: Model, ext: np.ndarray, held: list[int], q_start: 
                                    ) from None
         norm0 = np.linalg.norm(r)
         step = 1.0
-        for _ls in range(12):
+        # inside a clearance the load path has a free mode and the full step overshoots by orders of magnitude
+        for _ls in range(60):
             q_try = q.copy()
             q_try[free] += step * dq
             r_try = residual(q_try)

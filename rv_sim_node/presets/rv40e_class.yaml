@@ -2,16 +2,16 @@
 name: rv40e_class
 source: >-
   Geometry and rating of seed002_rv (seed 002 Tables 1-2: z 16/32/39/40, ratio 81, 412 Nm at 15 rpm); stiffness
-  calibrated to the RV-40E catalogue class (torsional rigidity 100-130 Nm/arcmin) by studies/calibrate_rv40e_class.py.
-description: RV-40E class reducer, ratio 81, 412 Nm, crank-bearing stiffness calibrated to 115 Nm/arcmin static rigidity.
+  calibrated to the RV-40E catalogue class (torsional rigidity 100-130 Nm/arcmin, lost motion 0.3-0.6 arcmin at
+  +-3 % rated torque) by studies/calibrate_rv40e_class.py.
+description: RV-40E class reducer, ratio 81, 412 Nm; calibrated to 115 Nm/arcmin rigidity and 0.45 arcmin lost motion.
 notes: >-
-  Calibration (reproducible: python studies/calibrate_rv40e_class.py): Brent's method on the crank-bearing stiffness,
-  the value no source gives and the one that dominates the compliance, until the static curve with the input locked
-  gives 115 Nm/arcmin between 50 % and 100 % rated torque (both directions). Lost motion is not calibrated yet (the
-  pin clearance needs a static solver that converges inside the clearance): the model gives 0.215 arcmin at +-3 %
-  rated, the elastic part only, below the catalogue class's 0.3-0.6 arcmin.
+  Calibration (reproducible: python studies/calibrate_rv40e_class.py): Brent's method on the two values no source
+  gives, the crank-bearing stiffness (it dominates the compliance) and the pin clearance (the profile modification
+  that makes the lost motion), until the static curve with the input locked gives 115 Nm/arcmin between 50 % and
+  100 % rated torque (mean of both directions) and a twist difference of 0.45 arcmin between +3 % and -3 % rated.
 assumed:
-  - "everything seed002_rv assumes (see that preset), except the crank-bearing stiffness, which is calibrated"
+  - "everything seed002_rv assumes (see that preset), except the crank-bearing stiffness and pin clearance (calibrated)"
 rated:
   torque_nm: 412
   output_speed_rpm: 15
@@ -43,6 +43,7 @@ second_stage:
   youngs_modulus_gpa: 219
   poisson_ratio: 0.3
   contact_damping_ratio: 0.03
+  pin_clearance_m: 1.77321e-6  # calibrated: studies/calibrate_rv40e_class.py
   disc_mass_kg: 0.65
   disc_inertia_kg_m2: 1.2e-3
 cranks:
@@ -50,7 +51,7 @@ cranks:
   shear_modulus_gpa: 84.2
   shaft_diameter_mm: 20
   shaft_length_mm: 30
-  crank_bearing_stiffness_n_m: 9.9928e+7  # calibrated: studies/calibrate_rv40e_class.py -> 115.0 Nm/arcmin
+  crank_bearing_stiffness_n_m: 1.00130e+8  # calibrated: studies/calibrate_rv40e_class.py
   support_bearing_stiffness_n_m: 3.0e8
   crank_mass_kg: 0.15
   crank_inertia_kg_m2: 7.4e-6
