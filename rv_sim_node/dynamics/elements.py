@@ -132,19 +132,25 @@ def mesh_stiffness_series(k_single: float, k_double: float, contact_ratio: float
                           ) -> tuple[float, np.ndarray]:
     """Mean and cosine harmonics of the mesh stiffness over one mesh period (seed 001).
 
-    The tooth-pair count alternates between two pairs for a fraction (eps - 1) of the mesh period and one pair for
-    (2 - eps), so k0 = k_double*(eps - 1) + k_single*(2 - eps). Seed 001 prints k0 = k_m1(eps - 1) + k_m2(2 - eps)
-    with k_m1 the *single*-tooth stiffness, which weights the two the wrong way round (for eps -> 1 the mesh is almost
-    always in single contact, so k0 must tend to k_single); we use the correct weights. With the double-contact zone
-    centred on phi = 0, k(phi) = k0 + sum_n 2 (k_d - k_s) sin(n pi (eps - 1)) / (n pi) cos(n phi), which is the
-    paper's series up to its choice of phase origin.
+    For 1 <= eps < 2 the tooth-pair count alternates between two pairs, for a fraction (eps - 1) of the mesh period,
+    and one pair, for (2 - eps), so k0 = k_double*(eps - 1) + k_single*(2 - eps). Seed 001 prints
+    k0 = k_m1(eps - 1) + k_m2(2 - eps) with k_m1 the *single*-tooth stiffness, which weights the two the wrong way
+    round (for eps -> 1 the mesh is almost always in single contact, so k0 must tend to k_single); we use the correct
+    weights. With the high-count zone centred on phi = 0, k(phi) = k0 + sum_n 2 (k_hi - k_lo) sin(n pi d) / (n pi)
+    cos(n phi), d = eps - floor(eps), which is the paper's series up to its choice of phase origin.
+
+    For eps >= 2 (the multi-tooth contact of small-tooth-difference internal meshes) the count alternates between
+    floor(eps) and floor(eps) + 1 pairs, each further pair adding (k_double - k_single).
     """
-    if not 1.0 <= contact_ratio < 2.0:
-        raise ValueError(f"contact ratio {contact_ratio} outside [1, 2): the two-level stiffness model needs it")
-    d = contact_ratio - 1.0
-    k0 = k_double * d + k_single * (1.0 - d)
+    if contact_ratio < 1.0:
+        raise ValueError(f"contact ratio {contact_ratio} below 1: the mesh would lose contact every period")
+    pairs = math.floor(contact_ratio)
+    d = contact_ratio - pairs
+    step = k_double - k_single
+    k_lo = k_single + (pairs - 1) * step
+    k0 = k_lo + d * step
     n = np.arange(1, n_harmonics + 1, dtype=float)
-    harm = 2.0 * (k_double - k_single) * np.sin(n * math.pi * d) / (n * math.pi)
+    harm = 2.0 * step * np.sin(n * math.pi * d) / (n * math.pi)
     return k0, harm
 
 

@@ -114,7 +114,7 @@ class InvoluteSmallToothStage:
     pressure_angle_rad: float = spec(lo=0.1, hi=1.2, doc="working (engagement) pressure angle")
     cone_angle_rad: float = spec(0.0, lo=0.0, hi=0.3)
     face_width_m: float = spec(lo=1e-3, hi=0.2)
-    contact_ratio: float = spec(lo=1.0, hi=3.0, hi_open=True)
+    contact_ratio: float = spec(lo=1.0, hi=8.0, doc="pairs in contact on average (multi-tooth contact allowed)")
     single_tooth_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11)
     double_tooth_stiffness_n_m: float = spec(lo=0.0, lo_open=True, hi=1e11)
     mesh_stiffness_harmonics: int = spec(5, lo=0, hi=50)
