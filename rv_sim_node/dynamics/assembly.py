@@ -8,8 +8,7 @@ M q'' + C q' + K(t, q) q + f_nl = F(t), with C, K, f_nl produced element by elem
 Fidelities:
 - ``torsional`` (seed 001's torsional model, plus the rig): drive rotor, sun/input shaft, per crank its planet end and
   its eccentric end (joined by the crank's GJ/L), per disc its rotation and its orbit angle (the disc centre kept on
-  the eccentric circle, orbit inertia m e^2), carrier (output), load rotor; the housing angle is held (its reaction
-  is the housing torque).
+  the eccentric circle, orbit inertia m e^2), carrier (output), housing rotation on its torsional mount, load rotor.
 - ``bending_torsional`` (seed 000's in-plane DOFs): adds x, y of sun, crank centres, disc centres (replacing the
   orbit angle), carrier and housing, and the housing rotation on its mount.
 """
@@ -219,10 +218,10 @@ def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL)
         m_eq = 1.0 / (1.0 / mass[i_pl[j]] + 1.0 / mass[i_ec[j]])
         springs.append(Spring(f"crank{j + 1}_torsion", i_pl[j], i_ec[j], 1.0, -1.0, kt,
                               damping_from_ratio(cr.torsion_damping_ratio, kt, m_eq)))
-    if bend:
-        m_eq = mass[i_h]
-        springs.append(Spring("housing_mount_torsion", i_h, i_h, 1.0, 0.0, ho.mount_torsional_stiffness_nm_rad,
-                              damping_from_ratio(ho.mount_damping_ratio, ho.mount_torsional_stiffness_nm_rad, m_eq)))
+    # the housing turns on its torsional mount in both fidelities (the reaction torque shakes it; the accelerometer
+    # reads it); the mount compliance adds to the twist a bench measures, as on a real rig
+    springs.append(Spring("housing_mount_torsion", i_h, i_h, 1.0, 0.0, ho.mount_torsional_stiffness_nm_rad,
+                          damping_from_ratio(ho.mount_damping_ratio, ho.mount_torsional_stiffness_nm_rad, mass[i_h])))
 
     # first stage: sun-planet meshes
     alpha = fs.pressure_angle_rad
@@ -330,7 +329,7 @@ def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL)
         if i_psi[k] != NO_DOF:
             rigid[i_psi[k]] = w_crank
 
-    held = [] if bend else [i_h]
+    held: list[int] = []
     q_nominal = np.zeros(len(mass))
     for k in range(n_disc):
         if bend:  # disc centres start on the eccentric circle, at their eccentric's phase

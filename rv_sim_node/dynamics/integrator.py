@@ -105,11 +105,11 @@ class RunResult:
 
     @property
     def housing_torque_nm(self) -> np.ndarray:
-        """Reaction torque of the reducer on its housing (from the pins or the internal gear)."""
+        """Torque the mount applies to hold the housing (= the reducer's reaction, T_out - T_in when lossless)."""
         i_h = self.model.dof("housing.theta")
         if i_h in self.model.held:
             return -self.f[:, i_h]
-        return self.model.springs[self.model.spring_index("housing_mount_torsion")].k * self.q[:, i_h]
+        return -self.spring_torque_nm("housing_mount_torsion")
 
     @property
     def dynamic_stiffness_nm_per_rad(self) -> np.ndarray:
@@ -129,6 +129,7 @@ class RunResult:
 
 
 HeldFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+NO_CONTROL = np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0])
 
 
 class Stepper:
@@ -169,24 +170,43 @@ class Stepper:
         f, _ = forces(self.model, self.q, self.v)
         self.a[self.free] = (f + ext)[self.free] / self.model.mass[self.free]
 
+    def set_held(self, held: list[int]) -> None:
+        """Change which DOFs are imposed (e.g. lock or release the input); rebuilds the iteration matrix."""
+        held_set = set(held)
+        if held_set == set(self.held.tolist()):
+            return
+        self.held = np.array(sorted(held_set), dtype=np.int64)
+        self.free = np.array([i for i in range(self.model.n) if i not in held_set], dtype=np.int64)
+        self.s_inv = iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step,
+                                      *self.model.tables.as_tuple())
+        self.a[self.held] = 0.0
+
     def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],
-                record_every: int = 1) -> tuple[np.ndarray, ...]:
-        """Advance n_steps; returns (t, q, v, a, f) of every record_every-th step."""
+                record_every: int = 1, ctrl: np.ndarray | None = None, ctrl_sp: np.ndarray | None = None
+                ) -> tuple[np.ndarray, ...]:
+        """Advance n_steps; returns (t, q, v, a, f, u) of every record_every-th step (u: drive motor torque and
+        load brake torque). ctrl / ctrl_sp: the rig's controllers (see kernel.newmark_chunk); none by default."""
         t_end = self.t + self.h * np.arange(1, n_steps + 1)
         hq, hv, ha = held_fn(t_end)
         ext = np.ascontiguousarray(ext_fn(t_end))
         n_rec = n_steps // record_every
         rec = [np.empty((n_rec, self.model.n)) for _ in range(4)]
+        rec_u = np.empty((n_rec, 2))
+        if ctrl is None:
+            ctrl = NO_CONTROL.copy()
+        if ctrl_sp is None:
+            ctrl_sp = np.zeros((n_steps, 2))
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
-            self.max_iter, self.refresh_every, self.fd_step, record_every, *rec, *self.model.tables.as_tuple())
+            self.max_iter, self.refresh_every, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp), record_every,
+            *rec, rec_u, *self.model.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
         self.stats["unconverged_steps"] += int(unconv)
         self.step_count += n_steps
         self.t = self.step_count * self.h
-        return (t_end[record_every - 1::record_every][:n_rec], *rec)
+        return (t_end[record_every - 1::record_every][:n_rec], *rec, rec_u)
 
 
 @dataclass(frozen=True)

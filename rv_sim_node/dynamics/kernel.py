@@ -511,14 +511,21 @@ def _small_solve(a, b, m):
 
 @njit(cache=True)
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, fd_step, record_every, rec_q, rec_v, rec_a, rec_f, spr_i, spr_f, pt_t, pt_n, pt_dof,
-                  pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_f, rec_u, spr_i, spr_f,
+                  pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                  ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
     is updated in place). Every `record_every`-th step end is written to rec_* (rec_f: internal forces, whose entries
-    at held DOFs are the reactions). Returns (iterations, worst iteration count, steps that hit max_iter).
+    at held DOFs are the reactions; rec_u: the drive's motor torque and the load's brake torque).
+    Returns (iterations, worst iteration count, steps that hit max_iter).
+
+    The rig's digital controllers run at the step rate on the state at the start of each step (one-step delay, as a
+    sampled drive): ctrl = (drive mode 0 none / 1 speed PI / 2 position P + speed PI, drive DOF, kp [Nm s/rad],
+    ki [Nm/rad], kp_pos [1/s], torque limit [Nm], integrator state [Nm, in/out], load mode 0 commanded / 1 brake,
+    load DOF, brake torque [Nm], brake smoothing speed [rad/s]); ctrl_sp[step] = (position, speed) setpoints.
     """
     n = q.shape[0]
     nf = free.shape[0]
@@ -547,7 +554,29 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     unconverged = 0
     rec = 0
     a_old = a.copy()
+    drive_mode = int(ctrl[0])
+    ddof = int(ctrl[1])
+    load_mode = int(ctrl[7])
+    ldof = int(ctrl[8])
+    u_drive = 0.0
+    u_load = 0.0
     for step in range(n_steps):
+        if drive_mode > 0:
+            w_ref = ctrl_sp[step, 1]
+            if drive_mode == 2:
+                w_ref += ctrl[4] * (ctrl_sp[step, 0] - q[ddof])
+            err = w_ref - v[ddof]
+            integ = ctrl[6] + ctrl[3] * err * h
+            u_drive = ctrl[2] * err + integ
+            tmax = ctrl[5]
+            if u_drive > tmax:
+                u_drive = tmax
+            elif u_drive < -tmax:
+                u_drive = -tmax
+            else:
+                ctrl[6] = integ  # anti-windup: integrate only while not saturated
+        if load_mode == 1:
+            u_load = -ctrl[9] * math.tanh(v[ldof] / ctrl[10])
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
             s_inv[:, :] = iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
@@ -575,6 +604,10 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             for k in range(nf):
                 d = free[k]
                 r[k] = f[d] + ext[step, d] - mass[d] * a1[d]
+                if d == ddof:
+                    r[k] += u_drive
+                if d == ldof:
+                    r[k] += u_load
             for k in range(nf):
                 acc = 0.0
                 for m in range(nf):
@@ -624,5 +657,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                 rec_v[rec, k] = v[k]
                 rec_a[rec, k] = a[k]
                 rec_f[rec, k] = f[k]
+            rec_u[rec, 0] = u_drive
+            rec_u[rec, 1] = u_load
             rec += 1
     return total_iter, worst, unconverged

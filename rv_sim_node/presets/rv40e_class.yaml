@@ -51,7 +51,7 @@ cranks:
   shear_modulus_gpa: 84.2
   shaft_diameter_mm: 20
   shaft_length_mm: 30
-  crank_bearing_stiffness_n_m: 1.00130e+8  # calibrated: studies/calibrate_rv40e_class.py
+  crank_bearing_stiffness_n_m: 1.00916e+8  # calibrated: studies/calibrate_rv40e_class.py
   support_bearing_stiffness_n_m: 3.0e8
   crank_mass_kg: 0.15
   crank_inertia_kg_m2: 7.4e-6

@@ -1,0 +1,65 @@
+"""The one sample-block type that flows through the whole house.
+
+A block is a run of equally spaced samples of one stream (several channels sampled together): the simulator's sensors
+make them, the ROS contract turns them into messages and back, bags store those messages, readers turn bags and CSV
+files back into blocks, and the estimators consume them. Sample k of a block was taken at t0_s + k * period_s and has
+sequence number seq0 + k: a consumer detects loss from the sequence numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SampleBlock:
+    """Equally spaced samples of one stream: data[k, c] is channel c at t0_s + k*period_s (SI units)."""
+
+    stream: str
+    t0_s: float
+    period_s: float
+    seq0: int
+    channels: tuple[str, ...]
+    units: tuple[str, ...]
+    data: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.data.ndim != 2 or self.data.shape[1] != len(self.channels):
+            raise ValueError(f"block {self.stream}: data shape {self.data.shape} does not match "
+                             f"{len(self.channels)} channels")
+        if len(self.units) != len(self.channels):
+            raise ValueError(f"block {self.stream}: {len(self.units)} units for {len(self.channels)} channels")
+        if not self.period_s > 0.0:
+            raise ValueError(f"block {self.stream}: sample period must be positive, got {self.period_s}")
+
+    @property
+    def n(self) -> int:
+        return int(self.data.shape[0])
+
+    @property
+    def rate_hz(self) -> float:
+        return 1.0 / self.period_s
+
+    def times_s(self) -> np.ndarray:
+        return self.t0_s + self.period_s * np.arange(self.n)
+
+    def seq(self) -> np.ndarray:
+        return self.seq0 + np.arange(self.n, dtype=np.int64)
+
+    def channel(self, name: str) -> np.ndarray:
+        try:
+            return self.data[:, self.channels.index(name)]
+        except ValueError:
+            raise KeyError(f"stream {self.stream!r} has no channel {name!r} (has {', '.join(self.channels)})"
+                           ) from None
+
+
+def concatenate(blocks: list[SampleBlock]) -> SampleBlock:
+    """Join consecutive blocks of one stream (no gap check: see rv_analysis for that)."""
+    if not blocks:
+        raise ValueError("no blocks to concatenate")
+    b0 = blocks[0]
+    return SampleBlock(b0.stream, b0.t0_s, b0.period_s, b0.seq0, b0.channels, b0.units,
+                       np.concatenate([b.data for b in blocks]))
