@@ -63,3 +63,34 @@ def concatenate(blocks: list[SampleBlock]) -> SampleBlock:
     b0 = blocks[0]
     return SampleBlock(b0.stream, b0.t0_s, b0.period_s, b0.seq0, b0.channels, b0.units,
                        np.concatenate([b.data for b in blocks]))
+
+
+def save_blocks_npz(path: str, blocks: dict[str, SampleBlock], meta: dict | None = None) -> None:
+    """Write whole streams (one block each) to an .npz file: the format `rv-rig simulate --program` writes and
+    `rv-rig analyze` reads. meta: JSON-serializable run context, stored as a string."""
+    import json
+
+    arrays: dict[str, np.ndarray] = {"streams": np.array(sorted(blocks))}
+    for name, b in blocks.items():
+        arrays[f"{name}.data"] = b.data
+        arrays[f"{name}.header"] = np.array([b.t0_s, b.period_s, float(b.seq0)])
+        arrays[f"{name}.channels"] = np.array(b.channels)
+        arrays[f"{name}.units"] = np.array(b.units)
+    arrays["meta_json"] = np.array(json.dumps(meta or {}, default=str))
+    np.savez_compressed(path, **arrays)
+
+
+def load_blocks_npz(path: str) -> tuple[dict[str, SampleBlock], dict]:
+    """Read a file written by save_blocks_npz: (streams, meta)."""
+    import json
+
+    with np.load(path, allow_pickle=False) as z:
+        if "streams" not in z.files:
+            raise ValueError(f"{path}: not an rv-rig sample file (no 'streams' entry)")
+        out = {}
+        for name in z["streams"].tolist():
+            t0, period, seq0 = z[f"{name}.header"].tolist()
+            out[name] = SampleBlock(name, t0, period, int(seq0), tuple(z[f"{name}.channels"].tolist()),
+                                    tuple(z[f"{name}.units"].tolist()), z[f"{name}.data"])
+        meta = json.loads(str(z["meta_json"])) if "meta_json" in z.files else {}
+    return out, meta

@@ -15,6 +15,7 @@ Fidelities:
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from dataclasses import dataclass, field
@@ -70,6 +71,16 @@ class Tables:
     def n_rank(self) -> int:
         """Number of meshes (the kernel's rank elements)."""
         return self.mesh_i.shape[0] + self.ring_i.shape[0]
+
+    def closed(self) -> "Tables":
+        """The same tables with every clearance and backlash closed (the contact stiffness always present)."""
+        brg_f, mesh_f, ring_f = self.brg_f.copy(), self.mesh_f.copy(), self.ring_f.copy()
+        brg_f[:, 2] = 0.0
+        mesh_f[:, 8] = 0.0
+        ring_f[:, 7] = 0.0
+        ring_f[:, 15] = 0.0
+        ring_f[:, 19] = np.where(ring_f[:, 7] == 0.0, self.ring_f[:, 19], 0.0)
+        return dataclasses.replace(self, brg_f=brg_f, mesh_f=mesh_f, ring_f=ring_f)
 
     def as_tuple(self) -> tuple:
         return (self.spr_i, self.spr_f, self.pt_t, self.pt_n, self.pt_dof, self.pt_rf, self.brg_i, self.brg_f,

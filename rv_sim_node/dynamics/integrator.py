@@ -9,6 +9,7 @@ sample period is a whole number of steps.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -153,8 +154,7 @@ class Stepper:
         self.max_iter = max_iter
         self.stats = {"iterations": 0, "worst_iterations": 0, "unconverged_steps": 0}
         self.fd_step = fd_steps(model)
-        self.s_inv = iteration_matrix(self.q, self.v, self.h, self.free, model.mass, self.fd_step,
-                                      *model.tables.as_tuple())
+        self.ref_tables = model.tables.closed()
         # In bending-torsional fidelity the load paths (eccentrics, orbiting discs) turn with the cranks in the
         # ground frame, so the iteration matrix is refreshed every refresh_deg of crank rotation (at most every 2 ms).
         self.refresh_every = 0
@@ -162,6 +162,7 @@ class Stepper:
             w_crank = abs(self.v[model.dof("crank1.theta")])
             period = min(2e-3, math.radians(refresh_deg) / w_crank) if w_crank > 0 else 2e-3
             self.refresh_every = max(1, int(period / self.h))
+        self.s_inv = self._iteration_matrix()
         f, _ = forces(model, self.q, self.v)
         self.a = np.zeros(model.n)
         self.a[self.free] = f[self.free] / model.mass[self.free]
@@ -177,9 +178,17 @@ class Stepper:
             return
         self.held = np.array(sorted(held_set), dtype=np.int64)
         self.free = np.array([i for i in range(self.model.n) if i not in held_set], dtype=np.int64)
-        self.s_inv = iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step,
-                                      *self.model.tables.as_tuple())
+        self.s_inv = self._iteration_matrix()
         self.a[self.held] = 0.0
+
+    def _iteration_matrix(self) -> np.ndarray:
+        """S^-1 without the meshes (and, in torsional fidelity, without the rings): see kernel.newmark_chunk."""
+        t = self.ref_tables
+        rings_in_s = self.refresh_every > 0
+        tabs = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0],
+                                   ring_i=t.ring_i if rings_in_s else t.ring_i[:0],
+                                   ring_f=t.ring_f if rings_in_s else t.ring_f[:0])
+        return iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step, *tabs.as_tuple())
 
     def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],
                 record_every: int = 1, ctrl: np.ndarray | None = None, ctrl_sp: np.ndarray | None = None
@@ -200,7 +209,8 @@ class Stepper:
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
             self.max_iter, self.refresh_every, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp), record_every,
-            *rec, rec_u, *self.model.tables.as_tuple())
+            *rec, rec_u, self.ref_tables.brg_f, self.ref_tables.mesh_f, self.ref_tables.ring_f,
+            *self.model.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
         self.stats["unconverged_steps"] += int(unconv)

@@ -128,6 +128,7 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
 
 
 MESH_HARM = 16
+D_SMOOTH = 1e-9  # m, contact onset smoothing where a clearance closes
 RING_HARM = 20
 
 
@@ -326,11 +327,20 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                 dlt = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
                 if dlt <= 0.0:
                     continue
-                ksum += kp * lever * lever
-                if expo == 1.0:
-                    fel = kp * dlt
+                if expo == 1.0 and clr > 0.0 and dlt < D_SMOOTH:
+                    # C1 onset over D_SMOOTH (1 nm) where a clearance closes, so that the implicit iteration does not
+                    # chatter on the kink; the force-deflection curve is shifted by D_SMOOTH/2 beyond it
+                    ksum += kp * lever * lever * dlt / D_SMOOTH
+                    fel = 0.5 * kp * dlt * dlt / D_SMOOTH
+                    energy += kp * dlt ** 3 / (6.0 * D_SMOOTH)
+                elif expo == 1.0:
+                    ksum += kp * lever * lever
+                    fel = kp * (dlt - 0.5 * D_SMOOTH) if clr > 0.0 else kp * dlt
                     energy += 0.5 * kp * dlt * dlt
+                    if clr > 0.0:
+                        energy += -0.5 * kp * D_SMOOTH * dlt + kp * D_SMOOTH * D_SMOOTH / 6.0
                 else:
+                    ksum += kp * lever * lever
                     kk = kp * dref ** (1.0 - expo)
                     fel = kk * dlt ** expo
                     energy += kk * dlt ** (expo + 1.0) / (expo + 1.0)
@@ -455,8 +465,8 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
 
 
 @njit(cache=True)
-def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+              brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Mesh directions (ut), W = S0^-1 U, P = U^T W and the reference mesh stiffnesses in S0 at (q, v)."""
     n = q.shape[0]
     nf = free.shape[0]
@@ -467,6 +477,14 @@ def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n
     tmp = np.empty(n)
     internal_forces(q, v, True, tmp, trig, kref, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+    # the meshes are not in S (see s_without): their whole stiffness is the Woodbury term; so are the rings when
+    # they are left out of S as well
+    nm = mesh_i.shape[0]
+    for m in range(nm):
+        kref[m] = 0.0
+    if not rings_in_s:
+        for m in range(nm, nr):
+            kref[m] = 0.0
     for m in range(nr):
         for r in range(nf):
             acc = 0.0
@@ -511,9 +529,9 @@ def _small_solve(a, b, m):
 
 @njit(cache=True)
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_f, rec_u, spr_i, spr_f,
-                  pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                  ring_tab, angle_dofs):
+                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_f, rec_u, ref_brg_f,
+                  ref_mesh_f, ref_ring_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
+                  ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
@@ -526,6 +544,12 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     sampled drive): ctrl = (drive mode 0 none / 1 speed PI / 2 position P + speed PI, drive DOF, kp [Nm s/rad],
     ki [Nm/rad], kp_pos [1/s], torque limit [Nm], integrator state [Nm, in/out], load mode 0 commanded / 1 brake,
     load DOF, brake torque [Nm], brake smoothing speed [rad/s]); ctrl_sp[step] = (position, speed) setpoints.
+
+    S and the Woodbury terms: the meshes are never in S; their whole current stiffness enters through the rank
+    update, which is exact for them. In torsional fidelity (refresh_every == 0) the discs' pin (or internal-gear)
+    stiffness acts along eps alone, so it too is left out of S and enters as a rank-one term per disc, exact whatever
+    the contact state (gap, one flank, the other). In bending-torsional fidelity the rings stay in S, linearized with
+    every clearance closed (ref_brg_f, ref_mesh_f, ref_ring_f: the tables with clearances closed).
     """
     n = q.shape[0]
     nf = free.shape[0]
@@ -547,8 +571,9 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     z = np.zeros(nr)
     c1 = 0.25 * h * h
     c2 = 0.5 * h
-    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+    rings_in_s = refresh_every > 0
+    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+              ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
@@ -580,10 +605,11 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
             s_inv[:, :] = iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
-                                           brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                                           ring_tab, angle_dofs)
-            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-                      brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+                                           brg_i, ref_brg_f, mesh_i[:0], ref_mesh_f[:0], ring_i, ref_ring_f,
+                                           ring_pins, ring_cs, ring_tab, angle_dofs)
+            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
+                      brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab,
+                      angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]

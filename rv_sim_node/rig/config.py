@@ -1,0 +1,122 @@
+"""Rig configuration: drive and load machines, sensors. Defaults are those of a typical reducer test bench, scaled
+to the reducer's rating where a real bench would be (torque flange ranges)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from rv_sim_node.params.errors import ParameterError, Problem
+from rv_sim_node.params.reducer import Reducer
+from rv_sim_node.params.schema import build, spec
+
+
+@dataclass(frozen=True, kw_only=True)
+class DriveConfig:
+    """Servo drive on the input: speed PI loop (and a position P loop around it), torque limit."""
+
+    speed_bandwidth_hz: float = spec(40.0, lo=0.1, hi=2000.0)
+    position_bandwidth_hz: float = spec(8.0, lo=0.01, hi=500.0)
+    torque_limit_nm: float = spec(30.0, lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoadConfig:
+    """Load machine on the output: torque-controlled (with its torque limit), a brake, or free."""
+
+    torque_limit_nm: float = spec(5000.0, lo=0.0, lo_open=True)
+    brake_smoothing_rad_s: float = spec(0.01, lo=1e-6, doc="speed over which a brake's torque reverses (tanh)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EncoderConfig:
+    """Rotary encoder: resolution in bits per revolution, optional graduation/eccentricity error harmonics."""
+
+    bits: int = spec(20, lo=8, hi=32)
+    rate_hz: float = spec(10000.0, lo=1.0, hi=1e6)
+    error_harmonics: list[list[float]] = spec([], doc="[order, amplitude_rad, phase_rad] per harmonic of the shaft angle")
+
+    def check(self, path: str, problems: list[Problem]) -> None:
+        for i, h in enumerate(self.error_harmonics):
+            if len(h) != 3:
+                problems.append(Problem(f"{path}.error_harmonics[{i}]", h, "must be [order, amplitude_rad, phase_rad]"))
+
+
+@dataclass(frozen=True, kw_only=True)
+class TorqueSensorConfig:
+    """Torque flange: range (clips), white noise, 2nd-order low-pass bandwidth, offset."""
+
+    range_nm: float = spec(lo=0.0, lo_open=True)
+    noise_rms_nm: float = spec(lo=0.0)
+    bandwidth_hz: float = spec(1000.0, lo=1.0)
+    offset_nm: float = spec(0.0)
+    rate_hz: float = spec(10000.0, lo=1.0, hi=1e6)
+
+
+@dataclass(frozen=True, kw_only=True)
+class AccelerometerConfig:
+    """Three-axis housing accelerometer (x radial, y tangential, z axial at its mounting point)."""
+
+    rate_hz: float = spec(25600.0, lo=1.0, hi=1e6)
+    range_g: float = spec(50.0, lo=0.0, lo_open=True)
+    noise_density_g_per_sqrt_hz: float = spec(2e-5, lo=0.0)
+    bandwidth_hz: float = spec(10000.0, lo=1.0)
+    mounted_resonance_hz: float = spec(30000.0, lo=10.0)
+    resonance_q: float = spec(15.0, lo=0.5, hi=1000.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorsConfig:
+    input_encoder: EncoderConfig = spec(EncoderConfig(bits=20))
+    output_encoder: EncoderConfig = spec(EncoderConfig(bits=23))
+    input_torque: TorqueSensorConfig | None = None
+    output_torque: TorqueSensorConfig | None = None
+    accelerometer: AccelerometerConfig = spec(AccelerometerConfig())
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigConfig:
+    drive: DriveConfig = spec(DriveConfig())
+    load: LoadConfig = spec(LoadConfig())
+    sensors: SensorsConfig = spec(SensorsConfig())
+    seed: int = spec(0, lo=0)
+
+
+def default_rig_config(reducer: Reducer, base: RigConfig | None = None, seed: int | None = None) -> RigConfig:
+    """Fill the torque flanges from the reducer rating: output range 3x rated (noise 0.02 % of range), input range
+    4x rated input torque."""
+    cfg = base or RigConfig()
+    from rv_sim_node.kinematics import reduction_ratio
+
+    rated = reducer.rated.torque_nm
+    t_in = rated / reduction_ratio(reducer)
+    sensors = cfg.sensors
+    if sensors.input_torque is None:
+        sensors = dataclasses.replace(sensors, input_torque=TorqueSensorConfig(
+            range_nm=4.0 * t_in, noise_rms_nm=2e-4 * 4.0 * t_in))
+    if sensors.output_torque is None:
+        sensors = dataclasses.replace(sensors, output_torque=TorqueSensorConfig(
+            range_nm=3.0 * rated, noise_rms_nm=2e-4 * 3.0 * rated))
+    drive = cfg.drive
+    cfg = dataclasses.replace(cfg, sensors=sensors, drive=drive)
+    if seed is not None:
+        cfg = dataclasses.replace(cfg, seed=seed)
+    return cfg
+
+
+def load_rig_config(path: str | Path, reducer: Reducer) -> RigConfig:
+    """Rig configuration from a YAML file (every field optional), completed by default_rig_config."""
+    try:
+        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise ParameterError(str(path), [Problem("<file>", str(path), f"cannot read rig config: {exc}")]) from None
+    if not isinstance(data, dict):
+        raise ParameterError(str(path), [Problem("<file>", type(data).__name__, "top level must be a mapping")])
+    problems: list[Problem] = []
+    cfg = build(RigConfig, data, "", problems)
+    if problems:
+        raise ParameterError(str(path), problems)
+    return default_rig_config(reducer, cfg)

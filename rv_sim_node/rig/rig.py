@@ -1,0 +1,295 @@
+"""The rig: a reducer model between a servo drive and a load machine, run by a program or by commands, streaming
+its sensors as sample blocks.
+
+Streams (all SI):
+- ``encoders`` at the encoder rate: input_angle_rad (input shaft), output_angle_rad (output flange), multi-turn.
+- ``torque`` at the torque-flange rate: input_torque_nm, output_torque_nm (positive when the load brakes).
+- ``accel`` at the accelerometer rate: housing_accel_x/y/z_m_s2 (radial, tangential, axial at the mounting point).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rv_msgs_py.blocks import SampleBlock, concatenate
+from rv_sim_node.dynamics.assembly import Fidelity, build_model
+from rv_sim_node.dynamics.integrator import NO_CONTROL, Stepper, plan_step
+from rv_sim_node.dynamics.modal import modal_analysis
+from rv_sim_node.params.reducer import Reducer
+from rv_sim_node.rig.config import RigConfig, default_rig_config
+from rv_sim_node.rig.program import Program, Segment, segments
+from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, TorqueSensor, hermite
+
+ENCODER_CHANNELS = ("input_angle_rad", "output_angle_rad")
+TORQUE_CHANNELS = ("input_torque_nm", "output_torque_nm")
+ACCEL_CHANNELS = ("housing_accel_x_m_s2", "housing_accel_y_m_s2", "housing_accel_z_m_s2")
+
+
+@dataclass
+class Commands:
+    """What the rig's controllers are asked to do now (program or external commands)."""
+
+    drive: str = "speed"  # speed | position | locked
+    speed_rad_s: float = 0.0
+    position_rad: float | None = None
+    load: str = "torque"  # torque | brake | free
+    load_nm: float = 0.0
+    brake_nm: float = 0.0
+
+
+@dataclass
+class RigRun:
+    """A whole run collected into one block per stream, with the program's step log."""
+
+    streams: dict[str, SampleBlock]
+    step_log: list[tuple[float, str]]
+    stats: dict = field(default_factory=dict)
+
+
+class Rig:
+    """Run `reducer` on the rig. With a program the sequencer drives the setpoints; without one (or after it ends)
+    the rig obeys command() calls, which take effect at the next step (hardware-in-the-loop)."""
+
+    def __init__(self, reducer: Reducer, program: Program | None = None, config: RigConfig | None = None,
+                 fidelity: Fidelity | str = Fidelity.TORSIONAL, resolve_hz: float | None = None,
+                 seed: int | None = None):
+        self.reducer = reducer
+        self.model = build_model(reducer, fidelity)
+        self.config = default_rig_config(reducer, config, seed)
+        m = self.model
+        f_max = max(modal_analysis(m).frequencies_hz())
+        enc_rate = self.config.sensors.input_encoder.rate_hz
+        self.plan = plan_step(m, 1.0 / enc_rate, resolve_hz, f_max_hz=f_max)
+        self.h = self.plan.h_s
+        self.stepper = Stepper(m, self.h, m.q_nominal, np.zeros(m.n), held=[])
+        # controller gains from the rigid-body inertia seen by the drive
+        j_eq = float(np.sum(m.mass * m.rigid_velocity ** 2))
+        d = self.config.drive
+        wb = 2.0 * math.pi * d.speed_bandwidth_hz
+        self.ctrl = NO_CONTROL.copy()
+        self.ctrl[:7] = (1.0, m.drive, j_eq * wb, j_eq * wb * wb / 4.0, 2.0 * math.pi * d.position_bandwidth_hz,
+                         d.torque_limit_nm, 0.0)
+        self.ctrl[7:11] = (0.0, m.load, 0.0, self.config.load.brake_smoothing_rad_s)
+        self.cmd = Commands()
+        self.segments: list[Segment] = segments(program, reducer.rated.torque_nm, m.ratio) if program else []
+        self.program = program
+        self.seg_index = 0
+        self.seg_t0 = 0.0
+        self.seg_angle0 = 0.0
+        self.lock_angle = 0.0
+        self.step_log: list[tuple[float, str]] = []
+        rng = np.random.SeedSequence(self.config.seed).spawn(3)
+        s = self.config.sensors
+        self.enc_in, self.enc_out = Encoder(s.input_encoder), Encoder(s.output_encoder)
+        self.tq_in = TorqueSensor(s.input_torque, np.random.default_rng(rng[0]))
+        self.tq_out = TorqueSensor(s.output_torque, np.random.default_rng(rng[1]))
+        self.acc = Accelerometer(s.accelerometer, np.random.default_rng(rng[2]))
+        self.clk_enc, self.clk_tq, self.clk_acc = Clock(enc_rate), Clock(s.input_torque.rate_hz), \
+            Clock(s.accelerometer.rate_hz)
+        self._last = (0.0, self.stepper.q.copy(), self.stepper.v.copy(), self.stepper.a.copy())
+        self._begin_segment()
+
+    # ----- commands (hardware in the loop) -----
+    def command(self, *, input_speed_rpm: float | None = None, input_position_rad: float | None = None,
+                load_torque_nm: float | None = None, lock_input: bool | None = None,
+                brake_torque_nm: float | None = None) -> None:
+        """Set a setpoint; it takes effect at the next step. Values must be finite (ValueError otherwise)."""
+        for name, val in (("input_speed_rpm", input_speed_rpm), ("input_position_rad", input_position_rad),
+                          ("load_torque_nm", load_torque_nm), ("brake_torque_nm", brake_torque_nm)):
+            if val is not None and not math.isfinite(val):
+                raise ValueError(f"command {name} = {val!r}: must be a finite number")
+        c = self.cmd
+        if lock_input is True:
+            c.drive = "locked"
+            self.lock_angle = float(self.stepper.q[self.model.drive])
+        elif lock_input is False and c.drive == "locked":
+            c.drive, c.speed_rad_s = "speed", 0.0
+        if input_speed_rpm is not None:
+            c.drive, c.speed_rad_s = "speed", input_speed_rpm * 2.0 * math.pi / 60.0
+        if input_position_rad is not None:
+            c.drive, c.position_rad = "position", float(input_position_rad)
+        if load_torque_nm is not None:
+            c.load, c.load_nm = "torque", float(load_torque_nm)
+        if brake_torque_nm is not None:
+            c.load, c.brake_nm = "brake", float(brake_torque_nm)
+
+    @property
+    def t(self) -> float:
+        return self.stepper.t
+
+    @property
+    def program_done(self) -> bool:
+        return self.seg_index >= len(self.segments)
+
+    def program_duration_s(self) -> float:
+        return sum(s.duration_s for s in self.segments)
+
+    # ----- stepping -----
+    def _begin_segment(self) -> None:
+        while self.seg_index < len(self.segments):
+            seg = self.segments[self.seg_index]
+            self.seg_t0 = self.t
+            self.seg_angle0 = float(self.stepper.q[self.model.drive])
+            if seg.drive == "locked":
+                self.lock_angle = self.seg_angle0
+            self.step_log.append((self.t, seg.step.describe()))
+            if seg.duration_s > 0.5 * self.h:
+                return
+            self._end_segment_state(seg)
+            self.seg_index += 1
+
+    def _end_segment_state(self, seg: Segment) -> None:
+        c = self.cmd
+        c.drive = seg.drive
+        c.speed_rad_s = seg.end_speed_rad_s
+        if seg.drive == "position" and seg.position_delta_rad is not None:
+            c.position_rad = self.seg_angle0 + float(seg.position_delta_rad(np.array([seg.duration_s]))[0])
+        c.load = seg.load
+        c.load_nm = seg.end_load_nm
+        c.brake_nm = seg.brake_nm
+
+    def _setpoints(self, t_end: np.ndarray) -> tuple[str, np.ndarray, np.ndarray, str, np.ndarray, float]:
+        """Drive mode, position and speed setpoints, load mode, load torque and brake torque over the steps."""
+        if not self.program_done:
+            seg = self.segments[self.seg_index]
+            tau = t_end - self.seg_t0
+            spd = seg.speed_rad_s(tau) if seg.speed_rad_s is not None else np.zeros_like(tau)
+            if seg.drive == "position":
+                pos = self.seg_angle0 + seg.position_delta_rad(tau)
+            else:
+                pos = np.zeros_like(tau)
+            load = seg.load_nm(tau) if seg.load_nm is not None else np.zeros_like(tau)
+            return seg.drive, pos, spd, seg.load, load, seg.brake_nm
+        c = self.cmd
+        n = len(t_end)
+        pos = np.full(n, c.position_rad if c.position_rad is not None else 0.0)
+        spd = np.full(n, c.speed_rad_s if c.drive == "speed" else 0.0)
+        return c.drive, pos, spd, c.load, np.full(n, c.load_nm), c.brake_nm
+
+    def _advance_steps(self, n: int) -> tuple[np.ndarray, ...]:
+        m, st = self.model, self.stepper
+        t_end = st.t + self.h * np.arange(1, n + 1)
+        drive, pos, spd, load, load_nm, brake = self._setpoints(t_end)
+        if drive == "locked":
+            st.set_held([m.drive])
+            self.ctrl[0] = 0.0
+            self.ctrl[6] = 0.0
+        else:
+            st.set_held([])
+            self.ctrl[0] = 1.0 if drive == "speed" else 2.0
+        self.ctrl[7] = 1.0 if load == "brake" else 0.0
+        self.ctrl[9] = brake
+        lim = self.config.load.torque_limit_nm
+        ext_load = -np.clip(load_nm, -lim, lim) if load == "torque" else np.zeros(n)
+        lock = self.lock_angle
+
+        def held_fn(t):
+            k = len(st.held)
+            return np.full((len(t), k), lock), np.zeros((len(t), k)), np.zeros((len(t), k))
+
+        def ext_fn(t):
+            e = np.zeros((len(t), m.n))
+            e[:, m.load] = ext_load
+            return e
+
+        sp = np.column_stack([pos, spd])
+        return st.advance(n, held_fn, ext_fn, 1, self.ctrl, sp)
+
+    def advance(self, duration_s: float) -> list[SampleBlock]:
+        """Step the rig by duration_s (rounded to whole steps); returns the sensor blocks of that interval."""
+        n_total = max(1, round(duration_s / self.h))
+        parts = []
+        while n_total > 0:
+            n = n_total
+            if not self.program_done:
+                seg = self.segments[self.seg_index]
+                left = round((self.seg_t0 + seg.duration_s - self.t) / self.h)
+                n = max(1, min(n, left))
+            parts.append(self._advance_steps(n))
+            n_total -= n
+            if not self.program_done:
+                seg = self.segments[self.seg_index]
+                if self.t >= self.seg_t0 + seg.duration_s - 0.5 * self.h:
+                    self._end_segment_state(seg)
+                    self.seg_index += 1
+                    self._begin_segment()
+        t, q, v, a, f, u = (np.concatenate([p[i] for p in parts]) for i in range(6))
+        return self._sense(t, q, v, a)
+
+    def _sense(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[SampleBlock]:
+        m = self.model
+        t0, q0, v0, a0 = self._last
+        tt = np.concatenate([[t0], t])
+        qq = np.vstack([q0, q])
+        vv = np.vstack([v0, v])
+        aa = np.vstack([a0, a])
+        self._last = (t[-1], q[-1].copy(), v[-1].copy(), a[-1].copy())
+        blocks = []
+
+        def interval(ts):
+            i = np.clip(np.searchsorted(tt, ts, side="left") - 1, 0, len(tt) - 2)
+            return i, i + 1
+
+        # encoders: cubic Hermite of the shaft angles between step ends
+        k0, ts = self.clk_enc.take(tt[-1])
+        if len(ts):
+            i, j = interval(ts)
+            ang = []
+            for dof, enc in ((m.sun, self.enc_in), (m.carrier, self.enc_out)):
+                x = hermite(ts, tt[i], tt[j], qq[i, dof], qq[j, dof], vv[i, dof], vv[j, dof])
+                ang.append(enc.measure(x))
+            blocks.append(SampleBlock("encoders", float(ts[0]), 1.0 / self.clk_enc.rate, k0, ENCODER_CHANNELS,
+                                      ("rad", "rad"), np.column_stack(ang)))
+        # torque flanges: the coupling torques, linear between step ends
+        k0, ts = self.clk_tq.take(tt[-1])
+        if len(ts):
+            i, j = interval(ts)
+            w = (ts - tt[i]) / (tt[j] - tt[i])
+            cols = []
+            for name, sensor in (("input_coupling", self.tq_in), ("output_coupling", self.tq_out)):
+                s = m.springs[m.spring_index(name)]
+                tq = s.k * (s.a * qq[:, s.i] + s.b * qq[:, s.j]) + s.c * (s.a * vv[:, s.i] + s.b * vv[:, s.j])
+                cols.append(sensor.measure(tq[i] * (1 - w) + tq[j] * w))
+            blocks.append(SampleBlock("torque", float(ts[0]), 1.0 / self.clk_tq.rate, k0, TORQUE_CHANNELS,
+                                      ("N.m", "N.m"), np.column_stack(cols)))
+        # accelerometer: housing acceleration at the mounting point (x radial, y tangential, z axial)
+        k0, ts = self.clk_acc.take(tt[-1])
+        if len(ts):
+            i, j = interval(ts)
+            w = ((ts - tt[i]) / (tt[j] - tt[i]))[:, None]
+            acc = aa[i] * (1 - w) + aa[j] * w
+            r = self.reducer.housing.accelerometer_radius_m
+            ih = m.dof("housing.theta")
+            ax = acc[:, m.dof("housing.x")] if "housing.x" in m.dof_names else np.zeros(len(ts))
+            ay = (acc[:, m.dof("housing.y")] if "housing.y" in m.dof_names else 0.0) + r * acc[:, ih]
+            true = np.column_stack([ax, ay, np.zeros(len(ts))])
+            blocks.append(SampleBlock("accel", float(ts[0]), 1.0 / self.clk_acc.rate, k0, ACCEL_CHANNELS,
+                                      ("m/s^2",) * 3, self.acc.measure(true)))
+        return blocks
+
+    def blocks(self, block_s: float = 0.01, duration_s: float | None = None) -> Iterator[list[SampleBlock]]:
+        """Yield each block interval's sensor blocks until the program ends (or for duration_s)."""
+        end = duration_s if duration_s is not None else self.program_duration_s()
+        while self.t < end - 0.5 * self.h:
+            yield self.advance(min(block_s, end - self.t))
+
+    def collect(self, block_s: float = 0.01, duration_s: float | None = None,
+                progress: Callable[[float, float, float], None] | None = None) -> RigRun:
+        """Run to the end (or duration_s) and collect each stream into one block."""
+        acc: dict[str, list[SampleBlock]] = {}
+        wall0 = time.perf_counter()
+        end = duration_s if duration_s is not None else self.program_duration_s()
+        for blocks in self.blocks(block_s, duration_s):
+            for b in blocks:
+                acc.setdefault(b.stream, []).append(b)
+            if progress is not None:
+                progress(self.t, end, time.perf_counter() - wall0)
+        wall = time.perf_counter() - wall0
+        stats = dict(self.stepper.stats, sim_s=self.t, wall_s=wall, realtime_factor=self.t / wall if wall else 0.0,
+                     h_s=self.h)
+        return RigRun({k: concatenate(v) for k, v in acc.items()}, self.step_log, stats)

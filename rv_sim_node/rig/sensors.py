@@ -1,0 +1,116 @@
+"""Sensor models: encoders, torque flanges, housing accelerometer. Seeded: the same seed gives the same samples, bit
+for bit. Each sensor samples on its own clock (sample k at k / rate) and keeps its filter state across blocks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.signal
+
+from rv_msgs_py.units import STANDARD_GRAVITY_M_S2
+from rv_sim_node.rig.config import AccelerometerConfig, EncoderConfig, TorqueSensorConfig
+
+
+class Clock:
+    """Sample instants k / rate, k = 1, 2, ...: which of them fall in (t_a, t_b]."""
+
+    def __init__(self, rate_hz: float):
+        self.rate = float(rate_hz)
+        self.next_k = 0
+
+    def take(self, t_end: float) -> tuple[int, np.ndarray]:
+        k_end = math.floor(t_end * self.rate + 1e-9)
+        k0 = self.next_k
+        self.next_k = max(k_end + 1, k0)
+        return k0, np.arange(k0, self.next_k) / self.rate
+
+
+class Encoder:
+    """Absolute multi-turn encoder: graduation/eccentricity error harmonics, then quantization to 2^bits per rev."""
+
+    def __init__(self, cfg: EncoderConfig):
+        self.cfg = cfg
+        self.res = 2.0 * math.pi / 2 ** cfg.bits
+
+    def measure(self, angle_rad: np.ndarray) -> np.ndarray:
+        x = np.asarray(angle_rad, float).copy()
+        for order, amp, phase in self.cfg.error_harmonics:
+            x += amp * np.sin(order * angle_rad + phase)
+        return np.floor(x / self.res + 0.5) * self.res
+
+
+class _Filtered:
+    """A stateful SOS filter (None = pass-through)."""
+
+    def __init__(self, sos: np.ndarray | None, channels: int):
+        self.sos = sos
+        self.zi = None if sos is None else np.zeros((sos.shape[0], channels, 2))
+        self.primed = False
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if self.sos is None or len(x) == 0:
+            return x
+        if not self.primed:
+            # start from the steady state of the first sample (a sensor that was on before the run)
+            zi1 = scipy.signal.sosfilt_zi(self.sos)
+            self.zi = zi1[:, None, :] * x[0][None, :, None]
+            self.primed = True
+        y, zf = scipy.signal.sosfilt(self.sos, x, axis=0, zi=self.zi.transpose(0, 2, 1))
+        self.zi = zf.transpose(0, 2, 1)
+        return y
+
+
+def _lowpass(order: int, cutoff_hz: float, rate_hz: float) -> np.ndarray | None:
+    if cutoff_hz >= 0.45 * rate_hz:
+        return None
+    return scipy.signal.butter(order, cutoff_hz, fs=rate_hz, output="sos")
+
+
+class TorqueSensor:
+    """Torque flange: 2nd-order Butterworth low-pass at its bandwidth, offset, white noise, range clipping."""
+
+    def __init__(self, cfg: TorqueSensorConfig, rng: np.random.Generator):
+        self.cfg = cfg
+        self.rng = rng
+        self.filt = _Filtered(_lowpass(2, cfg.bandwidth_hz, cfg.rate_hz), 1)
+
+    def measure(self, torque_nm: np.ndarray) -> np.ndarray:
+        y = self.filt(np.asarray(torque_nm, float)[:, None])[:, 0]
+        y = y + self.cfg.offset_nm + self.rng.normal(0.0, self.cfg.noise_rms_nm, len(y))
+        return np.clip(y, -self.cfg.range_nm, self.cfg.range_nm)
+
+
+class Accelerometer:
+    """Three-axis accelerometer: mounted resonance (2nd order, if below Nyquist), anti-alias low-pass at its
+    bandwidth, white noise from the noise density over the Nyquist band, clipping at its range."""
+
+    def __init__(self, cfg: AccelerometerConfig, rng: np.random.Generator):
+        self.cfg = cfg
+        self.rng = rng
+        sos = _lowpass(4, cfg.bandwidth_hz, cfg.rate_hz)
+        if cfg.mounted_resonance_hz < 0.45 * cfg.rate_hz:
+            w = 2.0 * math.pi * cfg.mounted_resonance_hz
+            b, a = scipy.signal.bilinear([w * w], [1.0, w / cfg.resonance_q, w * w], fs=cfg.rate_hz)
+            res = scipy.signal.tf2sos(b, a)
+            sos = res if sos is None else np.vstack([res, sos])
+        self.filt = _Filtered(sos, 3)
+        self.noise_m_s2 = cfg.noise_density_g_per_sqrt_hz * math.sqrt(cfg.rate_hz / 2.0) * STANDARD_GRAVITY_M_S2
+        self.range_m_s2 = cfg.range_g * STANDARD_GRAVITY_M_S2
+
+    def measure(self, accel_m_s2: np.ndarray) -> np.ndarray:
+        y = self.filt(np.asarray(accel_m_s2, float))
+        y = y + self.rng.normal(0.0, self.noise_m_s2, y.shape)
+        return np.clip(y, -self.range_m_s2, self.range_m_s2)
+
+
+def hermite(t: np.ndarray, t0: np.ndarray, t1: np.ndarray, x0: np.ndarray, x1: np.ndarray, v0: np.ndarray,
+            v1: np.ndarray) -> np.ndarray:
+    """Cubic Hermite interpolation on [t0, t1] from end values and slopes (elementwise)."""
+    h = t1 - t0
+    s = (t - t0) / h
+    h00 = (1 + 2 * s) * (1 - s) ** 2
+    h10 = s * (1 - s) ** 2
+    h01 = s * s * (3 - 2 * s)
+    h11 = s * s * (s - 1)
+    return h00 * x0 + h10 * h * v0 + h01 * x1 + h11 * h * v1
