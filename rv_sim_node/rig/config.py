@@ -20,14 +20,14 @@ class DriveConfig:
 
     speed_bandwidth_hz: float = spec(40.0, lo=0.1, hi=2000.0)
     position_bandwidth_hz: float = spec(8.0, lo=0.01, hi=500.0)
-    torque_limit_nm: float = spec(30.0, lo=0.0, lo_open=True)
+    torque_limit_nm: float | None = spec(None, lo=0.0, lo_open=True, doc="default: 3x the rated input torque")
 
 
 @dataclass(frozen=True, kw_only=True)
 class LoadConfig:
     """Load machine on the output: torque-controlled (with its torque limit), a brake, or free."""
 
-    torque_limit_nm: float = spec(5000.0, lo=0.0, lo_open=True)
+    torque_limit_nm: float | None = spec(None, lo=0.0, lo_open=True, doc="default: 3x the rated output torque")
     brake_smoothing_rad_s: float = spec(0.01, lo=1e-6, doc="speed over which a brake's torque reverses (tanh)")
 
 
@@ -86,8 +86,8 @@ class RigConfig:
 
 
 def default_rig_config(reducer: Reducer, base: RigConfig | None = None, seed: int | None = None) -> RigConfig:
-    """Fill the torque flanges from the reducer rating: output range 3x rated (noise 0.02 % of range), input range
-    4x rated input torque."""
+    """Fill what scales with the reducer's rating: torque flanges (output range 3x rated, input range 4x rated input
+    torque, noise 0.02 % of range) and the machines' torque limits (3x rated)."""
     cfg = base or RigConfig()
     from rv_sim_node.kinematics import reduction_ratio
 
@@ -101,7 +101,12 @@ def default_rig_config(reducer: Reducer, base: RigConfig | None = None, seed: in
         sensors = dataclasses.replace(sensors, output_torque=TorqueSensorConfig(
             range_nm=3.0 * rated, noise_rms_nm=2e-4 * 3.0 * rated))
     drive = cfg.drive
-    cfg = dataclasses.replace(cfg, sensors=sensors, drive=drive)
+    if drive.torque_limit_nm is None:
+        drive = dataclasses.replace(drive, torque_limit_nm=3.0 * t_in)
+    load = cfg.load
+    if load.torque_limit_nm is None:
+        load = dataclasses.replace(load, torque_limit_nm=3.0 * rated)
+    cfg = dataclasses.replace(cfg, sensors=sensors, drive=drive, load=load)
     if seed is not None:
         cfg = dataclasses.replace(cfg, seed=seed)
     return cfg

@@ -295,3 +295,27 @@ def _move_speed(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarr
         down = np.clip((total - t) / ramp_t, 0.0, 1.0)
         return w * np.minimum(up, down)
     return vel
+
+
+def apply_variant(reducer, variant: dict):
+    """A program variant's reducer overrides. Supported: damping_ratio (every element damping ratio of the reducer,
+    as seed 001's damping coefficient 0.03 / 0.06)."""
+    import dataclasses
+
+    unknown = set(variant) - {"damping_ratio"}
+    if unknown:
+        raise ParameterError("variant", [Problem(f"variants.{k}", variant[k], "unknown variant key (known: "
+                                                 "damping_ratio)") for k in sorted(unknown)])
+    if "damping_ratio" not in variant:
+        return reducer
+    z = float(variant["damping_ratio"])
+    if not 0.0 <= z <= 1.0:
+        raise ParameterError("variant", [Problem("variants.damping_ratio", z, "out of range, allowed [0, 1]")])
+    fs = dataclasses.replace(reducer.first_stage, mesh_damping_ratio=z)
+    s2 = reducer.second_stage
+    s2 = dataclasses.replace(s2, contact_damping_ratio=z) if hasattr(s2, "contact_damping_ratio") else \
+        dataclasses.replace(s2, mesh_damping_ratio=z)
+    cr = dataclasses.replace(reducer.cranks, crank_bearing_damping_ratio=z, support_bearing_damping_ratio=z,
+                             torsion_damping_ratio=z)
+    ca = dataclasses.replace(reducer.carrier, main_bearing_damping_ratio=z)
+    return dataclasses.replace(reducer, first_stage=fs, second_stage=s2, cranks=cr, carrier=ca)
