@@ -10,6 +10,20 @@ from pathlib import Path
 import numpy as np
 
 
+class _Throttle:
+    """Progress lines at most every `every_s` seconds of wall time (and always the last one)."""
+
+    def __init__(self, every_s: float = 0.5):
+        self.every_s = every_s
+        self.last = -1e9
+
+    def due(self, wall_s: float, final: bool = False) -> bool:
+        if final or wall_s - self.last >= self.every_s:
+            self.last = wall_s
+            return True
+        return False
+
+
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
     print(json.dumps(data, indent=2, default=float) if args.json else text)
 
@@ -27,6 +41,64 @@ def cmd_presets(args: argparse.Namespace) -> int:
     text = "\n".join(f"{x['name']:14s} {x['type']:32s} i = {x['ratio']:<7.4g} {x['rated_torque_nm']:6g} Nm  "
                      f"{x['description']}" for x in rows)
     _emit(args, {"presets": rows}, text)
+    return 0
+
+
+def cmd_programs(args: argparse.Namespace) -> int:
+    from rv_sim_node.rig import list_programs, load_program
+
+    rows = []
+    for name in list_programs():
+        p = load_program(name)
+        rows.append({"name": name, "description": p.description, "source": p.source,
+                     "steps": [s.describe() for s in p.steps], "variants": p.variants})
+    text = "\n".join(f"{r['name']:16s} {r['description']}" for r in rows)
+    _emit(args, {"programs": rows}, text)
+    return 0
+
+
+def _simulate_program(args: argparse.Namespace) -> int:
+    from rv_msgs_py.blocks import save_blocks_npz
+    from rv_sim_node.params import load_reducer
+    from rv_sim_node.rig import Rig, load_program
+    from rv_sim_node.rig.program import apply_variant
+
+    red = load_reducer(args.preset)
+    prog = load_program(args.program)
+    if args.variant is not None:
+        if not 0 <= args.variant < len(prog.variants):
+            print(f"rv-rig simulate: program {prog.name} has {len(prog.variants)} variant(s)", file=sys.stderr)
+            return 2
+        red = apply_variant(red, prog.variants[args.variant])
+    rig = Rig(red, prog, fidelity=args.fidelity, resolve_hz=args.resolve_hz, seed=args.seed)
+    total = rig.program_duration_s() if args.duration is None else args.duration
+
+    throttle = _Throttle()
+
+    def progress(t: float, end: float, wall: float) -> None:
+        if not args.quiet and throttle.due(wall, final=t >= end - 1e-9):
+            print(f"\r  {prog.name}: {t:8.3f} / {end:.3f} s simulated ({t / wall if wall else 0:.2f} x real time)",
+                  end="", file=sys.stderr, flush=True)
+
+    run = rig.collect(duration_s=total, progress=progress)
+    if not args.quiet:
+        print(file=sys.stderr)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"preset": args.preset, "program": prog.name, "fidelity": args.fidelity, "seed": rig.config.seed,
+            "ratio": rig.model.ratio, "rated_torque_nm": red.rated.torque_nm, "step_log": run.step_log,
+            "variant": prog.variants[args.variant] if args.variant is not None else None}
+    save_blocks_npz(str(out), run.streams, meta)
+    summary = {"out": str(out), "preset": args.preset, "program": prog.name, "sim_s": run.stats["sim_s"],
+               "realtime_factor": run.stats["realtime_factor"], "step_s": run.stats["h_s"],
+               "unconverged_steps": run.stats["unconverged_steps"],
+               "streams": {k: {"samples": b.n, "rate_hz": b.rate_hz, "channels": list(b.channels)}
+                           for k, b in run.streams.items()}}
+    text = "\n".join([f"wrote {out}: {prog.name} on {args.preset}, {run.stats['sim_s']:.3f} s at "
+                      f"{run.stats['realtime_factor']:.2f} x real time"] +
+                     [f"  {k}: {v['samples']} samples at {v['rate_hz']:g} Hz ({', '.join(v['channels'])})"
+                      for k, v in summary["streams"].items()])
+    _emit(args, summary, text)
     return 0
 
 
@@ -63,6 +135,10 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    if args.program is not None:
+        return _simulate_program(args)
+    if args.duration is None:
+        args.duration = 1.0
     from rv_msgs_py.units import RAD_PER_ARCMIN, RAD_PER_ARCSEC
     from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
     from rv_sim_node.params import load_reducer
@@ -72,8 +148,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     model = build_model(red, args.fidelity)
     case = SteadyCase(args.input_rpm, load, args.duration, args.output_rate)
 
+    throttle = _Throttle()
+
     def progress(t: float, wall: float) -> None:
-        if not args.quiet:
+        if not args.quiet and throttle.due(wall, final=t >= args.duration - 1e-9):
             print(f"\r  simulated {t:8.3f} / {args.duration:g} s  ({t / wall if wall else 0:.2f} x real time)",
                   end="", file=sys.stderr, flush=True)
 
@@ -159,11 +237,16 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
     sp.add_argument("--load-nm", type=float, default=None, help="static load for the contact state (default rated)")
     sp.add_argument("--count", type=int, default=12, help="how many modes to print")
-    sp = add("simulate", cmd_simulate, "constant-speed, constant-load run; writes the time series (npz)")
+    add("programs", cmd_programs, "list the shipped test programs")
+    sp = add("simulate", cmd_simulate, "run a test program on the virtual rig (sensor streams, npz), or a plain "
+                                       "constant-speed, constant-load case (model time series, npz)")
     sp.add_argument("preset")
+    sp.add_argument("--program", default=None, help="test program name or YAML file (rig with sensors)")
+    sp.add_argument("--variant", type=int, default=None, help="index of the program's reducer variant")
+    sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0)")
     sp.add_argument("--input-rpm", type=float, default=1215.0)
     sp.add_argument("--load-nm", type=float, default=None, help="braking load at the output (default rated)")
-    sp.add_argument("--duration", type=float, default=1.0, help="simulated seconds")
+    sp.add_argument("--duration", type=float, default=None, help="simulated seconds (default 1, or the program)")
     sp.add_argument("--output-rate", type=float, default=10000.0, help="samples per second written")
     sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
     sp.add_argument("--resolve-hz", type=float, default=None,

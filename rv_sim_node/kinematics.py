@@ -14,7 +14,13 @@ z 16/32/39/40, which is seed 002 Table 1's rated ratio and reproduces its Table 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
+
+from rv_msgs_py.kinematics import (  # noqa: F401  (re-exported)
+    CharacteristicFrequencies,
+    characteristic_frequencies_from_teeth,
+    ratio_from_teeth,
+)
 
 from rv_sim_node.params.reducer import CycloidStage, Reducer
 
@@ -37,50 +43,14 @@ def stage_teeth(reducer: Reducer) -> StageTeeth:
     return StageTeeth(reducer.first_stage.z_sun, reducer.first_stage.z_planet, s2.z5, s2.z4)
 
 
-def ratio_from_teeth(z_sun: int, z_planet: int, z_pin: int, z_cycloid: int) -> float:
-    """i = 1 + (z_planet/z_sun) * z_pin/(z_pin - z_cycloid)."""
-    return 1.0 + (z_planet / z_sun) * z_pin / (z_pin - z_cycloid)
-
-
 def reduction_ratio(reducer: Reducer) -> float:
     """Exact reduction ratio of a reducer."""
     t = stage_teeth(reducer)
     return ratio_from_teeth(t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
 
 
-@dataclass(frozen=True)
-class CharacteristicFrequencies:
-    """Characteristic frequencies in Hz at a given input speed (magnitudes); `orders` divides by the output's."""
-
-    input_rpm: float
-    ratio: float
-    input_shaft_hz: float
-    output_hz: float
-    crank_rotation_hz: float
-    first_stage_mesh_hz: float
-    second_stage_mesh_hz: float
-    pin_pass_hz: float
-
-    def orders(self) -> dict[str, float]:
-        """Each frequency in orders of the output revolution."""
-        return {k: v / self.output_hz for k, v in self.frequencies_hz().items()}
-
-    def frequencies_hz(self) -> dict[str, float]:
-        """The named frequencies, Hz."""
-        d = asdict(self)
-        return {k: d[k] for k in ("input_shaft_hz", "output_hz", "crank_rotation_hz", "first_stage_mesh_hz",
-                                  "second_stage_mesh_hz", "pin_pass_hz")}
-
-
 def characteristic_frequencies(reducer: Reducer, input_rpm: float) -> CharacteristicFrequencies:
     """Input shaft, output, crank rotation relative to the carrier, first-stage mesh, cycloid-pin (or PRVT) mesh,
     pin pass. Seed 002 Table 4 at 1215 rpm: 20.25, 0.25, 10, 320, 390, 400 Hz."""
     t = stage_teeth(reducer)
-    i = ratio_from_teeth(t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
-    f_in = abs(input_rpm) / 60.0
-    f_out = f_in / i
-    f_crank = (f_in - f_out) * t.z_sun / t.z_planet
-    return CharacteristicFrequencies(
-        input_rpm=float(input_rpm), ratio=i, input_shaft_hz=f_in, output_hz=f_out, crank_rotation_hz=f_crank,
-        first_stage_mesh_hz=t.z_sun * (f_in - f_out), second_stage_mesh_hz=t.z_cycloid * f_crank,
-        pin_pass_hz=t.z_pin * f_crank)
+    return characteristic_frequencies_from_teeth(t.z_sun, t.z_planet, t.z_pin, t.z_cycloid, input_rpm)
