@@ -179,6 +179,91 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmt(v, unit=""):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.5g}{(' ' + unit) if unit else ''}"
+    return str(v)
+
+
+def format_report(d: dict) -> str:
+    """Human-readable text of an AnalysisReport dict."""
+    lines = [f"window {d['t_start_s']:.4g} - {d['t_end_s']:.4g} s, input {d['input_speed_rpm']:.5g} rpm"]
+    for name, s in d["streams"].items():
+        flag = "ok" if not (s["gaps"] or s["duplicates"] or s["nan_samples"] or s["out_of_order_blocks"]) else \
+            f"{s['gaps']} gap(s) ({s['missing_samples']} missing), {s['duplicates']} duplicate(s), " \
+            f"{s['nan_samples']} NaN, {s['out_of_order_blocks']} out-of-order block(s)"
+        lines.append(f"  stream {name}: {s['samples']} samples, {flag}")
+    if d["missing_channels"]:
+        lines.append("  not available: " + "; ".join(d["missing_channels"]))
+    sections = {
+        "stiffness": [("mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/arcmin"),
+                      ("peak_to_peak_nm_per_arcmin", "dynamic stiffness p-p", "N.m/arcmin"),
+                      ("slope_nm_per_arcmin", "torque/twist robust slope", "N.m/arcmin"),
+                      ("mean_twist_arcmin", "mean twist", "arcmin")],
+        "hysteresis": [("rigidity_nm_per_arcmin", "torsional rigidity", "N.m/arcmin"),
+                       ("lost_motion_arcmin", "lost motion (+-3 %)", "arcmin"),
+                       ("hysteresis_loss_arcmin", "hysteresis loss", "arcmin"),
+                       ("k1_nm_per_arcmin", "K1", "N.m/arcmin"), ("k2_nm_per_arcmin", "K2", "N.m/arcmin"),
+                       ("k3_nm_per_arcmin", "K3", "N.m/arcmin")],
+        "te": [("peak_to_peak_arcsec", "TE peak-to-peak", "arcsec"), ("rms_arcsec", "TE RMS", "arcsec")],
+        "vibration": [("rms_m_s2", "acceleration RMS", "m/s^2"), ("rms_g", "acceleration RMS", "g"),
+                      ("peak_g", "acceleration peak", "g"), ("crest_factor", "crest factor", ""),
+                      ("kurtosis", "kurtosis", ""), ("velocity_rms_mm_s", "velocity RMS 10-1000 Hz", "mm/s"),
+                      ("iso_zone", "ISO 10816 zone", "")],
+        "efficiency": [("efficiency", "efficiency", ""), ("input_speed_ripple", "input speed ripple", ""),
+                       ("output_speed_ripple", "output speed ripple", "")],
+    }
+    for sec, rows in sections.items():
+        r = d.get(sec)
+        if r is None:
+            continue
+        head = f"  {sec}" + ("" if r["valid"] else f"  [invalid: {r['reason']}]") + \
+            (f"  ({r['reason']})" if r["valid"] and r["reason"] else "")
+        lines.append(head)
+        lines += [f"    {label:28s} {_fmt(r.get(key), unit)}" for key, label, unit in rows]
+        for key in ("peaks", "order_peaks"):
+            if r.get(key):
+                unit = "Hz" if key == "peaks" else "orders"
+                lines.append(f"    {key.replace('_', ' ')}: " + ", ".join(
+                    f"{p['frequency']:.5g} {unit}{(' ' + p['label']) if p['label'] else ''}" for p in r[key][:8]))
+    return "\n".join(lines)
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_msgs_py.blocks import load_blocks_npz
+
+    try:
+        streams, meta = load_blocks_npz(args.source)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"rv-rig analyze: cannot read {args.source}: {exc}", file=sys.stderr)
+        return 2
+    teeth = None
+    if meta.get("preset"):
+        from rv_sim_node.kinematics import stage_teeth
+        from rv_sim_node.params import load_reducer
+
+        t = stage_teeth(load_reducer(meta["preset"]))
+        teeth = (t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
+    ratio = args.ratio or meta.get("ratio")
+    rated = args.rated_torque_nm or meta.get("rated_torque_nm")
+    if ratio is None or rated is None:
+        print("rv-rig analyze: the source does not state the ratio and rated torque; give --ratio and "
+              "--rated-torque-nm", file=sys.stderr)
+        return 2
+    t_range = (args.t_start, args.t_end if args.t_end is not None else float("inf"))
+    rep = analyze(streams, ReducerInfo(float(ratio), float(rated), teeth), t_range=t_range)
+    d = rep.to_dict()
+    if args.plots:
+        from rv_analysis.plots import write_plots
+
+        d["plots"] = [str(p) for p in write_plots(rep, args.plots, meta.get("program", ""))]
+    _emit(args, d, format_report(d) + ("\n  plots: " + ", ".join(d["plots"]) if d.get("plots") else ""))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from rv_rig.bench import bench_core, format_core
 
@@ -253,6 +338,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
     sp.add_argument("--out", required=True, help="output .npz file")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
+    sp = add("analyze", cmd_analyze, "all figures of a recorded run (a file written by rv-rig simulate --program)")
+    sp.add_argument("source", help="run file (.npz)")
+    sp.add_argument("--t-start", type=float, default=0.0, help="start of the analysis window, s")
+    sp.add_argument("--t-end", type=float, default=None, help="end of the analysis window, s")
+    sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the source does not say)")
+    sp.add_argument("--rated-torque-nm", type=float, default=None, help="rated torque (when the source does not say)")
+    sp.add_argument("--plots", default=None, help="directory for PNG plots")
     sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp)")
     sp.add_argument("what", nargs="?", default="core")
     add("validate", cmd_validate, "reproduce the seeds' studies and print model and paper side by side")

@@ -1,0 +1,51 @@
+"""Efficiency from the flange torques and shaft speeds, and input/output speed ripple."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rv_analysis.results import Result, invalid
+
+
+@dataclass
+class EfficiencyResult(Result):
+    efficiency: float = math.nan  # mean output power / mean input power
+    input_power_w: float = math.nan
+    output_power_w: float = math.nan
+    input_speed_rpm: float = math.nan
+    output_speed_rpm: float = math.nan
+    input_speed_ripple: float = math.nan  # peak-to-peak / |mean|
+    output_speed_ripple: float = math.nan
+
+
+def efficiency_figures(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_in_nm: np.ndarray,
+                       torque_out_nm: np.ndarray, min_input_rpm: float = 1.0) -> EfficiencyResult:
+    """Speeds by central differences of the encoder angles; powers T w; efficiency = P_out / P_in (the load's torque
+    is positive when it brakes, so P_out = T_out w_out is the power delivered to the load)."""
+    t = np.asarray(t_s, float)
+    units = {"input_power_w": "W", "output_power_w": "W", "input_speed_rpm": "rpm", "output_speed_rpm": "rpm",
+             "efficiency": "1", "input_speed_ripple": "1", "output_speed_ripple": "1"}
+    arrays = [np.asarray(x, float) for x in (theta_in_rad, theta_out_rad, torque_in_nm, torque_out_nm)]
+    if len(t) < 3:
+        return invalid(EfficiencyResult, "fewer than 3 samples", units=units)
+    if not all(np.all(np.isfinite(x)) for x in arrays):
+        return invalid(EfficiencyResult, "NaN samples", float(t[0]), float(t[-1]), units=units)
+    w_in = np.gradient(arrays[0], t)
+    w_out = np.gradient(arrays[1], t)
+    p_in = float(np.mean(arrays[2] * w_in))
+    p_out = float(np.mean(arrays[3] * w_out))
+    rpm = 60.0 / (2.0 * math.pi)
+    win, wout = float(np.mean(w_in)), float(np.mean(w_out))
+    if abs(win) * rpm < min_input_rpm:
+        return invalid(EfficiencyResult, f"input turning at {win * rpm:.3g} rpm: no efficiency without rotation",
+                       float(t[0]), float(t[-1]), units=units, input_speed_rpm=win * rpm, output_speed_rpm=wout * rpm)
+    eff = p_out / p_in if abs(p_in) > 1e-9 else math.nan
+    return EfficiencyResult(t_start_s=float(t[0]), t_end_s=float(t[-1]), units=units, efficiency=eff,
+                            input_power_w=p_in, output_power_w=p_out, input_speed_rpm=win * rpm,
+                            output_speed_rpm=wout * rpm,
+                            input_speed_ripple=float(np.ptp(w_in) / abs(win)) if abs(win) > 1e-9 else math.nan,
+                            output_speed_ripple=float(np.ptp(w_out) / abs(wout)) if abs(wout) > 1e-9 else math.nan,
+                            valid=math.isfinite(eff), reason="" if math.isfinite(eff) else "no input power")

@@ -1,0 +1,147 @@
+"""All the figures of a run, from sample blocks: the pipeline the offline tools and the live node share.
+
+blocks -> assemble (gaps, duplicates, NaN) -> align on one time base -> the figure functions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
+from rv_analysis.results import Result
+from rv_analysis.signals import Stream, StreamReport, align, assemble
+from rv_analysis.stiffness import DynamicStiffnessResult, HysteresisResult, dynamic_stiffness, hysteresis_figures
+from rv_analysis.te import TEResult, transmission_error
+from rv_analysis.vibration import VibrationResult, vibration_figures
+from rv_msgs_py.blocks import SampleBlock
+from rv_msgs_py.definitions import twist_rad
+from rv_msgs_py.kinematics import characteristic_frequencies_from_teeth
+
+ENC, TQ, ACC = "encoders", "torque", "accel"
+IN_ANGLE, OUT_ANGLE = "input_angle_rad", "output_angle_rad"
+IN_TQ, OUT_TQ = "input_torque_nm", "output_torque_nm"
+
+
+@dataclass(frozen=True)
+class ReducerInfo:
+    """What the analysis needs to know of the reducer (from a bag's metadata, a mapping file, or a preset)."""
+
+    ratio: float
+    rated_torque_nm: float
+    teeth: tuple[int, int, int, int] | None = None  # z_sun, z_planet, z_pin, z_cycloid: for peak labels
+
+    def characteristic_hz(self, input_rpm: float) -> dict[str, float]:
+        if self.teeth is None or not math.isfinite(input_rpm) or abs(input_rpm) < 1e-6:
+            return {}
+        return characteristic_frequencies_from_teeth(*self.teeth, input_rpm).frequencies_hz()
+
+
+@dataclass
+class AnalysisReport(Result):
+    streams: dict[str, StreamReport] = field(default_factory=dict)
+    missing_channels: list[str] = field(default_factory=list)
+    input_speed_rpm: float = math.nan
+    stiffness: DynamicStiffnessResult | None = None
+    hysteresis: HysteresisResult | None = None
+    te: TEResult | None = None
+    vibration: VibrationResult | None = None
+    efficiency: EfficiencyResult | None = None
+
+    def to_dict(self, arrays: bool = False) -> dict:
+        out = {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "valid": self.valid, "reason": self.reason,
+               "input_speed_rpm": self.input_speed_rpm, "missing_channels": self.missing_channels,
+               "streams": {k: {"samples": r.samples, "gaps": len(r.gaps), "missing_samples": r.missing,
+                               "duplicates": r.duplicates, "out_of_order_blocks": r.out_of_order,
+                               "nan_samples": r.nan_samples, "max_stamp_jitter_s": r.max_stamp_jitter_s}
+                           for k, r in self.streams.items()}}
+        for name in ("stiffness", "hysteresis", "te", "vibration", "efficiency"):
+            v = getattr(self, name)
+            out[name] = v.to_dict(arrays) if v is not None else None
+        return out
+
+
+def _as_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream]) -> dict[str, Stream]:
+    out = {}
+    for k, v in data.items():
+        if isinstance(v, Stream):
+            out[k] = v
+        elif isinstance(v, SampleBlock):
+            out[k] = assemble([v])
+        else:
+            out[k] = assemble(list(v))
+    return out
+
+
+def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: ReducerInfo,
+            t_range: tuple[float, float] | None = None, hysteresis: bool | None = None) -> AnalysisReport:
+    """Every figure the available channels allow, over t_range (default: all). hysteresis=None detects a clamped
+    input (input speed below 0.1 rpm) with a torque cycle reaching half the rating."""
+    streams = _as_streams(data)
+    rep = AnalysisReport(streams={k: s.report for k, s in streams.items()})
+    for name, chans in ((ENC, (IN_ANGLE, OUT_ANGLE)), (TQ, (IN_TQ, OUT_TQ)), (ACC, ())):
+        if name not in streams:
+            rep.missing_channels.append(name if not chans else ", ".join(f"{name}.{c}" for c in chans))
+    if ENC in streams:
+        torque_streams = {k: streams[k] for k in (ENC, TQ) if k in streams}
+        al = align(torque_streams, t_range=t_range)
+        ok = al.valid
+        rep.t_start_s, rep.t_end_s = float(al.t_s[0]), float(al.t_s[-1])
+        th_in, th_out = al[f"{ENC}.{IN_ANGLE}"], al[f"{ENC}.{OUT_ANGLE}"]
+        dur = al.t_s[-1] - al.t_s[0]
+        rep.input_speed_rpm = float((th_in[ok][-1] - th_in[ok][0]) / dur * 60 / (2 * math.pi)) if ok.sum() > 1 \
+            else math.nan
+        chars = info.characteristic_hz(rep.input_speed_rpm)
+        sel = np.nonzero(ok)[0]
+        if len(sel) and not np.all(ok):
+            rep.reason = f"{int(np.sum(~ok))} aligned sample(s) invalid (gaps or NaN): figures use the valid ones"
+        rep.te = transmission_error(al.t_s, th_in, th_out, info.ratio, chars) if np.all(ok) else \
+            _te_longest_run(al.t_s, th_in, th_out, ok, info.ratio, chars)
+        if TQ in streams:
+            t_out = al[f"{TQ}.{OUT_TQ}"]
+            rep.stiffness = dynamic_stiffness(t_out, th_in, th_out, info.ratio, al.t_s)
+            rep.efficiency = efficiency_figures(al.t_s[ok], th_in[ok], th_out[ok], al[f"{TQ}.{IN_TQ}"][ok],
+                                                t_out[ok])
+            clamped = abs(rep.input_speed_rpm) < 0.1 if math.isfinite(rep.input_speed_rpm) else False
+            if hysteresis or (hysteresis is None and clamped and np.nanmax(np.abs(t_out)) > 0.5 * info.rated_torque_nm):
+                rep.hysteresis = hysteresis_figures(t_out, twist_rad(th_in, th_out, info.ratio),
+                                                    info.rated_torque_nm, al.t_s)
+    if ACC in streams:
+        s = streams[ACC]
+        sel = np.ones(len(s.t_s), bool)
+        if t_range is not None:
+            sel = (s.t_s >= t_range[0]) & (s.t_s <= t_range[1])
+        a = s.data[sel]
+        gaps = any(g.t_s >= s.t_s[sel][0] and g.t_s <= s.t_s[sel][-1] for g in s.report.gaps) if sel.any() else False
+        ang = None
+        if ENC in streams:
+            e = streams[ENC]
+            ang = np.interp(s.t_s[sel], e.t_s, e.channel(IN_ANGLE))
+        chars = info.characteristic_hz(rep.input_speed_rpm)
+        if gaps:
+            a = np.full_like(a, np.nan)
+        rep.vibration = vibration_figures(a, 1.0 / s.period_s, float(s.t_s[sel][0]) if sel.any() else 0.0,
+                                          characteristic_hz=chars, input_angle_rad=ang)
+        if gaps:
+            rep.vibration.reason = "gap in the accelerometer stream inside the window"
+    rep.valid = all(r is None or r.valid for r in (rep.stiffness, rep.te, rep.vibration))
+    return rep
+
+
+def _te_longest_run(t, th_in, th_out, ok, ratio, chars) -> TEResult:
+    """TE over the longest run of valid samples (a spectrum needs equally spaced samples), marked invalid."""
+    idx = np.nonzero(ok)[0]
+    if len(idx) == 0:
+        from rv_analysis.results import invalid
+        return invalid(TEResult, "no valid samples")
+    breaks = np.nonzero(np.diff(idx) > 1)[0]
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [len(idx) - 1]])
+    k = int(np.argmax(ends - starts))
+    run = idx[starts[k]:ends[k] + 1]
+    res = transmission_error(t[run], th_in[run], th_out[run], ratio, chars)
+    res.valid = False
+    res.reason = f"gaps or NaN: TE over the longest valid run ({len(run)} of {len(ok)} samples)"
+    return res

@@ -1,0 +1,66 @@
+"""Common parts of every result: the window it covers, a validity flag with its reason, JSON serialization."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Result:
+    """Base of the result dataclasses. `units` maps field names to units; arrays serialize as lists."""
+
+    t_start_s: float = math.nan
+    t_end_s: float = math.nan
+    valid: bool = True
+    reason: str = ""
+    units: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self, arrays: bool = False) -> dict:
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, np.ndarray):
+                if not arrays:
+                    continue
+                v = v.tolist()
+            elif isinstance(v, (np.floating, np.integer)):
+                v = v.item()
+            elif isinstance(v, Result):
+                v = v.to_dict(arrays)
+            elif isinstance(v, list) and v and isinstance(v[0], Result):
+                v = [x.to_dict(arrays) for x in v]
+            elif isinstance(v, list) and v and dataclasses.is_dataclass(v[0]):
+                v = [dataclasses.asdict(x) for x in v]
+            out[f.name] = v
+        return out
+
+    def to_json(self, arrays: bool = False) -> str:
+        return json.dumps(self.to_dict(arrays), default=_default)
+
+
+def _default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if dataclasses.is_dataclass(o):
+        return dataclasses.asdict(o)
+    raise TypeError(type(o).__name__)
+
+
+def invalid(cls, reason: str, t0: float = math.nan, t1: float = math.nan, **kw):
+    """A result of type cls marked invalid, its figures NaN."""
+    vals = {}
+    for f in dataclasses.fields(cls):
+        if f.name in ("t_start_s", "t_end_s", "valid", "reason", "units"):
+            continue
+        if f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING:
+            continue
+        vals[f.name] = math.nan
+    vals.update(kw)
+    return cls(t_start_s=t0, t_end_s=t1, valid=False, reason=reason, **vals)

@@ -1,0 +1,189 @@
+"""The analysis library on synthetic signals with known answers, and live (streaming) against batch."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rv_analysis.figures import ReducerInfo, analyze
+from rv_analysis.signals import align, assemble
+from rv_analysis.spectra import amplitude_spectrum, order_spectrum
+from rv_analysis.stiffness import dynamic_stiffness, hysteresis_figures
+from rv_analysis.streaming import StreamingFigures
+from rv_analysis.te import transmission_error
+from rv_analysis.vibration import iso_zone, vibration_figures
+from rv_msgs_py.blocks import SampleBlock
+from rv_msgs_py.units import RAD_PER_ARCMIN, RAD_PER_ARCSEC
+
+RATIO = 81.0
+
+
+def test_linear_spring_plus_noise_gives_k_within_half_percent():
+    rng = np.random.default_rng(1)
+    k_true = 110.0  # Nm/arcmin
+    t = np.arange(20000) / 1e4
+    torque = 200.0 + 150.0 * np.sin(2 * np.pi * 3 * t)
+    twist = torque / k_true * RAD_PER_ARCMIN + rng.normal(0, 0.002 * RAD_PER_ARCMIN, t.size)
+    theta_in = 100.0 * t
+    theta_out = theta_in / RATIO - twist
+    r = dynamic_stiffness(torque, theta_in, theta_out, RATIO, t)
+    assert r.valid
+    assert r.slope_nm_per_arcmin == pytest.approx(k_true, rel=0.005)
+    assert r.mean_nm_per_arcmin == pytest.approx(k_true, rel=0.005)
+
+
+def _loop(k: float, lm: float, width: float, rated: float = 412.0, n: int = 40000):
+    """Torque cycle 0 -> +rated -> 0 -> -rated -> 0; twist = T/k + sign-smooth lost motion + hysteresis width."""
+    x = np.arange(n) / n
+    tri = np.where(x < 0.25, 4 * x, np.where(x < 0.75, 2 - 4 * x, 4 * x - 4))
+    torque = rated * tri
+    rising = np.gradient(torque) > 0
+    # mid-curve: T/k + lm/2 * tanh(T / T0), with T0 small so that it has saturated at +-3 % rated
+    mid = torque / k + 0.5 * lm * np.tanh(torque / (0.005 * rated))
+    twist = mid + np.where(rising, -0.5 * width, 0.5 * width)
+    return torque, twist * RAD_PER_ARCMIN
+
+
+def test_synthetic_hysteresis_loop_gives_rigidity_and_lost_motion_within_one_percent():
+    k, lm, width = 115.0, 0.45, 0.05
+    torque, twist = _loop(k, lm, width)
+    r = hysteresis_figures(torque, twist, 412.0)
+    assert r.valid, r.reason
+    assert r.rigidity_nm_per_arcmin == pytest.approx(k, rel=0.01)
+    expected_lm = lm * np.tanh(0.03 / 0.005) + 2 * 0.03 * 412 / k
+    assert r.lost_motion_arcmin == pytest.approx(expected_lm, rel=0.01)
+    assert r.hysteresis_loss_arcmin == pytest.approx(width, rel=0.01)
+    assert r.k3_nm_per_arcmin == pytest.approx(k, rel=0.01)
+
+
+def test_hysteresis_refuses_cycle_not_reaching_rated_and_nan():
+    torque, twist = _loop(115.0, 0.45, 0.0, rated=200.0)
+    assert not hysteresis_figures(torque, twist, 412.0).valid
+    torque, twist = _loop(115.0, 0.45, 0.0)
+    twist[100] = np.nan
+    r = hysteresis_figures(torque, twist, 412.0)
+    assert not r.valid and "NaN" in r.reason
+
+
+def test_sine_rms_exact_and_spectral_peak_at_frequency_and_order():
+    fs = 10000.0
+    t = np.arange(100000) / fs  # 10 s
+    amp_arcsec, f0 = 2.0, 40.0
+    w_in = 2 * np.pi * 1215 / 60
+    theta_in = w_in * t
+    theta_out = theta_in / RATIO + amp_arcsec * RAD_PER_ARCSEC * np.sin(2 * np.pi * f0 * t)
+    r = transmission_error(t, theta_in, theta_out, RATIO)
+    assert r.rms_arcsec == pytest.approx(amp_arcsec / math.sqrt(2), rel=1e-6)
+    assert r.peak_to_peak_arcsec == pytest.approx(2 * amp_arcsec, rel=1e-4)
+    top = max(r.peaks, key=lambda p: p.amplitude)
+    assert top.frequency == pytest.approx(f0, abs=0.11)
+    assert top.amplitude == pytest.approx(amp_arcsec, rel=0.01)
+    f_out = w_in / RATIO / (2 * np.pi)
+    top_o = max(r.order_peaks, key=lambda p: p.amplitude)
+    assert top_o.frequency == pytest.approx(f0 / f_out, rel=0.01)
+
+
+def test_amplitude_spectrum_and_order_spectrum_of_a_sine():
+    fs = 2000.0
+    t = np.arange(20000) / fs
+    f, a = amplitude_spectrum(3.0 * np.sin(2 * np.pi * 50 * t), fs)
+    assert f[np.argmax(a)] == pytest.approx(50.0, abs=0.1) and a.max() == pytest.approx(3.0, rel=1e-3)
+    angle = 2 * np.pi * 5 * t  # 5 rev/s shaft: 50 Hz is order 10
+    o, oa = order_spectrum(np.sin(2 * np.pi * 50 * t), angle)
+    assert o[np.argmax(oa)] == pytest.approx(10.0, abs=0.05)
+
+
+def test_vibration_rms_exact_for_a_sine_and_iso_zone():
+    fs = 25600.0
+    t = np.arange(int(fs * 4)) / fs
+    a = 2.0 * np.sin(2 * np.pi * 400.0 * t)
+    r = vibration_figures(a, fs)
+    assert r.rms_m_s2 == pytest.approx(2.0 / math.sqrt(2), rel=1e-3)
+    assert r.crest_factor == pytest.approx(math.sqrt(2), rel=1e-2)
+    assert r.kurtosis == pytest.approx(1.5, rel=1e-2)
+    v = 2.0 / (2 * np.pi * 400.0) / math.sqrt(2) * 1e3
+    assert r.velocity_rms_mm_s == pytest.approx(v, rel=1e-3)
+    assert iso_zone(0.5) == "A" and iso_zone(1.0) == "B" and iso_zone(3.0) == "C" and iso_zone(9.0) == "D"
+
+
+def _blocks(stream, channels, data, rate, block=100, t0=0.0):
+    out = []
+    for k in range(0, len(data), block):
+        out.append(SampleBlock(stream, t0 + k / rate, 1.0 / rate, k, channels, ("x",) * len(channels),
+                               data[k:k + block]))
+    return out
+
+
+def test_gaps_duplicates_nan_reported():
+    data = np.arange(1000.0)[:, None]
+    blocks = _blocks("s", ("v",), data, 1000.0)
+    blocks = blocks[:3] + blocks[4:] + [blocks[5]]  # lose block 3, duplicate block 5
+    nan_block = blocks[6]
+    d = nan_block.data.copy()
+    d[10, 0] = np.nan
+    blocks[6] = SampleBlock(nan_block.stream, nan_block.t0_s, nan_block.period_s, nan_block.seq0,
+                            nan_block.channels, nan_block.units, d)
+    s = assemble(blocks)
+    assert len(s.report.gaps) == 1 and s.report.gaps[0].missing == 100 and s.report.gaps[0].after_seq == 299
+    assert s.report.duplicates == 100
+    assert s.report.nan_samples == 1
+    al = align({"s": s})
+    assert not al.valid[(al.t_s > 0.3) & (al.t_s < 0.399)].any()  # no interpolation across the gap
+    assert al.valid[(al.t_s > 0.1) & (al.t_s < 0.29)].all()
+
+
+def _rig_like_blocks(seconds=2.0, nan_at=None):
+    fs_e, fs_a = 10000.0, 25600.0
+    te_e = np.arange(int(seconds * fs_e)) / fs_e
+    w = 2 * np.pi * 1215 / 60
+    th_in = w * te_e
+    th_out = th_in / RATIO - (412 / 115) * RAD_PER_ARCMIN + 0.5 * RAD_PER_ARCSEC * np.sin(2 * np.pi * 320 * te_e)
+    enc = np.column_stack([th_in, th_out])
+    tq = np.column_stack([np.full_like(te_e, 412 / RATIO), 412 + np.sin(2 * np.pi * 320 * te_e)])
+    if nan_at is not None:
+        tq[nan_at, 1] = np.nan
+    ta = np.arange(int(seconds * fs_a)) / fs_a
+    acc = np.column_stack([np.zeros_like(ta), 0.1 * np.sin(2 * np.pi * 640 * ta), np.zeros_like(ta)])
+    return (_blocks("encoders", ("input_angle_rad", "output_angle_rad"), enc, fs_e, 500)
+            + _blocks("torque", ("input_torque_nm", "output_torque_nm"), tq, fs_e, 500)
+            + _blocks("accel", ("housing_accel_x_m_s2", "housing_accel_y_m_s2", "housing_accel_z_m_s2"), acc, fs_a,
+                      1280))
+
+
+INFO = ReducerInfo(RATIO, 412.0, (16, 32, 40, 39))
+
+
+def _by_stream(blocks):
+    out = {}
+    for b in blocks:
+        out.setdefault(b.stream, []).append(b)
+    return out
+
+
+def test_streaming_equals_batch_on_the_same_window():
+    blocks = _rig_like_blocks()
+    live = StreamingFigures(INFO, window_s=0.5)
+    for b in sorted(blocks, key=lambda b: b.t0_s):
+        live.update(b)
+    res_live = live.result()
+    res_batch = analyze(_by_stream(blocks), INFO, t_range=live.window())
+    for sec, keys in (("stiffness", ("mean_nm_per_arcmin", "peak_to_peak_nm_per_arcmin")),
+                      ("te", ("peak_to_peak_arcsec", "rms_arcsec")),
+                      ("vibration", ("rms_m_s2", "velocity_rms_mm_s", "kurtosis"))):
+        for k in keys:
+            a, b = getattr(getattr(res_live, sec), k), getattr(getattr(res_batch, sec), k)
+            assert a == pytest.approx(b, rel=1e-9), (sec, k)
+    assert res_live.stiffness.mean_nm_per_arcmin == pytest.approx(115.0, rel=1e-3)
+    labels = [p.label for p in res_live.te.peaks]
+    assert "first_stage_mesh_hz" in labels
+
+
+def test_nan_marks_the_window_invalid_and_missing_channels_reported():
+    blocks = _rig_like_blocks(nan_at=5000)
+    rep = analyze(_by_stream(blocks), INFO)
+    assert not rep.stiffness.valid and "NaN" in rep.stiffness.reason
+    assert math.isfinite(rep.stiffness.mean_nm_per_arcmin)  # the valid samples still give a figure
+    no_acc = {k: v for k, v in _by_stream(_rig_like_blocks()).items() if k != "accel"}
+    rep = analyze(no_acc, INFO)
+    assert rep.vibration is None and "accel" in rep.missing_channels
+    assert rep.to_json()

@@ -1,0 +1,138 @@
+"""The virtual rig: programs, sensors, controllers and the issue's must-show figures."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from rv_analysis.figures import ReducerInfo, analyze
+from rv_sim_node.params import ParameterError, load_reducer
+from rv_sim_node.rig import Rig, list_programs, load_program
+from rv_sim_node.rig.program import apply_variant, parse_program
+
+
+@pytest.mark.parametrize("name", list_programs())
+def test_shipped_programs_load(name):
+    p = load_program(name)
+    assert p.steps and p.description and p.source
+
+
+@pytest.mark.parametrize("steps, fragment", [
+    ([{"ramp_speed": {"to_rpm": 100}}], "steps[0] (ramp_speed).over_s"),
+    ([{"spin": {}}], "unknown step kind"),
+    ([{"hold": {"duration_s": -1}}], "must not be negative"),
+    ([{"ramp_load": {"over_s": 1}}], "exactly one of to_nm or to_percent_rated"),
+    ([{"hold": {"duration_s": "long"}}], "must be a finite number"),
+    ([{"torque_cycle": {"amplitude_percent_rated": 100, "cycles": 1.5, "rate_percent_per_s": 2}}], "integer"),
+    ([{"hold": {"duration_s": 1}, "lock_input": {}}], "one key"),
+    ([], "non-empty list"),
+])
+def test_bad_program_names_the_step(steps, fragment):
+    with pytest.raises(ParameterError) as exc:
+        parse_program({"name": "x", "steps": steps}, "x.yaml")
+    assert fragment in str(exc.value)
+
+
+def test_unknown_program():
+    with pytest.raises(ParameterError, match="unknown program"):
+        load_program("warp_drive")
+
+
+@pytest.fixture(scope="module")
+def seed002_run():
+    return Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=3).collect()
+
+
+def test_streams_rates_sequence_numbers_and_times(seed002_run):
+    enc, tq, acc = (seed002_run.streams[k] for k in ("encoders", "torque", "accel"))
+    assert enc.rate_hz == 10000 and tq.rate_hz == 10000 and acc.rate_hz == 25600
+    assert enc.n == 8001 and acc.n == 20481  # 0 .. 0.8 s inclusive
+    assert enc.seq0 == 0 and acc.seq0 == 0
+
+
+def test_blocks_carry_contiguous_sequence_numbers():
+    rig = Rig(load_reducer("seed002_rv"), load_program("seed002_run"))
+    last = {}
+    for blocks in rig.blocks(block_s=0.0037, duration_s=0.05):
+        for b in blocks:
+            if b.stream in last:
+                assert b.seq0 == last[b.stream] + 1
+                assert b.t0_s == pytest.approx(b.seq0 * b.period_s, abs=1e-12)
+            last[b.stream] = b.seq0 + b.n - 1
+
+
+def test_same_seed_bit_identical_other_seed_differs(seed002_run):
+    again = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=3).collect(duration_s=0.1)
+    other = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=4).collect(duration_s=0.1)
+    n = again.streams["torque"].n
+    for k in ("encoders", "torque", "accel"):
+        m = again.streams[k].n
+        assert np.array_equal(again.streams[k].data, seed002_run.streams[k].data[:m])
+    assert not np.array_equal(other.streams["torque"].data, seed002_run.streams["torque"].data[:n])
+
+
+def test_encoder_quantization(seed002_run):
+    enc = seed002_run.streams["encoders"]
+    res_in, res_out = 2 * math.pi / 2 ** 20, 2 * math.pi / 2 ** 23
+    assert np.allclose(enc.data[:, 0] / res_in, np.round(enc.data[:, 0] / res_in), atol=1e-6)
+    assert np.allclose(enc.data[:, 1] / res_out, np.round(enc.data[:, 1] / res_out), atol=1e-6)
+
+
+def test_seed002_run_speed_torque_and_te_harmonics(seed002_run):
+    info = ReducerInfo(81.0, 412.0, (16, 32, 40, 39))
+    rep = analyze(seed002_run.streams, info, t_range=(0.2, 0.8))
+    assert rep.input_speed_rpm == pytest.approx(1215.0, rel=2e-3)
+    assert rep.efficiency.efficiency == pytest.approx(1.0, abs=2e-3)  # lossless model
+    labels = {p.label for p in rep.te.peaks}
+    assert {"first_stage_mesh_hz", "2x first_stage_mesh_hz"} <= labels
+
+
+def test_machining_error_gives_crank_rotation_harmonic():
+    red = load_reducer("seed002_rv")
+    red = dataclasses.replace(red, errors=dataclasses.replace(red.errors, e_theta_eg_rad=math.radians(0.002)))
+    run = Rig(red, load_program("seed002_run")).collect()
+    rep = analyze(run.streams, ReducerInfo(81.0, 412.0, (16, 32, 40, 39)), t_range=(0.2, 0.8))
+    top = max(rep.te.peaks, key=lambda p: p.amplitude)
+    assert top.label == "crank_rotation_hz" and top.frequency == pytest.approx(10.0, abs=0.5)
+
+
+def test_rv40e_class_hysteresis_in_catalogue_class():
+    run = Rig(load_reducer("rv40e_class"), load_program("hysteresis")).collect()
+    rep = analyze(run.streams, ReducerInfo(81.0, 412.0))
+    h = rep.hysteresis
+    assert h is not None and h.valid, h.reason if h else "no hysteresis"
+    assert 100.0 <= h.rigidity_nm_per_arcmin <= 130.0
+    assert 0.3 <= h.lost_motion_arcmin <= 0.6
+
+
+def test_rv320e_vibration_rises_with_speed_and_falls_with_damping():
+    red = load_reducer("rv320e")
+    prog = load_program("seed001_speeds")
+    rms = {}
+    for var in prog.variants:
+        run = Rig(apply_variant(red, var), prog).collect()
+        vals = []
+        for a, b in ((0.6, 1.0), (1.3, 1.7), (2.0, 2.4)):
+            rep = analyze({"accel": run.streams["accel"]}, ReducerInfo(81.0, 3136.0), t_range=(a, b))
+            vals.append(rep.vibration.rms_m_s2)
+        rms[var["damping_ratio"]] = vals
+    for vals in rms.values():
+        assert vals[0] < vals[1] < vals[2]
+    assert all(h < lo for h, lo in zip(rms[0.06], rms[0.03]))
+
+
+def test_hil_commands_take_effect_at_the_next_step():
+    rig = Rig(load_reducer("seed002_rv"))  # no program: command mode
+    rig.command(input_speed_rpm=600.0)
+    rig.advance(0.3)
+    w = rig.stepper.v[rig.model.drive] * 60 / (2 * math.pi)
+    assert w == pytest.approx(600.0, rel=0.01)
+    rig.command(load_torque_nm=200.0)
+    rig.advance(0.2)
+    assert rig.stepper.v[rig.model.drive] * 60 / (2 * math.pi) == pytest.approx(600.0, rel=0.01)
+    rig.command(lock_input=True)
+    rig.advance(0.05)
+    assert rig.stepper.v[rig.model.drive] == 0.0
+    with pytest.raises(ValueError, match="finite"):
+        rig.command(input_speed_rpm=float("nan"))
