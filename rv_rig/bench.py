@@ -56,6 +56,32 @@ def bench_core(sim_s_torsional: float = 0.5, sim_s_bending: float = 0.2, sim_s_i
     return out
 
 
+def bench_rig(sim_s: float = 2.0) -> dict:
+    """The whole rig (drive and load controllers, every sensor at its default rate: encoders and torque 10 kHz,
+    accelerometer 25.6 kHz x 3) on seed002_rv, torsional fidelity, one core: seed002_run's conditions held."""
+    from rv_sim_node.params import load_reducer
+    from rv_sim_node.rig import Rig
+
+    red = load_reducer("seed002_rv")
+    rig = Rig(red)
+    rig.command(input_speed_rpm=1215.0, load_torque_nm=red.rated.torque_nm)
+    rig.advance(0.05)  # warm-up (compile, controller settling)
+    t0, wall0 = rig.t, time.perf_counter()
+    samples = 0
+    while rig.t < t0 + sim_s - 1e-9:
+        samples += sum(b.n * len(b.channels) for b in rig.advance(0.01))
+    wall = time.perf_counter() - wall0
+    return {"preset": "seed002_rv", "fidelity": "torsional", "sim_s": rig.t - t0, "wall_s": wall,
+            "sim_s_per_wall_s": (rig.t - t0) / wall, "channel_samples_per_s": samples / wall, "h_s": rig.h,
+            "target_sim_s_per_wall_s": 20.0}
+
+
+def format_rig(r: dict) -> str:
+    return (f"rv-rig bench rig: {r['preset']} {r['fidelity']}, all sensors at default rates: "
+            f"{r['sim_s_per_wall_s']:.2f} x real time (h = {r['h_s'] * 1e6:.0f} us, "
+            f"{r['channel_samples_per_s'] / 1e6:.2f} M channel-samples/s); target >= {r['target_sim_s_per_wall_s']:g} x")
+
+
 def format_core(r: dict) -> str:
     lines = [f"rv-rig bench core: {r['preset']} at {r['input_rpm']:g} rpm, {r['load_nm']:g} Nm (one core)"]
     for fid, e in r["fidelities"].items():

@@ -265,13 +265,17 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from rv_rig.bench import bench_core, format_core
+    from rv_rig.bench import bench_core, bench_rig, format_core, format_rig
 
-    if args.what != "core":
-        print(f"rv-rig bench: unknown benchmark {args.what!r} (available: core)", file=sys.stderr)
+    if args.what == "core":
+        res = bench_core()
+        _emit(args, res, format_core(res))
+    elif args.what == "rig":
+        res = bench_rig()
+        _emit(args, res, format_rig(res))
+    else:
+        print(f"rv-rig bench: unknown benchmark {args.what!r} (available: core, rig)", file=sys.stderr)
         return 2
-    res = bench_core()
-    _emit(args, res, format_core(res))
     return 0
 
 
@@ -299,6 +303,24 @@ def cmd_validate(args: argparse.Namespace) -> int:
         lines.append(f"  {'':{len(sw['error'])}s}  p-p slope model {sw['model_pp_slope']:+.4g} {sw['slope_unit']}, paper "
                      f"{sw['paper_pp_slope_from_its_table']:+.4g} from its table ({sw['paper_pp_slope_printed']})")
     lines.append("  " + s0["note"])
+    h = data["rv40e_hysteresis"]
+    lines += ["", h["study"], f"  torsional rigidity {h['rigidity_nm_per_arcmin']:.2f} Nm/arcmin (class 100-130), "
+              f"lost motion {h['lost_motion_arcmin']:.3f} arcmin (class 0.3-0.6): "
+              f"{'in class' if h['in_class'] else 'OUT OF CLASS'}"]
+    te = data["seed002_te_peaks"]
+    lines += ["", te["study"]]
+    for c in te["cases"]:
+        lines.append(f"  {c['case']}: TE p-p {c['te_peak_to_peak_arcsec']:.3f} arcsec; peaks " + ", ".join(
+            f"{p['hz']:.1f} Hz{(' ' + p['label']) if p['label'] else ''}" for p in c["peaks"][:8]))
+    lines.append("  Table 4: " + ", ".join(f"{k.removesuffix('_hz')} {v:g} Hz" for k, v in te["table4_hz"].items()))
+    lines.append("  " + te["note"])
+    v = data["seed001_vibration"]
+    lines += ["", v["study"]]
+    lines += [f"  zeta {r['damping_ratio']:.2f} {r['input_rpm']:5d} rpm: RMS {r['rms_m_s2']:.4g} m/s^2, peak "
+              f"{r['peak_g']:.3g} g (Table 5: {r['paper_peak_g']:g} g)" for r in v["rows"]]
+    lines.append(f"  RMS rises 500 < 800 < 1000 rpm: {v['rms_rises_with_speed_500_800_1000']}; higher damping lowers "
+                 f"it: {v['higher_damping_lowers_rms']}")
+    lines.append("  " + v["note"])
     _emit(args, data, "\n".join(lines))
     return 0
 
@@ -345,7 +367,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the source does not say)")
     sp.add_argument("--rated-torque-nm", type=float, default=None, help="rated torque (when the source does not say)")
     sp.add_argument("--plots", default=None, help="directory for PNG plots")
-    sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp)")
+    sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp; rig: the whole "
+                                 "rig with its sensors)")
     sp.add_argument("what", nargs="?", default="core")
     add("validate", cmd_validate, "reproduce the seeds' studies and print model and paper side by side")
     return p

@@ -92,6 +92,106 @@ def seed000_sweeps(progress=None) -> dict:
                     "operating point, so the preset assumes them: compare trends, not absolute values."}
 
 
+
+
+# ----- the rig studies (issue: virtual rig) -----
+SEED001_TABLE4_UM = {"sun": (4.94, 5.12, 5.45), "planet1": (1.44, 1.52, 1.60), "disc1": (1.60, 1.65, 1.72),
+                     "output": (3.27, 3.40, 3.55)}
+SEED001_TABLE5_G = {500: 0.12, 800: 0.24, 1000: 0.59, 1200: 1.21, 1500: 1.60}
+HOLD_S = 0.4
+
+
+def _speed_program(speeds_rpm, load_percent=100.0):
+    from rv_sim_node.rig.program import parse_program
+
+    steps = [{"ramp_load": {"to_percent_rated": load_percent, "over_s": 0.05}}]
+    for s in speeds_rpm:
+        steps += [{"ramp_speed": {"to_rpm": s, "over_s": 0.2}}, {"hold": {"duration_s": HOLD_S + 0.1}}]
+    return parse_program({"name": "validate_speeds", "steps": steps}, "validate")
+
+
+def _hold_windows(speeds_rpm):
+    t, out = 0.05, []
+    for _ in speeds_rpm:
+        t += 0.2
+        out.append((t + 0.1, t + 0.1 + HOLD_S))
+        t += HOLD_S + 0.1
+    return out
+
+
+def seed001_vibration(fidelity: str = "bending_torsional", progress=None) -> dict:
+    """Housing vibration of rv320e at seed 001's speeds, damping 0.03 and 0.06: RMS trend (Table 4's trend) and
+    peak acceleration beside Table 5."""
+    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_sim_node.rig import Rig
+    from rv_sim_node.rig.program import apply_variant
+
+    red = load_reducer("rv320e")
+    speeds = sorted(SEED001_TABLE5_G)
+    prog = _speed_program(speeds)
+    rows = []
+    for zeta in (0.03, 0.06):
+        run = Rig(apply_variant(red, {"damping_ratio": zeta}), prog, fidelity=fidelity).collect()
+        for rpm, win in zip(speeds, _hold_windows(speeds)):
+            v = analyze({"accel": run.streams["accel"]}, ReducerInfo(81.0, red.rated.torque_nm), t_range=win).vibration
+            rows.append({"damping_ratio": zeta, "input_rpm": rpm, "rms_m_s2": v.rms_m_s2, "peak_g": v.peak_g,
+                         "velocity_rms_mm_s": v.velocity_rms_mm_s, "paper_peak_g": SEED001_TABLE5_G[rpm]})
+            if progress:
+                progress(f"seed 001 rv320e zeta {zeta} {rpm} rpm: RMS {v.rms_m_s2:.4g} m/s^2, peak {v.peak_g:.3g} g")
+    by = {z: [r for r in rows if r["damping_ratio"] == z] for z in (0.03, 0.06)}
+    rising = all(all(a["rms_m_s2"] < b["rms_m_s2"] for a, b in zip(v[:3], v[1:3])) for v in by.values())
+    damped = all(h["rms_m_s2"] < lo["rms_m_s2"] for h, lo in zip(by[0.06][:3], by[0.03][:3]))
+    return {"study": f"seed 001 Tables 4-5 (rv320e, {fidelity}, rated load, housing accelerometer)", "rows": rows,
+            "rms_rises_with_speed_500_800_1000": rising, "higher_damping_lowers_rms": damped,
+            "note": "Table 4 reports displacement RMS of internal parts, which no rig sensor sees; the rig compares its "
+                    "trend (rises with speed, falls with damping) in the housing acceleration. Table 5 is measured "
+                    "peak acceleration on a real RV320E."}
+
+
+def seed002_te_peaks(progress=None) -> dict:
+    """TE spectrum of seed002_run on seed002_rv in steady state (0.2-0.8 s), without and with a machining error,
+    peaks beside seed 002 Table 4."""
+    import math
+
+    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_sim_node.rig import Rig, load_program
+
+    base = load_reducer("seed002_rv")
+    cases = {"nominal": base,
+             "gear hole angle error 0.002 deg (crank 1, disc 1)": dataclasses.replace(
+                 base, errors=dataclasses.replace(base.errors, e_theta_eg_rad=math.radians(0.002)))}
+    out = []
+    for label, red in cases.items():
+        run = Rig(red, load_program("seed002_run")).collect()
+        te = analyze(run.streams, ReducerInfo(81.0, 412.0, (16, 32, 40, 39)), t_range=(0.2, 0.8)).te
+        out.append({"case": label, "te_peak_to_peak_arcsec": te.peak_to_peak_arcsec,
+                    "peaks": [{"hz": p.frequency, "arcsec": p.amplitude, "label": p.label} for p in te.peaks]})
+        if progress:
+            progress(f"seed 002 TE ({label}): p-p {te.peak_to_peak_arcsec:.3f} arcsec")
+    return {"study": "seed 002 TE spectrum (seed002_rv, seed002_run, 0.2-0.8 s) beside Table 4", "cases": out,
+            "table4_hz": SEED002_TABLE4_HZ,
+            "note": "Seed 002 sees crank-rotation harmonics (20, 30, 40 Hz), first-stage mesh harmonics (320, 640, "
+                    "960 Hz) and a line near 390 Hz. The nominal model shows the first-stage mesh harmonics; "
+                    "crank-rotation lines need a crank-frequency asymmetry, which a machining error gives (second "
+                    "case). Lines above ~2 kHz are above the torsional fidelity's resolved band."}
+
+
+def rv40e_hysteresis(progress=None) -> dict:
+    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_sim_node.rig import Rig, load_program
+
+    run = Rig(load_reducer("rv40e_class"), load_program("hysteresis")).collect()
+    h = analyze(run.streams, ReducerInfo(81.0, 412.0)).hysteresis
+    if progress:
+        progress(f"rv40e_class hysteresis: {h.rigidity_nm_per_arcmin:.2f} Nm/arcmin, LM {h.lost_motion_arcmin:.3f}'")
+    return {"study": "rv40e_class through the hysteresis program (simulated sensors)",
+            "rigidity_nm_per_arcmin": h.rigidity_nm_per_arcmin, "lost_motion_arcmin": h.lost_motion_arcmin,
+            "hysteresis_loss_arcmin": h.hysteresis_loss_arcmin, "catalogue_rigidity_band": [100, 130],
+            "catalogue_lost_motion_band": [0.3, 0.6],
+            "in_class": 100 <= h.rigidity_nm_per_arcmin <= 130 and 0.3 <= h.lost_motion_arcmin <= 0.6}
+
+
 def run_all(progress=None) -> dict:
     return {"seed002_table4": seed002_table4(), "seed001_table2": seed001_table2(),
-            "seed000_sweeps": seed000_sweeps(progress)}
+            "seed000_sweeps": seed000_sweeps(progress), "rv40e_hysteresis": rv40e_hysteresis(progress),
+            "seed002_te_peaks": seed002_te_peaks(progress), "seed001_vibration": seed001_vibration(progress=progress)}
