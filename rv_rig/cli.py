@@ -264,6 +264,12 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    from rv_rig.run import run
+
+    return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from rv_rig.bench import bench_core, bench_rig, format_core, format_rig
 
@@ -345,6 +351,15 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--load-nm", type=float, default=None, help="static load for the contact state (default rated)")
     sp.add_argument("--count", type=int, default=12, help="how many modes to print")
     add("programs", cmd_programs, "list the shipped test programs")
+    sp = add("run", cmd_run, "the main job: sim node + analysis node + recorder over ROS 2 (private domain, localhost "
+                             "only), live figures, MCAP bag under bags/")
+    sp.add_argument("preset", nargs="?", default="seed002_rv")
+    sp.add_argument("--program", default="seed002_run")
+    sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
+    sp.add_argument("--pacing", choices=["realtime", "fast"], default="realtime")
+    sp.add_argument("--bags", default="bags", help="directory for the bag (default bags/)")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--namespace", default="/rv")
     sp = add("simulate", cmd_simulate, "run a test program on the virtual rig (sensor streams, npz), or a plain "
                                        "constant-speed, constant-load case (model time series, npz)")
     sp.add_argument("preset")

@@ -1,0 +1,148 @@
+"""rv_analysis_node: the live analysis on a ROS 2 graph (console script `rv_analysis_node`).
+
+Subscribes to the block streams of the contract, checks every stream's sequence numbers (counting each missing
+sample: the DDS message_lost event under-reports), feeds the streaming estimators and publishes the live figures on
+<ns>/figures and its health on /diagnostics. Works on the simulator, on a replayed bag (use_sim_time) and on a real
+rig that publishes the same contract: it knows the reducer only through its parameters (ratio, rated torque, teeth).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+
+from rv_analysis.figures import ReducerInfo
+from rv_analysis.streaming import StreamingFigures
+from rv_msgs_py import codec
+from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_figures, topic
+
+
+class AnalysisNode(Node):
+    def __init__(self) -> None:
+        super().__init__("rv_analysis_node")
+        d = lambda text: ParameterDescriptor(description=text, read_only=True)  # noqa: E731
+        self.declare_parameter("namespace", DEFAULT_NAMESPACE, d("topic namespace"))
+        self.declare_parameter("ratio", 81.0, d("reduction ratio"))
+        self.declare_parameter("rated_torque_nm", 412.0, d("rated output torque, N.m"))
+        self.declare_parameter("teeth", [16, 32, 40, 39], d("z_sun, z_planet, z_pin, z_cycloid (peak labels)"))
+        self.declare_parameter("window_s", 1.0, d("analysis window, s"))
+        self.declare_parameter("figures_rate_hz", 2.0, d("figures publication rate, Hz"))
+        self.declare_parameter("vibration_warn_g", 0.5, d("acceleration RMS warning threshold, g"))
+        self.declare_parameter("vibration_error_g", 2.0, d("acceleration RMS error threshold, g"))
+        self.declare_parameter("summary_file", "", d("write the final counts and figures here (JSON) on shutdown"))
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        ratio, rated = float(g("ratio")), float(g("rated_torque_nm"))
+        teeth = tuple(int(x) for x in g("teeth"))
+        if not (ratio > 1 and rated > 0 and len(teeth) == 4 and float(g("window_s")) > 0 and g("figures_rate_hz") > 0):
+            raise ValueError(f"bad parameters: ratio {ratio}, rated_torque_nm {rated}, teeth {teeth}, window_s "
+                             f"{g('window_s')}, figures_rate_hz {g('figures_rate_hz')}")
+        self.ns = g("namespace")
+        self.live = StreamingFigures(ReducerInfo(ratio, rated, teeth), float(g("window_s")))
+        self.warn_g, self.error_g = float(g("vibration_warn_g")), float(g("vibration_error_g"))
+        self.summary_file = g("summary_file")
+        self.counts = {s: {"messages": 0, "samples": 0, "missing": 0, "gaps": 0, "duplicates": 0, "bad": 0}
+                       for s in BLOCK_STREAMS}
+        self.next_seq: dict[str, int] = {}
+        self.last_report: dict | None = None
+        for s in BLOCK_STREAMS:
+            self.create_subscription(PointCloud2, block_topic(self.ns, s), lambda m, s=s: self._on_block(s, m),
+                                     qos_blocks())
+        self.pub_fig = self.create_publisher(DiagnosticArray, topic(self.ns, TOPICS["figures"]), qos_figures())
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
+        self.create_timer(1.0 / float(g("figures_rate_hz")), self._publish_figures)
+        self.get_logger().info(f"rv_analysis_node: ratio {ratio:g}, rated {rated:g} N.m, window {g('window_s')} s, "
+                               f"under {self.ns}")
+
+    def _on_block(self, stream: str, msg: PointCloud2) -> None:
+        c = self.counts[stream]
+        try:
+            block = codec.pointcloud2_to_block(msg, stream)
+        except codec.BlockDecodeError as exc:
+            c["bad"] += 1
+            self.get_logger().warn(f"malformed block ignored: {exc}")
+            return
+        c["messages"] += 1
+        expected = self.next_seq.get(stream)
+        if expected is not None:
+            if block.seq0 > expected:
+                c["gaps"] += 1
+                c["missing"] += block.seq0 - expected
+                self.get_logger().warn(f"{stream}: {block.seq0 - expected} sample(s) lost after seq {expected - 1}")
+            elif block.seq0 < expected:
+                c["duplicates"] += 1
+        self.next_seq[stream] = max(expected or 0, block.seq0 + block.n)
+        c["samples"] += block.n
+        self.live.update(block)
+
+    def _publish_figures(self) -> None:
+        if len(self.live.buffers) == 0:
+            return
+        try:
+            rep = self.live.result()
+        except ValueError as exc:
+            self.get_logger().debug(f"no figures yet: {exc}")
+            return
+        d = rep.to_dict()
+        self.last_report = d
+        self.pub_fig.publish(codec.figures_to_diagnostics(rep.t_end_s, d))
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(name="rv_analysis_node", hardware_id="rv_rig", message="ok")
+        lost = sum(c["missing"] for c in self.counts.values())
+        vib_g = d["vibration"]["rms_g"] if d.get("vibration") else math.nan
+        level = DiagnosticStatus.OK
+        if lost:
+            level, st.message = DiagnosticStatus.WARN, f"{lost} sample(s) lost"
+        if math.isfinite(vib_g) and vib_g > self.warn_g:
+            level, st.message = DiagnosticStatus.WARN, f"vibration {vib_g:.3g} g above warning {self.warn_g} g"
+        if math.isfinite(vib_g) and vib_g > self.error_g:
+            level, st.message = DiagnosticStatus.ERROR, f"vibration {vib_g:.3g} g above error {self.error_g} g"
+        st.level = level
+        for s, c in self.counts.items():
+            for k, v in c.items():
+                st.values.append(KeyValue(key=f"{s}.{k}", value=str(v)))
+        arr.status.append(st)
+        self.pub_diag.publish(arr)
+
+    def write_summary(self) -> None:
+        """Counts, and the figures over the newest window of everything received (recomputed at shutdown, so that
+        they depend on the data only, not on when the timer last fired)."""
+        if self.live.buffers:
+            try:
+                self.last_report = self.live.result().to_dict()
+            except ValueError:
+                pass
+        if self.summary_file:
+            with open(self.summary_file, "w", encoding="utf-8") as f:
+                json.dump({"counts": self.counts, "figures": self.last_report}, f, default=float, indent=1)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    try:
+        node = AnalysisNode()
+    except ValueError as exc:
+        print(f"rv_analysis_node: refusing to start: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.write_summary()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

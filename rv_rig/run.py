@@ -1,0 +1,184 @@
+"""`rv-rig run`: the main job. The sim node, the analysis node and a recorder in separate processes on a private
+ROS domain (discovery on localhost only), a live table of the figures, an MCAP bag under bags/, a summary."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+
+def ros_env(domain_id: int | None = None) -> dict[str, str]:
+    """The environment of every process of a run: DDS discovery on loopback only, on a private domain."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if domain_id is None:
+        domain_id = int(env.get("ROS_DOMAIN_ID", "0")) or random.randint(101, 199)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    return env
+
+
+def _params(**kw) -> list[str]:
+    out = ["--ros-args"]
+    for k, v in kw.items():
+        if isinstance(v, bool):
+            v = "true" if v else "false"
+        elif isinstance(v, (list, tuple)):
+            v = "[" + ",".join(str(x) for x in v) + "]"
+        out += ["-p", f"{k}:={v}"]
+    return out
+
+
+def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, seed: int, namespace: str,
+        json_out: bool) -> int:
+    from rv_sim_node.kinematics import reduction_ratio, stage_teeth
+    from rv_sim_node.params import load_reducer
+    from rv_sim_node.rig import load_program
+
+    red = load_reducer(preset)
+    prog = load_program(program)
+    teeth = stage_teeth(red)
+    env = ros_env()
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    bag = Path(bag_dir) / f"{preset}_{prog.name}_{stamp}"
+    summary_file = Path(tempfile.mkdtemp(prefix="rv-rig-run-")) / "analysis.json"
+    py = sys.executable
+    log = sys.stderr
+    print(f"rv-rig run: {prog.name} on {preset} ({fidelity}, {pacing}), ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} "
+          f"(localhost only), bag {bag}", file=log)
+    procs = {
+        "recorder": subprocess.Popen([py, "-m", "rv_rig.recorder", *_params(output=str(bag), namespace=namespace)],
+                                     env=env),
+        "analysis": subprocess.Popen([py, "-m", "rv_analysis.node", *_params(
+            namespace=namespace, ratio=reduction_ratio(red), rated_torque_nm=red.rated.torque_nm,
+            teeth=[teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid], summary_file=str(summary_file),
+            use_sim_time=(pacing == "fast"))], env=env),
+    }
+    # the sim starts its program once the recorder and the analysis are subscribed to every block topic
+    procs["sim"] = subprocess.Popen([py, "-m", "rv_sim_node.node", *_params(
+        preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=seed, namespace=namespace,
+        exit_when_done=True, wait_for_subscribers=2)], env=env)
+    code = 1
+    try:
+        code = _watch(procs, namespace, env, red.rated.torque_nm, prog, log)
+    finally:
+        for name in ("analysis", "recorder"):
+            p = procs[name]
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in procs.values():
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    return _summary(bag, summary_file, code, json_out)
+
+
+def _watch(procs, namespace, env, rated, prog, log) -> int:
+    """Print a live table from <ns>/figures until the sim node exits (rclpy in this process too, same domain)."""
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from rv_msgs_py.codec import diagnostics_to_figures
+    from rv_msgs_py.contract import TOPICS, qos_figures, topic
+
+    rclpy.init()
+    node = rclpy.create_node("rv_rig_run")
+    state: dict = {"fig": {}, "sim": {}}
+
+    def on_fig(msg):
+        state["fig"] = diagnostics_to_figures(msg)
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name == "rv_sim_node":
+                state["sim"] = {kv.key: kv.value for kv in st.values}
+
+    node.create_subscription(DiagnosticArray, topic(namespace, TOPICS["figures"]), on_fig, qos_figures())
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
+    header = f"{'sim t [s]':>10} {'step':28s} {'K mean':>9} {'K p-p':>8} {'TE p-p':>9} {'acc RMS':>9} {'ISO':>3} " \
+             f"{'overruns':>8}"
+    print(header, file=log)
+    print(f"{'':10} {'':28s} {'Nm/amin':>9} {'Nm/amin':>8} {'arcsec':>9} {'g':>9}", file=log)
+    last = 0.0
+    origin: list[float] = []
+
+    def t_origin(d) -> float:
+        try:
+            t0 = float(d.get("t_start_s", "nan"))
+        except ValueError:
+            return 0.0
+        if not origin and t0 == t0:
+            origin.append(t0)
+        return origin[0] if origin else 0.0
+    ended: list[float] = []
+    try:
+        # until the sim ends, and 2 s more for the analysis's last figures
+        while True:
+            if procs["sim"].poll() is not None:
+                if not ended:
+                    ended.append(time.monotonic())
+                elif time.monotonic() - ended[0] > 2.0:
+                    break
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if time.monotonic() - last >= 0.25 and state["fig"] and state["fig"] is not state.get("shown"):
+                state["shown"] = state["fig"]
+                last = time.monotonic()
+                f, s = state["fig"], state["sim"]
+                st = f.get("stiffness", {})
+                te = f.get("te", {})
+                vib = f.get("vibration", {})
+
+                def num(d, k):
+                    try:
+                        return float(d.get(k, "nan"))
+                    except ValueError:
+                        return float("nan")
+                print(f"{num(st, 't_end_s') - t_origin(st):10.3f} {s.get('program_step', '')[:28]:28s} "
+                      f"{num(st, 'mean_nm_per_arcmin'):9.2f} {num(st, 'peak_to_peak_nm_per_arcmin'):8.3f} "
+                      f"{num(te, 'peak_to_peak_arcsec'):9.3f} {num(vib, 'rms_g'):9.4f} "
+                      f"{vib.get('iso_zone', '').strip(chr(39)):>3} {s.get('overruns', ''):>8}", file=log)
+        return procs["sim"].returncode
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _summary(bag: Path, summary_file: Path, code: int, json_out: bool) -> int:
+    counts = {}
+    try:
+        from rosbags.rosbag2 import Reader
+
+        with Reader(bag) as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+    except Exception as exc:  # noqa: BLE001 - reported, not raised: the summary still prints
+        counts = {"error": str(exc)}
+    analysis = {}
+    if summary_file.exists():
+        analysis = json.loads(summary_file.read_text())
+    summary = {"bag": str(bag), "sim_exit_code": code, "bag_message_counts": counts,
+               "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures")}
+    if json_out:
+        print(json.dumps(summary, indent=2, default=float))
+    else:
+        print(f"\nbag: {bag}")
+        for t, n in sorted(counts.items()):
+            print(f"  {t}: {n} messages")
+        for s, c in (analysis.get("counts") or {}).items():
+            print(f"  analysis received {s}: {c['samples']} samples in {c['messages']} blocks, {c['missing']} lost, "
+                  f"{c['gaps']} gap(s)")
+        fig = analysis.get("figures") or {}
+        if fig.get("stiffness"):
+            print(f"  last window: dynamic stiffness {fig['stiffness']['mean_nm_per_arcmin']:.2f} Nm/arcmin, TE p-p "
+                  f"{fig['te']['peak_to_peak_arcsec']:.3f} arcsec, vibration {fig['vibration']['rms_g']:.4f} g "
+                  f"(ISO zone {fig['vibration']['iso_zone']})")
+    lost = sum(c["missing"] for c in (analysis.get("counts") or {}).values())
+    return 0 if code == 0 and lost == 0 else 1

@@ -1,0 +1,278 @@
+"""rv_sim_node: the virtual rig on a ROS 2 graph (console script `rv_sim_node`).
+
+A thin shell: declares the parameters, builds the Rig (plain Python), and on a timer advances it block by block,
+publishing the contract's topics. Commands and services go straight to the Rig.
+
+Pacing `realtime`: block k is published when the wall clock reaches t0 + k * block_s (an absolute schedule, so no
+drift accumulates); a block computed later than one block period after its deadline counts as an overrun. Pacing
+`fast`: as fast as it goes, with /clock published after each block for use_sim_time consumers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState, PointCloud2
+from std_msgs.msg import Bool, Float64
+from std_srvs.srv import Trigger
+from geometry_msgs.msg import WrenchStamped
+
+from rv_msgs_py import codec
+from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
+                                 MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock, qos_commands,
+                                 qos_display, qos_figures, topic)
+from rv_sim_node.params import ParameterError, load_reducer
+from rv_sim_node.rig import Rig, load_program
+
+
+def _desc(text: str, lo: float | None = None, hi: float | None = None, integer: bool = False) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=True)
+    if lo is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return d
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__("rv_sim_node")
+        p = self.declare_parameter
+        p("preset", "seed002_rv", _desc("reducer preset name or YAML file"))
+        p("program", "seed002_run", _desc("test program name or YAML file; empty: obey the command topics"))
+        p("fidelity", "torsional", _desc("torsional | bending_torsional"))
+        p("seed", 0, _desc("sensor noise seed", 0, 2 ** 31 - 1, integer=True))
+        p("namespace", DEFAULT_NAMESPACE, _desc("topic namespace"))
+        p("pacing", "realtime", _desc("realtime | fast"))
+        p("block_s", DEFAULT_BLOCK_S, _desc("sample block length, s", 0.001, 0.1))
+        p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, _desc("per-sample display topics rate, Hz", 1.0,
+                                                          MAX_DISPLAY_RATE_HZ))
+        p("encoder_rate_hz", 10000.0, _desc("encoder sample rate, Hz", 100.0, 100000.0))
+        p("torque_rate_hz", 10000.0, _desc("torque flange sample rate, Hz", 100.0, 100000.0))
+        p("accel_rate_hz", 25600.0, _desc("accelerometer sample rate, Hz", 100.0, 100000.0))
+        p("duration_s", 0.0, _desc("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
+        p("autostart", True, _desc("start the program at once"))
+        p("exit_when_done", False, _desc("shut down when the program (or duration) ends"))
+        p("wait_for_subscribers", 0, _desc("start only when every block topic has this many subscribers (reliable "
+                                           "topics lose what is published before a subscriber matches)", 0, 100,
+                                           integer=True))
+        p("wait_timeout_s", 30.0, _desc("give up waiting for subscribers after this long, s", 0.0, 3600.0))
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        self.ns = g("namespace")
+        self.pacing = g("pacing")
+        if self.pacing not in ("realtime", "fast"):
+            raise ValueError(f"parameter pacing = {self.pacing!r}: must be realtime or fast")
+        if g("fidelity") not in ("torsional", "bending_torsional"):
+            raise ValueError(f"parameter fidelity = {g('fidelity')!r}: must be torsional or bending_torsional")
+        self.block_s = float(g("block_s"))
+        self.reducer = load_reducer(g("preset"))
+        self.program = load_program(g("program")) if g("program") else None
+        self.fidelity = g("fidelity")
+        self.seed = int(g("seed"))
+        self.duration_s = float(g("duration_s"))
+        self.exit_when_done = bool(g("exit_when_done"))
+        self.wait_for = int(g("wait_for_subscribers"))
+        self.wait_timeout_s = float(g("wait_timeout_s"))
+        self.wait_started = time.monotonic()
+        self.rates = (float(g("encoder_rate_hz")), float(g("torque_rate_hz")), float(g("accel_rate_hz")))
+        self.display_every = max(1, round(self.rates[0] / float(g("display_rate_hz"))))
+        self._new_rig()
+        self.running = bool(g("autostart"))
+        qb, qd = qos_blocks(), qos_display()
+        self.pub_blocks = {s: self.create_publisher(PointCloud2, block_topic(self.ns, s), qb) for s in BLOCK_STREAMS}
+        self.pub_js = self.create_publisher(JointState, topic(self.ns, TOPICS["joint_states"]), qd)
+        self.pub_tin = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_input"]), qd)
+        self.pub_tout = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_output"]), qd)
+        self.pub_imu = self.create_publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
+        self.pub_clock = self.create_publisher(Clock, "/clock", qos_clock()) if self.pacing == "fast" else None
+        qc = qos_commands()
+        self.create_subscription(Float64, topic(self.ns, TOPICS["cmd_input_speed"]),
+                                 lambda m: self._cmd("input_speed_rpm", m.data * 60.0 / (2 * math.pi)), qc)
+        self.create_subscription(Float64, topic(self.ns, TOPICS["cmd_input_position"]),
+                                 lambda m: self._cmd("input_position_rad", m.data), qc)
+        self.create_subscription(Float64, topic(self.ns, TOPICS["cmd_load_torque"]),
+                                 lambda m: self._cmd("load_torque_nm", m.data), qc)
+        self.create_subscription(Bool, topic(self.ns, TOPICS["cmd_lock_input"]),
+                                 lambda m: self._cmd("lock_input", bool(m.data)), qc)
+        self.create_service(Trigger, topic(self.ns, TOPICS["srv_start"]), self._srv_start)
+        self.create_service(Trigger, topic(self.ns, TOPICS["srv_stop"]), self._srv_stop)
+        self.create_service(Trigger, topic(self.ns, TOPICS["srv_reset"]), self._srv_reset)
+        self.overruns = 0
+        self.max_lag_s = 0.0
+        self.blocks_published = 0
+        self.done = False
+        self.wall0: float | None = None
+        self.sim0 = 0.0
+        period = self.block_s / 4.0 if self.pacing == "realtime" else 0.0
+        self.timer = self.create_timer(period, self._tick)
+        self.create_timer(1.0, self._diagnostics)
+        self.get_logger().info(
+            f"rv_sim_node: {self.reducer.name}, program {self.program.name if self.program else '(commands)'}, "
+            f"{self.fidelity}, pacing {self.pacing}, step {self.rig.h * 1e6:.1f} us, blocks of {self.block_s * 1e3:g} ms "
+            f"under {self.ns}")
+
+    def _new_rig(self) -> None:
+        import dataclasses
+
+        from rv_sim_node.rig.config import default_rig_config
+
+        cfg = default_rig_config(self.reducer, seed=self.seed)
+        s = cfg.sensors
+        s = dataclasses.replace(
+            s, input_encoder=dataclasses.replace(s.input_encoder, rate_hz=self.rates[0]),
+            output_encoder=dataclasses.replace(s.output_encoder, rate_hz=self.rates[0]),
+            input_torque=dataclasses.replace(s.input_torque, rate_hz=self.rates[1]),
+            output_torque=dataclasses.replace(s.output_torque, rate_hz=self.rates[1]),
+            accelerometer=dataclasses.replace(s.accelerometer, rate_hz=self.rates[2]))
+        self.rig = Rig(self.reducer, self.program, config=dataclasses.replace(cfg, sensors=s),
+                       fidelity=self.fidelity)
+        self.time_offset_s = 0.0
+        self.end_s = self.duration_s or (self.rig.program_duration_s() if self.program else math.inf)
+
+    # commands and services
+    def _cmd(self, name: str, value) -> None:
+        try:
+            self.rig.command(**{name: value})
+        except ValueError as exc:
+            self.get_logger().warn(f"command ignored: {exc}")
+
+    def _srv_start(self, req, resp):
+        self.running, self.wall0 = True, None
+        resp.success, resp.message = True, f"running from t = {self.rig.t:.4f} s"
+        return resp
+
+    def _srv_stop(self, req, resp):
+        self.running = False
+        resp.success, resp.message = True, f"stopped at t = {self.rig.t:.4f} s"
+        return resp
+
+    def _srv_reset(self, req, resp):
+        self._new_rig()
+        self.done, self.wall0 = False, None
+        resp.success, resp.message = True, "program reset to t = 0"
+        return resp
+
+    # stepping
+    def _tick(self) -> None:
+        if not self.running or self.done:
+            return
+        if self.wait_for and not self._subscribers_ready():
+            return
+        if self.wall0 is None:
+            # in realtime pacing the stamps are ROS time (as a real rig's driver would stamp): start time + sim time
+            if self.pacing == "realtime" and self.rig.t == 0.0:
+                self.time_offset_s = self.get_clock().now().nanoseconds * 1e-9
+            # the first block also warms the kernel: the schedule starts once it is out
+            self._publish(self.rig.advance(min(self.block_s, self.end_s - self.rig.t)))
+            self.wall0, self.sim0 = time.monotonic() - self.block_s, self.rig.t - self.block_s
+        n = 0
+        while self.rig.t < self.end_s - 1e-9:
+            if self.pacing == "realtime":
+                due = self.wall0 + (self.rig.t + self.block_s - self.sim0)
+                if time.monotonic() < due:
+                    break
+            blocks = self.rig.advance(min(self.block_s, self.end_s - self.rig.t))
+            self._publish(blocks)
+            if self.pacing == "realtime":
+                lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0))
+                self.max_lag_s = max(self.max_lag_s, lag)
+                if lag > self.block_s:
+                    self.overruns += 1
+            n += 1
+            if self.pacing == "fast" and n >= 1:
+                break  # let the executor serve commands between blocks
+        if self.rig.t >= self.end_s - 1e-9 and not self.done:
+            self.done = True
+            self.get_logger().info(f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, "
+                                   f"{self.overruns} overruns)")
+            self._diagnostics()
+            if self.exit_when_done:
+                raise SystemExit(0)
+
+    def _subscribers_ready(self) -> bool:
+        counts = [pub.get_subscription_count() for pub in self.pub_blocks.values()]
+        if min(counts) >= self.wait_for:
+            self.get_logger().info(f"{min(counts)} subscriber(s) on every block topic: starting")
+            self.wait_for = 0
+            return True
+        if time.monotonic() - self.wait_started > self.wait_timeout_s:
+            self.get_logger().warn(f"only {counts} subscriber(s) after {self.wait_timeout_s} s: starting anyway")
+            self.wait_for = 0
+            return True
+        return False
+
+    def _publish(self, blocks) -> None:
+        if self.time_offset_s:
+            blocks = [dataclasses.replace(b, t0_s=b.t0_s + self.time_offset_s) for b in blocks]
+        by = {b.stream: b for b in blocks}
+        for b in blocks:
+            self.pub_blocks[b.stream].publish(codec.block_to_pointcloud2(b))
+            self.blocks_published += 1
+        enc, tq, acc = by.get("encoders"), by.get("torque"), by.get("accel")
+        if enc is not None and tq is not None:
+            for k in range((-enc.seq0) % self.display_every, enc.n, self.display_every):
+                t = enc.t0_s + k * enc.period_s
+                kk = max(k - 1, 0)
+                vel = (enc.data[k] - enc.data[kk]) / enc.period_s if k else [math.nan, math.nan]
+                ki = min(k, tq.n - 1)
+                self.pub_js.publish(codec.joint_state(t, enc.data[k], vel, tq.data[ki]))
+                self.pub_tin.publish(codec.wrench(t, tq.data[ki, 0], "rv_input_flange"))
+                self.pub_tout.publish(codec.wrench(t, tq.data[ki, 1], "rv_output_flange"))
+        if acc is not None and acc.n:
+            self.pub_imu.publish(codec.imu(acc.t0_s + (acc.n - 1) * acc.period_s, acc.data[-1]))
+        if self.pub_clock is not None:
+            c = Clock()
+            codec.set_stamp(c.clock, self.rig.t)
+            self.pub_clock.publish(c)
+
+    def _diagnostics(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(name="rv_sim_node", hardware_id=self.reducer.name)
+        st.level = DiagnosticStatus.WARN if self.overruns else DiagnosticStatus.OK
+        st.message = "done" if self.done else ("running" if self.running else "stopped")
+        seg = self.rig.step_log[-1][1] if self.rig.step_log else ""
+        for k, v in (("sim_time_s", f"{self.rig.t:.6f}"), ("overruns", str(self.overruns)),
+                     ("max_lag_s", f"{self.max_lag_s:.6f}"), ("blocks_published", str(self.blocks_published)),
+                     ("pacing", self.pacing), ("program_step", seg),
+                     ("unconverged_steps", str(self.rig.stepper.stats["unconverged_steps"]))):
+            st.values.append(KeyValue(key=k, value=v))
+        arr.status.append(st)
+        self.pub_diag.publish(arr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = SimNode()
+    except (ParameterError, ValueError) as exc:
+        print(f"rv_sim_node: refusing to start: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    code = 0
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
