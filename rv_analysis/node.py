@@ -51,6 +51,7 @@ class AnalysisNode(Node):
         self.counts = {s: {"messages": 0, "samples": 0, "missing": 0, "gaps": 0, "duplicates": 0, "bad": 0}
                        for s in BLOCK_STREAMS}
         self.next_seq: dict[str, int] = {}
+        self.latency_s: list[float] = []  # receive time - stamp of the block's last sample (ROS time)
         self.last_report: dict | None = None
         for s in BLOCK_STREAMS:
             self.create_subscription(PointCloud2, block_topic(self.ns, s), lambda m, s=s: self._on_block(s, m),
@@ -80,6 +81,8 @@ class AnalysisNode(Node):
                 c["duplicates"] += 1
         self.next_seq[stream] = max(expected or 0, block.seq0 + block.n)
         c["samples"] += block.n
+        now = self.get_clock().now().nanoseconds * 1e-9
+        self.latency_s.append(now - (block.t0_s + (block.n - 1) * block.period_s))
         self.live.update(block)
 
     def _publish_figures(self) -> None:
@@ -121,15 +124,18 @@ class AnalysisNode(Node):
             except ValueError:
                 pass
         if self.summary_file:
+            lat = sorted(self.latency_s)
+            pct = {f"p{q}": lat[min(len(lat) - 1, int(q / 100 * len(lat)))] for q in (50, 99)} if lat else {}
             with open(self.summary_file, "w", encoding="utf-8") as f:
-                json.dump({"counts": self.counts, "figures": self.last_report}, f, default=float, indent=1)
+                json.dump({"counts": self.counts, "figures": self.last_report, "block_latency_s": pct}, f,
+                          default=float, indent=1)
 
 
 def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=argv)
     try:
         node = AnalysisNode()
-    except ValueError as exc:
+    except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
         print(f"rv_analysis_node: refusing to start: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

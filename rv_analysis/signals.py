@@ -152,15 +152,20 @@ def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tup
     if not streams:
         raise ValueError("no streams to align")
     base = min(streams.values(), key=lambda s: 1.0 / s.period_s)
-    rate = rate_hz or 1.0 / base.period_s
     lo = max(s.t_s[0] for s in streams.values())
     hi = min(s.t_s[-1] for s in streams.values())
     if t_range is not None:
         lo, hi = max(lo, t_range[0]), min(hi, t_range[1])
     if hi <= lo:
         raise ValueError("the streams do not overlap in time")
-    n = int(np.floor((hi - lo) * rate + 1e-9)) + 1
-    t = lo + np.arange(n) / rate
+    if rate_hz is None:
+        # the slowest stream's own sample instants: no interpolation for it, nor for streams on the same clock
+        rate = 1.0 / base.period_s
+        t = base.t_s[(base.t_s >= lo) & (base.t_s <= hi)]
+    else:
+        rate = rate_hz
+        t = lo + np.arange(int(np.floor((hi - lo) * rate + 1e-9)) + 1) / rate
+    n = len(t)
     cols: dict[str, np.ndarray] = {}
     valid = np.ones(n, bool)
     for s in streams.values():
@@ -169,7 +174,7 @@ def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tup
         w = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
         contiguous = (s.seq[idx + 1] - s.seq[idx]) == 1
         ok = contiguous & s.valid[idx] & s.valid[idx + 1]
-        exact = np.abs(t - t0) < 1e-9 * np.maximum(1.0, np.abs(t0))
+        exact = np.abs(t - t0) < 1e-6 * s.period_s
         ok |= exact & s.valid[idx]
         valid &= ok
         for c_i, c in enumerate(s.channels):

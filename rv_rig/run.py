@@ -32,6 +32,8 @@ def _params(**kw) -> list[str]:
             v = "true" if v else "false"
         elif isinstance(v, (list, tuple)):
             v = "[" + ",".join(str(x) for x in v) + "]"
+        elif v == "":
+            v = "''"  # an empty string value must be quoted on the ROS command line
         out += ["-p", f"{k}:={v}"]
     return out
 

@@ -257,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     node = None
     try:
         node = SimNode()
-    except (ParameterError, ValueError) as exc:
+    except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
         print(f"rv_sim_node: refusing to start: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

@@ -1,0 +1,131 @@
+"""Integration over real DDS (localhost only, a test-chosen domain): nodes in separate processes, a real MCAP bag read
+back by two independent readers."""
+
+import math
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rosproc import run_rig, start, stop, wait
+
+pytest.importorskip("rclpy")
+
+SIXTY_S = {"name": "steady_60s", "description": "1215 rpm, rated load, 60 s", "source": "test",
+           "steps": [{"ramp_speed": {"to_rpm": 1215, "over_s": 0.1}}, {"ramp_load": {"to_nm": 412, "over_s": 0.1}},
+                     {"hold": {"duration_s": 59.8}}]}
+
+
+def _program(tmp: Path, data: dict) -> str:
+    p = tmp / f"{data['name']}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return str(p)
+
+
+def test_sixty_seconds_realtime_zero_loss_and_bag_reads_back(ros_env, tmp_path):
+    res = run_rig(ros_env, tmp_path, _program(tmp_path, SIXTY_S), timeout=240)
+    counts = res["counts"]
+    assert counts["encoders"]["samples"] == 600001 and counts["torque"]["samples"] == 600001
+    assert counts["accel"]["samples"] == 1536001
+    assert all(c["missing"] == 0 and c["gaps"] == 0 and c["bad"] == 0 for c in counts.values()), counts
+    print(f"\nblock latency (receive - last sample stamp): {res['block_latency_s']}")
+    bag = res["bag"]
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    mcap_files = sorted(bag.glob("*.mcap"))
+    assert mcap_files
+    # independent reader 1: mcap + mcap-ros2-support, decoding every message
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    by_topic: dict[str, int] = {}
+    decoded_blocks = 0
+    for f in mcap_files:
+        with open(f, "rb") as fh:
+            for _schema, channel, _message, ros_msg in make_reader(fh, decoder_factories=[DecoderFactory()]) \
+                    .iter_decoded_messages():
+                by_topic[channel.topic] = by_topic.get(channel.topic, 0) + 1
+                if channel.topic == "/rv/blocks/encoders":
+                    assert [fd.name for fd in ros_msg.fields][:2] == ["seq", "t_offset_s"]
+                    decoded_blocks += 1
+    assert by_topic["/rv/blocks/encoders"] == by_topic["/rv/blocks/torque"] == by_topic["/rv/blocks/accel"] == 6000
+    assert decoded_blocks == 6000
+    # independent reader 2: rosbags AnyReader
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        counts2 = {c.topic: c.msgcount for c in reader.connections}
+        for conn, _t, raw in reader.messages(connections=[c for c in reader.connections
+                                                          if c.topic == "/rv/blocks/accel"][:1]):
+            msg = reader.deserialize(raw, conn.msgtype)
+            assert msg.width == 256 or msg.width == 257 or msg.width == 255
+            break
+    for t, n in by_topic.items():
+        assert counts2[t] == n, t
+
+
+def test_fast_pacing_with_clock_gives_the_realtime_figures(ros_env, tmp_path):
+    rt = run_rig(ros_env, tmp_path, "seed002_run", "realtime", record=False)
+    fast = run_rig(ros_env, tmp_path, "seed002_run", "fast", record=False)
+    for r in (rt, fast):
+        assert all(c["missing"] == 0 for c in r["counts"].values()), r["counts"]
+    for fam, key in (("stiffness", "mean_nm_per_arcmin"), ("stiffness", "peak_to_peak_nm_per_arcmin"),
+                     ("te", "peak_to_peak_arcsec"), ("te", "rms_arcsec"), ("vibration", "rms_m_s2")):
+        a, b = rt["figures"][fam][key], fast["figures"][fam][key]
+        assert a == pytest.approx(b, rel=1e-6), (fam, key)
+
+
+def test_bad_startup_parameters_refuse_to_start(ros_env):
+    p = start("rv_sim_node.node", ros_env, preset="rv9000")
+    out = wait(p, 60)
+    assert p.returncode == 2 and "unknown preset" in out
+    p = start("rv_sim_node.node", ros_env, pacing="warp")
+    out = wait(p, 60)
+    assert p.returncode == 2 and "pacing" in out
+    p = start("rv_sim_node.node", ros_env, block_s=5.0)
+    out = wait(p, 60)
+    assert p.returncode == 2 and "refusing to start" in out
+
+
+def test_nan_command_and_malformed_block_are_logged_and_survived(ros_env, tmp_path):
+    import rclpy
+    from sensor_msgs.msg import PointCloud2, PointField
+    from std_msgs.msg import Float64
+
+    from rv_msgs_py.contract import qos_blocks, qos_commands
+
+    prog = _program(tmp_path, {"name": "steady_4s", "steps": [{"ramp_speed": {"to_rpm": 600, "over_s": 0.1}},
+                                                               {"hold": {"duration_s": 3.9}}]})
+    rclpy.init()
+    node = rclpy.create_node("rv_test_bad_input")
+    pub_cmd = node.create_publisher(Float64, "/rv/cmd/input_speed", qos_commands())
+    pub_bad = node.create_publisher(PointCloud2, "/rv/blocks/encoders", qos_blocks())
+    stop_evt = threading.Event()
+
+    def spam():
+        while not stop_evt.is_set():
+            pub_cmd.publish(Float64(data=float("nan")))
+            bad = PointCloud2(width=1, height=1, point_step=8, row_step=8, data=b"\0" * 8,
+                              fields=[PointField(name="junk", offset=0, datatype=8, count=1)])
+            pub_bad.publish(bad)
+            time.sleep(0.2)
+
+    th = threading.Thread(target=spam, daemon=True)
+    th.start()
+    try:
+        res = run_rig(ros_env, tmp_path, prog, record=False, timeout=120)
+    finally:
+        stop_evt.set()
+        th.join()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    assert "command ignored" in res["outputs"]["sim"] and "finite" in res["outputs"]["sim"]
+    assert res["counts"]["encoders"]["bad"] > 0
+    assert "malformed block ignored" in res["outputs"]["analysis"]
+    good = res["counts"]
+    assert good["torque"]["samples"] == 40001 and good["accel"]["samples"] == 102401
