@@ -12,10 +12,8 @@ import json
 import math
 import sys
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
@@ -132,22 +130,9 @@ class AnalysisNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
-    try:
-        node = AnalysisNode()
-    except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
-        print(f"rv_analysis_node: refusing to start: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.write_summary()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    from rv_msgs_py.ros import run_node
+
+    return run_node(AnalysisNode, "rv_analysis_node", lambda n: n.write_summary(), argv)
 
 
 if __name__ == "__main__":

@@ -15,10 +15,8 @@ import math
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, PointCloud2
@@ -30,7 +28,7 @@ from rv_msgs_py import codec
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
                                  MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock, qos_commands,
                                  qos_display, qos_figures, topic)
-from rv_sim_node.params import ParameterError, load_reducer
+from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 
 
@@ -57,9 +55,9 @@ class SimNode(Node):
         p("block_s", DEFAULT_BLOCK_S, _desc("sample block length, s", 0.001, 0.1))
         p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, _desc("per-sample display topics rate, Hz", 1.0,
                                                           MAX_DISPLAY_RATE_HZ))
-        p("encoder_rate_hz", 10000.0, _desc("encoder sample rate, Hz", 100.0, 100000.0))
-        p("torque_rate_hz", 10000.0, _desc("torque flange sample rate, Hz", 100.0, 100000.0))
-        p("accel_rate_hz", 25600.0, _desc("accelerometer sample rate, Hz", 100.0, 100000.0))
+        p("encoder_rate_hz", 10000.0, _desc("encoder sample rate, Hz", 100.0, 1e6))
+        p("torque_rate_hz", 10000.0, _desc("torque flange sample rate, Hz", 100.0, 1e6))
+        p("accel_rate_hz", 25600.0, _desc("accelerometer sample rate, Hz", 100.0, 1e6))
         p("duration_s", 0.0, _desc("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
         p("autostart", True, _desc("start the program at once"))
         p("exit_when_done", False, _desc("shut down when the program (or duration) ends"))
@@ -110,6 +108,8 @@ class SimNode(Node):
         self.create_service(Trigger, topic(self.ns, TOPICS["srv_reset"]), self._srv_reset)
         self.overruns = 0
         self.max_lag_s = 0.0
+        self.pending_cmds: list[float] = []
+        self.cmd_offsets_s: list[float] = []  # (stamp time of the first step using a command) - its arrival
         self.blocks_published = 0
         self.done = False
         self.wall0: float | None = None
@@ -146,6 +146,9 @@ class SimNode(Node):
             self.rig.command(**{name: value})
         except ValueError as exc:
             self.get_logger().warn(f"command ignored: {exc}")
+            return
+        # a command takes effect at the next step of the next block: keep its arrival time to measure that
+        self.pending_cmds.append(self.get_clock().now().nanoseconds * 1e-9)
 
     def _srv_start(self, req, resp):
         self.running, self.wall0 = True, None
@@ -182,6 +185,10 @@ class SimNode(Node):
                 due = self.wall0 + (self.rig.t + self.block_s - self.sim0)
                 if time.monotonic() < due:
                     break
+            if self.pending_cmds:
+                effect = self.time_offset_s + self.rig.t + self.rig.h
+                self.cmd_offsets_s += [effect - t for t in self.pending_cmds]
+                self.pending_cmds.clear()
             blocks = self.rig.advance(min(self.block_s, self.end_s - self.rig.t))
             self._publish(blocks)
             if self.pacing == "realtime":
@@ -194,8 +201,14 @@ class SimNode(Node):
                 break  # let the executor serve commands between blocks
         if self.rig.t >= self.end_s - 1e-9 and not self.done:
             self.done = True
+            lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0)) if self.wall0 is not None else 0.0
+            offs = sorted(abs(x) for x in self.cmd_offsets_s)
+            worst_cmd = offs[-1] if offs else 0.0
+            p99_cmd = offs[min(len(offs) - 1, int(0.99 * len(offs)))] if offs else 0.0
             self.get_logger().info(f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, "
-                                   f"{self.overruns} overruns)")
+                                   f"{self.overruns} overruns, final lag {lag * 1e3:.3f} ms, max lag "
+                                   f"{self.max_lag_s * 1e3:.3f} ms, {len(self.cmd_offsets_s)} commands applied within "
+                                   f"{worst_cmd * 1e3:.3f} ms of arrival, p99 {p99_cmd * 1e3:.3f} ms)")
             self._diagnostics()
             if self.exit_when_done:
                 raise SystemExit(0)
@@ -246,32 +259,18 @@ class SimNode(Node):
         for k, v in (("sim_time_s", f"{self.rig.t:.6f}"), ("overruns", str(self.overruns)),
                      ("max_lag_s", f"{self.max_lag_s:.6f}"), ("blocks_published", str(self.blocks_published)),
                      ("pacing", self.pacing), ("program_step", seg),
-                     ("unconverged_steps", str(self.rig.stepper.stats["unconverged_steps"]))):
+                     ("unconverged_steps", str(self.rig.stepper.stats["unconverged_steps"])),
+                     ("commands_applied", str(len(self.cmd_offsets_s))),
+                     ("command_offset_max_s", f"{max((abs(x) for x in self.cmd_offsets_s), default=0.0):.6f}")):
             st.values.append(KeyValue(key=k, value=v))
         arr.status.append(st)
         self.pub_diag.publish(arr)
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = SimNode()
-    except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
-        print(f"rv_sim_node: refusing to start: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    code = 0
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    from rv_msgs_py.ros import run_node
+
+    return run_node(SimNode, "rv_sim_node", None, argv)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Hardware in the loop: an external position controller closes a loop through the sim over DDS."""
 
 import math
+import re
 import time
 
 import numpy as np
@@ -18,6 +19,7 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
 
     from rv_msgs_py.contract import qos_commands, qos_display
 
+    # default 10 ms blocks: a command takes effect at the first step of the next block the sim computes
     sim = start("rv_sim_node.node", ros_env, program="", pacing="realtime", duration_s=8.0, exit_when_done=True,
                 display_rate_hz=1000.0, wait_for_subscribers=0)
     rclpy.init()
@@ -54,7 +56,65 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     arr = np.array(log)
     late = arr[arr[:, 0] > arr[-1, 0] - 1.0]
     assert np.all(np.abs(late[:, 2] - 0.02) < 0.02 * 0.02 + 2e-5), late[-5:]  # settled within 2 % (+ twist)
+    m = re.search(r"(\d+) commands applied within ([\d.]+) ms of arrival", out)
+    assert m and int(m.group(1)) > 1000, out[-2000:]
+    p99_ms = float(re.search(r"p99 ([\d.]+) ms\)", out).group(1))
+    print(f"\n{m.group(1)} commands applied by the sim within {float(m.group(2)):.3f} ms of arrival (p99 "
+          f"{p99_ms:.3f} ms, stamp time base)")
+    assert p99_ms <= 3 * 10.0  # the next block of 10 ms (plus scheduling lag): not one 1 kHz period
     latency = state["effect_wall"] - state["first_cmd_wall"]
     print(f"\ncommand-to-effect latency (command published -> input speed seen in joint_states): "
           f"{latency * 1e3:.1f} ms")
     assert latency < 0.1
+
+
+def test_start_stop_reset_services(ros_env):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_srvs.srv import Trigger
+
+    from rv_msgs_py.contract import qos_figures
+
+    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", autostart=False)
+    rclpy.init()
+    node = rclpy.create_node("rv_test_services")
+    status = {}
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name == "rv_sim_node":
+                status.update({kv.key: kv.value for kv in st.values}, message=st.message)
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
+
+    def call(name):
+        cli = node.create_client(Trigger, f"/rv/sim/{name}")
+        assert cli.wait_for_service(timeout_sec=30.0)
+        fut = cli.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
+        assert fut.result() is not None and fut.result().success
+        return fut.result().message
+
+    def spin(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+    try:
+        spin(2.5)
+        assert status.get("message") == "stopped" and float(status["sim_time_s"]) == 0.0
+        assert "running" in call("start")
+        spin(0.5)
+        assert "stopped" in call("stop")
+        spin(1.5)
+        t_stopped = float(status["sim_time_s"])
+        assert 0.1 < t_stopped <= 0.8
+        spin(1.2)
+        assert float(status["sim_time_s"]) == t_stopped  # stopped means stopped
+        assert "reset" in call("reset")
+        spin(1.2)
+        assert float(status["sim_time_s"]) == 0.0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop(sim)

@@ -1,18 +1,14 @@
 """Integration over real DDS (localhost only, a test-chosen domain): nodes in separate processes, a real MCAP bag read
 back by two independent readers."""
 
-import math
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
-from rosproc import run_rig, start, stop, wait
+from rosproc import run_rig, start, wait
 
 pytest.importorskip("rclpy")
 
