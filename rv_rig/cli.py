@@ -189,7 +189,8 @@ def _fmt(v, unit=""):
 
 def format_report(d: dict) -> str:
     """Human-readable text of an AnalysisReport dict."""
-    lines = [f"window {d['t_start_s']:.4g} - {d['t_end_s']:.4g} s, input {d['input_speed_rpm']:.5g} rpm"]
+    t0 = d.get("source_start_s", 0.0)
+    lines = [f"window {d['t_start_s'] - t0:.6g} - {d['t_end_s'] - t0:.6g} s, input {d['input_speed_rpm']:.5g} rpm"]
     for name, s in d["streams"].items():
         flag = "ok" if not (s["gaps"] or s["duplicates"] or s["nan_samples"] or s["out_of_order_blocks"]) else \
             f"{s['gaps']} gap(s) ({s['missing_samples']} missing), {s['duplicates']} duplicate(s), " \
@@ -235,27 +236,44 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from rv_analysis.figures import ReducerInfo, analyze
     from rv_msgs_py.blocks import load_blocks_npz
 
+    from rv_analysis.bagreader import BagError, blocks_from_bag
+
+    src = Path(args.source)
     try:
-        streams, meta = load_blocks_npz(args.source)
-    except (OSError, ValueError, KeyError) as exc:
+        if src.is_dir() or src.suffix in (".mcap", ".db3"):
+            streams, meta = blocks_from_bag(src), {}
+        else:
+            streams, meta = load_blocks_npz(args.source)
+    except BagError as exc:
+        print(f"rv-rig analyze: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, ValueError, KeyError, EOFError) as exc:
         print(f"rv-rig analyze: cannot read {args.source}: {exc}", file=sys.stderr)
         return 2
+    if args.preset:
+        meta = dict(meta, preset=args.preset)
     teeth = None
     if meta.get("preset"):
-        from rv_sim_node.kinematics import stage_teeth
+        from rv_sim_node.kinematics import reduction_ratio, stage_teeth
         from rv_sim_node.params import load_reducer
 
         t = stage_teeth(load_reducer(meta["preset"]))
         teeth = (t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
+        red = load_reducer(meta["preset"])
+        meta.setdefault("ratio", reduction_ratio(red))
+        meta.setdefault("rated_torque_nm", red.rated.torque_nm)
     ratio = args.ratio or meta.get("ratio")
     rated = args.rated_torque_nm or meta.get("rated_torque_nm")
     if ratio is None or rated is None:
         print("rv-rig analyze: the source does not state the ratio and rated torque; give --ratio and "
               "--rated-torque-nm", file=sys.stderr)
         return 2
-    t_range = (args.t_start, args.t_end if args.t_end is not None else float("inf"))
+    # --t-start / --t-end count from the first sample of the source (bags carry ROS time stamps)
+    first = min((v[0] if isinstance(v, list) else v).t0_s for v in streams.values())
+    t_range = (first + args.t_start, first + args.t_end if args.t_end is not None else float("inf"))
     rep = analyze(streams, ReducerInfo(float(ratio), float(rated), teeth), t_range=t_range)
     d = rep.to_dict()
+    d["source_start_s"] = first
     if args.plots:
         from rv_analysis.plots import write_plots
 
@@ -375,10 +393,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
     sp.add_argument("--out", required=True, help="output .npz file")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
-    sp = add("analyze", cmd_analyze, "all figures of a recorded run (a file written by rv-rig simulate --program)")
-    sp.add_argument("source", help="run file (.npz)")
-    sp.add_argument("--t-start", type=float, default=0.0, help="start of the analysis window, s")
-    sp.add_argument("--t-end", type=float, default=None, help="end of the analysis window, s")
+    sp = add("analyze", cmd_analyze, "all figures of a recorded run: a rosbag2 bag (MCAP or sqlite3) carrying the "
+                                     "contract's block topics, or a file written by rv-rig simulate --program")
+    sp.add_argument("source", help="bag directory / .mcap / .db3, or run file (.npz)")
+    sp.add_argument("--preset", default=None, help="the reducer (ratio, rating, teeth for peak labels)")
+    sp.add_argument("--t-start", type=float, default=0.0, help="start of the window, s from the first sample")
+    sp.add_argument("--t-end", type=float, default=None, help="end of the window, s from the first sample")
     sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the source does not say)")
     sp.add_argument("--rated-torque-nm", type=float, default=None, help="rated torque (when the source does not say)")
     sp.add_argument("--plots", default=None, help="directory for PNG plots")

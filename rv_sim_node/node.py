@@ -53,6 +53,8 @@ class SimNode(Node):
         p("namespace", DEFAULT_NAMESPACE, _desc("topic namespace"))
         p("pacing", "realtime", _desc("realtime | fast"))
         p("block_s", DEFAULT_BLOCK_S, _desc("sample block length, s", 0.001, 0.1))
+        p("control_period_s", 0.001, _desc("the rig advances in chunks of this length and takes commands between "
+                                           "them (1 kHz: a command takes effect within one period), s", 0.0002, 0.1))
         p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, _desc("per-sample display topics rate, Hz", 1.0,
                                                           MAX_DISPLAY_RATE_HZ))
         p("encoder_rate_hz", 10000.0, _desc("encoder sample rate, Hz", 100.0, 1e6))
@@ -73,6 +75,8 @@ class SimNode(Node):
         if g("fidelity") not in ("torsional", "bending_torsional"):
             raise ValueError(f"parameter fidelity = {g('fidelity')!r}: must be torsional or bending_torsional")
         self.block_s = float(g("block_s"))
+        self.chunk_s = min(float(g("control_period_s")), self.block_s)
+        self.pending_blocks: dict[str, list] = {}
         self.reducer = load_reducer(g("preset"))
         self.program = load_program(g("program")) if g("program") else None
         self.fidelity = g("fidelity")
@@ -114,7 +118,7 @@ class SimNode(Node):
         self.done = False
         self.wall0: float | None = None
         self.sim0 = 0.0
-        period = self.block_s / 4.0 if self.pacing == "realtime" else 0.0
+        period = self.chunk_s / 4.0 if self.pacing == "realtime" else 0.0
         self.timer = self.create_timer(period, self._tick)
         self.create_timer(1.0, self._diagnostics)
         self.get_logger().info(
@@ -173,33 +177,31 @@ class SimNode(Node):
         if self.wait_for and not self._subscribers_ready():
             return
         if self.wall0 is None:
-            # in realtime pacing the stamps are ROS time (as a real rig's driver would stamp): start time + sim time
-            if self.pacing == "realtime" and self.rig.t == 0.0:
-                self.time_offset_s = self.get_clock().now().nanoseconds * 1e-9
-            # the first block also warms the kernel: the schedule starts once it is out
-            self._publish(self.rig.advance(min(self.block_s, self.end_s - self.rig.t)))
-            self.wall0, self.sim0 = time.monotonic() - self.block_s, self.rig.t - self.block_s
-        n = 0
+            # the first period also warms the kernel: the schedule starts once it is out
+            self._collect(self.rig.advance(min(self.chunk_s, self.end_s - self.rig.t)))
+            self.wall0, self.sim0 = time.monotonic() - self.chunk_s, self.rig.t - self.chunk_s
+            # in realtime pacing the stamps are ROS time on that schedule (as a real rig's driver would stamp)
+            if self.pacing == "realtime" and self.time_offset_s == 0.0:
+                self.time_offset_s = self.get_clock().now().nanoseconds * 1e-9 - self.rig.t
         while self.rig.t < self.end_s - 1e-9:
+            # one control period at a time; the executor serves commands between periods
             if self.pacing == "realtime":
-                due = self.wall0 + (self.rig.t + self.block_s - self.sim0)
+                due = self.wall0 + (self.rig.t + self.chunk_s - self.sim0)
                 if time.monotonic() < due:
                     break
             if self.pending_cmds:
                 effect = self.time_offset_s + self.rig.t + self.rig.h
                 self.cmd_offsets_s += [effect - t for t in self.pending_cmds]
                 self.pending_cmds.clear()
-            blocks = self.rig.advance(min(self.block_s, self.end_s - self.rig.t))
-            self._publish(blocks)
+            self._collect(self.rig.advance(min(self.chunk_s, self.end_s - self.rig.t)))
             if self.pacing == "realtime":
                 lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0))
                 self.max_lag_s = max(self.max_lag_s, lag)
                 if lag > self.block_s:
                     self.overruns += 1
-            n += 1
-            if self.pacing == "fast" and n >= 1:
-                break  # let the executor serve commands between blocks
+            break
         if self.rig.t >= self.end_s - 1e-9 and not self.done:
+            self._collect([], flush=True)
             self.done = True
             lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0)) if self.wall0 is not None else 0.0
             offs = sorted(abs(x) for x in self.cmd_offsets_s)
@@ -224,6 +226,19 @@ class SimNode(Node):
             self.wait_for = 0
             return True
         return False
+
+    def _collect(self, blocks, flush: bool = False) -> None:
+        """Gather the control periods' sensor samples into blocks of block_s (one message per stream per block)."""
+        from rv_msgs_py.blocks import concatenate
+
+        for b in blocks:
+            self.pending_blocks.setdefault(b.stream, []).append(b)
+        enc = self.pending_blocks.get("encoders", [])
+        have = sum(b.n for b in enc) * (enc[0].period_s if enc else 0.0)
+        if self.pending_blocks and (flush or have >= self.block_s - 1e-9):
+            out = [concatenate(v) for v in self.pending_blocks.values() if v]
+            self.pending_blocks = {}
+            self._publish(out)
 
     def _publish(self, blocks) -> None:
         if self.time_offset_s:

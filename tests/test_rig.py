@@ -136,3 +136,16 @@ def test_hil_commands_take_effect_at_the_next_step():
     assert rig.stepper.v[rig.model.drive] == 0.0
     with pytest.raises(ValueError, match="finite"):
         rig.command(input_speed_rpm=float("nan"))
+
+
+def test_compiled_sos_filter_equals_scipy():
+    import scipy.signal
+
+    from rv_sim_node.rig.sensors import sosfilt_state
+
+    rng = np.random.default_rng(0)
+    sos = scipy.signal.butter(4, 1000.0, fs=25600.0, output="sos")
+    x = rng.normal(size=(3000, 3))
+    zi = np.zeros((sos.shape[0], 3, 2))
+    y = np.vstack([sosfilt_state(sos, x[:1000], zi), sosfilt_state(sos, x[1000:], zi)])  # state across blocks
+    assert np.allclose(y, scipy.signal.sosfilt(sos, x, axis=0), rtol=0, atol=1e-12)

@@ -19,7 +19,7 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
 
     from rv_msgs_py.contract import qos_commands, qos_display
 
-    # default 10 ms blocks: a command takes effect at the first step of the next block the sim computes
+    # default 1 ms control period (10 ms blocks): a command takes effect within one 1 kHz control period
     sim = start("rv_sim_node.node", ros_env, program="", pacing="realtime", duration_s=8.0, exit_when_done=True,
                 display_rate_hz=1000.0, wait_for_subscribers=0)
     rclpy.init()
@@ -61,7 +61,7 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     p99_ms = float(re.search(r"p99 ([\d.]+) ms\)", out).group(1))
     print(f"\n{m.group(1)} commands applied by the sim within {float(m.group(2)):.3f} ms of arrival (p99 "
           f"{p99_ms:.3f} ms, stamp time base)")
-    assert p99_ms <= 3 * 10.0  # the next block of 10 ms (plus scheduling lag): not one 1 kHz period
+    assert p99_ms <= 1.0 + 0.2  # one 1 kHz control period (plus the step and scheduling jitter)
     latency = state["effect_wall"] - state["first_cmd_wall"]
     print(f"\ncommand-to-effect latency (command published -> input speed seen in joint_states): "
           f"{latency * 1e3:.1f} ms")
@@ -101,7 +101,9 @@ def test_start_stop_reset_services(ros_env):
             rclpy.spin_once(node, timeout_sec=0.05)
 
     try:
-        spin(2.5)
+        end = time.monotonic() + 60.0
+        while not status and time.monotonic() < end:  # the node's first diagnostics (startup takes a few s)
+            rclpy.spin_once(node, timeout_sec=0.1)
         assert status.get("message") == "stopped" and float(status["sim_time_s"]) == 0.0
         assert "running" in call("start")
         spin(0.5)

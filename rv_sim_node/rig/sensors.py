@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import scipy.signal
+from numba import njit
 
 from rv_msgs_py.units import STANDARD_GRAVITY_M_S2
 from rv_sim_node.rig.config import AccelerometerConfig, EncoderConfig, TorqueSensorConfig
@@ -40,6 +41,26 @@ class Encoder:
         return np.floor(x / self.res + 0.5) * self.res
 
 
+@njit(cache=True)
+def sosfilt_state(sos, x, zi):
+    """scipy.signal.sosfilt along axis 0 with state zi[section, channel, 2] (updated in place), compiled: the sensors
+    filter a few samples per control period, where scipy's per-call overhead (~100 us) would dominate. Designs still
+    come from scipy.signal; equality with scipy.signal.sosfilt is tested."""
+    n, ch = x.shape
+    y = np.empty_like(x)
+    for c in range(ch):
+        for k in range(n):
+            v = x[k, c]
+            for s_ in range(sos.shape[0]):
+                b0, b1, b2, a0, a1, a2 = sos[s_, 0], sos[s_, 1], sos[s_, 2], sos[s_, 3], sos[s_, 4], sos[s_, 5]
+                out = b0 * v + zi[s_, c, 0]
+                zi[s_, c, 0] = b1 * v - a1 * out + zi[s_, c, 1]
+                zi[s_, c, 1] = b2 * v - a2 * out
+                v = out
+            y[k, c] = v
+    return y
+
+
 class _Filtered:
     """A stateful SOS filter (None = pass-through)."""
 
@@ -54,11 +75,9 @@ class _Filtered:
         if not self.primed:
             # start from the steady state of the first sample (a sensor that was on before the run)
             zi1 = scipy.signal.sosfilt_zi(self.sos)
-            self.zi = zi1[:, None, :] * x[0][None, :, None]
+            self.zi = np.ascontiguousarray(zi1[:, None, :] * x[0][None, :, None])
             self.primed = True
-        y, zf = scipy.signal.sosfilt(self.sos, x, axis=0, zi=self.zi.transpose(0, 2, 1))
-        self.zi = zf.transpose(0, 2, 1)
-        return y
+        return sosfilt_state(self.sos, np.ascontiguousarray(x, dtype=float), self.zi)
 
 
 def _lowpass(order: int, cutoff_hz: float, rate_hz: float) -> np.ndarray | None:
