@@ -28,10 +28,11 @@ def main() -> None:
                              env=ros_env(), capture_output=True, text=True, timeout=args.seconds * 2 + 120)
     line = next((x for x in (out.stdout + out.stderr).splitlines() if "done at" in x), "")
     print(line)
-    m = re.search(r"final lag ([-\d.]+) ms, max lag ([-\d.]+) ms", line)
+    m = re.search(r"drift ([-\d.]+) ms .*final lag ([-\d.]+) ms, max lag ([-\d.]+) ms", line)
     if m:
-        print(f"realtime pacing over {args.seconds:g} s: final lag {float(m.group(1)):.3f} ms, worst lag "
-              f"{float(m.group(2)):.3f} ms (target: drift under 1 ms after 10 min)")
+        print(f"realtime pacing over {args.seconds:g} s: drift {float(m.group(1)):.3f} ms (median schedule lag of the "
+              f"last 5000 control periods minus the first 5000), final lag {float(m.group(2)):.3f} ms, worst "
+              f"{float(m.group(3)):.3f} ms (target: drift under 1 ms after 10 min)")
 
 
 if __name__ == "__main__":

@@ -288,6 +288,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json)
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from rv_rig.replay import replay
+
+    remap = {}
+    for r in args.remap or []:
+        if ":=" not in r:
+            print(f"rv-rig replay: --remap takes OLD:=NEW, got {r!r}", file=sys.stderr)
+            return 2
+        old, new = r.split(":=", 1)
+        remap[old] = new
+    return replay(args.bag, args.rate, args.loop, args.start_offset, args.topics, remap, args.clock,
+                  args.wait_for_subscribers)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from rv_rig.bench import bench_core, bench_rig, format_core, format_rig
 
@@ -393,6 +407,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
     sp.add_argument("--out", required=True, help="output .npz file")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
+    sp = add("replay", cmd_replay, "publish a bag with its original timing and QoS (SIGUSR1 pauses/resumes)")
+    sp.add_argument("bag")
+    sp.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
+    sp.add_argument("--loop", action="store_true")
+    sp.add_argument("--start-offset", type=float, default=0.0, help="seconds into the bag")
+    sp.add_argument("--topics", nargs="+", default=None, help="only these topics")
+    sp.add_argument("--remap", nargs="+", default=None, help="OLD:=NEW topic remappings")
+    sp.add_argument("--clock", action="store_true", help="publish /clock from the bag's time")
+    sp.add_argument("--wait-for-subscribers", type=int, default=0, help="wait (30 s at most) for this many "
+                    "subscribers on every topic before the first message")
     sp = add("analyze", cmd_analyze, "all figures of a recorded run: a rosbag2 bag (MCAP or sqlite3) carrying the "
                                      "contract's block topics, or a file written by rv-rig simulate --program")
     sp.add_argument("source", help="bag directory / .mcap / .db3, or run file (.npz)")

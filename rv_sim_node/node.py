@@ -14,6 +14,9 @@ import dataclasses
 import math
 import sys
 import time
+from collections import deque
+
+import numpy as np
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -30,6 +33,9 @@ from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY
                                  qos_display, qos_figures, topic)
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
+
+
+LAG_SAMPLES = 5000
 
 
 def _desc(text: str, lo: float | None = None, hi: float | None = None, integer: bool = False) -> ParameterDescriptor:
@@ -113,6 +119,8 @@ class SimNode(Node):
         self.overruns = 0
         self.max_lag_s = 0.0
         self.pending_cmds: list[float] = []
+        self.lag_first: list[float] = []  # schedule lag of the first and the last LAG_SAMPLES control periods:
+        self.lag_last: deque[float] = deque(maxlen=LAG_SAMPLES)  # their medians' difference is the drift
         self.cmd_offsets_s: list[float] = []  # (stamp time of the first step using a command) - its arrival
         self.blocks_published = 0
         self.done = False
@@ -199,6 +207,9 @@ class SimNode(Node):
                 self.max_lag_s = max(self.max_lag_s, lag)
                 if lag > self.block_s:
                     self.overruns += 1
+                if len(self.lag_first) < LAG_SAMPLES:
+                    self.lag_first.append(lag)
+                self.lag_last.append(lag)
             break
         if self.rig.t >= self.end_s - 1e-9 and not self.done:
             self._collect([], flush=True)
@@ -207,10 +218,13 @@ class SimNode(Node):
             offs = sorted(abs(x) for x in self.cmd_offsets_s)
             worst_cmd = offs[-1] if offs else 0.0
             p99_cmd = offs[min(len(offs) - 1, int(0.99 * len(offs)))] if offs else 0.0
+            p50_cmd = offs[len(offs) // 2] if offs else 0.0
+            drift = (float(np.median(self.lag_last)) - float(np.median(self.lag_first))) if self.lag_first else 0.0
             self.get_logger().info(f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, "
-                                   f"{self.overruns} overruns, final lag {lag * 1e3:.3f} ms, max lag "
+                                   f"{self.overruns} overruns, drift {drift * 1e3:.3f} ms (median lag, last vs first "
+                                   f"{LAG_SAMPLES} periods), final lag {lag * 1e3:.3f} ms, max lag "
                                    f"{self.max_lag_s * 1e3:.3f} ms, {len(self.cmd_offsets_s)} commands applied within "
-                                   f"{worst_cmd * 1e3:.3f} ms of arrival, p99 {p99_cmd * 1e3:.3f} ms)")
+                                   f"{worst_cmd * 1e3:.3f} ms of arrival, p50 {p50_cmd * 1e3:.3f} ms, p99 {p99_cmd * 1e3:.3f} ms)")
             self._diagnostics()
             if self.exit_when_done:
                 raise SystemExit(0)

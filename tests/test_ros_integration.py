@@ -1,6 +1,8 @@
 """Integration over real DDS (localhost only, a test-chosen domain): nodes in separate processes, a real MCAP bag read
 back by two independent readers."""
 
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -8,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rosproc import run_rig, start, wait
+from rosproc import run_rig, start, stop, wait
 
 pytest.importorskip("rclpy")
 
@@ -125,3 +127,37 @@ def test_nan_command_and_malformed_block_are_logged_and_survived(ros_env, tmp_pa
     assert "malformed block ignored" in res["outputs"]["analysis"]
     good = res["counts"]
     assert good["torque"]["samples"] == 40001 and good["accel"]["samples"] == 102401
+
+
+def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
+    live = run_rig(ros_env, tmp_path, "seed002_run", "realtime", record=True)
+    bag = live["bag"]
+    summary = tmp_path / "replay_analysis.json"
+    analysis = start("rv_analysis.node", ros_env, summary_file=str(summary))
+    rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", str(bag), "--topics", "/rv/blocks/encoders",
+                          "/rv/blocks/torque", "/rv/blocks/accel", "--wait-for-subscribers", "1"], env=ros_env,
+                         capture_output=True, text=True, timeout=120)
+    assert rep.returncode == 0, rep.stderr
+    time.sleep(1.0)
+    stop(analysis)
+    import json
+
+    replayed = json.loads(summary.read_text())
+    assert replayed["counts"] == live["counts"]
+    for fam, key in (("stiffness", "mean_nm_per_arcmin"), ("te", "peak_to_peak_arcsec"), ("vibration", "rms_m_s2")):
+        assert replayed["figures"][fam][key] == pytest.approx(live["figures"][fam][key], rel=1e-12), (fam, key)
+
+
+def test_sim_node_loads_a_params_file(ros_env, tmp_path):
+    params = yaml.safe_load(Path("examples/sim_node_params.yaml").read_text()) if Path(
+        "examples/sim_node_params.yaml").exists() else None
+    assert params is not None
+    p = params["rv_sim_node"]["ros__parameters"]
+    p.update(pacing="fast", duration_s=0.05, exit_when_done=True)
+    f = tmp_path / "params.yaml"
+    f.write_text(yaml.safe_dump(params))
+    proc = subprocess.Popen([sys.executable, "-m", "rv_sim_node.node", "--ros-args", "--params-file", str(f)],
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    out = wait(proc, 60)
+    assert proc.returncode == 0, out
+    assert "rv40e_class, program hysteresis" in out and "done at t = 0.0500 s" in out

@@ -52,7 +52,8 @@ def sosfilt_state(sos, x, zi):
         for k in range(n):
             v = x[k, c]
             for s_ in range(sos.shape[0]):
-                b0, b1, b2, a0, a1, a2 = sos[s_, 0], sos[s_, 1], sos[s_, 2], sos[s_, 3], sos[s_, 4], sos[s_, 5]
+                # scipy's second-order sections are normalized: a0 = sos[s_, 3] = 1
+                b0, b1, b2, a1, a2 = sos[s_, 0], sos[s_, 1], sos[s_, 2], sos[s_, 4], sos[s_, 5]
                 out = b0 * v + zi[s_, c, 0]
                 zi[s_, c, 0] = b1 * v - a1 * out + zi[s_, c, 1]
                 zi[s_, c, 1] = b2 * v - a2 * out

@@ -1,0 +1,18 @@
+# rv_sim_node parameters (ROS 2 params file):  rv_sim_node --ros-args --params-file examples/sim_node_params.yaml
+rv_sim_node:
+  ros__parameters:
+    preset: rv40e_class          # or a reducer YAML file
+    program: hysteresis          # '' = obey the cmd/* topics (hardware in the loop)
+    fidelity: torsional          # torsional | bending_torsional
+    pacing: realtime             # realtime | fast (publishes /clock)
+    seed: 0                      # sensor noise seed
+    namespace: /rv
+    block_s: 0.01                # sample block length (one message per stream per block)
+    control_period_s: 0.001      # commands take effect within one control period
+    display_rate_hz: 200.0       # joint_states / torque / imu display topics (<= 1 kHz)
+    encoder_rate_hz: 10000.0
+    torque_rate_hz: 10000.0
+    accel_rate_hz: 25600.0
+    duration_s: 0.0              # 0 = the program's length
+    exit_when_done: false
+    wait_for_subscribers: 0
