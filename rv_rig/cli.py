@@ -302,6 +302,25 @@ def cmd_replay(args: argparse.Namespace) -> int:
                   args.wait_for_subscribers)
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rv_rig.sweep.executors import DaskExecutor, LocalExecutor
+    from rv_rig.sweep.run import run_study
+    from rv_rig.sweep.study import load_study
+
+    study = load_study(args.study)  # every problem is reported here, before any case runs
+    ex = DaskExecutor(args.scheduler, args.workers or 2) if args.executor == "dask" else LocalExecutor(args.workers)
+    out = args.out or f"out/sweep_{study.name}"
+    try:
+        s = run_study(study, out, ex, progress=not args.quiet)
+    except ValueError as exc:
+        print(f"rv-rig sweep: {exc}", file=sys.stderr)
+        return 2
+    text = (Path(out) / "summary.md").read_text() + f"\ntable: {s['table']['csv']}, {s['table']['parquet']}\n" \
+        f"plots: {', '.join(s['plots'])}"
+    _emit(args, s, text)
+    return 0 if not s["failed_cases"] else 1
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from rv_rig.bench import bench_core, bench_rig, format_core, format_rig
 
@@ -407,6 +426,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
     sp.add_argument("--out", required=True, help="output .npz file")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
+    sp = add("sweep", cmd_sweep, "a tolerance study (grid or Monte Carlo) on a process pool or a Dask cluster; "
+                                 "resumable")
+    sp.add_argument("study", help="study YAML file (or a shipped study name, e.g. seed000_errors)")
+    sp.add_argument("--executor", choices=["local", "dask"], default="local")
+    sp.add_argument("--workers", type=int, default=None, help="processes (default: the cores; dask: 2)")
+    sp.add_argument("--scheduler", default=None, help="dask scheduler address (default: a LocalCluster)")
+    sp.add_argument("--out", default=None, help="output directory (default out/sweep_<study>)")
+    sp.add_argument("--quiet", action="store_true")
     sp = add("replay", cmd_replay, "publish a bag with its original timing and QoS (SIGUSR1 pauses/resumes)")
     sp.add_argument("bag")
     sp.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")

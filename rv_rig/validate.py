@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 
-from rv_msgs_py.units import RAD_PER_ARCMIN, RAD_PER_DEG
-from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
+from rv_msgs_py.units import RAD_PER_DEG
+from rv_sim_node.dynamics import build_model
 from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.kinematics import characteristic_frequencies
 from rv_sim_node.params import load_reducer
@@ -29,11 +31,6 @@ SEED000_SWEEPS = {
                        [74.30, 74.31, 74.30, 74.32, 74.30], "-3500 N/arcmin (printed; -15 (Nm/arcmin)/deg from its "
                        "own numbers)"),
 }
-SEED000_INPUT_RPM = 1215.0
-SEED000_DURATION_S = 0.13
-SEED000_SETTLE_S = 0.02
-
-
 def seed002_table4() -> dict:
     red = load_reducer("seed002_rv")
     cf = characteristic_frequencies(red, 1215.0).frequencies_hz()
@@ -53,45 +50,43 @@ def seed001_table2(fidelity: str = "torsional") -> dict:
                     "compared, not fitted; the model also has the rig's drive and load inertias and the crank torsion."}
 
 
-def _stiffness_figures(reducer) -> tuple[float, float]:
-    model = build_model(reducer)
-    res = Simulator(model).run_steady(SteadyCase(SEED000_INPUT_RPM, reducer.rated.torque_nm, SEED000_DURATION_S))
-    k = res.dynamic_stiffness_nm_per_rad[res.t_s >= SEED000_SETTLE_S] * RAD_PER_ARCMIN
-    return float(np.nanmean(k)), float(np.nanmax(k) - np.nanmin(k))
-
-
 def seed000_sweeps(progress=None) -> dict:
-    base = load_reducer("seed000_prvt")
+    """Seed 000's five sweeps, run as the shipped study studies/seed000_errors.yaml (rv-rig sweep's machinery)."""
+    import tempfile
+
+    from rv_rig.sweep.executors import LocalExecutor
+    from rv_rig.sweep.run import run_study
+    from rv_rig.sweep.study import load_study
+
+    study = load_study("seed000_errors")
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = run_study(study, tmp, LocalExecutor(), progress=False)
+        rows = [json.loads(line) for line in (Path(tmp) / "cases.jsonl").read_text().splitlines()]
+    rows.sort(key=lambda r: r["case"])
     studies = []
-    for name, (values, paper_pp, paper_mean, paper_slope) in SEED000_SWEEPS.items():
-        means, pps = [], []
-        for v in values:
-            red = dataclasses.replace(base, errors=dataclasses.replace(base.errors, **{name: v}))
-            m, pp = _stiffness_figures(red)
-            means.append(m)
-            pps.append(pp)
-            if progress:
-                progress(f"seed 000 {name} = {v:.3g}: mean {m:.3f}, p-p {pp:.4f} Nm/arcmin")
-        unit = 1e-3 if name.endswith("_m") else RAD_PER_DEG  # slope per mm or per degree
-        x = np.asarray(values) / unit
-        slope_pp = float(np.polyfit(x, pps, 1)[0])
-        slope_mean = float(np.polyfit(x, means, 1)[0])
+    mean_f, pp_f = "dynamic_stiffness_mean_nm_per_arcmin", "dynamic_stiffness_pp_nm_per_arcmin"
+    for p, (name, (_, paper_pp, paper_mean, paper_slope)) in zip(study.params, SEED000_SWEEPS.items()):
+        mine = [r for r in rows if p.name in r]
+        x = [r[p.name] / p.factor for r in mine]
+        sl = summary["slopes"][p.name]
         studies.append({
-            "error": name, "values": values, "model_mean_nm_per_arcmin": means, "model_pp_nm_per_arcmin": pps,
-            "paper_mean_nm_per_arcmin": paper_mean, "paper_pp_nm_per_arcmin": paper_pp,
-            "model_pp_slope": slope_pp, "model_mean_slope": slope_mean,
-            "slope_unit": "(Nm/arcmin)/mm" if name.endswith("_m") else "(Nm/arcmin)/deg",
+            "error": p.name, "values": x, "model_mean_nm_per_arcmin": [r[mean_f] for r in mine],
+            "model_pp_nm_per_arcmin": [r[pp_f] for r in mine], "paper_mean_nm_per_arcmin": paper_mean,
+            "paper_pp_nm_per_arcmin": paper_pp, "model_pp_slope": sl[pp_f]["slope"],
+            "model_pp_slope_stderr": sl[pp_f]["slope_stderr"], "model_mean_slope": sl[mean_f]["slope"],
+            "slope_unit": "(Nm/arcmin)/mm" if p.name.endswith("_mm") else "(Nm/arcmin)/deg",
             "paper_pp_slope_printed": paper_slope,
             "paper_pp_slope_from_its_table": float(np.polyfit(x, paper_pp, 1)[0])})
-    return {"study": f"seed 000 section 4 (seed000_prvt, torsional, {SEED000_INPUT_RPM:g} rpm, rated "
-                     f"{base.rated.torque_nm:g} Nm, {SEED000_DURATION_S - SEED000_SETTLE_S:g} s window)",
+        if progress:
+            progress(f"seed 000 {p.name}: p-p slope {sl[pp_f]['slope']:.4g} {studies[-1]['slope_unit']}")
+    return {"study": f"seed 000 section 4 (studies/seed000_errors.yaml: {study.preset}, torsional, "
+                     f"{study.input_rpm:g} rpm, {study.load_nm:g} Nm, {study.duration_s - study.settle_s:g} s window)",
             "sweeps": studies,
             "note": "The paper's slopes are printed in N/arcmin, i.e. (Nm/arcmin) per metre of error, 1000 N/arcmin = "
                     "1 (Nm/arcmin)/mm; for the angle errors that unit cannot apply and its -3500 disagrees with its own "
                     "numbers (-15 (Nm/arcmin)/deg). The paper omits the bearing and mesh stiffness values and the "
-                    "operating point, so the preset assumes them: compare trends, not absolute values."}
-
-
+                    "operating point, so the preset assumes them: compare trends, not absolute values. The model's "
+                    "ripple is dominated by the assumed beveloid mesh stiffness fluctuation (+-27 %)."}
 
 
 # ----- the rig studies (issue: virtual rig) -----

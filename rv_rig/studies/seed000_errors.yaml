@@ -1,0 +1,27 @@
+# Seed 000 section 4: the five machining-error sweeps of the PRVT's dynamic torsional stiffness.
+name: seed000_errors
+description: >-
+  Seed 000 section 4 - E_rep and E_rec at 0, 0.01, 0.02, 0.03, 0.04 mm; E_theta_ec, E_theta_eg and E_theta_ep at 0 to
+  0.004 deg - one at a time from the nominal PRVT, dynamic torsional stiffness (mean and peak-to-peak) per case.
+source: Seed 000, Chang et al., Appl. Sci. 2022, 12(14), 7003, section 4 (Figures 3-7).
+preset: seed000_prvt
+operating_point:
+  input_rpm: 1215        # the paper does not state its operating point
+  load_percent_rated: 100
+  duration_s: 0.13
+  settle_s: 0.02
+figures: [dynamic_stiffness_mean_nm_per_arcmin, dynamic_stiffness_pp_nm_per_arcmin, te_pp_arcsec]
+grid:
+  mode: one_at_a_time
+  parameters:
+    errors.e_rep_mm: [0.0, 0.01, 0.02, 0.03, 0.04]
+    errors.e_rec_mm: [0.0, 0.01, 0.02, 0.03, 0.04]
+    errors.e_theta_ec_deg: [0.0, 0.001, 0.002, 0.003, 0.004]
+    errors.e_theta_eg_deg: [0.0, 0.001, 0.002, 0.003, 0.004]
+    errors.e_theta_ep_deg: [0.0, 0.001, 0.002, 0.003, 0.004]
+paper_slopes:  # as the paper prints them (N/arcmin); see rv-rig validate for what they mean
+  errors.e_rep_mm: 1000
+  errors.e_rec_mm: 3500
+  errors.e_theta_ec_deg: 0
+  errors.e_theta_eg_deg: 0
+  errors.e_theta_ep_deg: -3500

@@ -1,0 +1,39 @@
+"""One case: the preset with the case's parameter values, a steady operating point, the figures. A top-level,
+picklable function, so that any executor (process pool, Dask worker) runs the same code on the same inputs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rv_analysis.stiffness import dynamic_stiffness
+from rv_analysis.te import transmission_error
+from rv_rig.sweep.study import Case, Study, apply
+from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
+
+
+def evaluate_case(study: Study, case: Case) -> dict:
+    """{case, parameters..., figures..., ok, error} for one case (the model's own outputs, no sensor noise)."""
+    row: dict = {"case": case.index, **case.values}
+    refs = {p.name: p for p in study.params}
+    try:
+        red = apply(study.reducer, [(refs[n], v) for n, v in case.values.items()])
+        res = Simulator(build_model(red)).run_steady(SteadyCase(study.input_rpm, study.load_nm, study.duration_s))
+        sel = res.t_s >= study.settle_s
+        k = dynamic_stiffness(res.torque_out_nm[sel], res.theta_in_rad[sel], res.theta_out_rad[sel], res.model.ratio,
+                              res.t_s[sel])
+        te = transmission_error(res.t_s[sel], res.theta_in_rad[sel], res.theta_out_rad[sel], res.model.ratio)
+        figures = {"dynamic_stiffness_mean_nm_per_arcmin": k.mean_nm_per_arcmin,
+                   "dynamic_stiffness_pp_nm_per_arcmin": k.peak_to_peak_nm_per_arcmin,
+                   "te_pp_arcsec": te.peak_to_peak_arcsec, "te_rms_arcsec": te.rms_arcsec,
+                   "twist_mean_arcmin": k.mean_twist_arcmin}
+        row.update({f: float(figures[f]) for f in study.figures})
+        row["unconverged_steps"] = int(res.stats["unconverged_steps"])
+        row["ok"] = bool(all(math.isfinite(row[f]) for f in study.figures))
+        row["error"] = ""
+    except Exception as exc:  # noqa: BLE001 - one failed case is a row, not a failed study
+        row.update({f: np.nan for f in study.figures})
+        row["ok"] = False
+        row["error"] = f"{type(exc).__name__}: {exc}"
+    return row

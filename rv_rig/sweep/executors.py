@@ -1,0 +1,66 @@
+"""Executors: where the cases run. Both take the same (study, cases) and yield finished rows as they complete."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Protocol
+
+from rv_rig.sweep.evaluate import evaluate_case
+from rv_rig.sweep.study import Case, Study
+
+
+class Executor(Protocol):
+    name: str
+
+    def run(self, study: Study, cases: list[Case]) -> Iterator[dict]:
+        ...
+
+
+class LocalExecutor:
+    """A process pool over the cores (each case on one core; the kernel is single-threaded)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or os.cpu_count() or 1
+
+    def run(self, study: Study, cases: list[Case]) -> Iterator[dict]:
+        if self.workers == 1:
+            for c in cases:
+                yield evaluate_case(study, c)
+            return
+        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+            futures = [pool.submit(evaluate_case, study, c) for c in cases]
+            for f in as_completed(futures):
+                yield f.result()
+
+
+class DaskExecutor:
+    """A dask.distributed cluster at `address`, or a LocalCluster of `workers` single-threaded worker processes."""
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, workers: int = 2):
+        self.address = address
+        self.workers = workers
+
+    def run(self, study: Study, cases: list[Case]) -> Iterator[dict]:
+        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+
+        cluster = None
+        if self.address:
+            client = Client(self.address)
+        else:
+            cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, host="127.0.0.1")
+            client = Client(cluster)
+        try:
+            futures = client.map(evaluate_case, [study] * len(cases), cases, pure=False)
+            for f in dask_completed(futures):
+                yield f.result()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()

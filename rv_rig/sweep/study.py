@@ -1,0 +1,260 @@
+"""A study file: preset, operating point, figures, and a grid or a Monte Carlo draw of parameters. Every problem is
+reported before any case runs, naming the field, the value and the rule."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from rv_sim_node.params import ParameterError, Problem, load_reducer
+from rv_sim_node.params.reducer import Reducer
+from rv_sim_node.params.schema import _check_range, _find_key
+
+FIGURES = ("dynamic_stiffness_mean_nm_per_arcmin", "dynamic_stiffness_pp_nm_per_arcmin", "te_pp_arcsec",
+           "te_rms_arcsec", "twist_mean_arcmin")
+SECTIONS = ("first_stage", "second_stage", "cranks", "carrier", "housing", "rig", "errors")
+
+
+@dataclass(frozen=True)
+class ParamRef:
+    """A study parameter: 'section.key' as written (edge unit allowed), the SI field and the factor to SI."""
+
+    name: str
+    section: str
+    field: str
+    factor: float
+    meta: dict
+
+
+@dataclass
+class Distribution:
+    kind: str  # normal | uniform
+    a: float  # mean or low (SI)
+    b: float  # std or high (SI)
+
+
+@dataclass
+class Study:
+    name: str
+    preset: str
+    reducer: Reducer
+    input_rpm: float
+    load_nm: float
+    duration_s: float
+    settle_s: float
+    figures: list[str]
+    params: list[ParamRef]
+    mode: str  # one_at_a_time | full_factorial | monte_carlo
+    values: dict[str, list[float]] = field(default_factory=dict)  # SI, grids
+    distributions: dict[str, Distribution] = field(default_factory=dict)
+    samples: int = 0
+    seed: int = 0
+    specs: dict[str, dict] = field(default_factory=dict)  # figure: {min: .., max: ..}
+    paper_slopes: dict[str, float] = field(default_factory=dict)
+    description: str = ""
+    source: str = ""
+
+
+def resolve_param(reducer: Reducer, name: str) -> ParamRef:
+    """'errors.e_rep_mm' -> ParamRef, or ValueError naming what is unknown."""
+    if "." not in name:
+        raise ValueError("must be section.field (sections: " + ", ".join(SECTIONS) + ")")
+    section, key = name.split(".", 1)
+    if section not in SECTIONS:
+        raise ValueError(f"unknown section {section!r} (sections: {', '.join(SECTIONS)})")
+    obj = getattr(reducer, section)
+    for f in dataclasses.fields(obj):
+        found, factor = _find_key(f.name, {key: 1})
+        if found == key:
+            if not isinstance(getattr(obj, f.name), float):
+                raise ValueError(f"{section}.{f.name} is not a number field")
+            return ParamRef(name, section, f.name, factor, dict(f.metadata))
+    raise ValueError(f"unknown parameter {key!r} in {section} (fields: "
+                     f"{', '.join(f.name for f in dataclasses.fields(obj))})")
+
+
+def apply(reducer: Reducer, values_si: list[tuple[ParamRef, float]]) -> Reducer:
+    """The reducer with the given parameters set (SI values)."""
+    by_section: dict[str, dict] = {}
+    for ref, v in values_si:
+        by_section.setdefault(ref.section, {})[ref.field] = v
+    return dataclasses.replace(reducer, **{s: dataclasses.replace(getattr(reducer, s), **kw)
+                                           for s, kw in by_section.items()})
+
+
+def _num(problems, path, v, positive=False, nonneg=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        problems.append(Problem(path, v, "must be a finite number"))
+        return None
+    if positive and v <= 0:
+        problems.append(Problem(path, v, "must be positive"))
+    if nonneg and v < 0:
+        problems.append(Problem(path, v, "must not be negative"))
+    return float(v)
+
+
+def parse_study(data: object, source: str) -> Study:
+    problems: list[Problem] = []
+    if not isinstance(data, dict):
+        raise ParameterError(source, [Problem("<file>", type(data).__name__, "top level must be a mapping")])
+    known = {"name", "description", "source", "preset", "operating_point", "figures", "grid", "monte_carlo",
+             "specs", "paper_slopes"}
+    for k in sorted(set(data) - known):
+        problems.append(Problem(k, data[k], f"unknown field (known: {', '.join(sorted(known))})"))
+    try:
+        reducer = load_reducer(str(data.get("preset", "")))
+    except ParameterError as exc:
+        raise ParameterError(source, [Problem("preset", data.get("preset"), str(exc).splitlines()[0])]) from None
+    op = data.get("operating_point") or {}
+    rpm = _num(problems, "operating_point.input_rpm", op.get("input_rpm"), positive=True)
+    if "load_nm" in op:
+        load = _num(problems, "operating_point.load_nm", op["load_nm"])
+    else:
+        pct = _num(problems, "operating_point.load_percent_rated", op.get("load_percent_rated", 100.0))
+        load = (pct or 0.0) / 100.0 * reducer.rated.torque_nm
+    dur = _num(problems, "operating_point.duration_s", op.get("duration_s", 0.13), positive=True)
+    settle = _num(problems, "operating_point.settle_s", op.get("settle_s", 0.02), nonneg=True)
+    if dur is not None and settle is not None and settle >= dur:
+        problems.append(Problem("operating_point.settle_s", settle, "must be shorter than duration_s"))
+    figs = data.get("figures") or list(FIGURES[:2])
+    for f in figs:
+        if f not in FIGURES:
+            problems.append(Problem("figures", f, f"unknown figure (known: {', '.join(FIGURES)})"))
+    grid, mc = data.get("grid"), data.get("monte_carlo")
+    if (grid is None) == (mc is None):
+        problems.append(Problem("grid/monte_carlo", None, "give exactly one of grid or monte_carlo"))
+    params: list[ParamRef] = []
+    values: dict[str, list[float]] = {}
+    dists: dict[str, Distribution] = {}
+    mode, samples, seed = "", 0, 0
+    if grid is not None:
+        mode = grid.get("mode", "one_at_a_time") if isinstance(grid, dict) else ""
+        if mode not in ("one_at_a_time", "full_factorial"):
+            problems.append(Problem("grid.mode", mode, "must be one_at_a_time or full_factorial"))
+        gp = grid.get("parameters") if isinstance(grid, dict) else None
+        if not isinstance(gp, dict) or not gp:
+            problems.append(Problem("grid.parameters", gp, "must be a non-empty mapping of parameter: [values]"))
+            gp = {}
+        for name, vals in gp.items():
+            path = f"grid.parameters.{name}"
+            try:
+                ref = resolve_param(reducer, name)
+            except ValueError as exc:
+                problems.append(Problem(path, name, str(exc)))
+                continue
+            if not isinstance(vals, list) or not vals:
+                problems.append(Problem(path, vals, "empty grid: give a non-empty list of values"))
+                continue
+            si = []
+            for i, v in enumerate(vals):
+                x = _num(problems, f"{path}[{i}]", v)
+                if x is not None:
+                    _check_range(f"{path}[{i}]", x * ref.factor, ref.meta, problems)
+                    si.append(x * ref.factor)
+            params.append(ref)
+            values[name] = si
+    if mc is not None:
+        mode = "monte_carlo"
+        if not isinstance(mc, dict):
+            mc = {}
+            problems.append(Problem("monte_carlo", mc, "must be a mapping"))
+        samples = mc.get("samples", 0)
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+            problems.append(Problem("monte_carlo.samples", samples, "must be a positive integer"))
+        seed = mc.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            problems.append(Problem("monte_carlo.seed", seed, "must be a non-negative integer"))
+        mp = mc.get("parameters")
+        if not isinstance(mp, dict) or not mp:
+            problems.append(Problem("monte_carlo.parameters", mp, "must be a non-empty mapping"))
+            mp = {}
+        for name, d in mp.items():
+            path = f"monte_carlo.parameters.{name}"
+            try:
+                ref = resolve_param(reducer, name)
+            except ValueError as exc:
+                problems.append(Problem(path, name, str(exc)))
+                continue
+            if not isinstance(d, dict) or d.get("dist") not in ("normal", "uniform"):
+                problems.append(Problem(f"{path}.dist", d.get("dist") if isinstance(d, dict) else d,
+                                        "must be normal (mean, tolerance = 3 sigma) or uniform (low, high)"))
+                continue
+            if d["dist"] == "normal":
+                mean = _num(problems, f"{path}.mean", d.get("mean", 0.0))
+                tol = _num(problems, f"{path}.tolerance", d.get("tolerance"), nonneg=True)
+                if mean is not None and tol is not None:
+                    dists[name] = Distribution("normal", mean * ref.factor, tol / 3.0 * ref.factor)
+            else:
+                lo = _num(problems, f"{path}.low", d.get("low"))
+                hi = _num(problems, f"{path}.high", d.get("high"))
+                if lo is not None and hi is not None:
+                    if hi < lo:
+                        problems.append(Problem(f"{path}.high", hi, f"must not be below low ({lo})"))
+                    dists[name] = Distribution("uniform", lo * ref.factor, hi * ref.factor)
+            params.append(ref)
+    specs = data.get("specs") or {}
+    for f, sp in specs.items():
+        if f not in FIGURES or not isinstance(sp, dict) or not set(sp) <= {"min", "max"}:
+            problems.append(Problem(f"specs.{f}", sp, "must be figure: {min: x, max: y}"))
+    if problems:
+        raise ParameterError(source, problems)
+    return Study(str(data.get("name", Path(source).stem)), str(data["preset"]), reducer, rpm, load, dur, settle,
+                 list(figs), params, mode, values, dists, int(samples), int(seed), dict(specs),
+                 dict(data.get("paper_slopes") or {}), str(data.get("description", "")), str(data.get("source", "")))
+
+
+def load_study(path: str | Path) -> Study:
+    p = Path(path)
+    if not p.exists():
+        from importlib import resources
+
+        q = Path(str(resources.files("rv_rig.studies").joinpath(f"{path}.yaml")))
+        if not q.exists():
+            raise ParameterError(str(path), [Problem("<file>", str(path), "no such study file or shipped study")])
+        p = q
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except yaml.YAMLError as exc:
+        raise ParameterError(str(p), [Problem("<file>", str(p), f"not valid YAML: {exc}")]) from None
+    return parse_study(data, str(p))
+
+
+@dataclass(frozen=True)
+class Case:
+    index: int
+    values: dict[str, float]  # study parameter name -> SI value
+    seed: int
+
+
+def cases(study: Study) -> list[Case]:
+    """Every case of the study, in a fixed order, each with its own seed (executor-independent)."""
+    base_seed = int(np.random.SeedSequence(study.seed).generate_state(1)[0])
+    rows: list[dict[str, float]] = []
+    names = [p.name for p in study.params]
+    if study.mode == "one_at_a_time":
+        # one parameter moves at a time; the others keep the preset's value
+        for n in names:
+            for v in study.values[n]:
+                rows.append({n: v})
+    elif study.mode == "full_factorial":
+        import itertools
+
+        for combo in itertools.product(*(study.values[n] for n in names)):
+            rows.append(dict(zip(names, combo)))
+    else:
+        rng = np.random.default_rng(study.seed)
+        draws = {}
+        for n in names:
+            d = study.distributions[n]
+            draws[n] = rng.normal(d.a, d.b, study.samples) if d.kind == "normal" else \
+                rng.uniform(d.a, d.b, study.samples)
+        rows = [{n: float(draws[n][i]) for n in names} for i in range(study.samples)]
+    out = []
+    for i, r in enumerate(rows):
+        out.append(Case(i, dict(r), int(np.random.SeedSequence([base_seed, i]).generate_state(1)[0])))
+    return out

@@ -1,0 +1,1 @@
+../rv_rig/studies/seed000_errors.yaml

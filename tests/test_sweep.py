@@ -1,0 +1,80 @@
+"""Tolerance studies: bad files fail before any case runs; Dask and the local pool give identical tables; resume."""
+
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from rv_rig.sweep.executors import DaskExecutor, LocalExecutor
+from rv_rig.sweep.run import run_study
+from rv_rig.sweep.study import cases, load_study, parse_study
+from rv_sim_node.params import ParameterError
+
+SMALL = {"name": "small", "preset": "seed002_rv",
+         "operating_point": {"input_rpm": 1215, "load_percent_rated": 100, "duration_s": 0.03, "settle_s": 0.01},
+         "figures": ["dynamic_stiffness_mean_nm_per_arcmin", "te_pp_arcsec"],
+         "grid": {"mode": "full_factorial", "parameters": {"errors.e_theta_eg_deg": [0.0, 0.002],
+                                                           "cranks.crank_bearing_stiffness_n_m": [1.5e8, 2.0e8]}}}
+
+
+@pytest.mark.parametrize("patch, fragment", [
+    ({"grid": {"parameters": {"errors.e_spin_mm": [0, 1]}}}, "unknown parameter"),
+    ({"grid": {"parameters": {"errors.e_rep_mm": []}}}, "empty grid"),
+    ({"grid": None, "monte_carlo": {"samples": 10, "parameters": {"errors.e_rep_mm": {"dist": "normal",
+                                                                                      "tolerance": -0.01}}}},
+     "must not be negative"),
+    ({"grid": {"parameters": {"gearbox.z": [1]}}}, "unknown section"),
+    ({"figures": ["happiness"]}, "unknown figure"),
+    ({"operating_point": {"input_rpm": -5}}, "must be positive"),
+    ({"grid": {"parameters": {"errors.e_rep_mm": [0, 5.0]}}}, "out of range"),
+])
+def test_bad_study_fails_before_any_case(patch, fragment):
+    data = json.loads(json.dumps(SMALL))
+    data.update(patch)
+    if data.get("grid") is None:
+        data.pop("grid")
+    with pytest.raises(ParameterError) as exc:
+        parse_study(data, "bad.yaml")
+    assert fragment in str(exc.value)
+
+
+def test_seed000_study_ships_and_has_the_five_sweeps():
+    st = load_study("seed000_errors")
+    assert [p.name for p in st.params] == ["errors.e_rep_mm", "errors.e_rec_mm", "errors.e_theta_ec_deg",
+                                           "errors.e_theta_eg_deg", "errors.e_theta_ep_deg"]
+    assert len(cases(st)) == 25
+    assert st.values["errors.e_theta_ep_deg"][-1] == pytest.approx(np.radians(0.004))
+
+
+def test_monte_carlo_draws_are_seeded():
+    data = dict(SMALL, grid=None, monte_carlo={"samples": 5, "seed": 7, "parameters": {
+        "errors.e_rep_mm": {"dist": "normal", "mean": 0.0, "tolerance": 0.006},
+        "errors.e_theta_ep_deg": {"dist": "uniform", "low": -0.002, "high": 0.002}}})
+    data.pop("grid")
+    a, b = cases(parse_study(data, "mc.yaml")), cases(parse_study(data, "mc.yaml"))
+    assert [c.values for c in a] == [c.values for c in b] and len(a) == 5
+
+
+def test_dask_local_cluster_and_local_pool_give_identical_tables(tmp_path):
+    st = parse_study(SMALL, "small.yaml")
+    run_study(st, tmp_path / "local", LocalExecutor(2), progress=False)
+    run_study(st, tmp_path / "dask", DaskExecutor(workers=2), progress=False)
+    a = pq.read_table(tmp_path / "local" / "results.parquet").to_pydict()
+    b = pq.read_table(tmp_path / "dask" / "results.parquet").to_pydict()
+    assert a == b
+    assert all(a["ok"]) and len(a["case"]) == 4
+    assert (tmp_path / "local" / "results.csv").read_text() == (tmp_path / "dask" / "results.csv").read_text()
+
+
+def test_resume_computes_only_unfinished_cases(tmp_path):
+    st = parse_study(SMALL, "small.yaml")
+    full = run_study(st, tmp_path / "a", LocalExecutor(1), progress=False)
+    lines = (tmp_path / "a" / "cases.jsonl").read_text().splitlines()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "cases.jsonl").write_text("\n".join(lines[:2]) + "\n{\"case\": 3, \"trunc")  # interrupted
+    again = run_study(st, tmp_path / "b", LocalExecutor(1), progress=False)
+    assert again["resumed"] == 2 and again["computed_now"] == 2
+    assert pq.read_table(tmp_path / "a" / "results.parquet").to_pydict() == \
+        pq.read_table(tmp_path / "b" / "results.parquet").to_pydict()
+    assert full["slopes"]["errors.e_theta_eg_deg"]["te_pp_arcsec"]["slope"] > 0
