@@ -131,8 +131,9 @@ def _watch(procs, namespace, env, rated, prog, log) -> int:
                 elif time.monotonic() - ended[0] > 2.0:
                     break
             rclpy.spin_once(node, timeout_sec=0.05)
-            if time.monotonic() - last >= 0.25 and state["fig"] and state["fig"] is not state.get("shown"):
-                state["shown"] = state["fig"]
+            window_end = state["fig"].get("stiffness", {}).get("t_end_s") if state["fig"] else None
+            if time.monotonic() - last >= 0.25 and window_end is not None and window_end != state.get("shown"):
+                state["shown"] = window_end  # one row per new analysis window
                 last = time.monotonic()
                 f, s = state["fig"], state["sim"]
                 st = f.get("stiffness", {})
