@@ -102,8 +102,11 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
         if TQ in streams:
             t_out = al[f"{TQ}.{OUT_TQ}"]
             rep.stiffness = dynamic_stiffness(t_out, th_in, th_out, info.ratio, al.t_s)
-            rep.efficiency = efficiency_figures(al.t_s[ok], th_in[ok], th_out[ok], al[f"{TQ}.{IN_TQ}"][ok],
-                                                t_out[ok])
+            if f"{TQ}.{IN_TQ}" in al.columns:
+                rep.efficiency = efficiency_figures(al.t_s[ok], th_in[ok], th_out[ok], al[f"{TQ}.{IN_TQ}"][ok],
+                                                    t_out[ok])
+            else:
+                rep.missing_channels.append(f"{TQ}.{IN_TQ} (no efficiency)")
             clamped = abs(rep.input_speed_rpm) < 0.1 if math.isfinite(rep.input_speed_rpm) else False
             if hysteresis or (hysteresis is None and clamped and np.nanmax(np.abs(t_out)) > 0.5 * info.rated_torque_nm):
                 rep.hysteresis = hysteresis_figures(t_out, twist_rad(th_in, th_out, info.ratio),

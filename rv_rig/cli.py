@@ -232,46 +232,95 @@ def format_report(d: dict) -> str:
     return "\n".join(lines)
 
 
-def cmd_analyze(args: argparse.Namespace) -> int:
-    from rv_analysis.figures import ReducerInfo, analyze
+class SourceError(ValueError):
+    """A run source that cannot be read, or lacks what the analysis needs to know."""
+
+
+def _load_source(source: str, mapping: str | None, preset: str | None, ratio: float | None,
+                 rated: float | None):
+    """(streams, ReducerInfo, time of the first sample) from a bag, a simulate file or a CSV with its mapping."""
+    from rv_analysis.bagreader import BagError, blocks_from_bag
+    from rv_analysis.csvsource import MappingError, load_mapping, read_csv
+    from rv_analysis.figures import ReducerInfo
     from rv_msgs_py.blocks import load_blocks_npz
 
-    from rv_analysis.bagreader import BagError, blocks_from_bag
-
-    src = Path(args.source)
+    src = Path(source)
+    meta: dict = {}
     try:
-        if src.is_dir() or src.suffix in (".mcap", ".db3"):
-            streams, meta = blocks_from_bag(src), {}
+        if src.suffix.lower() in (".csv", ".txt"):
+            if not mapping:
+                raise SourceError(f"{src}: a CSV source needs --mapping (see examples/rig_csv_mapping.yaml)")
+            m = load_mapping(mapping)
+            streams = read_csv(src, m)
+            meta = {k: m[k] for k in ("ratio", "rated_torque_nm") if k in m}
+        elif src.is_dir() or src.suffix in (".mcap", ".db3"):
+            streams = blocks_from_bag(src)
         else:
-            streams, meta = load_blocks_npz(args.source)
-    except BagError as exc:
-        print(f"rv-rig analyze: {exc}", file=sys.stderr)
-        return 2
+            streams, meta = load_blocks_npz(source)
+    except (BagError, MappingError) as exc:
+        raise SourceError(str(exc)) from None
     except (OSError, ValueError, KeyError, EOFError) as exc:
-        print(f"rv-rig analyze: cannot read {args.source}: {exc}", file=sys.stderr)
-        return 2
-    if args.preset:
-        meta = dict(meta, preset=args.preset)
+        raise SourceError(f"cannot read {source}: {exc}") from None
+    if preset:
+        meta = dict(meta, preset=preset)
     teeth = None
     if meta.get("preset"):
         from rv_sim_node.kinematics import reduction_ratio, stage_teeth
         from rv_sim_node.params import load_reducer
 
-        t = stage_teeth(load_reducer(meta["preset"]))
-        teeth = (t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
         red = load_reducer(meta["preset"])
+        t = stage_teeth(red)
+        teeth = (t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
         meta.setdefault("ratio", reduction_ratio(red))
         meta.setdefault("rated_torque_nm", red.rated.torque_nm)
-    ratio = args.ratio or meta.get("ratio")
-    rated = args.rated_torque_nm or meta.get("rated_torque_nm")
+    ratio = ratio or meta.get("ratio")
+    rated = rated or meta.get("rated_torque_nm")
     if ratio is None or rated is None:
-        print("rv-rig analyze: the source does not state the ratio and rated torque; give --ratio and "
-              "--rated-torque-nm", file=sys.stderr)
+        raise SourceError(f"{source} does not state the ratio and rated torque: give --preset (or --ratio and "
+                          "--rated-torque-nm)")
+    first = min((v[0] if isinstance(v, list) else v).t0_s for v in streams.values())
+    return streams, ReducerInfo(float(ratio), float(rated), teeth), first
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from rv_analysis.compare import metrics_table, write_report
+    from rv_analysis.figures import analyze
+
+    reps, sts = [], []
+    for src, win in ((args.a, args.window_a), (args.b, args.window_b)):
+        try:
+            streams, info, first = _load_source(src, args.mapping, args.preset, args.ratio, args.rated_torque_nm)
+        except SourceError as exc:
+            print(f"rv-rig compare: {exc}", file=sys.stderr)
+            return 2
+        t_range = (first + win[0], first + win[1]) if win else None
+        reps.append(analyze(streams, info, t_range=t_range))
+        sts.append({k: (v[0] if isinstance(v, list) and len(v) == 1 else v) for k, v in streams.items()})
+    from rv_msgs_py.blocks import concatenate
+
+    sts = [{k: concatenate(v) if isinstance(v, list) else v for k, v in st.items()} for st in sts]
+    path = write_report(reps[0], reps[1], sts[0], sts[1], info.ratio, args.out, (Path(args.a).name, Path(args.b).name),
+                        args.format)
+    rows, missing = metrics_table(*reps)
+    text = "\n".join([f"{r['metric']:26s} A {r['A']:.5g}  B {r['B']:.5g}  B-A {r['difference']:.4g} "
+                      f"({r['relative']:.2%}) {r['unit']}" for r in rows] +
+                     [f"could not compare: {m}" for m in missing] + [f"report: {path}"])
+    _emit(args, {"report": str(path), "metrics": rows, "not_compared": missing}, text)
+    return 0
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from rv_analysis.figures import analyze
+
+    try:
+        streams, info, first = _load_source(args.source, args.mapping, args.preset, args.ratio, args.rated_torque_nm)
+    except SourceError as exc:
+        print(f"rv-rig analyze: {exc}", file=sys.stderr)
         return 2
     # --t-start / --t-end count from the first sample of the source (bags carry ROS time stamps)
-    first = min((v[0] if isinstance(v, list) else v).t0_s for v in streams.values())
     t_range = (first + args.t_start, first + args.t_end if args.t_end is not None else float("inf"))
-    rep = analyze(streams, ReducerInfo(float(ratio), float(rated), teeth), t_range=t_range)
+    rep = analyze(streams, info, t_range=t_range)
+    meta = {}
     d = rep.to_dict()
     d["source_start_s"] = first
     if args.plots:
@@ -434,6 +483,19 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--scheduler", default=None, help="dask scheduler address (default: a LocalCluster)")
     sp.add_argument("--out", default=None, help="output directory (default out/sweep_<study>)")
     sp.add_argument("--quiet", action="store_true")
+    sp = add("compare", cmd_compare, "the same analysis on two runs (e.g. simulated vs real rig data): metrics table, "
+                                     "overlay plots, report")
+    sp.add_argument("a")
+    sp.add_argument("b")
+    sp.add_argument("--mapping", default=None, help="mapping YAML for CSV sources")
+    sp.add_argument("--preset", default=None)
+    sp.add_argument("--ratio", type=float, default=None)
+    sp.add_argument("--rated-torque-nm", type=float, default=None)
+    sp.add_argument("--window-a", type=float, nargs=2, default=None, metavar=("START", "END"),
+                    help="window of A, s from its first sample")
+    sp.add_argument("--window-b", type=float, nargs=2, default=None, metavar=("START", "END"))
+    sp.add_argument("--format", choices=["md", "html"], default="md")
+    sp.add_argument("--out", required=True, help="report directory")
     sp = add("replay", cmd_replay, "publish a bag with its original timing and QoS (SIGUSR1 pauses/resumes)")
     sp.add_argument("bag")
     sp.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
@@ -446,8 +508,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "subscribers on every topic before the first message")
     sp = add("analyze", cmd_analyze, "all figures of a recorded run: a rosbag2 bag (MCAP or sqlite3) carrying the "
                                      "contract's block topics, or a file written by rv-rig simulate --program")
-    sp.add_argument("source", help="bag directory / .mcap / .db3, or run file (.npz)")
+    sp.add_argument("source", help="bag directory / .mcap / .db3, run file (.npz), or a rig's CSV (with --mapping)")
     sp.add_argument("--preset", default=None, help="the reducer (ratio, rating, teeth for peak labels)")
+    sp.add_argument("--mapping", default=None, help="mapping YAML for a CSV source")
     sp.add_argument("--t-start", type=float, default=0.0, help="start of the window, s from the first sample")
     sp.add_argument("--t-end", type=float, default=None, help="end of the window, s from the first sample")
     sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the source does not say)")

@@ -1,0 +1,126 @@
+"""Compare two runs (e.g. a simulated run and real rig data): the same analysis on both, a metrics table (A, B,
+difference, relative difference), overlay plots, and what could not be compared (a channel one side lacks)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, AnalysisReport
+from rv_msgs_py.definitions import transmission_error_rad
+from rv_msgs_py.units import RAD_PER_ARCSEC
+
+METRICS = [("stiffness", "mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/arcmin"),
+           ("stiffness", "peak_to_peak_nm_per_arcmin", "dynamic stiffness p-p", "N.m/arcmin"),
+           ("stiffness", "mean_twist_arcmin", "mean twist", "arcmin"),
+           ("hysteresis", "rigidity_nm_per_arcmin", "torsional rigidity", "N.m/arcmin"),
+           ("hysteresis", "lost_motion_arcmin", "lost motion", "arcmin"),
+           ("hysteresis", "hysteresis_loss_arcmin", "hysteresis loss", "arcmin"),
+           ("te", "peak_to_peak_arcsec", "TE peak-to-peak", "arcsec"), ("te", "rms_arcsec", "TE RMS", "arcsec"),
+           ("vibration", "rms_g", "acceleration RMS", "g"), ("vibration", "velocity_rms_mm_s", "velocity RMS", "mm/s"),
+           ("efficiency", "efficiency", "efficiency", "")]
+
+
+def metrics_table(a: AnalysisReport, b: AnalysisReport) -> tuple[list[dict], list[str]]:
+    rows, missing = [], []
+    for fam, key, label, unit in METRICS:
+        ra, rb = getattr(a, fam), getattr(b, fam)
+        if ra is None or rb is None:
+            side = "A" if ra is None else "B"
+            if ra is not None or rb is not None:
+                missing.append(f"{label}: {side} has no {fam} data")
+            continue
+        va, vb = float(getattr(ra, key)), float(getattr(rb, key))
+        diff = vb - va
+        rows.append({"metric": label, "unit": unit, "A": va, "B": vb, "difference": diff,
+                     "relative": diff / abs(va) if va and math.isfinite(va) else math.nan,
+                     "valid": bool(ra.valid and rb.valid)})
+    return rows, missing
+
+
+def _te_over_one_rev(streams) -> tuple[np.ndarray, np.ndarray] | None:
+    if ENC not in streams:
+        return None
+    s = streams[ENC]
+    th_in, th_out = s.channel(IN_ANGLE), s.channel(OUT_ANGLE)
+    return th_in, th_out
+
+
+def write_report(a: AnalysisReport, b: AnalysisReport, streams_a, streams_b, ratio: float, out_dir: str | Path,
+                 labels: tuple[str, str] = ("A", "B"), fmt: str = "md") -> Path:
+    """report.md (or .html) with the metrics table and PNG overlays in out_dir."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, missing = metrics_table(a, b)
+    plots = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=100)
+        plt.close(fig)
+        plots.append(name)
+
+    # TE over one output revolution (by output angle)
+    te_ab = [_te_over_one_rev(s) for s in (streams_a, streams_b)]
+    if all(x is not None for x in te_ab):
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for (th_in, th_out), lab in zip(te_ab, labels):
+            phi = np.degrees(np.mod(th_out - th_out[0], 2 * np.pi))
+            one = np.abs(th_out - th_out[0]) <= 2 * np.pi
+            te = transmission_error_rad(th_in, th_out, ratio) / RAD_PER_ARCSEC
+            ax.plot(phi[one], te[one] - np.mean(te[one]), ".", ms=1, label=lab)
+        ax.set(xlabel="output angle (deg)", ylabel="TE - mean (arcsec)", title="TE over one output revolution")
+        ax.legend()
+        save(fig, "te_one_revolution.png")
+    else:
+        missing.append("TE over one revolution: " + " and ".join(l for l, x in zip(labels, te_ab) if x is None)
+                       + " has no encoder data")
+    if a.te is not None and b.te is not None and len(a.te.orders) and len(b.te.orders):
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for r, lab in ((a, labels[0]), (b, labels[1])):
+            ax.semilogy(r.te.orders[1:], r.te.order_spectrum_arcsec[1:], lw=0.8, label=lab)
+        ax.set(xlabel="order of the output revolution", ylabel="TE amplitude (arcsec)", title="TE order spectra")
+        ax.legend()
+        save(fig, "te_orders.png")
+    elif a.te is not None and b.te is not None:
+        missing.append("TE order spectra: the output turns less than a quarter revolution in one of the runs")
+    if a.hysteresis is not None and b.hysteresis is not None:
+        fig, ax = plt.subplots(figsize=(6, 5))
+        for r, lab in ((a, labels[0]), (b, labels[1])):
+            ax.plot(r.hysteresis.loop_twist_arcmin, r.hysteresis.loop_torque_nm, lw=0.8, label=lab)
+        ax.set(xlabel="twist (arcmin)", ylabel="torque (N.m)", title="hysteresis loops")
+        ax.legend()
+        save(fig, "hysteresis.png")
+    if a.vibration is not None and b.vibration is not None:
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for r, lab in ((a, labels[0]), (b, labels[1])):
+            ax.semilogy(r.vibration.freq_hz[1:], r.vibration.psd_m2_s4_per_hz[1:], lw=0.8, label=lab)
+        ax.set(xlabel="frequency (Hz)", ylabel="PSD ((m/s^2)^2/Hz)", title="housing vibration spectra")
+        ax.legend()
+        save(fig, "vibration_psd.png")
+    lines = [f"# Comparison: {labels[0]} (A) vs {labels[1]} (B)", "",
+             "| metric | unit | A | B | B - A | relative | both valid |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['metric']} | {r['unit']} | {r['A']:.5g} | {r['B']:.5g} | {r['difference']:.4g} | "
+                     f"{r['relative']:.2%} | {'yes' if r['valid'] else 'no'} |")
+    lines += ["", "## Could not compare", ""] + ([f"- {m}" for m in missing] or ["- (nothing)"])
+    lines += ["", "## Plots", ""] + [f"![{p}]({p})" for p in plots]
+    text = "\n".join(lines) + "\n"
+    if fmt == "html":
+        import html
+
+        body = "".join(f"<p>{html.escape(l)}</p>" if not l.startswith("![") else
+                       f'<img src="{l[l.index("(") + 1:-1]}">' for l in lines)
+        path = out / "report.html"
+        path.write_text(f"<html><body>{body}</body></html>")
+    else:
+        path = out / "report.md"
+        path.write_text(text)
+    return path

@@ -1,0 +1,155 @@
+"""Real rig data from a DAQ's CSV export, through a small mapping YAML, into the same sample blocks as the rig's.
+
+A mapping (see examples/rig_csv_mapping.yaml):
+
+    delimiter: ";"          # default ","
+    decimal: ","            # default "."
+    header_rows: 1          # lines before the data (the last of them may hold the column names)
+    time: {column: t, unit: ms}      # or: sample_rate_hz: 5000
+    ratio: 81               # reduction ratio (needed to rebuild angles from a TE column)
+    rated_torque_nm: 412
+    channels:
+      output_angle: {column: phi_out, unit: deg}
+      input_speed: {column: n_in, unit: rpm}      # integrated to the input angle when no input angle is logged
+      output_torque: {column: T_out, unit: Nm}
+      te: {column: TE, unit: arcsec}              # TE already computed by the rig: theta_out - theta_in / i
+      housing_accel: {column: acc, unit: g}       # one axis (mapped to the tangential axis)
+
+Channels: input_angle, output_angle, input_speed, te, input_torque, output_torque, housing_accel (or housing_accel_x/
+_y/_z). Units: rad, deg, arcmin, arcsec; rpm, rad/s; Nm, kNm; m/s^2, g. Extra columns (oil temperature...) are kept
+out. Angles: the input from input_angle, else from (output_angle - te) * i, else by integrating input_speed; the
+output from output_angle, else from te + input / i.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from rv_msgs_py.blocks import SampleBlock
+from rv_msgs_py.units import RAD_PER_ARCMIN, RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_RPM, STANDARD_GRAVITY_M_S2
+
+UNITS = {"rad": 1.0, "deg": RAD_PER_DEG, "arcmin": RAD_PER_ARCMIN, "arcsec": RAD_PER_ARCSEC,
+         "rpm": RAD_S_PER_RPM, "rad/s": 1.0, "Nm": 1.0, "N.m": 1.0, "kNm": 1e3, "m/s^2": 1.0,
+         "g": STANDARD_GRAVITY_M_S2, "s": 1.0, "ms": 1e-3}
+CHANNEL_UNITS = {"input_angle": ("rad", "deg", "arcmin", "arcsec"), "output_angle": ("rad", "deg", "arcmin", "arcsec"),
+                 "te": ("rad", "deg", "arcmin", "arcsec"), "input_speed": ("rpm", "rad/s"),
+                 "input_torque": ("Nm", "N.m", "kNm"), "output_torque": ("Nm", "N.m", "kNm"),
+                 "housing_accel": ("m/s^2", "g"), "housing_accel_x": ("m/s^2", "g"),
+                 "housing_accel_y": ("m/s^2", "g"), "housing_accel_z": ("m/s^2", "g")}
+
+
+class MappingError(ValueError):
+    """A mapping or CSV file that cannot be read as described; the message names the field or the line."""
+
+
+def load_mapping(path: str | Path) -> dict:
+    try:
+        m = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise MappingError(f"{path}: cannot read the mapping: {exc}") from None
+    if not isinstance(m, dict) or not isinstance(m.get("channels"), dict) or not m["channels"]:
+        raise MappingError(f"{path}: a mapping needs a 'channels' mapping")
+    problems = []
+    for ch, spec in m["channels"].items():
+        if ch not in CHANNEL_UNITS:
+            problems.append(f"channels.{ch}: unknown channel (known: {', '.join(CHANNEL_UNITS)})")
+        elif not isinstance(spec, dict) or "column" not in spec:
+            problems.append(f"channels.{ch}: needs a column")
+        elif spec.get("unit", CHANNEL_UNITS[ch][0]) not in CHANNEL_UNITS[ch]:
+            problems.append(f"channels.{ch}.unit = {spec.get('unit')!r}: allowed {', '.join(CHANNEL_UNITS[ch])}")
+    if "time" not in m and "sample_rate_hz" not in m:
+        problems.append("give time: {column, unit: s|ms} or sample_rate_hz")
+    if "time" in m and (not isinstance(m["time"], dict) or m["time"].get("unit", "s") not in ("s", "ms")):
+        problems.append(f"time = {m.get('time')!r}: needs column and unit s or ms")
+    if problems:
+        raise MappingError(f"{path}: " + "; ".join(problems))
+    return m
+
+
+def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
+    """The CSV's channels as whole-run blocks ('encoders', 'torque', 'accel' as available)."""
+    p = Path(csv_path)
+    try:
+        lines = p.read_text(encoding="utf-8", errors="strict").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MappingError(f"{p}: cannot read: {exc}") from None
+    delim = mapping.get("delimiter", ",")
+    dec = mapping.get("decimal", ".")
+    skip = int(mapping.get("header_rows", 1))
+    if len(lines) <= skip:
+        raise MappingError(f"{p}: no data rows after {skip} header row(s)")
+    names = [c.strip() for c in lines[skip - 1].split(delim)] if skip else []
+    rows = []
+    for i, line in enumerate(lines[skip:], start=skip + 1):
+        if not line.strip():
+            continue
+        cells = line.split(delim)
+        try:
+            rows.append([float(c.strip().replace(dec, ".")) if c.strip() else math.nan for c in cells])
+        except ValueError:
+            raise MappingError(f"{p}: line {i}: not numbers: {line[:80]!r}") from None
+    width = len(names) if names else len(rows[0])
+    if any(len(r) != width for r in rows):
+        bad = next(i for i, r in enumerate(rows) if len(r) != width)
+        raise MappingError(f"{p}: line {bad + skip + 1}: {len(rows[bad])} fields, expected {width}")
+    table = np.array(rows, float)
+
+    def col(spec) -> np.ndarray:
+        c = spec["column"]
+        if isinstance(c, int):
+            return table[:, c]
+        if c not in names:
+            raise MappingError(f"{p}: no column {c!r} (columns: {', '.join(names)})")
+        return table[:, names.index(c)]
+
+    if "time" in mapping:
+        t = col(mapping["time"]) * UNITS[mapping["time"].get("unit", "s")]
+        dt = np.diff(t)
+        if len(t) < 2 or np.any(dt <= 0):
+            raise MappingError(f"{p}: time column is not strictly increasing")
+        period = float(np.median(dt))
+        if np.max(np.abs(dt - period)) > 0.01 * period:
+            raise MappingError(f"{p}: samples are not equally spaced (period {period:g} s, worst step "
+                               f"{dt[np.argmax(np.abs(dt - period))]:g} s): resample before import")
+        t0 = float(t[0])
+    else:
+        period, t0 = 1.0 / float(mapping["sample_rate_hz"]), 0.0
+    ch = {k: col(v) * UNITS[v.get("unit", CHANNEL_UNITS[k][0])] for k, v in mapping["channels"].items()}
+    ratio = mapping.get("ratio")
+    n = len(table)
+    out: dict[str, SampleBlock] = {}
+    r = float(ratio) if ratio else None
+    th_in, th_out = ch.get("input_angle"), ch.get("output_angle")
+    if th_in is None and th_out is not None and "te" in ch and r:
+        th_in = (th_out - ch["te"]) * r  # exact: the rig's own TE and output encoder
+    if th_in is None and "input_speed" in ch:
+        w = ch["input_speed"]
+        th_in = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * period)])
+    if th_out is None and "te" in ch and th_in is not None:
+        if not r:
+            raise MappingError("the output angle is rebuilt from TE: give ratio in the mapping")
+        th_out = ch["te"] + th_in / r
+    if th_in is not None and th_out is not None:
+        out["encoders"] = SampleBlock("encoders", t0, period, 0, ("input_angle_rad", "output_angle_rad"),
+                                      ("rad", "rad"), np.column_stack([th_in, th_out]))
+    if "output_torque" in ch:
+        if "input_torque" in ch:
+            out["torque"] = SampleBlock("torque", t0, period, 0, ("input_torque_nm", "output_torque_nm"),
+                                        ("N.m", "N.m"), np.column_stack([ch["input_torque"], ch["output_torque"]]))
+        else:  # many rigs log the load side only
+            out["torque"] = SampleBlock("torque", t0, period, 0, ("output_torque_nm",), ("N.m",),
+                                        ch["output_torque"][:, None])
+    acc_axes = [ch.get(f"housing_accel_{a}") for a in "xyz"]
+    if "housing_accel" in ch:
+        acc_axes = [np.zeros(n), ch["housing_accel"], np.zeros(n)]
+    if any(a is not None for a in acc_axes):
+        acc = np.column_stack([a if a is not None else np.zeros(n) for a in acc_axes])
+        out["accel"] = SampleBlock("accel", t0, period, 0, ("housing_accel_x_m_s2", "housing_accel_y_m_s2",
+                                                            "housing_accel_z_m_s2"), ("m/s^2",) * 3, acc)
+    if not out:
+        raise MappingError(f"{p}: the mapped channels give no stream (need angles, torque or acceleration)")
+    return out

@@ -1,0 +1,85 @@
+"""Real rig data from CSV (a mapping YAML) and the comparison of a simulated run with it."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rv_analysis.csvsource import MappingError, load_mapping, read_csv
+from rv_msgs_py.blocks import save_blocks_npz
+from rv_sim_node.params import load_reducer
+from rv_sim_node.rig import Rig, load_program
+
+
+@pytest.fixture(scope="module")
+def sim_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cmp")
+    run = Rig(load_reducer("seed002_rv"), load_program("seed002_run")).collect()
+    npz = d / "sim.npz"
+    save_blocks_npz(str(npz), run.streams, {"preset": "seed002_rv", "ratio": 81.0, "rated_torque_nm": 412.0})
+    return d, run
+
+
+def _rig_csv(path, run, every=2):
+    """The example mapping's layout: 5 kHz, ms, output angle in deg, input speed in rpm, TE in arcsec, oil temp."""
+    enc, tq = run.streams["encoders"], run.streams["torque"]
+    t = enc.times_s()[::every]
+    th_in, th_out = enc.data[::every, 0], enc.data[::every, 1]
+    n_in = np.gradient(th_in, t) * 60 / (2 * math.pi)
+    te = (th_out - th_in / 81.0) * 206264.80624709636
+    lines = ["t_ms;phi_out_deg;n_in_rpm;T_out_Nm;T_oil_C;TE_arcsec"]
+    for k in range(len(t)):
+        vals = [t[k] * 1e3, math.degrees(th_out[k]), n_in[k], tq.data[::every, 1][k], 41.2, te[k]]
+        lines.append(";".join(f"{v:.10f}".replace(".", ",") for v in vals))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_csv_import_with_the_example_mapping(sim_run):
+    d, run = sim_run
+    _rig_csv(d / "rig.csv", run)
+    blocks = read_csv(d / "rig.csv", load_mapping("examples/rig_csv_mapping.yaml"))
+    enc = blocks["encoders"]
+    assert enc.rate_hz == pytest.approx(5000.0)
+    assert np.allclose(enc.data[:, 1], run.streams["encoders"].data[::2, 1], atol=1e-9)
+    assert np.allclose(enc.data[:, 0], run.streams["encoders"].data[::2, 0], atol=1e-6)  # (phi_out - TE) * i
+    assert "accel" not in blocks
+
+
+def test_compare_sim_with_rig_csv_reports_metrics_and_what_is_missing(sim_run, tmp_path):
+    d, run = sim_run
+    _rig_csv(d / "rig.csv", run)
+    out = tmp_path / "report"
+    p = subprocess.run([sys.executable, "-m", "rv_rig.cli", "compare", str(d / "sim.npz"), str(d / "rig.csv"),
+                        "--mapping", "examples/rig_csv_mapping.yaml", "--preset", "seed002_rv", "--window-a", "0.2",
+                        "0.8", "--window-b", "0.2", "0.8", "--out", str(out), "--json"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    import json
+
+    res = json.loads(p.stdout)
+    te = next(r for r in res["metrics"] if r["metric"] == "TE peak-to-peak")
+    assert te["relative"] == pytest.approx(0.0, abs=0.05)
+    assert any("vibration" in m or "acceleration" in m for m in res["not_compared"])
+    report = (out / "report.md").read_text()
+    assert "| TE peak-to-peak |" in report and (out / "te_one_revolution.png").exists()
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("t_ms;phi_out_deg\n0,0;1,0\n0,2;1,0\n", "no column"),
+    ("t_ms;phi_out_deg;n_in_rpm;T_out_Nm;T_oil_C;TE_arcsec\n0,0;x;1;1;1;1\n", "not numbers"),
+    ("t_ms;phi_out_deg;n_in_rpm;T_out_Nm;T_oil_C;TE_arcsec\n0,0;1;1;1;1;1\n0,0;1;1;1;1;1\n", "not strictly"),
+])
+def test_bad_csv_gives_clear_errors(tmp_path, text, fragment):
+    f = tmp_path / "bad.csv"
+    f.write_text(text)
+    with pytest.raises(MappingError, match=fragment):
+        read_csv(f, load_mapping("examples/rig_csv_mapping.yaml"))
+
+
+def test_bad_mapping(tmp_path):
+    f = tmp_path / "m.yaml"
+    f.write_text("channels: {output_angle: {column: a, unit: furlong}}\n")
+    with pytest.raises(MappingError, match="allowed rad, deg"):
+        load_mapping(f)
