@@ -370,6 +370,34 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0 if not s["failed_cases"] else 1
 
 
+def cmd_bag(args: argparse.Namespace) -> int:
+    from rv_rig.bag import recover
+
+    if args.action == "recover":
+        try:
+            rep = recover(args.dir)
+        except (FileNotFoundError, OSError) as exc:
+            print(f"rv-rig bag recover: {exc}", file=sys.stderr)
+            return 2
+        _emit(args, rep.__dict__, f"recovered {rep.messages} messages in {len(rep.files)} file(s) of {rep.bag} "
+                                  f"({rep.truncated_files} file(s) were cut short); metadata.yaml rebuilt")
+        return 0
+    from rv_analysis.bagreader import BagError
+
+    try:
+        from rosbags.highlevel import AnyReader
+
+        with AnyReader([Path(args.dir)]) as reader:
+            info = {"duration_s": (reader.end_time - reader.start_time) * 1e-9, "messages": reader.message_count,
+                    "topics": {c.topic: {"type": c.msgtype, "messages": c.msgcount} for c in reader.connections}}
+    except Exception as exc:  # noqa: BLE001 - one clear line
+        print(f"rv-rig bag info: {BagError(f'{args.dir}: not a readable rosbag2 bag ({exc})')}", file=sys.stderr)
+        return 2
+    _emit(args, info, f"{args.dir}: {info['messages']} messages, {info['duration_s']:.3f} s\n" + "\n".join(
+        f"  {t}: {v['messages']} x {v['type']}" for t, v in sorted(info["topics"].items())))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from rv_rig.bench import bench_core, bench_rig, format_core, format_rig
 
@@ -496,6 +524,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--window-b", type=float, nargs=2, default=None, metavar=("START", "END"))
     sp.add_argument("--format", choices=["md", "html"], default="md")
     sp.add_argument("--out", required=True, help="report directory")
+    sp = add("bag", cmd_bag, "bag tools: info (topics, counts), recover (rebuild a bag whose recorder was killed)")
+    sp.add_argument("action", choices=["info", "recover"])
+    sp.add_argument("dir", help="bag directory")
     sp = add("replay", cmd_replay, "publish a bag with its original timing and QoS (SIGUSR1 pauses/resumes)")
     sp.add_argument("bag")
     sp.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")

@@ -1,18 +1,21 @@
-"""A minimal recorder node: every topic of the contract, serialized CDR as received, into a rosbag2 MCAP bag
-(directory with metadata.yaml, written by the rosbags writer). Closes the bag properly on SIGINT/SIGTERM.
+"""The recorder node: the contract's topics, serialized CDR as received, into a rosbag2 MCAP bag (rv_rig.bag):
+offered QoS in the channels, the run's context as MCAP metadata, zstd chunks, split by size / duration, stopping
+cleanly above a free-space floor, sequence gaps counted per block topic. Closes the bag on SIGINT/SIGTERM; after a
+SIGKILL, `rv-rig bag recover DIR` rebuilds it.
 
     python -m rv_rig.recorder --ros-args -p output:=bags/run -p namespace:=/rv
 """
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
 from rclpy.node import Node
 
-from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_commands, \
-    qos_display, qos_figures, topic
+from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_commands,
+                                 qos_display, qos_figures, topic)
 
 
 def contract_topics(ns: str) -> list[tuple[str, str, object]]:
@@ -43,32 +46,60 @@ class RecorderNode(Node):
         super().__init__("rv_recorder")
         self.declare_parameter("output", "bags/run")
         self.declare_parameter("namespace", DEFAULT_NAMESPACE)
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
+        self.declare_parameter("split_size_mb", 0.0)
+        self.declare_parameter("split_duration_s", 0.0)
+        self.declare_parameter("min_free_mb", 200.0)
+        self.declare_parameter("context_file", "", )
+        from rv_rig.bag import Rosbag2Writer
 
-        out = Path(self.get_parameter("output").value)
-        if out.exists():
-            raise ValueError(f"output {out} exists: refusing to overwrite a bag")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
-        self.writer.open()
+        g = lambda n: self.get_parameter(n).value  # noqa: E731
+        out = Path(g("output"))
+        context = json.loads(Path(g("context_file")).read_text()) if g("context_file") else {}
+        self.writer = Rosbag2Writer(out, context=context, split_size_bytes=int(g("split_size_mb") * 2 ** 20),
+                                    split_duration_s=float(g("split_duration_s")),
+                                    min_free_bytes=int(g("min_free_mb") * 2 ** 20))
         self.path = out
-        store = get_typestore(Stores.ROS2_JAZZY)
-        self.counts: dict[str, int] = {}
-        for name, rtype, qos in contract_topics(self.get_parameter("namespace").value):
-            conn = self.writer.add_connection(name, rtype, typestore=store)
-            self.counts[name] = 0
-            self.create_subscription(message_class(rtype), name, lambda data, c=conn, n=name: self._write(c, n, data),
-                                     qos, raw=True)
-        self.get_logger().info(f"recording {len(self.counts)} topics to {out}")
+        self.next_seq: dict[str, int] = {}
+        self.lost: dict[str, int] = {}
+        from sensor_msgs.msg import PointCloud2
 
-    def _write(self, conn, name: str, data: bytes) -> None:
-        self.writer.write(conn, self.get_clock().now().nanoseconds, data)
-        self.counts[name] += 1
+        self._pc2 = PointCloud2
+        for name, rtype, qos in contract_topics(g("namespace")):
+            self.writer.add_topic(name, rtype, {"history": qos.history.value, "depth": qos.depth,
+                                                "reliability": qos.reliability.value,
+                                                "durability": qos.durability.value})
+            self.create_subscription(message_class(rtype), name, lambda data, n=name: self._write(n, data), qos,
+                                     raw=True)
+        self.get_logger().info(f"recording {len(self.writer.topics)} topics to {out}")
+
+    def _write(self, name: str, data: bytes) -> None:
+        from rv_rig.bag import DiskFloorReached
+
+        try:
+            self.writer.write(name, self.get_clock().now().nanoseconds, data)
+        except DiskFloorReached as exc:
+            self.get_logger().error(str(exc))
+            raise SystemExit(3) from None
+        if "/blocks/" in name:
+            from rclpy.serialization import deserialize_message
+
+            msg = deserialize_message(data, self._pc2)
+            if msg.width and len(msg.data) >= 8:
+                import struct
+
+                seq0 = int(struct.unpack_from("<d", bytes(msg.data[:8]))[0])
+                exp = self.next_seq.get(name)
+                if exp is not None and seq0 > exp:
+                    self.lost[name] = self.lost.get(name, 0) + seq0 - exp
+                self.next_seq[name] = max(exp or 0, seq0 + msg.width)
 
     def close(self) -> None:
+        self.writer.custom_data["rv_rig.samples_lost_upstream"] = json.dumps(
+            {t: self.lost.get(t, 0) for t in self.next_seq})
         self.writer.close()
-        print(f"rv_recorder: closed {self.path}: {sum(self.counts.values())} messages", file=sys.stderr)
+        counts = {t.name: t.count for t in self.writer.topics.values()}
+        print(f"rv_recorder: closed {self.path}: {sum(counts.values())} messages in {len(self.writer.files)} file(s); "
+              f"samples lost upstream: {self.lost or 'none'}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -55,9 +55,20 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     log = sys.stderr
     print(f"rv-rig run: {prog.name} on {preset} ({fidelity}, {pacing}), ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} "
           f"(localhost only), bag {bag}", file=log)
+    import dataclasses
+
+    from rv_sim_node import __version__
+    from rv_sim_node.rig.config import default_rig_config
+
+    context = {"preset": preset, "reducer": dataclasses.asdict(red), "program": prog.name,
+               "program_steps": [s.describe() for s in prog.steps], "fidelity": fidelity, "pacing": pacing,
+               "seed": seed, "sensors": dataclasses.asdict(default_rig_config(red, seed=seed).sensors),
+               "rv_rig_version": __version__, "namespace": namespace}
+    context_file = summary_file.parent / "context.json"
+    context_file.write_text(json.dumps(context, default=str, indent=1))
     procs = {
-        "recorder": subprocess.Popen([py, "-m", "rv_rig.recorder", *_params(output=str(bag), namespace=namespace)],
-                                     env=env),
+        "recorder": subprocess.Popen([py, "-m", "rv_rig.recorder", *_params(
+            output=str(bag), namespace=namespace, context_file=str(context_file))], env=env),
         "analysis": subprocess.Popen([py, "-m", "rv_analysis.node", *_params(
             namespace=namespace, ratio=reduction_ratio(red), rated_torque_nm=red.rated.torque_nm,
             teeth=[teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid], summary_file=str(summary_file),
@@ -69,7 +80,17 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         exit_when_done=True, wait_for_subscribers=2)], env=env)
     code = 1
     try:
+        time.sleep(0.5)
+        for name in ("recorder", "analysis"):
+            if procs[name].poll() is not None:
+                raise RuntimeError(f"the {name} exited at start (code {procs[name].returncode}): see its messages above")
         code = _watch(procs, namespace, env, red.rated.torque_nm, prog, log)
+    except RuntimeError as exc:
+        print(f"rv-rig run: {exc}", file=log)
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        code = 1
     finally:
         for name in ("analysis", "recorder"):
             p = procs[name]

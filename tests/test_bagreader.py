@@ -83,3 +83,122 @@ def test_foreign_bag_without_block_topics(tmp_path):
         w.write(c, 1, store.serialize_cdr(store.types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
     with pytest.raises(BagError, match="none of the block topics"):
         blocks_from_bag(tmp_path / "foreign")
+
+
+def test_sample_bags_in_bags_folder():
+    from pathlib import Path
+
+    from rv_analysis.figures import ReducerInfo, analyze
+
+    assert Path("bags/seed002_run/metadata.yaml").exists() and Path("bags/rv40e_hysteresis/metadata.yaml").exists()
+    for d in Path("bags").iterdir():
+        if d.is_dir():
+            assert sum(f.stat().st_size for f in d.iterdir()) < 5 * 2 ** 20
+    h = analyze(blocks_from_bag("bags/rv40e_hysteresis"), ReducerInfo(81.0, 412.0)).hysteresis
+    assert 100 <= h.rigidity_nm_per_arcmin <= 130 and 0.3 <= h.lost_motion_arcmin <= 0.6
+    st = blocks_from_bag("bags/seed002_run")
+    first = min(v[0].t0_s for v in st.values())
+    rep = analyze(st, ReducerInfo(81.0, 412.0, (16, 32, 40, 39)), t_range=(first + 0.2, first + 0.8))
+    assert {p.label for p in rep.te.peaks} >= {"first_stage_mesh_hz"}
+
+
+def test_writer_splits_by_size_and_readers_agree(tmp_path, rig_blocks):
+    from rosbags.highlevel import AnyReader
+
+    from rv_rig.bag import Rosbag2Writer
+
+    w = Rosbag2Writer(tmp_path / "split", split_size_bytes=100_000, chunk_size=16 * 1024, context={"preset": "x"})
+    for s in ("encoders", "torque", "accel"):
+        w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2", {"history": 1, "depth": 500, "reliability": 1,
+                                                                        "durability": 2})
+    import sys
+
+    sys.path.insert(0, "bags")
+    from make_samples import _cdr
+
+    for b in rig_blocks:
+        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, _cdr(w.store, b))
+    w.close()
+    files = sorted((tmp_path / "split").glob("*.mcap"))
+    assert len(files) > 2 and files[0].name == "split_0.mcap"
+    with AnyReader([tmp_path / "split"]) as r:
+        assert sum(c.msgcount for c in r.connections) == len(rig_blocks)
+    got = blocks_from_bag(tmp_path / "split")
+    assert sum(len(v) for v in got.values()) == len(rig_blocks)
+
+
+KILL_SCRIPT = r"""
+import sys, time
+sys.path.insert(0, "bags")
+from make_samples import _cdr
+from rv_rig.bag import Rosbag2Writer
+from rv_sim_node.params import load_reducer
+from rv_sim_node.rig import Rig
+rig = Rig(load_reducer("seed002_rv")); rig.command(input_speed_rpm=1215, load_torque_nm=412)
+w = Rosbag2Writer(sys.argv[1], chunk_size=64 * 1024)
+for s in ("encoders", "torque", "accel"):
+    w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2")
+n = 0
+while True:
+    for b in rig.advance(0.01):
+        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, _cdr(w.store, b))
+        n += 1
+    print(n, flush=True)
+"""
+
+
+def test_bag_killed_with_sigkill_recovers_95_percent(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from rv_rig.bag import recover
+
+    p = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(tmp_path / "killed")], stdout=subprocess.PIPE,
+                         text=True)
+    written = 0
+    t_end = time.monotonic() + 60
+    while time.monotonic() < t_end:
+        line = p.stdout.readline()
+        if line.strip().isdigit():
+            written = int(line)
+        if written >= 1500:
+            break
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert written >= 1500
+    with pytest.raises(BagError):  # the cut file is not a valid bag before recovery
+        blocks_from_bag(tmp_path / "killed")
+    rep = recover(tmp_path / "killed")
+    assert rep.truncated_files == 1
+    got = blocks_from_bag(tmp_path / "killed")
+    n = sum(len(v) for v in got.values())
+    print(f"\nwritten before SIGKILL >= {written}, recovered {n} ({n / written:.1%})")
+    assert n >= 0.95 * written
+
+
+@pytest.mark.parametrize("kind", ["truncated", "corrupt", "empty", "foreign", "missing"])
+def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind):
+    import subprocess
+    import sys
+
+    if kind == "truncated":
+        data = next(iter(__import__("pathlib").Path("bags/seed002_run").glob("*.mcap"))).read_bytes()
+        src = tmp_path / "t.mcap"
+        src.write_bytes(data[: len(data) // 3])
+    elif kind == "corrupt":
+        src = tmp_path / "c.mcap"
+        src.write_bytes(b"\x89MCAP0\r\n" + b"\xff" * 5000)
+    elif kind == "empty":
+        src = tmp_path / "emptybag"
+        src.mkdir()
+    elif kind == "foreign":
+        src = tmp_path / "f.npz"
+        np.savez(src, x=np.zeros(3))
+    else:
+        src = tmp_path / "nothing.mcap"
+    p = subprocess.run([sys.executable, "-m", "rv_rig.cli", "analyze", str(src), "--preset", "seed002_rv"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and p.stderr.startswith("rv-rig analyze:")

@@ -161,3 +161,32 @@ def test_sim_node_loads_a_params_file(ros_env, tmp_path):
     out = wait(proc, 60)
     assert proc.returncode == 0, out
     assert "rv40e_class, program hysteresis" in out and "done at t = 0.0500 s" in out
+
+
+def test_recorder_sigterm_closes_the_bag_and_disk_floor_stops_cleanly(ros_env, tmp_path):
+    import signal
+
+    rec = start("rv_rig.recorder", ros_env, output=str(tmp_path / "bag"))
+    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", exit_when_done=True,
+                wait_for_subscribers=1)
+    wait(sim, 120)
+    time.sleep(0.5)
+    rec.send_signal(signal.SIGTERM)
+    out = wait(rec, 30)
+    assert "closed" in out and "samples lost upstream" in out
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([tmp_path / "bag"]) as r:
+        counts = {c.topic: c.msgcount for c in r.connections}
+    assert counts["/rv/blocks/encoders"] == 80
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert "rv_rig.samples_lost_upstream" in meta["custom_data"]
+    # a free-space floor above what the disk has: the recorder stops at its first message, with a clear line
+    rec = start("rv_rig.recorder", ros_env, output=str(tmp_path / "full"), min_free_mb=1e12)
+    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", exit_when_done=True,
+                wait_for_subscribers=1)
+    wait(sim, 120)
+    out = wait(rec, 30)
+    assert rec.returncode == 3 and "free space below" in out
+    with AnyReader([tmp_path / "full"]) as r:  # closed properly: still a valid bag
+        assert r.message_count >= 0

@@ -1,0 +1,75 @@
+"""Bag benchmark: record throughput of rv-rig's writer (zstd chunks, QoS and context metadata) against the rosbags
+writer alone on the same serialized messages, and offline analysis throughput (hours of rig data per minute).
+
+    python bench/bench_bags.py [--seconds 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bags"))
+
+from make_samples import _cdr  # noqa: E402
+
+from rv_analysis.bagreader import blocks_from_bag  # noqa: E402
+from rv_analysis.figures import ReducerInfo, analyze  # noqa: E402
+from rv_rig.bag import Rosbag2Writer  # noqa: E402
+from rv_sim_node.params import load_reducer  # noqa: E402
+from rv_sim_node.rig import Rig  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=20.0)
+    args = ap.parse_args()
+    rig = Rig(load_reducer("seed002_rv"))
+    rig.command(input_speed_rpm=1215, load_torque_nm=412)
+    msgs = []
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    while rig.t < args.seconds:
+        for b in rig.advance(0.01):
+            msgs.append((f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, _cdr(store, b)))
+    mb = sum(len(m[2]) for m in msgs) / 2 ** 20
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        w = Rosbag2Writer(Path(tmp) / "ours", context={"bench": "bags"})
+        for s in ("encoders", "torque", "accel"):
+            w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2", {"history": 1, "depth": 500,
+                                                                            "reliability": 1, "durability": 2})
+        for topic, t, data in msgs:
+            w.write(topic, t, data)
+        w.close()
+        ours = time.perf_counter() - t0
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        t0 = time.perf_counter()
+        with Writer(Path(tmp) / "rosbags", version=9, storage_plugin=StoragePlugin.MCAP) as rw:
+            conns = {s: rw.add_connection(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2", typestore=store)
+                     for s in ("encoders", "torque", "accel")}
+            for topic, t, data in msgs:
+                rw.write(conns[topic.rsplit("/", 1)[1]], t, data)
+        theirs = time.perf_counter() - t0
+        size_ours = sum(f.stat().st_size for f in (Path(tmp) / "ours").glob("*.mcap")) / 2 ** 20
+        size_theirs = sum(f.stat().st_size for f in (Path(tmp) / "rosbags").glob("*.mcap")) / 2 ** 20
+        print(f"record {len(msgs)} block messages ({mb:.1f} MB, {args.seconds:g} s of rig data):")
+        print(f"  rv-rig writer (zstd): {len(msgs) / ours:9.0f} msg/s, {mb / ours:7.1f} MB/s, file {size_ours:.1f} MB")
+        print(f"  rosbags writer alone: {len(msgs) / theirs:9.0f} msg/s, {mb / theirs:7.1f} MB/s, file "
+              f"{size_theirs:.1f} MB")
+        t0 = time.perf_counter()
+        st = blocks_from_bag(Path(tmp) / "ours")
+        rep = analyze(st, ReducerInfo(81.0, 412.0, (16, 32, 40, 39)))
+        wall = time.perf_counter() - t0
+        assert rep.te is not None
+        print(f"offline analysis (read + every figure): {args.seconds:g} s of data in {wall:.2f} s = "
+              f"{args.seconds / wall * 60 / 3600:.2f} hours of rig data per minute")
+
+
+if __name__ == "__main__":
+    main()

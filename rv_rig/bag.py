@@ -1,0 +1,236 @@
+"""rosbag2 bags written with the mcap library: the directory layout `ros2 bag info` / `ros2 bag play` of a Jazzy
+install read (metadata.yaml version 9, `<bag>_<k>.mcap` files, profile ros2, ros2msg schemas, cdr messages, offered
+QoS in each channel's metadata, zstd chunks), the run's context as MCAP metadata records, splitting by size and by
+duration, a free-space floor, and recovery of a bag whose writer was killed (everything up to the last complete
+chunk)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import yaml
+
+def qos_yaml(q: dict) -> list[dict]:
+    """rosbag2's offered_qos_profiles entry for one publisher; q holds the rmw enum values (history, depth,
+    reliability, durability), e.g. from an rclpy QoSProfile. Empty: none recorded."""
+    if not q:
+        return []
+    inf = {"sec": 9223372036, "nsec": 854775807}
+    return [{"history": int(q["history"]), "depth": int(q["depth"]), "reliability": int(q["reliability"]),
+             "durability": int(q["durability"]), "deadline": inf, "lifespan": inf, "liveliness": 1,
+             "liveliness_lease_duration": inf, "avoid_ros_namespace_conventions": False}]
+
+
+class _NoAliases(yaml.SafeDumper):
+    def ignore_aliases(self, data):  # plain YAML for rosbag2's parser: no &anchors
+        return True
+
+
+def _dump(obj) -> str:
+    return yaml.dump(obj, Dumper=_NoAliases, sort_keys=False)
+
+
+class DiskFloorReached(RuntimeError):
+    """Free space fell below the floor: the bag was closed cleanly before the disk filled up."""
+
+
+@dataclass
+class _Topic:
+    name: str
+    msgtype: str
+    qos: list[dict]
+    count: int = 0
+    channel_id: int = -1
+
+
+@dataclass
+class _File:
+    path: Path
+    start_ns: int = 0
+    end_ns: int = 0
+    count: int = 0
+
+
+class Rosbag2Writer:
+    """Write a rosbag2 MCAP bag. context: the run's context (preset, parameters, program...), stored as MCAP
+    metadata records in every file (values JSON-encoded)."""
+
+    def __init__(self, path: str | Path, context: dict | None = None, split_size_bytes: int = 0,
+                 split_duration_s: float = 0.0, min_free_bytes: int = 200 * 2 ** 20, chunk_size: int = 256 * 1024):
+        from rosbags.typesys import Stores, get_typestore
+
+        self.dir = Path(path)
+        if self.dir.exists():
+            raise FileExistsError(f"{self.dir} exists: refusing to overwrite a bag")
+        self.dir.mkdir(parents=True)
+        self.context = {"software": "rv-rig", "host": socket.gethostname(),
+                        "start_time_utc": datetime.now(timezone.utc).isoformat(), **(context or {})}
+        self.split_size = split_size_bytes
+        self.split_ns = int(split_duration_s * 1e9)
+        self.min_free = min_free_bytes
+        self.chunk_size = chunk_size
+        self.store = get_typestore(Stores.ROS2_JAZZY)
+        self.topics: dict[str, _Topic] = {}
+        self.files: list[_File] = []
+        self._fh = None
+        self._w = None
+        self._schemas: dict[str, int] = {}
+        self.closed = False
+        self.custom_data: dict[str, str] = {}  # into metadata.yaml (e.g. samples lost upstream per topic)
+        self._open_file()
+        self._write_metadata()
+
+    def add_topic(self, name: str, msgtype: str, qos: dict | None = None) -> None:
+        self.topics[name] = _Topic(name, msgtype, qos_yaml(qos or {}))
+        self._register(self.topics[name])
+
+    def _register(self, t: _Topic) -> None:
+        if t.msgtype not in self._schemas:
+            text, _ = self.store.generate_msgdef(t.msgtype, ros_version=2)
+            self._schemas[t.msgtype] = self._w.register_schema(t.msgtype, "ros2msg", text.encode())
+        t.channel_id = self._w.register_channel(t.name, "cdr", self._schemas[t.msgtype],
+                                                {"offered_qos_profiles": _dump(t.qos)})
+
+    def _open_file(self) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        f = _File(self.dir / f"{self.dir.name}_{len(self.files)}.mcap")
+        self.files.append(f)
+        self._fh = open(f.path, "wb")
+        self._w = Writer(self._fh, chunk_size=self.chunk_size, compression=CompressionType.ZSTD)
+        self._w.start(profile="ros2", library="rv-rig")
+        self._w.add_metadata("rv_rig_context", {k: json.dumps(v, default=str) for k, v in self.context.items()})
+        self._schemas = {}
+        for t in self.topics.values():
+            self._register(t)
+
+    def write(self, topic: str, t_ns: int, data: bytes) -> None:
+        if self.closed:
+            return
+        f = self.files[-1]
+        if f.count and ((self.split_size and self._fh.tell() >= self.split_size) or
+                        (self.split_ns and t_ns - f.start_ns >= self.split_ns)):
+            self._close_file()
+            self._open_file()
+            f = self.files[-1]
+        if f.count % 500 == 0 and shutil.disk_usage(self.dir).free < self.min_free:
+            self.close()
+            raise DiskFloorReached(f"free space below {self.min_free / 2 ** 20:.0f} MiB: bag {self.dir} closed")
+        t = self.topics[topic]
+        self._w.add_message(t.channel_id, log_time=t_ns, data=data, publish_time=t_ns, sequence=t.count)
+        t.count += 1
+        if not f.count:
+            f.start_ns = t_ns
+        f.end_ns = max(f.end_ns, t_ns)
+        f.count += 1
+
+    def _close_file(self) -> None:
+        self._w.finish()
+        self._fh.close()
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self._close_file()
+        self.closed = True
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        write_metadata(self.dir, self.files, self.topics, self.custom_data)
+
+
+def write_metadata(bag_dir: Path, files: list, topics: dict, custom_data: dict | None = None) -> None:
+    """metadata.yaml (rosbag2 version 9) for the files and topics."""
+    starts = [f.start_ns for f in files if f.count]
+    ends = [f.end_ns for f in files if f.count]
+    start = min(starts) if starts else 0
+    info = {"version": 9, "storage_identifier": "mcap", "relative_file_paths": [f.path.name for f in files],
+            "duration": {"nanoseconds": (max(ends) - start) if ends else 0},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": sum(f.count for f in files),
+            "topics_with_message_count": [
+                {"topic_metadata": {"name": t.name, "type": t.msgtype, "serialization_format": "cdr",
+                                    "offered_qos_profiles": t.qos, "type_description_hash": ""},
+                 "message_count": t.count} for t in topics.values()],
+            "compression_format": "", "compression_mode": "", "custom_data": dict(custom_data or {}),
+            "ros_distro": "jazzy",
+            "files": [{"path": f.path.name, "starting_time": {"nanoseconds_since_epoch": f.start_ns},
+                       "duration": {"nanoseconds": f.end_ns - f.start_ns}, "message_count": f.count}
+                      for f in files]}
+    (bag_dir / "metadata.yaml").write_text(_dump({"rosbag2_bagfile_information": info}))
+
+
+@dataclass
+class RecoveryReport:
+    bag: str
+    files: list[str] = field(default_factory=list)
+    messages: int = 0
+    truncated_files: int = 0
+
+
+def recover(bag_dir: str | Path) -> RecoveryReport:
+    """Rebuild a valid bag from MCAP files cut short (SIGKILL, power loss): every message of every complete chunk is
+    kept; each file is rewritten with its summary and index, and metadata.yaml is rebuilt."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
+
+    d = Path(bag_dir)
+    files = sorted(d.glob("*.mcap"))
+    if not files:
+        raise FileNotFoundError(f"{d}: no .mcap files to recover")
+    rep = RecoveryReport(str(d))
+    out_files, topics = [], {}
+    for fpath in files:
+        schemas, channels, msgs, metas = {}, {}, [], []
+        truncated = False
+        with open(fpath, "rb") as fh:
+            try:
+                for rec in StreamReader(fh, skip_magic=False).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = rec
+                    elif isinstance(rec, Message):
+                        msgs.append(rec)
+                    elif isinstance(rec, Metadata):
+                        metas.append(rec)
+            except (McapError, EOFError, ValueError, OSError, Exception):  # noqa: BLE001 - the cut end of the file
+                truncated = True
+        rep.truncated_files += truncated
+        tmp = fpath.with_suffix(".recovered")
+        with open(tmp, "wb") as fo:
+            w = Writer(fo, compression=CompressionType.ZSTD)
+            w.start(profile="ros2", library="rv-rig recover")
+            for m in metas:
+                w.add_metadata(m.name, m.metadata)
+            sid = {k: w.register_schema(s.name, s.encoding, s.data) for k, s in schemas.items()}
+            cid = {k: w.register_channel(c.topic, c.message_encoding, sid.get(c.schema_id, 0), c.metadata)
+                   for k, c in channels.items()}
+            f = _File(fpath)
+            for m in msgs:
+                if m.channel_id not in cid:
+                    continue
+                w.add_message(cid[m.channel_id], log_time=m.log_time, data=m.data, publish_time=m.publish_time,
+                              sequence=m.sequence)
+                c = channels[m.channel_id]
+                t = topics.setdefault(c.topic, _Topic(c.topic, schemas[c.schema_id].name if c.schema_id in schemas
+                                                      else "", yaml.safe_load(c.metadata.get("offered_qos_profiles",
+                                                                                             "[]")) or []))
+                t.count += 1
+                f.start_ns = m.log_time if not f.count else min(f.start_ns, m.log_time)
+                f.end_ns = max(f.end_ns, m.log_time)
+                f.count += 1
+            w.finish()
+        tmp.replace(fpath)
+        out_files.append(f)
+        rep.files.append(fpath.name)
+        rep.messages += f.count
+    write_metadata(d, out_files, topics)
+    return rep
