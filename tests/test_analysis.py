@@ -98,11 +98,11 @@ def test_vibration_rms_exact_for_a_sine_and_iso_zone():
     t = np.arange(int(fs * 4)) / fs
     a = 2.0 * np.sin(2 * np.pi * 400.0 * t)
     r = vibration_figures(a, fs)
-    assert r.rms_m_s2 == pytest.approx(2.0 / math.sqrt(2), rel=1e-3)
+    assert r.rms_m_s2 == pytest.approx(2.0 / math.sqrt(2), rel=1e-6)
     assert r.crest_factor == pytest.approx(math.sqrt(2), rel=1e-2)
     assert r.kurtosis == pytest.approx(1.5, rel=1e-2)
     v = 2.0 / (2 * np.pi * 400.0) / math.sqrt(2) * 1e3
-    assert r.velocity_rms_mm_s == pytest.approx(v, rel=1e-3)
+    assert r.velocity_rms_mm_s == pytest.approx(v, rel=1e-6)
     assert iso_zone(0.5) == "A" and iso_zone(1.0) == "B" and iso_zone(3.0) == "C" and iso_zone(9.0) == "D"
 
 

@@ -78,3 +78,16 @@ def test_resume_computes_only_unfinished_cases(tmp_path):
     assert pq.read_table(tmp_path / "a" / "results.parquet").to_pydict() == \
         pq.read_table(tmp_path / "b" / "results.parquet").to_pydict()
     assert full["slopes"]["errors.e_theta_eg_deg"]["te_pp_arcsec"]["slope"] > 0
+
+
+def test_monte_carlo_study_end_to_end(tmp_path):
+    data = dict(SMALL, monte_carlo={"samples": 6, "seed": 3, "parameters": {
+        "errors.e_theta_eg_deg": {"dist": "uniform", "low": 0.0, "high": 0.003}}},
+        specs={"te_pp_arcsec": {"max": 3.0}})
+    data.pop("grid")
+    s = run_study(parse_study(data, "mc.yaml"), tmp_path, LocalExecutor(2), progress=False)
+    d = s["distributions"]["te_pp_arcsec"]
+    assert d["p5"] <= d["p50"] <= d["p95"] and 0.0 <= d["share_meeting_spec"] <= 1.0
+    assert s["ranking"]["te_pp_arcsec"] == ["errors.e_theta_eg_deg"]
+    assert any(p.endswith("te_pp_arcsec_histogram.png") for p in s["plots"])
+    assert (tmp_path / "summary.md").read_text().count("|") > 10
