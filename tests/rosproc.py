@@ -49,9 +49,11 @@ def run_rig(env: dict, tmp: Path, program: str, pacing: str = "realtime", record
                               **(analysis_params or {}))
     sim = start("rv_sim_node.node", env, program=program, pacing=pacing, exit_when_done=True,
                 wait_for_subscribers=len(procs), **(extra_sim or {}))
-    sim_out = wait(sim, timeout)
-    time.sleep(1.0)
-    outs = {k: stop(p) for k, p in procs.items()}
+    try:
+        sim_out = wait(sim, timeout)
+        time.sleep(1.0)
+    finally:  # never leave nodes running behind a failed test
+        outs = {k: stop(p) for k, p in procs.items()}
     outs["sim"] = sim_out
     assert sim.returncode == 0, sim_out
     data = json.loads(summary.read_text())

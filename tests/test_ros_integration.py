@@ -134,12 +134,15 @@ def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
     bag = live["bag"]
     summary = tmp_path / "replay_analysis.json"
     analysis = start("rv_analysis.node", ros_env, summary_file=str(summary))
-    rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", str(bag), "--topics", "/rv/blocks/encoders",
-                          "/rv/blocks/torque", "/rv/blocks/accel", "--wait-for-subscribers", "1"], env=ros_env,
-                         capture_output=True, text=True, timeout=120)
-    assert rep.returncode == 0, rep.stderr
-    time.sleep(1.0)
-    stop(analysis)
+    try:
+        rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", str(bag), "--topics",
+                              "/rv/blocks/encoders", "/rv/blocks/torque", "/rv/blocks/accel",
+                              "--wait-for-subscribers", "1"], env=ros_env, capture_output=True, text=True,
+                             timeout=120)
+        assert rep.returncode == 0, rep.stderr
+        time.sleep(1.0)
+    finally:
+        stop(analysis)
     import json
 
     replayed = json.loads(summary.read_text())
