@@ -9,31 +9,12 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-import numpy as np
-
-from rv_rig.bag import Rosbag2Writer
+from rv_rig.bag import Rosbag2Writer, block_to_cdr
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 from rv_sim_node.rig.program import parse_program
 
 HERE = Path(__file__).resolve().parent
-
-
-def _cdr(store, block):
-    pc2, pf = store.types["sensor_msgs/msg/PointCloud2"], store.types["sensor_msgs/msg/PointField"]
-    header, stamp = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
-    names = ("seq", "t_offset_s") + block.channels
-    table = np.empty((block.n, len(names)), "<f8")
-    table[:, 0] = block.seq()
-    table[:, 1] = block.period_s * np.arange(block.n)
-    table[:, 2:] = block.data
-    sec = int(block.t0_s)
-    msg = pc2(header=header(stamp=stamp(sec=sec, nanosec=int(round((block.t0_s - sec) * 1e9))), frame_id="rv_rig"),
-              height=1, width=block.n, fields=[pf(name=n, offset=8 * i, datatype=8, count=1)
-                                               for i, n in enumerate(names)],
-              is_bigendian=False, point_step=8 * len(names), row_step=8 * len(names) * block.n,
-              data=np.frombuffer(table.tobytes(), np.uint8), is_dense=True)
-    return store.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2")
 
 
 def write(name: str, preset: str, program, streams=("encoders", "torque", "accel")) -> Path:
@@ -52,7 +33,7 @@ def write(name: str, preset: str, program, streams=("encoders", "torque", "accel
         for b in blocks:
             if b.stream in streams:
                 w.write(f"/rv/blocks/{b.stream}", int(round((b.t0_s + b.period_s * (b.n - 1)) * 1e9)),
-                        _cdr(w.store, b))
+                        block_to_cdr(w.store, b))
     w.close()
     size = sum(f.stat().st_size for f in out.iterdir())
     print(f"{out.name}: {size / 2 ** 20:.2f} MB")

@@ -7,20 +7,15 @@ writer alone on the same serialized messages, and offline analysis throughput (h
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bags"))
-
-from make_samples import _cdr  # noqa: E402
-
-from rv_analysis.bagreader import blocks_from_bag  # noqa: E402
-from rv_analysis.figures import ReducerInfo, analyze  # noqa: E402
-from rv_rig.bag import Rosbag2Writer  # noqa: E402
-from rv_sim_node.params import load_reducer  # noqa: E402
-from rv_sim_node.rig import Rig  # noqa: E402
+from rv_analysis.bagreader import blocks_from_bag
+from rv_analysis.figures import ReducerInfo, analyze
+from rv_rig.bag import Rosbag2Writer, block_to_cdr
+from rv_sim_node.params import load_reducer
+from rv_sim_node.rig import Rig
 
 
 def main() -> None:
@@ -35,7 +30,7 @@ def main() -> None:
     store = get_typestore(Stores.ROS2_JAZZY)
     while rig.t < args.seconds:
         for b in rig.advance(0.01):
-            msgs.append((f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, _cdr(store, b)))
+            msgs.append((f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(store, b)))
     mb = sum(len(m[2]) for m in msgs) / 2 ** 20
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

@@ -12,29 +12,16 @@ def _write_bag(path, blocks):
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
+    from rv_rig.bag import block_to_cdr
+
     store = get_typestore(Stores.ROS2_JAZZY)
-    pc2 = store.types["sensor_msgs/msg/PointCloud2"]
-    pf = store.types["sensor_msgs/msg/PointField"]
-    header = store.types["std_msgs/msg/Header"]
-    stamp = store.types["builtin_interfaces/msg/Time"]
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:  # an independent writer
         conns = {}
         for b in blocks:
             if b.stream not in conns:
                 conns[b.stream] = w.add_connection(f"/rv/blocks/{b.stream}", "sensor_msgs/msg/PointCloud2",
                                                    typestore=store)
-            names = ("seq", "t_offset_s") + b.channels
-            table = np.empty((b.n, len(names)), "<f8")
-            table[:, 0] = b.seq()
-            table[:, 1] = b.period_s * np.arange(b.n)
-            table[:, 2:] = b.data
-            sec = int(b.t0_s)
-            msg = pc2(header=header(stamp=stamp(sec=sec, nanosec=int(round((b.t0_s - sec) * 1e9))), frame_id="x"),
-                      height=1, width=b.n, fields=[pf(name=n, offset=8 * i, datatype=8, count=1)
-                                                   for i, n in enumerate(names)],
-                      is_bigendian=False, point_step=8 * len(names), row_step=8 * len(names) * b.n,
-                      data=np.frombuffer(table.tobytes(), np.uint8), is_dense=True)
-            w.write(conns[b.stream], int(b.t0_s * 1e9), store.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))
+            w.write(conns[b.stream], int(b.t0_s * 1e9), block_to_cdr(store, b))
 
 
 @pytest.fixture(scope="module")
@@ -111,13 +98,10 @@ def test_writer_splits_by_size_and_readers_agree(tmp_path, rig_blocks):
     for s in ("encoders", "torque", "accel"):
         w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2", {"history": 1, "depth": 500, "reliability": 1,
                                                                         "durability": 2})
-    import sys
-
-    sys.path.insert(0, "bags")
-    from make_samples import _cdr
+    from rv_rig.bag import block_to_cdr
 
     for b in rig_blocks:
-        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, _cdr(w.store, b))
+        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
     w.close()
     files = sorted((tmp_path / "split").glob("*.mcap"))
     assert len(files) > 2 and files[0].name == "split_0.mcap"
@@ -129,9 +113,7 @@ def test_writer_splits_by_size_and_readers_agree(tmp_path, rig_blocks):
 
 KILL_SCRIPT = r"""
 import sys, time
-sys.path.insert(0, "bags")
-from make_samples import _cdr
-from rv_rig.bag import Rosbag2Writer
+from rv_rig.bag import Rosbag2Writer, block_to_cdr
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig
 rig = Rig(load_reducer("seed002_rv")); rig.command(input_speed_rpm=1215, load_torque_nm=412)
@@ -141,7 +123,7 @@ for s in ("encoders", "torque", "accel"):
 n = 0
 while True:
     for b in rig.advance(0.01):
-        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, _cdr(w.store, b))
+        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
         n += 1
     print(n, flush=True)
 """
