@@ -12,15 +12,30 @@ from rv_msgs_py.contract import FRAMES, JOINTS
 FLOAT64 = 8  # sensor_msgs/PointField.FLOAT64
 
 
+def split_stamp(t_s: float) -> tuple[int, int]:
+    """Seconds -> (sec, nanosec) of a builtin_interfaces/Time."""
+    sec = math.floor(t_s)
+    return int(sec), int(round((t_s - sec) * 1e9)) % 1_000_000_000
+
+
 def set_stamp(msg_stamp, t_s: float) -> None:
     """Set a builtin_interfaces/Time from seconds."""
-    sec = math.floor(t_s)
-    msg_stamp.sec = int(sec)
-    msg_stamp.nanosec = int(round((t_s - sec) * 1e9)) % 1_000_000_000
+    msg_stamp.sec, msg_stamp.nanosec = split_stamp(t_s)
 
 
 def stamp_to_s(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
+
+
+def block_layout(block: SampleBlock) -> tuple[tuple[str, ...], bytes]:
+    """The block layout of contract.py: the field names and the little-endian FLOAT64 table (seq, t_offset_s,
+    channels...). Shared by the rclpy encoder below and the ROS-free bag writer (rv_rig.bag)."""
+    names = ("seq", "t_offset_s") + tuple(block.channels)
+    table = np.empty((block.n, len(names)), dtype="<f8")
+    table[:, 0] = block.seq()
+    table[:, 1] = block.period_s * np.arange(block.n)
+    table[:, 2:] = block.data
+    return names, table.tobytes()
 
 
 def block_to_pointcloud2(block: SampleBlock):
@@ -30,18 +45,14 @@ def block_to_pointcloud2(block: SampleBlock):
     msg = PointCloud2()
     set_stamp(msg.header.stamp, block.t0_s)
     msg.header.frame_id = FRAMES.get(block.stream, block.stream)
-    names = ("seq", "t_offset_s") + tuple(block.channels)
+    names, data = block_layout(block)
     msg.fields = [PointField(name=n, offset=8 * i, datatype=FLOAT64, count=1) for i, n in enumerate(names)]
     msg.height = 1
     msg.width = block.n
     msg.is_bigendian = False
     msg.point_step = 8 * len(names)
     msg.row_step = msg.point_step * block.n
-    table = np.empty((block.n, len(names)), dtype="<f8")
-    table[:, 0] = block.seq()
-    table[:, 1] = block.period_s * np.arange(block.n)
-    table[:, 2:] = block.data
-    msg.data = table.tobytes()
+    msg.data = data
     msg.is_dense = bool(np.all(np.isfinite(block.data)))
     return msg
 
@@ -51,7 +62,8 @@ class BlockDecodeError(ValueError):
 
 
 def pointcloud2_to_block(msg, stream: str) -> SampleBlock:
-    """Decode a block message; raises BlockDecodeError (never a bare exception) when it does not fit the layout."""
+    """Decode a block message (an rclpy message or a rosbags one: the same attributes); raises BlockDecodeError
+    (never a bare exception) when it does not fit the layout."""
     names = [f.name for f in msg.fields]
     if names[:2] != ["seq", "t_offset_s"] or any(f.datatype != FLOAT64 for f in msg.fields):
         raise BlockDecodeError(f"{stream}: fields {names} are not the block layout (seq, t_offset_s, channels...)")

@@ -27,26 +27,22 @@ def qos_yaml(q: dict) -> list[dict]:
 
 
 def block_to_cdr(store, block) -> bytes:
-    """A sample block as the contract's PointCloud2 (contract.py's layout), CDR-serialized with a rosbags typestore:
-    the way to write block messages into a bag without a ROS installation."""
+    """A sample block as the contract's PointCloud2, CDR-serialized with a rosbags typestore: the way to write block
+    messages into a bag without a ROS installation (layout and stamp from rv_msgs_py.codec)."""
     import numpy as np
+
+    from rv_msgs_py.codec import FLOAT64, block_layout, split_stamp
+    from rv_msgs_py.contract import FRAMES
 
     pc2, pf = store.types["sensor_msgs/msg/PointCloud2"], store.types["sensor_msgs/msg/PointField"]
     header, stamp = store.types["std_msgs/msg/Header"], store.types["builtin_interfaces/msg/Time"]
-    from rv_msgs_py.contract import FRAMES
-
-    names = ("seq", "t_offset_s") + tuple(block.channels)
-    table = np.empty((block.n, len(names)), "<f8")
-    table[:, 0] = block.seq()
-    table[:, 1] = block.period_s * np.arange(block.n)
-    table[:, 2:] = block.data
-    sec = int(block.t0_s // 1)
-    nsec = int(round((block.t0_s - sec) * 1e9)) % 1_000_000_000
+    names, data = block_layout(block)
+    sec, nsec = split_stamp(block.t0_s)
     msg = pc2(header=header(stamp=stamp(sec=sec, nanosec=nsec), frame_id=FRAMES.get(block.stream, block.stream)),
-              height=1, width=block.n, fields=[pf(name=n, offset=8 * i, datatype=8, count=1)
+              height=1, width=block.n, fields=[pf(name=n, offset=8 * i, datatype=FLOAT64, count=1)
                                                for i, n in enumerate(names)],
               is_bigendian=False, point_step=8 * len(names), row_step=8 * len(names) * block.n,
-              data=np.frombuffer(table.tobytes(), np.uint8), is_dense=bool(np.all(np.isfinite(block.data))))
+              data=np.frombuffer(data, np.uint8), is_dense=bool(np.all(np.isfinite(block.data))))
     return bytes(store.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))
 
 
