@@ -58,6 +58,12 @@ class Spring:
     k: float
     c: float = 0.0
 
+    def force(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """k*delta + c*delta' for coordinates q and velocities v given as rows (..., n): the flange torque of a
+        coupling, the torque of a mount (the kernel evaluates the same law inside the step loop)."""
+        return self.k * (self.a * q[..., self.i] + self.b * q[..., self.j]) + \
+            self.c * (self.a * v[..., self.i] + self.b * v[..., self.j])
+
 
 @dataclass
 class Bearing:

@@ -89,10 +89,7 @@ class RunResult:
         return transmission_error_rad(self.theta_in_rad, self.theta_out_rad, self.model.ratio)
 
     def spring_torque_nm(self, name: str) -> np.ndarray:
-        s = self.model.springs[self.model.spring_index(name)]
-        d = s.a * self.q[:, s.i] + s.b * self.q[:, s.j]
-        dd = s.a * self.v[:, s.i] + s.b * self.v[:, s.j]
-        return s.k * d + s.c * dd
+        return self.model.springs[self.model.spring_index(name)].force(self.q, self.v)
 
     @property
     def torque_in_nm(self) -> np.ndarray:

@@ -218,7 +218,8 @@ class Rig:
                     self._end_segment_state(seg)
                     self.seg_index += 1
                     self._begin_segment()
-        t, q, v, a, f, u = (np.concatenate([p[i] for p in parts]) for i in range(6))
+        # the sensors need t, q, v, a of every step (not the internal forces or controller outputs, parts[4:])
+        t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
         return self._sense(t, q, v, a)
 
     def _sense(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[SampleBlock]:
@@ -252,8 +253,7 @@ class Rig:
             w = (ts - tt[i]) / (tt[j] - tt[i])
             cols = []
             for name, sensor in (("input_coupling", self.tq_in), ("output_coupling", self.tq_out)):
-                s = m.springs[m.spring_index(name)]
-                tq = s.k * (s.a * qq[:, s.i] + s.b * qq[:, s.j]) + s.c * (s.a * vv[:, s.i] + s.b * vv[:, s.j])
+                tq = m.springs[m.spring_index(name)].force(qq, vv)
                 cols.append(sensor.measure(tq[i] * (1 - w) + tq[j] * w))
             blocks.append(SampleBlock("torque", float(ts[0]), 1.0 / self.clk_tq.rate, k0, TORQUE_CHANNELS,
                                       ("N.m", "N.m"), np.column_stack(cols)))
