@@ -98,6 +98,21 @@ def _num(problems, path, v, positive=False, nonneg=False):
     return float(v)
 
 
+def _parameters(reducer: Reducer, section: str, block: object, shape: str, problems: list[Problem]):
+    """(name, path, ParamRef, spec) for each entry of <section>.parameters that names a known parameter; a missing
+    or empty mapping and an unknown parameter become problems."""
+    mapping = block.get("parameters") if isinstance(block, dict) else None
+    if not isinstance(mapping, dict) or not mapping:
+        problems.append(Problem(f"{section}.parameters", mapping, f"must be a non-empty mapping of {shape}"))
+        return
+    for name, spec in mapping.items():
+        path = f"{section}.parameters.{name}"
+        try:
+            yield name, path, resolve_param(reducer, name), spec
+        except ValueError as exc:
+            problems.append(Problem(path, name, str(exc)))
+
+
 def parse_study(data: object, source: str) -> Study:
     problems: list[Problem] = []
     if not isinstance(data, dict):
@@ -136,17 +151,7 @@ def parse_study(data: object, source: str) -> Study:
         mode = grid.get("mode", "one_at_a_time") if isinstance(grid, dict) else ""
         if mode not in ("one_at_a_time", "full_factorial"):
             problems.append(Problem("grid.mode", mode, "must be one_at_a_time or full_factorial"))
-        gp = grid.get("parameters") if isinstance(grid, dict) else None
-        if not isinstance(gp, dict) or not gp:
-            problems.append(Problem("grid.parameters", gp, "must be a non-empty mapping of parameter: [values]"))
-            gp = {}
-        for name, vals in gp.items():
-            path = f"grid.parameters.{name}"
-            try:
-                ref = resolve_param(reducer, name)
-            except ValueError as exc:
-                problems.append(Problem(path, name, str(exc)))
-                continue
+        for name, path, ref, vals in _parameters(reducer, "grid", grid, "parameter: [values]", problems):
             if not isinstance(vals, list) or not vals:
                 problems.append(Problem(path, vals, "empty grid: give a non-empty list of values"))
                 continue
@@ -169,17 +174,7 @@ def parse_study(data: object, source: str) -> Study:
         seed = mc.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             problems.append(Problem("monte_carlo.seed", seed, "must be a non-negative integer"))
-        mp = mc.get("parameters")
-        if not isinstance(mp, dict) or not mp:
-            problems.append(Problem("monte_carlo.parameters", mp, "must be a non-empty mapping"))
-            mp = {}
-        for name, d in mp.items():
-            path = f"monte_carlo.parameters.{name}"
-            try:
-                ref = resolve_param(reducer, name)
-            except ValueError as exc:
-                problems.append(Problem(path, name, str(exc)))
-                continue
+        for name, path, ref, d in _parameters(reducer, "monte_carlo", mc, "parameter: {dist: ...}", problems):
             if not isinstance(d, dict) or d.get("dist") not in ("normal", "uniform"):
                 problems.append(Problem(f"{path}.dist", d.get("dist") if isinstance(d, dict) else d,
                                         "must be normal (mean, tolerance = 3 sigma) or uniform (low, high)"))
