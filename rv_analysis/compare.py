@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, AnalysisReport
+from rv_analysis.plots import available, plot_reports
 from rv_msgs_py.definitions import transmission_error_rad
 from rv_msgs_py.units import RAD_PER_ARCSEC
 
@@ -49,8 +50,9 @@ def _te_over_one_rev(streams) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def write_report(a: AnalysisReport, b: AnalysisReport, streams_a, streams_b, ratio: float, out_dir: str | Path,
-                 labels: tuple[str, str] = ("A", "B"), fmt: str = "md") -> Path:
-    """report.md (or .html) with the metrics table and PNG overlays in out_dir."""
+                 labels: tuple[str, str] = ("A", "B"), fmt: str = "md") -> tuple[Path, list[dict], list[str]]:
+    """report.md (or .html) with the metrics table and PNG overlays in out_dir: (report path, metrics rows, what
+    could not be compared)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -82,29 +84,10 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a, streams_b, rat
     else:
         missing.append("TE over one revolution: " + " and ".join(l for l, x in zip(labels, te_ab) if x is None)
                        + " has no encoder data")
-    if a.te is not None and b.te is not None and len(a.te.orders) and len(b.te.orders):
-        fig, ax = plt.subplots(figsize=(9, 4))
-        for r, lab in ((a, labels[0]), (b, labels[1])):
-            ax.semilogy(r.te.orders[1:], r.te.order_spectrum_arcsec[1:], lw=0.8, label=lab)
-        ax.set(xlabel="order of the output revolution", ylabel="TE amplitude (arcsec)", title="TE order spectra")
-        ax.legend()
-        save(fig, "te_orders.png")
-    elif a.te is not None and b.te is not None:
+    both = [k for k in ("te_orders", "hysteresis", "vibration_psd") if available(a, k) and available(b, k)]
+    if a.te is not None and b.te is not None and "te_orders" not in both:
         missing.append("TE order spectra: the output turns less than a quarter revolution in one of the runs")
-    if a.hysteresis is not None and b.hysteresis is not None:
-        fig, ax = plt.subplots(figsize=(6, 5))
-        for r, lab in ((a, labels[0]), (b, labels[1])):
-            ax.plot(r.hysteresis.loop_twist_arcmin, r.hysteresis.loop_torque_nm, lw=0.8, label=lab)
-        ax.set(xlabel="twist (arcmin)", ylabel="torque (N.m)", title="hysteresis loops")
-        ax.legend()
-        save(fig, "hysteresis.png")
-    if a.vibration is not None and b.vibration is not None:
-        fig, ax = plt.subplots(figsize=(9, 4))
-        for r, lab in ((a, labels[0]), (b, labels[1])):
-            ax.semilogy(r.vibration.freq_hz[1:], r.vibration.psd_m2_s4_per_hz[1:], lw=0.8, label=lab)
-        ax.set(xlabel="frequency (Hz)", ylabel="PSD ((m/s^2)^2/Hz)", title="housing vibration spectra")
-        ax.legend()
-        save(fig, "vibration_psd.png")
+    plots += [p.name for p in plot_reports([(labels[0], a), (labels[1], b)], out, both, dpi=100)]
     lines = [f"# Comparison: {labels[0]} (A) vs {labels[1]} (B)", "",
              "| metric | unit | A | B | B - A | relative | both valid |", "|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -123,4 +106,4 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a, streams_b, rat
     else:
         path = out / "report.md"
         path.write_text(text)
-    return path
+    return path, rows, missing

@@ -1,4 +1,5 @@
-"""PNG plots of an analysis report (matplotlib, Agg backend): spectra and the hysteresis loop."""
+"""PNG plots of analysis reports (matplotlib, Agg backend): spectra and hysteresis loops, of one run (`rv-rig analyze
+--plots`) or overlaid for several (`rv-rig compare`)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,53 @@ from pathlib import Path
 
 from rv_analysis.figures import AnalysisReport
 
+KINDS = ("te_spectrum", "te_orders", "vibration_psd", "hysteresis")
 
-def write_plots(rep: AnalysisReport, out_dir: str | Path, title: str = "") -> list[Path]:
-    """Write te_spectrum.png, te_orders.png, vibration_psd.png, hysteresis.png for what the report holds."""
+
+def _series(rep: AnalysisReport, kind: str):
+    """(x, y, peaks) of a report for a plot kind, or None when the report has no such data."""
+    te, vib, hy = rep.te, rep.vibration, rep.hysteresis
+    if kind == "te_spectrum" and te is not None and len(te.freq_hz):
+        return te.freq_hz[1:], te.spectrum_arcsec[1:], [(p.frequency, p.amplitude, p.label or f"{p.frequency:.1f} Hz")
+                                                          for p in te.peaks]
+    if kind == "te_orders" and te is not None and len(te.orders):
+        return te.orders[1:], te.order_spectrum_arcsec[1:], []
+    if kind == "vibration_psd" and vib is not None and len(vib.freq_hz):
+        return vib.freq_hz[1:], vib.psd_m2_s4_per_hz[1:], [(p.frequency, p.amplitude ** 2,
+                                                            p.label or f"{p.frequency:.0f} Hz") for p in vib.peaks]
+    if kind == "hysteresis" and hy is not None and len(hy.loop_torque_nm):
+        return hy.loop_twist_arcmin, hy.loop_torque_nm, []
+    return None
+
+
+def available(rep: AnalysisReport, kind: str) -> bool:
+    return _series(rep, kind) is not None
+
+
+def _title(kind: str, runs: list[tuple[str, AnalysisReport]], title: str) -> str:
+    if len(runs) > 1:
+        return {"te_spectrum": "TE spectra", "te_orders": "TE order spectra", "vibration_psd":
+                "housing vibration spectra", "hysteresis": "hysteresis loops"}[kind]
+    rep = runs[0][1]
+    if kind == "te_spectrum":
+        return f"{title} transmission error spectrum"
+    if kind == "te_orders":
+        return f"{title} TE order spectrum"
+    if kind == "vibration_psd":
+        return f"{title} housing acceleration (RMS {rep.vibration.rms_g:.3g} g, ISO zone {rep.vibration.iso_zone})"
+    h = rep.hysteresis
+    return f"{title} hysteresis: {h.rigidity_nm_per_arcmin:.1f} N.m/arcmin, LM {h.lost_motion_arcmin:.3f}'"
+
+
+LABELS = {"te_spectrum": ("frequency (Hz)", "TE amplitude (arcsec)"),
+          "te_orders": ("order of the output revolution", "TE amplitude (arcsec)"),
+          "vibration_psd": ("frequency (Hz)", "PSD ((m/s^2)^2/Hz)"),
+          "hysteresis": ("twist (arcmin)", "output torque (N.m)")}
+
+
+def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, kinds=KINDS, title: str = "",
+                 dpi: int = 110) -> list[Path]:
+    """One PNG per kind that a run has data for (overlaid, with a legend, for several runs; peak labels for one)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -17,46 +62,28 @@ def write_plots(rep: AnalysisReport, out_dir: str | Path, title: str = "") -> li
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-
-    def save(fig, name):
-        path = out / name
+    for kind in kinds:
+        have = [(label, rep, _series(rep, kind)) for label, rep in runs if _series(rep, kind) is not None]
+        if not have:
+            continue
+        fig, ax = plt.subplots(figsize=(6, 5) if kind == "hysteresis" else (9, 4))
+        for label, _rep, (x, y, peaks) in have:
+            (ax.plot if kind == "hysteresis" else ax.semilogy)(x, y, lw=0.8, label=label or None)
+            if len(runs) == 1:
+                for px, py, text in peaks:
+                    ax.annotate(text, (px, py), fontsize=7, rotation=60)
+        ax.set(xlabel=LABELS[kind][0], ylabel=LABELS[kind][1], title=_title(kind, runs, title))
+        ax.grid(True, which="both", alpha=0.3)
+        if len(runs) > 1:
+            ax.legend()
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
+        path = out / f"{kind}.png"
+        fig.savefig(path, dpi=dpi)
         plt.close(fig)
         written.append(path)
-
-    te = rep.te
-    if te is not None and len(te.freq_hz):
-        fig, ax = plt.subplots(figsize=(9, 4))
-        ax.semilogy(te.freq_hz[1:], te.spectrum_arcsec[1:], lw=0.8)
-        for p in te.peaks:
-            ax.annotate(p.label or f"{p.frequency:.1f} Hz", (p.frequency, p.amplitude), fontsize=7, rotation=60)
-        ax.set(xlabel="frequency (Hz)", ylabel="TE amplitude (arcsec)", title=f"{title} transmission error spectrum")
-        ax.grid(True, which="both", alpha=0.3)
-        save(fig, "te_spectrum.png")
-    if te is not None and len(te.orders):
-        fig, ax = plt.subplots(figsize=(9, 4))
-        ax.semilogy(te.orders[1:], te.order_spectrum_arcsec[1:], lw=0.8)
-        ax.set(xlabel="order of the output revolution", ylabel="TE amplitude (arcsec)",
-               title=f"{title} TE order spectrum")
-        ax.grid(True, which="both", alpha=0.3)
-        save(fig, "te_orders.png")
-    vib = rep.vibration
-    if vib is not None and len(vib.freq_hz):
-        fig, ax = plt.subplots(figsize=(9, 4))
-        ax.semilogy(vib.freq_hz[1:], vib.psd_m2_s4_per_hz[1:], lw=0.8)
-        for p in vib.peaks:
-            ax.annotate(p.label or f"{p.frequency:.0f} Hz", (p.frequency, p.amplitude ** 2), fontsize=7, rotation=60)
-        ax.set(xlabel="frequency (Hz)", ylabel="PSD ((m/s^2)^2/Hz)",
-               title=f"{title} housing acceleration (RMS {vib.rms_g:.3g} g, ISO zone {vib.iso_zone})")
-        ax.grid(True, which="both", alpha=0.3)
-        save(fig, "vibration_psd.png")
-    hy = rep.hysteresis
-    if hy is not None and len(hy.loop_torque_nm):
-        fig, ax = plt.subplots(figsize=(6, 5))
-        ax.plot(hy.loop_twist_arcmin, hy.loop_torque_nm, lw=0.8)
-        ax.set(xlabel="twist (arcmin)", ylabel="output torque (N.m)",
-               title=f"{title} hysteresis: {hy.rigidity_nm_per_arcmin:.1f} N.m/arcmin, LM {hy.lost_motion_arcmin:.3f}'")
-        ax.grid(True, alpha=0.3)
-        save(fig, "hysteresis.png")
     return written
+
+
+def write_plots(rep: AnalysisReport, out_dir: str | Path, title: str = "") -> list[Path]:
+    """te_spectrum.png, te_orders.png, vibration_psd.png, hysteresis.png for what one report holds."""
+    return plot_reports([("", rep)], out_dir, KINDS, title)

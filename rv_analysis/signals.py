@@ -182,11 +182,3 @@ def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tup
             col = np.where(exact, s.data[idx, c_i], col)
             cols[f"{s.name}.{c}"] = np.where(ok, col, np.nan)
     return Aligned(t, cols, valid, rate, {k: s.report for k, s in streams.items()})
-
-
-def streams_from_blocks(blocks: list[SampleBlock]) -> dict[str, Stream]:
-    """Group blocks by stream and assemble each."""
-    by: dict[str, list[SampleBlock]] = {}
-    for b in blocks:
-        by.setdefault(b.stream, []).append(b)
-    return {k: assemble(v) for k, v in by.items()}

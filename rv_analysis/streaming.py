@@ -21,12 +21,10 @@ class StreamingFigures:
         self.info = info
         self.window_s = float(window_s)
         self.buffers: dict[str, deque[SampleBlock]] = {}
-        self.blocks_seen = 0
 
     def update(self, block: SampleBlock) -> None:
         buf = self.buffers.setdefault(block.stream, deque())
         buf.append(block)
-        self.blocks_seen += 1
         newest = block.t0_s + (block.n - 1) * block.period_s
         while len(buf) > 1 and buf[1].t0_s <= newest - self.window_s:
             buf.popleft()

@@ -283,8 +283,9 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from rv_analysis.compare import metrics_table, write_report
+    from rv_analysis.compare import write_report
     from rv_analysis.figures import analyze
+    from rv_msgs_py.blocks import concatenate
 
     reps, sts = [], []
     for src, win in ((args.a, args.window_a), (args.b, args.window_b)):
@@ -295,13 +296,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
             return 2
         t_range = (first + win[0], first + win[1]) if win else None
         reps.append(analyze(streams, info, t_range=t_range))
-        sts.append({k: (v[0] if isinstance(v, list) and len(v) == 1 else v) for k, v in streams.items()})
-    from rv_msgs_py.blocks import concatenate
-
-    sts = [{k: concatenate(v) if isinstance(v, list) else v for k, v in st.items()} for st in sts]
-    path = write_report(reps[0], reps[1], sts[0], sts[1], info.ratio, args.out, (Path(args.a).name, Path(args.b).name),
-                        args.format)
-    rows, missing = metrics_table(*reps)
+        sts.append({k: concatenate(v) if isinstance(v, list) else v for k, v in streams.items()})
+    path, rows, missing = write_report(reps[0], reps[1], sts[0], sts[1], info.ratio, args.out,
+                                       (Path(args.a).name, Path(args.b).name), args.format)
     text = "\n".join([f"{r['metric']:26s} A {r['A']:.5g}  B {r['B']:.5g}  B-A {r['difference']:.4g} "
                       f"({r['relative']:.2%}) {r['unit']}" for r in rows] +
                      [f"could not compare: {m}" for m in missing] + [f"report: {path}"])
@@ -320,13 +317,12 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     # --t-start / --t-end count from the first sample of the source (bags carry ROS time stamps)
     t_range = (first + args.t_start, first + args.t_end if args.t_end is not None else float("inf"))
     rep = analyze(streams, info, t_range=t_range)
-    meta = {}
     d = rep.to_dict()
     d["source_start_s"] = first
     if args.plots:
         from rv_analysis.plots import write_plots
 
-        d["plots"] = [str(p) for p in write_plots(rep, args.plots, meta.get("program", ""))]
+        d["plots"] = [str(p) for p in write_plots(rep, args.plots)]
     _emit(args, d, format_report(d) + ("\n  plots: " + ", ".join(d["plots"]) if d.get("plots") else ""))
     return 0
 

@@ -191,12 +191,9 @@ class SimNode(Node):
             # in realtime pacing the stamps are ROS time on that schedule (as a real rig's driver would stamp)
             if self.pacing == "realtime" and self.time_offset_s == 0.0:
                 self.time_offset_s = self.get_clock().now().nanoseconds * 1e-9 - self.rig.t
-        while self.rig.t < self.end_s - 1e-9:
-            # one control period at a time; the executor serves commands between periods
-            if self.pacing == "realtime":
-                due = self.wall0 + (self.rig.t + self.chunk_s - self.sim0)
-                if time.monotonic() < due:
-                    break
+        # one control period per tick; the executor serves commands between periods
+        due = self.wall0 + (self.rig.t + self.chunk_s - self.sim0)
+        if self.rig.t < self.end_s - 1e-9 and (self.pacing == "fast" or time.monotonic() >= due):
             if self.pending_cmds:
                 effect = self.time_offset_s + self.rig.t + self.rig.h
                 self.cmd_offsets_s += [effect - t for t in self.pending_cmds]
@@ -210,7 +207,6 @@ class SimNode(Node):
                 if len(self.lag_first) < LAG_SAMPLES:
                     self.lag_first.append(lag)
                 self.lag_last.append(lag)
-            break
         if self.rig.t >= self.end_s - 1e-9 and not self.done:
             self._collect([], flush=True)
             self.done = True
