@@ -13,16 +13,17 @@ import sys
 import time
 from pathlib import Path
 
-from rv_msgs_py.contract import qos_blocks, qos_clock, qos_commands, qos_display, qos_figures
+from rv_msgs_py.contract import qos_clock, qos_display
 
 
 def _qos_for(topic: str):
-    if "/blocks/" in topic:
-        return qos_blocks()
-    if "/cmd/" in topic:
-        return qos_commands()
-    if topic.endswith("figures") or topic == "/diagnostics":
-        return qos_figures()
+    """The contract's QoS for a topic under any namespace (the recorder's table, rv_rig.recorder.contract_topics);
+    a topic the contract does not define gets the display QoS."""
+    from rv_rig.recorder import contract_topics
+
+    for name, _type, qos in contract_topics(""):
+        if topic == name or topic.endswith(name):
+            return qos
     return qos_display()
 
 
@@ -61,7 +62,11 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
         pubs[c.id] = node.create_publisher(message_class(c.msgtype), name, _qos_for(name))
     pub_clock = node.create_publisher(Clock, "/clock", qos_clock()) if clock else None
     paused = {"on": False}
-    signal.signal(signal.SIGUSR1, lambda *_: paused.update(on=not paused["on"]))
+    def toggle(*_):
+        paused["on"] = not paused["on"]
+        print(f"rv-rig replay: {'paused' if paused['on'] else 'resumed'}", file=sys.stderr, flush=True)
+
+    signal.signal(signal.SIGUSR1, toggle)
     t_begin = reader.start_time + int(start_offset_s * 1e9)
     sent = 0
     try:
