@@ -1,8 +1,15 @@
 """The one way our nodes run: init, build (a bad startup parameter: one clear line, exit code 2), spin until
-SIGINT/SIGTERM or the node asks to exit, clean up, shut down."""
+SIGINT/SIGTERM or the node asks to exit, clean up, shut down.
+
+Signals are handled in Python (rclpy's own handlers are off): SIGINT and SIGTERM only set a flag, which the spin
+loop checks at least every 0.1 s, so a node always ends within that time and never in the middle of a callback
+(a recorder's half-written message). With rclpy's handlers, a SIGTERM arriving while spin() waited with no timeout
+was occasionally not acted upon (the recorder's SIGTERM test, about 1 run in 4).
+"""
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable
 
@@ -10,9 +17,13 @@ from collections.abc import Callable
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
              argv: list[str] | None = None) -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop.append(signum))
     try:
         node = factory()
     except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
@@ -20,8 +31,11 @@ def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object
         rclpy.try_shutdown()
         return 2
     code = 0
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        while rclpy.ok() and not stop:
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemExit as exc:
@@ -29,6 +43,7 @@ def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object
     finally:
         if cleanup is not None:
             cleanup(node)
+        executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return code
