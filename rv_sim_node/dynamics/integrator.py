@@ -20,7 +20,7 @@ import numpy as np
 from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, transmission_error_rad, twist_rad
 from rv_msgs_py.units import rpm_to_rad_s
 from rv_sim_node.dynamics.assembly import Fidelity, Model
-from rv_sim_node.dynamics.kernel import iteration_matrix, newmark_chunk
+from rv_sim_node.dynamics.kernel import forces_at, iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
 
@@ -29,6 +29,11 @@ from rv_sim_node.dynamics.modal import modal_analysis
 DEFAULT_RESOLVE_HZ = {"torsional": 2000.0, "bending_torsional": 5000.0}
 DEFAULT_POINTS_PER_PERIOD = 10.0
 DEFAULT_REFRESH_DEG = 6.0
+# Convergence tolerance of each step's Newton iteration: the estimated error left in any coordinate (rad or m).
+# It has to be tight because a step's residual error is carried on by every later step: over the 160000 steps of
+# the 8 s hysteresis program, 1e-10 let the twist drift enough to move rv40e_class's lost motion from 0.449 to
+# 0.40 arcmin (and made the contact iteration stall on thousands of steps); 1e-11 reproduces it to 1e-4 relative.
+DEFAULT_TOL_Q = 1e-11
 
 
 @dataclass(frozen=True)
@@ -56,16 +61,26 @@ def plan_step(model: Model, output_period_s: float, resolve_hz: float | None = N
 
 @dataclass
 class RunResult:
-    """Recorded samples of a run: coordinates, velocities, accelerations and internal forces per sample."""
+    """Recorded samples of a run: coordinates, velocities and accelerations per sample; the internal forces (`f`,
+    whose entries at held DOFs are the reactions) are evaluated at the recorded states when first asked for."""
 
     model: Model
     t_s: np.ndarray
     q: np.ndarray
     v: np.ndarray
     a: np.ndarray
-    f: np.ndarray
     plan: StepPlan
     stats: dict = field(default_factory=dict)
+    _f: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def f(self) -> np.ndarray:
+        """Internal generalized forces (N or Nm) at each recorded state."""
+        if self._f is None:
+            self._f = np.empty_like(self.q)
+            forces_at(np.ascontiguousarray(self.q), np.ascontiguousarray(self.v), self._f,
+                      *self.model.tables.as_tuple())
+        return self._f
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self.model.dof(name)]
@@ -138,7 +153,7 @@ class Stepper:
     """
 
     def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
-                 tol_q: float = 1e-11, max_iter: int = 40, refresh_deg: float = DEFAULT_REFRESH_DEG):
+                 tol_q: float = DEFAULT_TOL_Q, max_iter: int = 40, refresh_deg: float = DEFAULT_REFRESH_DEG):
         self.model = model
         self.h = float(h_s)
         self.q = np.array(q0, float)
@@ -190,13 +205,13 @@ class Stepper:
     def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],
                 record_every: int = 1, ctrl: np.ndarray | None = None, ctrl_sp: np.ndarray | None = None
                 ) -> tuple[np.ndarray, ...]:
-        """Advance n_steps; returns (t, q, v, a, f, u) of every record_every-th step (u: drive motor torque and
+        """Advance n_steps; returns (t, q, v, a, u) of every record_every-th step (u: drive motor torque and
         load brake torque). ctrl / ctrl_sp: the rig's controllers (see kernel.newmark_chunk); none by default."""
         t_end = self.t + self.h * np.arange(1, n_steps + 1)
         hq, hv, ha = held_fn(t_end)
         ext = np.ascontiguousarray(ext_fn(t_end))
         n_rec = n_steps // record_every
-        rec = [np.empty((n_rec, self.model.n)) for _ in range(4)]
+        rec = [np.empty((n_rec, self.model.n)) for _ in range(3)]
         rec_u = np.empty((n_rec, 2))
         if ctrl is None:
             ctrl = NO_CONTROL.copy()
@@ -231,7 +246,7 @@ class Simulator:
 
     def __init__(self, model: Model, resolve_hz: float | None = None,
                  points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
-                 tol_q: float = 1e-11, f_max_hz: float | None = None,
+                 tol_q: float = DEFAULT_TOL_Q, f_max_hz: float | None = None,
                  refresh_deg: float = DEFAULT_REFRESH_DEG):
         self.model = model
         self.resolve_hz = resolve_hz
@@ -296,6 +311,6 @@ class Simulator:
             if progress is not None:
                 progress(stepper.t, time.perf_counter() - wall0)
         wall = time.perf_counter() - wall0
-        t, q, v, a, f = (np.concatenate([p[i] for p in parts]) for i in range(5))
+        t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
         stats = dict(stepper.stats, steps=done, wall_s=wall, realtime_factor=stepper.t / wall if wall > 0 else 0.0)
-        return RunResult(m, t, q, v, a, f, plan, stats)
+        return RunResult(m, t, q, v, a, plan, stats)

@@ -18,14 +18,15 @@ Table layouts (built by assembly.pack):
 
 A DOF index of -1 means "not a DOF of this fidelity" (value 0, force discarded).
 
-The meshes (sun-planet, and the PRVT's internal mesh) are the "rank elements": their stiffness varies along the mesh
-cycle (seed 001's series), and the kernel reports each one's current stiffness (0 when out of contact) in kcur.
+The "rank elements" are the meshes (sun-planet; their stiffness varies along the mesh cycle, seed 001's series) and
+the rings (cycloid pins, whose loaded set varies with the orbit angle, or the PRVT internal mesh): the kernel reports
+each one's current stiffness and damping along its deformation direction (0 when out of contact) in kcur.
 
 Integrator: Newmark average acceleration (trapezoidal rule, beta = 1/4, gamma = 1/2): unconditionally stable, second
 order, no numerical damping, and energy-conserving for a linear undamped system. The implicit equations of each step
-are solved by a modified Newton iteration with S = M + h/2 C0 + h^2/4 K0 (the tangent at mean mesh stiffness, inverse
-precomputed), corrected exactly for the current stiffness of every mesh by a Sherman-Morrison-Woodbury update of
-rank = number of meshes (U: their deformation gradients). The pins' varying contact pattern is left to the iteration.
+are solved by a modified Newton iteration with S = M + h/2 C0 + h^2/4 K0 (the tangent without the rank elements,
+inverse precomputed), corrected exactly for the current stiffness and damping of every rank element by a
+Sherman-Morrison-Woodbury update of rank = number of rank elements (U: their deformation gradients).
 """
 
 from __future__ import annotations
@@ -130,6 +131,7 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
 MESH_HARM = 16
 D_SMOOTH = 1e-9  # m, contact onset smoothing where a clearance closes
 RING_HARM = 20
+ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hairer & Wanner use the unit roundoff)
 
 
 @njit(cache=True, inline="always")
@@ -170,7 +172,8 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                     mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
 
-    kcur[m]: current stiffness of mesh m (sun-planet meshes, then the PRVT internal meshes), 0 out of contact.
+    kcur[m, 0], kcur[m, 1]: current stiffness and damping of rank element m (sun-planet meshes, then the rings: the
+    cycloid pins along eps, or the PRVT internal meshes) along its deformation direction, 0 out of contact.
     mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
     """
     fill_trig(q, trig, angle_dofs)
@@ -242,17 +245,20 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
         relvy = svy - plvy
         fpos = 0.0
         fneg = 0.0
-        kcur[n] = 0.0
+        kcur[n, 0] = 0.0
+        kcur[n, 1] = 0.0
         dpos = dr + nx * relx + ny * rely - half_b
         if dpos > 0.0:
-            kcur[n] = k
+            kcur[n, 0] = k
+            kcur[n, 1] = c
             fpos = k * dpos + c * (dr_d + nx * relvx + ny * relvy)
             if fpos < 0.0:
                 fpos = 0.0
             energy += 0.5 * k * dpos * dpos
         dneg = -dr + mx * relx + my * rely - half_b
         if dneg > 0.0:
-            kcur[n] = k
+            kcur[n, 0] = k
+            kcur[n, 1] = c
             fneg = k * dneg + c * (-dr_d + mx * relvx + my * relvy)
             if fneg < 0.0:
                 fneg = 0.0
@@ -284,7 +290,8 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             kp = ring_f[n, 6]
             cpin = 2.0 * ring_f[n, 9] * math.sqrt(kp) * ring_f[n, 10]
             l2 = _pin_table(ring_tab, n, psi - _val(q, hrot), zr, 0 if eps >= 0.0 else 1)
-            kcur[nm + n] = kp * l2
+            kcur[nm + n, 0] = kp * l2
+            kcur[nm + n, 1] = cpin * l2
             s_ = kp * eps + cpin * eps_d
             if (eps >= 0.0 and s_ > 0.0) or (eps < 0.0 and s_ < 0.0):
                 tq = s_ * l2
@@ -299,6 +306,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             cpin = 2.0 * ring_f[n, 9] * math.sqrt(kp) * ring_f[n, 10]
             dref = ring_f[n, 17]
             ksum = 0.0
+            csum = 0.0
             slack = abs(rho - e) + ring_f[n, 18] - clr  # bound on the non-lever part of every pin's deflection
             rpitch = e * zr / (zr - zd)
             px = rpitch * ux
@@ -347,10 +355,12 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                 f = fel + cpin * (rho_d * un + lever * eps_d)
                 if f <= 0.0:
                     continue
+                csum += cpin * lever * lever
                 gx += f * (un * ux + lever * gpx)
                 gy += f * (un * uy + lever * gpy)
                 tq += f * lever
-            kcur[nm + n] = ksum
+            kcur[nm + n, 0] = ksum
+            kcur[nm + n, 1] = csum
         else:
             rb = ring_f[n, 11]
             sa = math.sin(ring_f[n, 12])
@@ -360,10 +370,12 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             k = _mesh_k(ring_f[n, 13], ring_f[n], RING_HARM, int(ring_f[n, 16]), phi, mean_only)
             rad = (rho - e) * sa
             rad_d = rho_d * sa
-            kcur[nm + n] = 0.0
+            kcur[nm + n, 0] = 0.0
+            kcur[nm + n, 1] = 0.0
             dpos = rb * eps + rad - half_b
             if dpos > 0.0:
-                kcur[nm + n] = k
+                kcur[nm + n, 0] = k
+                kcur[nm + n, 1] = cmesh
                 f = k * dpos + cmesh * (rb * eps_d + rad_d)
                 if f > 0.0:
                     energy += 0.5 * k * dpos * dpos
@@ -372,7 +384,8 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                     tq += f * rb
             dneg = -rb * eps + rad - half_b
             if dneg > 0.0:
-                kcur[nm + n] = k
+                kcur[nm + n, 0] = k
+                kcur[nm + n, 1] = cmesh
                 f = k * dneg + cmesh * (-rb * eps_d + rad_d)
                 if f > 0.0:
                     energy += 0.5 * k * dneg * dneg
@@ -385,6 +398,19 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
         point_force(out, trig, ring_i[n, 2], -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
         point_force(out, trig, ring_i[n, 4], gx, gy, pt_t, pt_n, pt_dof, pt_rf)
     return energy
+
+
+@njit(cache=True)
+def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
+              ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """out_rows[k] = internal forces at (q_rows[k], v_rows[k]) for every recorded state k (entries at held DOFs are
+    the reactions)."""
+    n = q_rows.shape[1]
+    trig = np.zeros((n, 2))
+    kcur = np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2))
+    for k in range(q_rows.shape[0]):
+        internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof,
+                        pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
 
 
 @njit(cache=True)
@@ -436,7 +462,7 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     fp = np.empty(n)
     fm = np.empty(n)
     trig = np.zeros((n, 2))
-    kc = np.zeros(mesh_i.shape[0] + ring_i.shape[0])
+    kc = np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2))
     qq = q.copy()
     vv = v.copy()
     for c in range(nf):
@@ -481,10 +507,12 @@ def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f
     # they are left out of S as well
     nm = mesh_i.shape[0]
     for m in range(nm):
-        kref[m] = 0.0
+        kref[m, 0] = 0.0
+        kref[m, 1] = 0.0
     if not rings_in_s:
         for m in range(nm, nr):
-            kref[m] = 0.0
+            kref[m, 0] = 0.0
+            kref[m, 1] = 0.0
     for m in range(nr):
         for r in range(nf):
             acc = 0.0
@@ -529,16 +557,22 @@ def _small_solve(a, b, m):
 
 @njit(cache=True)
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_f, rec_u, ref_brg_f,
+                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f,
                   ref_mesh_f, ref_ring_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
                   ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
-    is updated in place). Every `record_every`-th step end is written to rec_* (rec_f: internal forces, whose entries
-    at held DOFs are the reactions; rec_u: the drive's motor torque and the load's brake torque).
+    is updated in place). Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor
+    torque and the load's brake torque); the internal forces of recorded states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
+
+    Each step's iteration stops by the test of Hairer & Wanner (Solving ODEs II, sec. IV.8, the simplified Newton
+    of RADAU5): the error left after a correction dq is about eta |dq|, eta = theta / (1 - theta) with theta the
+    observed contraction rate (on a step's first correction, the previous step's eta^0.8). Since the meshes' and
+    the rings' stiffness and damping are exact in the Woodbury update, theta is small and most steps stop after one
+    correction.
 
     The rig's digital controllers run at the step rate on the state at the start of each step (one-step delay, as a
     sampled drive): ctrl = (drive mode 0 none / 1 speed PI / 2 position P + speed PI, drive DOF, kp [Nm s/rad],
@@ -562,8 +596,8 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     x0 = np.empty(nf)
     a1 = np.empty(n)
     trig = np.zeros((n, 2))
-    kcur = np.zeros(nr)
-    kref = np.zeros(nr)
+    kcur = np.zeros((nr, 2))
+    kref = np.zeros((nr, 2))
     ut = np.zeros((nr, n))
     w = np.zeros((nf, nr))
     p_mat = np.zeros((nr, nr))
@@ -585,6 +619,8 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     ldof = int(ctrl[8])
     u_drive = 0.0
     u_load = 0.0
+    eta = 1.0
+    prev_dq = 0.0
     for step in range(n_steps):
         if drive_mode > 0:
             w_ref = ctrl_sp[step, 1]
@@ -639,9 +675,11 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                 for m in range(nf):
                     acc += s_inv[k, m] * r[m]
                 x0[k] = acc
-            # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 (k_now - k_ref)
+            # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0,
+            # D = h^2/4 (k_now - k_ref) + h/2 (c_now - c_ref): each element's stiffness and damping act along the
+            # same deformation direction, so the update is exact for both
             for mi in range(nr):
-                dm = c1 * (kcur[mi] - kref[mi])
+                dm = c1 * (kcur[mi, 0] - kref[mi, 0]) + c2 * (kcur[mi, 1] - kref[mi, 1])
                 acc = 0.0
                 for k in range(nf):
                     acc += ut[mi, free[k]] * x0[k]
@@ -660,7 +698,16 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                 if dq > worst_dq:
                     worst_dq = dq
             it += 1
-            if worst_dq <= tol_q:
+            # stopping test of Hairer & Wanner (simplified Newton, RADAU5): the error left after this correction is
+            # about eta |dq|, eta = theta / (1 - theta), theta the observed contraction rate; on a step's first
+            # correction eta is the previous step's, ** 0.8 and at least ETA_FLOOR. Never stricter than |dq| <= tol.
+            if it > 1 and prev_dq > 0.0:
+                theta = worst_dq / prev_dq
+                eta = theta / (1.0 - theta) if theta < 0.5 else 1.0
+            elif it == 1:
+                eta = max(eta, ETA_FLOOR) ** 0.8
+            prev_dq = worst_dq
+            if eta * worst_dq <= tol_q or worst_dq <= tol_q:
                 break
             if it >= max_iter:
                 unconverged += 1
@@ -677,12 +724,10 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
         if it > worst:
             worst = it
         if (step + 1) % record_every == 0:
-            # f is from the last iteration, i.e. at the converged state to within tol_q
             for k in range(n):
                 rec_q[rec, k] = q[k]
                 rec_v[rec, k] = v[k]
                 rec_a[rec, k] = a[k]
-                rec_f[rec, k] = f[k]
             rec_u[rec, 0] = u_drive
             rec_u[rec, 1] = u_load
             rec += 1

@@ -13,7 +13,7 @@ def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False, 
     out = np.zeros(model.n)
     tables = tables or model.tables
     trig = np.zeros((model.n, 2))
-    kcur = np.zeros(max(tables.n_rank, 1))
+    kcur = np.zeros((max(tables.n_rank, 1), 2))
     energy = internal_forces(np.asarray(q, float), np.asarray(v, float), mean_only, out, trig, kcur,
                              *tables.as_tuple())
     return out, energy

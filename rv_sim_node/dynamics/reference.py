@@ -54,7 +54,7 @@ def solve_steady_reference(model: Model, case: SteadyCase, t_eval: np.ndarray, m
     vf = np.empty(model.n)
     out = np.empty(model.n)
     trig = np.zeros((model.n, 2))
-    kcur = np.zeros(max(model.tables.n_rank, 1))
+    kcur = np.zeros((max(model.tables.n_rank, 1), 2))
 
     def fill(t: float, y: np.ndarray) -> None:
         qf[held] = held_q0 + held_v * t

@@ -218,7 +218,7 @@ class Rig:
                     self._end_segment_state(seg)
                     self.seg_index += 1
                     self._begin_segment()
-        # the sensors need t, q, v, a of every step (not the internal forces or controller outputs, parts[4:])
+        # the sensors need t, q, v, a of every step (not the controller outputs, parts[4])
         t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
         return self._sense(t, q, v, a)
 
