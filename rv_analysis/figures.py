@@ -1,6 +1,7 @@
 """All the figures of a run, from sample blocks: the pipeline the offline tools and the live node share.
 
-blocks -> assemble (gaps, duplicates, NaN) -> align on one time base -> the figure functions.
+blocks -> assemble (gaps, duplicates, NaN) -> unwrap the angles -> align on one time base -> tare the angles at no
+load -> the figure functions.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import numpy as np
 
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result
-from rv_analysis.signals import Stream, StreamReport, align, assemble
+from rv_analysis.signals import (Aligned, AngleTare, Stream, StreamReport, align, assemble, no_load_tare,
+                                 unwrap_stream)
 from rv_analysis.stiffness import DynamicStiffnessResult, HysteresisResult, dynamic_stiffness, hysteresis_figures
 from rv_analysis.te import TEResult, transmission_error
 from rv_analysis.vibration import VibrationResult, vibration_figures
@@ -44,6 +46,7 @@ class AnalysisReport(Result):
     streams: dict[str, StreamReport] = field(default_factory=dict)
     missing_channels: list[str] = field(default_factory=list)
     input_speed_rpm: float = math.nan
+    angle_tare: AngleTare = field(default_factory=AngleTare)
     stiffness: DynamicStiffnessResult | None = None
     hysteresis: HysteresisResult | None = None
     te: TEResult | None = None
@@ -53,6 +56,8 @@ class AnalysisReport(Result):
     def to_dict(self, arrays: bool = False) -> dict:
         out = {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "valid": self.valid, "reason": self.reason,
                "input_speed_rpm": self.input_speed_rpm, "missing_channels": self.missing_channels,
+               "angle_tare": {"input_rad": self.angle_tare.input_rad, "output_rad": self.angle_tare.output_rad,
+                              "tared": self.angle_tare.tared, "source": self.angle_tare.source},
                "streams": {k: {"samples": r.samples, "gaps": len(r.gaps), "missing_samples": r.missing,
                                "duplicates": r.duplicates, "out_of_order_blocks": r.out_of_order,
                                "nan_samples": r.nan_samples, "max_stamp_jitter_s": r.max_stamp_jitter_s}
@@ -76,10 +81,17 @@ def _as_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream]) -> di
 
 
 def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: ReducerInfo,
-            t_range: tuple[float, float] | None = None, hysteresis: bool | None = None) -> AnalysisReport:
+            t_range: tuple[float, float] | None = None, hysteresis: bool | None = None,
+            tare: AngleTare | None = None) -> AnalysisReport:
     """Every figure the available channels allow, over t_range (default: all). hysteresis=None detects a clamped
-    input (input speed below 0.1 rpm) with a torque cycle reaching half the rating."""
+    input (input speed below 0.1 rpm) with a torque cycle reaching half the rating.
+
+    The encoder angles are unwrapped (single-turn encoders count modulo 2 pi) and tared: with `tare` if given, else
+    from the no-load run that opens the data (not only t_range; see signals.no_load_tare). Without a torque stream,
+    or when the data opens loaded, the angles are used as read and report.angle_tare says so."""
     streams = _as_streams(data)
+    if ENC in streams and all(c in streams[ENC].channels for c in (IN_ANGLE, OUT_ANGLE)):
+        streams[ENC] = unwrap_stream(streams[ENC], (IN_ANGLE, OUT_ANGLE))
     rep = AnalysisReport(streams={k: s.report for k, s in streams.items()})
     for name, chans in ((ENC, (IN_ANGLE, OUT_ANGLE)), (TQ, (IN_TQ, OUT_TQ)), (ACC, ())):
         if name not in streams:
@@ -90,6 +102,10 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
         ok = al.valid
         rep.t_start_s, rep.t_end_s = float(al.t_s[0]), float(al.t_s[-1])
         th_in, th_out = al[f"{ENC}.{IN_ANGLE}"], al[f"{ENC}.{OUT_ANGLE}"]
+        if tare is None:
+            tare = tare_from_streams(streams, info, al if t_range is None else None)
+        rep.angle_tare = tare
+        th_in, th_out = tare.apply(th_in, th_out)
         dur = al.t_s[-1] - al.t_s[0]
         rep.input_speed_rpm = float((th_in[ok][-1] - th_in[ok][0]) / dur * 60 / (2 * math.pi)) if ok.sum() > 1 \
             else math.nan
@@ -131,6 +147,24 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
             rep.vibration.reason = "gap in the accelerometer stream inside the window"
     rep.valid = all(r is None or r.valid for r in (rep.stiffness, rep.te, rep.vibration))
     return rep
+
+
+def tare_from_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: ReducerInfo,
+                      aligned: Aligned | None = None) -> AngleTare:
+    """The no-load tare of the encoder angles from the opening samples of the encoder and torque streams (see
+    signals.no_load_tare); `aligned`: those two streams already aligned over all their samples."""
+    streams = _as_streams(data)
+    if ENC not in streams:
+        return AngleTare(source="not tared: no encoder stream", complete=False)
+    if TQ not in streams:
+        return AngleTare(source="not tared: no torque stream to find the no-load samples")
+    if aligned is None:
+        enc = streams[ENC]
+        if all(c in enc.channels for c in (IN_ANGLE, OUT_ANGLE)):
+            enc = unwrap_stream(enc, (IN_ANGLE, OUT_ANGLE))
+        aligned = align({ENC: enc, TQ: streams[TQ]})
+    return no_load_tare(aligned[f"{ENC}.{IN_ANGLE}"], aligned[f"{ENC}.{OUT_ANGLE}"], aligned[f"{TQ}.{OUT_TQ}"],
+                        info.ratio, info.rated_torque_nm, aligned.t_s)
 
 
 def _te_longest_run(t, th_in, th_out, ok, ratio, chars) -> TEResult:

@@ -2,8 +2,9 @@
 
 Subscribes to the block streams of the contract, checks every stream's sequence numbers (counting each missing
 sample: the DDS message_lost event under-reports), feeds the streaming estimators and publishes the live figures on
-<ns>/figures and its health on /diagnostics. Works on the simulator, on a replayed bag (use_sim_time) and on a real
-rig that publishes the same contract: it knows the reducer only through its parameters (ratio, rated torque, teeth).
+<ns>/figures and its health on /diagnostics; the service <ns>/analysis/tare retakes the angle tare. Works on the
+simulator, on a replayed bag (use_sim_time) and on a real rig that publishes the same contract: it knows the reducer
+only through its parameters (ratio, rated torque, teeth).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
+from std_srvs.srv import Trigger
 
 from rv_analysis.figures import ReducerInfo
 from rv_analysis.streaming import StreamingFigures
@@ -57,6 +59,7 @@ class AnalysisNode(Node):
         self.pub_fig = self.create_publisher(DiagnosticArray, topic(self.ns, TOPICS["figures"]), qos_figures())
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
         self.create_timer(1.0 / float(g("figures_rate_hz")), self._publish_figures)
+        self.create_service(Trigger, topic(self.ns, TOPICS["srv_tare"]), self._srv_tare)
         self.get_logger().info(f"rv_analysis_node: ratio {ratio:g}, rated {rated:g} N.m, window {g('window_s')} s, "
                                f"under {self.ns}")
 
@@ -82,6 +85,12 @@ class AnalysisNode(Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         self.latency_s.append(now - (block.t0_s + (block.n - 1) * block.period_s))
         self.live.update(block)
+
+    def _srv_tare(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        self.live.reset_tare()
+        resp.success = True
+        resp.message = "angle tare cleared: the no-load run that opens the next blocks sets it"
+        return resp
 
     def _publish_figures(self) -> None:
         if len(self.live.buffers) == 0:

@@ -7,7 +7,7 @@ marked invalid, and the estimators refuse or split windows that contain them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -112,23 +112,115 @@ def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream
     return Stream(name, blocks[0].channels, blocks[0].units, period, t, seq, data, valid, report)
 
 
-def unwrap_angle(angle_rad: np.ndarray) -> np.ndarray:
-    """Unwrap an angle that may come modulo 2 pi (single-turn encoders); multi-turn angles pass unchanged."""
+def unwrap_angle(angle_rad: np.ndarray, t_s: np.ndarray | None = None) -> np.ndarray:
+    """Unwrap an angle that may come modulo 2 pi (a single-turn encoder, a rig's CSV); a multi-turn angle passes
+    unchanged (no step between neighbouring samples exceeds pi).
+
+    NaN samples stay NaN. The signal is split into runs at NaN samples and, given the sample times t_s, at missing
+    samples (a time step over 1.5 median steps). Each run is unwrapped with np.unwrap (at most half a turn between
+    samples). Across a break, the turns the missing samples may hide are found from the speed just before it: the
+    next run is shifted by the whole turns that bring its first sample nearest to the extrapolation.
+    """
     a = np.asarray(angle_rad, float)
-    finite = np.isfinite(a)
     out = a.copy()
-    if finite.any():
-        out[finite] = np.unwrap(a[finite])
+    idx = np.nonzero(np.isfinite(a))[0]
+    if len(idx) == 0:
+        return out
+    t = np.arange(len(a), dtype=float) if t_s is None else np.asarray(t_s, float)
+    split = np.diff(idx) > 1
+    if t_s is not None and len(idx) > 2:
+        dt = np.diff(t[idx])
+        split |= dt > 1.5 * np.median(dt)
+    breaks = np.nonzero(split)[0]
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks + 1, [len(idx)]])
+    prev = None
+    for s0, s1 in zip(starts, ends):
+        run = idx[s0:s1]
+        seg = np.unwrap(a[run])
+        if prev is not None:
+            p_idx, p_val = prev
+            speed = (p_val[-1] - p_val[-2]) / (t[p_idx[-1]] - t[p_idx[-2]]) if len(p_idx) > 1 else 0.0
+            predicted = p_val[-1] + speed * (t[run[0]] - t[p_idx[-1]])
+            seg = seg + 2.0 * np.pi * np.round((predicted - seg[0]) / (2.0 * np.pi))
+        out[run] = seg
+        prev = (run, seg)
     return out
 
 
-def tare(x: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
-    """Subtract the mean over `mask` (e.g. the no-load samples), or the first valid sample when no mask."""
-    x = np.asarray(x, float)
-    if mask is not None and np.any(mask & np.isfinite(x)):
-        return x - np.mean(x[mask & np.isfinite(x)])
-    finite = np.nonzero(np.isfinite(x))[0]
-    return x - x[finite[0]] if len(finite) else x
+class AngleUnwrapper:
+    """unwrap_angle block by block: each block continues from the last two finite samples of the one before, so a
+    stream unwrapped as it arrives equals the whole stream unwrapped at once (the live path keeps one per channel)."""
+
+    def __init__(self) -> None:
+        self._t = np.empty(0)
+        self._x = np.empty(0)
+
+    def feed(self, t_s: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
+        """The block's samples unwrapped (times t_s, s)."""
+        all_t = np.concatenate([self._t, np.asarray(t_s, float)])
+        out = unwrap_angle(np.concatenate([self._x, np.asarray(angle_rad, float)]), all_t)[len(self._x):]
+        all_x = np.concatenate([self._x, out])
+        last = np.nonzero(np.isfinite(all_x))[0][-2:]
+        self._t, self._x = all_t[last], all_x[last]
+        return out
+
+
+def unwrap_stream(stream: Stream, channels: tuple[str, ...]) -> Stream:
+    """A copy of `stream` with the given angle channels unwrapped (see unwrap_angle)."""
+    data = stream.data.copy()
+    for c in channels:
+        k = stream.channels.index(c)
+        data[:, k] = unwrap_angle(data[:, k], stream.t_s)
+    return replace(stream, data=data)
+
+
+@dataclass(frozen=True)
+class AngleTare:
+    """Zero offsets of the input and output angles (rad, subtracted from the readings): the encoders' zeros are
+    arbitrary, and the twist that enters the stiffness must be zero at no load. `source` says where they came from;
+    `complete`: later samples cannot change it (the no-load run at the start has ended)."""
+
+    input_rad: float = 0.0
+    output_rad: float = 0.0
+    source: str = "none"
+    tared: bool = False
+    complete: bool = True
+
+    def apply(self, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return theta_in_rad - self.input_rad, theta_out_rad - self.output_rad
+
+
+DEFAULT_TARE_BAND = 0.02  # |output torque| <= 2 % rated counts as no load
+DEFAULT_TARE_MAX_S = 1.0  # the tare averages at most the first second of the no-load run
+
+
+def no_load_tare(theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_out_nm: np.ndarray, ratio: float,
+                 rated_torque_nm: float, t_s: np.ndarray, band: float = DEFAULT_TARE_BAND,
+                 max_s: float = DEFAULT_TARE_MAX_S) -> AngleTare:
+    """The tare a test engineer takes before loading: from the run of no-load samples (|T_out| <= band * rated,
+    all three finite) that opens the data, at most max_s long. The output angle is zeroed at its first sample and
+    the input angle so that the mean twist theta_in / i - theta_out over the run is zero. Data that opens loaded
+    is left as read (tared=False, source says why): a torque zero crossing later on (a hysteresis cycle, a
+    reversal) sits inside the lost motion and is no tare."""
+    th_in = np.asarray(theta_in_rad, float)
+    th_out = np.asarray(theta_out_rad, float)
+    tq = np.asarray(torque_out_nm, float)
+    t = np.asarray(t_s, float)
+    fin = np.isfinite(th_in) & np.isfinite(th_out) & np.isfinite(tq)
+    first = np.nonzero(fin)[0]
+    if len(first) == 0:
+        return AngleTare(source="not tared: no valid sample", complete=False)
+    i0 = first[0]
+    ok = fin[i0:] & (np.abs(tq[i0:]) <= band * rated_torque_nm) & (t[i0:] - t[i0] <= max_s)
+    n = int(np.argmin(ok)) if not ok.all() else len(ok)
+    if n == 0:
+        return AngleTare(source=f"not tared: the data opens loaded (|T_out| > {band * 100:g} % rated)")
+    run = slice(i0, i0 + n)
+    out0 = float(th_out[run][0])
+    in0 = float(np.mean(th_in[run] - ratio * th_out[run])) + ratio * out0
+    return AngleTare(in0, out0, f"no-load run at the start (|T_out| <= {band * 100:g} % rated): {n} samples, "
+                                f"t = {t[run][0]:.4f} to {t[run][-1]:.4f} s", True, complete=n < len(ok))
 
 
 @dataclass

@@ -1,14 +1,23 @@
 """Streaming (live) estimators: update(block) as blocks arrive, result() over the last window.
 
 They buffer the blocks of the window and call the batch pipeline (figures.analyze) on them, so a live result is the
-batch result on the same data (tested to 1e-9 relative): one implementation, live and offline alike.
+batch result on the same data with the same angle tare (tested to 1e-9 relative): one implementation, live and
+offline alike. Angle conditioning carries state across windows, as a rig's would: the encoder angles are unwrapped
+as blocks arrive (so that a single-turn encoder's turns stay counted from the start), and the tare comes from the
+no-load run that opens the stream (signals.no_load_tare): the encoder and torque blocks are kept from the start until
+that run has ended, so the tare is the batch one on the same data, whenever result() is called. reset_tare() takes a
+new one from the blocks that follow.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 
-from rv_analysis.figures import AnalysisReport, ReducerInfo, analyze
+import numpy as np
+
+from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, TQ, AnalysisReport, ReducerInfo, analyze, tare_from_streams
+from rv_analysis.signals import DEFAULT_TARE_MAX_S, AngleTare, AngleUnwrapper
 from rv_msgs_py.blocks import SampleBlock
 
 
@@ -21,8 +30,25 @@ class StreamingFigures:
         self.info = info
         self.window_s = float(window_s)
         self.buffers: dict[str, deque[SampleBlock]] = {}
+        self.tare: AngleTare | None = None  # complete tare, once the opening no-load run has ended
+        self._tare_blocks: dict[str, list[SampleBlock]] = {ENC: [], TQ: []}
+        self._unwrap = {IN_ANGLE: AngleUnwrapper(), OUT_ANGLE: AngleUnwrapper()}
+
+    def reset_tare(self) -> None:
+        """Forget the angle tare: the no-load run that opens the blocks from now on sets a new one."""
+        self.tare = None
+        self._tare_blocks = {ENC: [], TQ: []}
 
     def update(self, block: SampleBlock) -> None:
+        if block.stream == ENC and all(c in block.channels for c in self._unwrap):
+            data = block.data.copy()
+            t = block.t0_s + block.period_s * np.arange(block.n)
+            for c, unwrapper in self._unwrap.items():
+                k = block.channels.index(c)
+                data[:, k] = unwrapper.feed(t, data[:, k])
+            block = replace(block, data=data)
+        if self.tare is None and block.stream in self._tare_blocks:
+            self._tare_blocks[block.stream].append(block)
         buf = self.buffers.setdefault(block.stream, deque())
         buf.append(block)
         newest = block.t0_s + (block.n - 1) * block.period_s
@@ -39,4 +65,17 @@ class StreamingFigures:
     def result(self) -> AnalysisReport:
         if not self.buffers:
             raise ValueError("no data yet")
-        return analyze({k: list(v) for k, v in self.buffers.items()}, self.info, t_range=self.window())
+        tare = self.tare
+        if tare is None:
+            enc, tq = self._tare_blocks[ENC], self._tare_blocks[TQ]
+            if enc and not tq:
+                span = enc[-1].t0_s - enc[0].t0_s
+                # no torque stream (yet): give up after the longest tare run plus a second
+                tare = AngleTare(source="not tared: no torque stream to find the no-load samples",
+                                 complete=span > DEFAULT_TARE_MAX_S + 1.0)
+            else:
+                tare = tare_from_streams({k: v for k, v in self._tare_blocks.items() if v}, self.info)
+            if tare.complete:
+                self.tare = tare
+                self._tare_blocks = {}
+        return analyze({k: list(v) for k, v in self.buffers.items()}, self.info, t_range=self.window(), tare=tare)

@@ -152,6 +152,13 @@ def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv
             unit = units.get(k, "")
             st.values.append(KeyValue(key=f"{k} [{unit}]" if unit else k, value=repr(v)))
         arr.status.append(st)
+    tare = report_dict.get("angle_tare")
+    if tare is not None:
+        st = DiagnosticStatus(name="rv_analysis/angle_tare", hardware_id=hardware_id, message=tare["source"],
+                              level=DiagnosticStatus.OK if tare["tared"] else DiagnosticStatus.WARN)
+        st.values = [KeyValue(key="input_rad [rad]", value=repr(tare["input_rad"])),
+                     KeyValue(key="output_rad [rad]", value=repr(tare["output_rad"]))]
+        arr.status.append(st)
     return arr
 
 

@@ -17,6 +17,7 @@ so that a real rig's driver can publish the same topics. All topics live under a
 | figures                     | diagnostic_msgs/DiagnosticArray   | FIGURES    | configurable (2 Hz)   | live figures, one status per family, key "name [unit]" |
 | /diagnostics                | diagnostic_msgs/DiagnosticArray   | FIGURES    | 1 Hz                  | node health (overruns, gaps) |
 | sim/start, sim/stop, sim/reset | std_srvs/Trigger               | services   |                       | program control |
+| analysis/tare               | std_srvs/Trigger                  | services   |                       | retake the angle tare from the no-load run that opens the blocks received next |
 | /clock                      | rosgraph_msgs/Clock               | CLOCK      | per block (fast pacing) | sim time |
 
 Block layout (PointCloud2, one message per block of one stream): header.stamp = time of the block's first sample,
@@ -55,7 +56,7 @@ TOPICS = {
     "joint_states": "joint_states", "torque_input": "torque/input", "torque_output": "torque/output",
     "imu": "imu/housing", "cmd_input_speed": "cmd/input_speed", "cmd_input_position": "cmd/input_position",
     "cmd_load_torque": "cmd/load_torque", "cmd_lock_input": "cmd/lock_input", "figures": "figures",
-    "srv_start": "sim/start", "srv_stop": "sim/stop", "srv_reset": "sim/reset",
+    "srv_start": "sim/start", "srv_stop": "sim/stop", "srv_reset": "sim/reset", "srv_tare": "analysis/tare",
 }
 
 

@@ -198,6 +198,8 @@ def format_report(d: dict) -> str:
         lines.append(f"  stream {name}: {s['samples']} samples, {flag}")
     if d["missing_channels"]:
         lines.append("  not available: " + "; ".join(d["missing_channels"]))
+    if "angle_tare" in d:
+        lines.append(f"  angle tare: {d['angle_tare']['source']}")
     sections = {
         "stiffness": [("mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/arcmin"),
                       ("peak_to_peak_nm_per_arcmin", "dynamic stiffness p-p", "N.m/arcmin"),

@@ -70,7 +70,7 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     assert latency < 0.1
 
 
-def test_start_stop_reset_services(ros_env):
+def test_start_stop_reset_and_tare_services(ros_env):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from std_srvs.srv import Trigger
@@ -78,6 +78,7 @@ def test_start_stop_reset_services(ros_env):
     from rv_msgs_py.contract import qos_figures
 
     sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", autostart=False)
+    analysis = start("rv_analysis.node", ros_env)
     rclpy.init()
     node = rclpy.create_node("rv_test_services")
     status = {}
@@ -90,7 +91,7 @@ def test_start_stop_reset_services(ros_env):
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
 
     def call(name):
-        cli = node.create_client(Trigger, f"/rv/sim/{name}")
+        cli = node.create_client(Trigger, f"/rv/{name}")
         assert cli.wait_for_service(timeout_sec=30.0)
         fut = cli.call_async(Trigger.Request())
         rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
@@ -107,18 +108,20 @@ def test_start_stop_reset_services(ros_env):
         while not status and time.monotonic() < end:  # the node's first diagnostics (startup takes a few s)
             rclpy.spin_once(node, timeout_sec=0.1)
         assert status.get("message") == "stopped" and float(status["sim_time_s"]) == 0.0
-        assert "running" in call("start")
+        assert "running" in call("sim/start")
         spin(0.5)
-        assert "stopped" in call("stop")
+        assert "stopped" in call("sim/stop")
         spin(1.5)
         t_stopped = float(status["sim_time_s"])
         assert 0.1 < t_stopped <= 0.8
         spin(1.2)
         assert float(status["sim_time_s"]) == t_stopped  # stopped means stopped
-        assert "reset" in call("reset")
+        assert "reset" in call("sim/reset")
         spin(1.2)
         assert float(status["sim_time_s"]) == 0.0
+        assert "tare cleared" in call("analysis/tare")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         stop(sim)
+        stop(analysis)

@@ -149,6 +149,8 @@ def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
     assert replayed["counts"] == live["counts"]
     for fam, key in (("stiffness", "mean_nm_per_arcmin"), ("te", "peak_to_peak_arcsec"), ("vibration", "rms_m_s2")):
         assert replayed["figures"][fam][key] == pytest.approx(live["figures"][fam][key], rel=1e-12), (fam, key)
+    # seed002_run opens at rest without load: both took the same tare from that run
+    assert live["figures"]["angle_tare"]["tared"] and replayed["figures"]["angle_tare"] == live["figures"]["angle_tare"]
 
 
 def test_sim_node_loads_a_params_file(ros_env, tmp_path):
