@@ -6,6 +6,7 @@ rv_sim_node:
     fidelity: torsional          # torsional | bending_torsional
     pacing: realtime             # realtime | fast (publishes /clock)
     seed: 0                      # sensor noise seed
+    rig_config: ''               # rig YAML (drive, load, sensors), e.g. examples/rig_config.yaml
     namespace: /rv
     block_s: 0.01                # sample block length (one message per stream per block)
     control_period_s: 0.001      # commands take effect within one control period

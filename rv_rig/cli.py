@@ -70,7 +70,10 @@ def _simulate_program(args: argparse.Namespace) -> int:
             print(f"rv-rig simulate: program {prog.name} has {len(prog.variants)} variant(s)", file=sys.stderr)
             return 2
         red = apply_variant(red, prog.variants[args.variant])
-    rig = Rig(red, prog, fidelity=args.fidelity, resolve_hz=args.resolve_hz, seed=args.seed)
+    from rv_sim_node.rig.config import load_rig_config
+
+    cfg = load_rig_config(args.rig_config, red) if args.rig_config else None
+    rig = Rig(red, prog, config=cfg, fidelity=args.fidelity, resolve_hz=args.resolve_hz, seed=args.seed)
     total = rig.program_duration_s() if args.duration is None else args.duration
 
     throttle = _Throttle()
@@ -491,7 +494,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("preset")
     sp.add_argument("--program", default=None, help="test program name or YAML file (rig with sensors)")
     sp.add_argument("--variant", type=int, default=None, help="index of the program's reducer variant")
-    sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0)")
+    sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0, or the rig config's)")
+    sp.add_argument("--rig-config", default=None, help="rig YAML (drive, load, sensors; see examples/rig_config.yaml)")
     sp.add_argument("--input-rpm", type=float, default=1215.0)
     sp.add_argument("--load-nm", type=float, default=None, help="braking load at the output (default rated)")
     sp.add_argument("--duration", type=float, default=None, help="simulated seconds (default 1, or the program)")

@@ -56,6 +56,7 @@ class SimNode(Node):
         p("program", "seed002_run", _desc("test program name or YAML file; empty: obey the command topics"))
         p("fidelity", "torsional", _desc("torsional | bending_torsional"))
         p("seed", 0, _desc("sensor noise seed", 0, 2 ** 31 - 1, integer=True))
+        p("rig_config", "", _desc("rig YAML (drive, load, sensors); the rate and seed parameters override its own"))
         p("namespace", DEFAULT_NAMESPACE, _desc("topic namespace"))
         p("pacing", "realtime", _desc("realtime | fast"))
         p("block_s", DEFAULT_BLOCK_S, _desc("sample block length, s", 0.001, 0.1))
@@ -87,6 +88,7 @@ class SimNode(Node):
         self.program = load_program(g("program")) if g("program") else None
         self.fidelity = g("fidelity")
         self.seed = int(g("seed"))
+        self.rig_config_file = str(g("rig_config"))
         self.duration_s = float(g("duration_s"))
         self.exit_when_done = bool(g("exit_when_done"))
         self.wait_for = int(g("wait_for_subscribers"))
@@ -137,9 +139,10 @@ class SimNode(Node):
     def _new_rig(self) -> None:
         import dataclasses
 
-        from rv_sim_node.rig.config import default_rig_config
+        from rv_sim_node.rig.config import default_rig_config, load_rig_config
 
-        cfg = default_rig_config(self.reducer, seed=self.seed)
+        base = load_rig_config(self.rig_config_file, self.reducer) if self.rig_config_file else None
+        cfg = default_rig_config(self.reducer, base, seed=self.seed)
         s = cfg.sensors
         s = dataclasses.replace(
             s, input_encoder=dataclasses.replace(s.input_encoder, rate_hz=self.rates[0]),

@@ -94,17 +94,23 @@ def test_writer_splits_by_size_and_readers_agree(tmp_path, rig_blocks):
 
     from rv_rig.bag import Rosbag2Writer
 
-    w = Rosbag2Writer(tmp_path / "split", split_size_bytes=100_000, chunk_size=16 * 1024, context={"preset": "x"})
-    for s in ("encoders", "torque", "accel"):
-        w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2", {"history": 1, "depth": 500, "reliability": 1,
-                                                                        "durability": 2})
     from rv_rig.bag import block_to_cdr
 
-    for b in rig_blocks:
-        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
-    w.close()
-    files = sorted((tmp_path / "split").glob("*.mcap"))
-    assert len(files) > 2 and files[0].name == "split_0.mcap"
+    def write(name, split_size_bytes):
+        w = Rosbag2Writer(tmp_path / name, split_size_bytes=split_size_bytes, chunk_size=16 * 1024,
+                          context={"preset": "x"})
+        for s in ("encoders", "torque", "accel"):
+            w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2",
+                        {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
+        for b in rig_blocks:
+            w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
+        w.close()
+        return sorted((tmp_path / name).glob("*.mcap"))
+
+    whole = write("whole", 0)
+    assert len(whole) == 1
+    files = write("split", whole[0].stat().st_size // 4)  # a quarter of the compressed run per file
+    assert len(files) >= 3 and files[0].name == "split_0.mcap"
     with AnyReader([tmp_path / "split"]) as r:
         assert sum(c.msgcount for c in r.connections) == len(rig_blocks)
     got = blocks_from_bag(tmp_path / "split")

@@ -149,3 +149,56 @@ def test_compiled_sos_filter_equals_scipy():
     zi = np.zeros((sos.shape[0], 3, 2))
     y = np.vstack([sosfilt_state(sos, x[:1000], zi), sosfilt_state(sos, x[1000:], zi)])  # state across blocks
     assert np.allclose(y, scipy.signal.sosfilt(sos, x, axis=0), rtol=0, atol=1e-12)
+
+
+def _accel(**kw):
+    from rv_sim_node.rig.config import AccelerometerConfig
+    from rv_sim_node.rig.sensors import Accelerometer
+
+    cfg = AccelerometerConfig(noise_density_g_per_sqrt_hz=0.0, bandwidth_hz=12000.0, mounted_resonance_hz=30000.0,
+                              **kw)
+    return Accelerometer(cfg, np.random.default_rng(0))
+
+
+def _sine_g(amp_g, n=25600, hz=160.0):
+    t = np.arange(n) / 25600.0
+    x = amp_g * 9.80665 * np.sin(2 * np.pi * hz * t)
+    return np.column_stack([x, x, x])
+
+
+def test_accelerometer_sensitivity_error_scales_readings_and_daq_clips_and_quantizes():
+    x = _sine_g(1.0)
+    ref = _accel().measure(x)[5000:]
+    off = _accel(sensitivity_error_percent=5.0).measure(x)[5000:]
+    rms = lambda y: float(np.sqrt(np.mean(y[:, 0] ** 2)))  # noqa: E731
+    assert rms(off) / rms(ref) == pytest.approx(1.05, rel=1e-4)
+    # 1000 mV/g into +-10 V: the DAQ clips at 10 g, below the sensor's 50 g range
+    big = _accel(sensitivity_mv_per_g=1000.0).measure(_sine_g(20.0))
+    assert np.max(np.abs(big)) == pytest.approx(10.0 * 9.80665, rel=1e-6)
+    # an 8-bit DAQ: readings sit on its steps (20 V / 256 = 78 mV = 0.78 g at 100 mV/g)
+    coarse = _accel(daq_bits=8).measure(x)
+    step_m_s2 = 20.0 / 256 / 0.1 * 9.80665
+    assert np.allclose(coarse / step_m_s2, np.round(coarse / step_m_s2), atol=1e-9)
+    assert len(np.unique(coarse[:, 0])) <= 2 * 1.1 / 0.78 + 3
+
+
+def test_bad_accelerometer_field_names_field_value_and_range(tmp_path):
+    from rv_sim_node.rig.config import load_rig_config
+
+    f = tmp_path / "rig.yaml"
+    f.write_text("sensors:\n  accelerometer:\n    sensitivity_mv_per_g: -3\n")
+    with pytest.raises(ParameterError) as e:
+        load_rig_config(f, load_reducer("seed002_rv"))
+    msg = str(e.value)
+    assert "sensitivity_mv_per_g" in msg and "-3" in msg
+
+
+def test_example_rig_config_loads_and_reaches_the_sensors():
+    from rv_sim_node.rig.config import load_rig_config
+
+    red = load_reducer("rv40e_class")
+    cfg = load_rig_config("examples/rig_config.yaml", red)
+    assert cfg.sensors.accelerometer.sensitivity_error_percent == 2.0
+    assert cfg.sensors.input_torque is not None  # left out: filled from the rating
+    rig = Rig(red, config=cfg)
+    assert rig.acc.true_v_per_m_s2 / (rig.acc.nominal_m_s2_per_v ** -1) == pytest.approx(1.02)

@@ -158,7 +158,7 @@ def test_sim_node_loads_a_params_file(ros_env, tmp_path):
         "examples/sim_node_params.yaml").exists() else None
     assert params is not None
     p = params["rv_sim_node"]["ros__parameters"]
-    p.update(pacing="fast", duration_s=0.05, exit_when_done=True)
+    p.update(pacing="fast", duration_s=0.05, exit_when_done=True, rig_config="examples/rig_config.yaml")
     f = tmp_path / "params.yaml"
     f.write_text(yaml.safe_dump(params))
     proc = subprocess.Popen([sys.executable, "-m", "rv_sim_node.node", "--ros-args", "--params-file", str(f)],

@@ -30,10 +30,12 @@ DEFAULT_RESOLVE_HZ = {"torsional": 2000.0, "bending_torsional": 5000.0}
 DEFAULT_POINTS_PER_PERIOD = 10.0
 DEFAULT_REFRESH_DEG = 6.0
 # Convergence tolerance of each step's Newton iteration: the estimated error left in any coordinate (rad or m).
-# It has to be tight because a step's residual error is carried on by every later step: over the 160000 steps of
-# the 8 s hysteresis program, 1e-10 let the twist drift enough to move rv40e_class's lost motion from 0.449 to
-# 0.40 arcmin (and made the contact iteration stall on thousands of steps); 1e-11 reproduces it to 1e-4 relative.
-DEFAULT_TOL_Q = 1e-11
+# What sets it is the clearance contacts, not the accuracy of smooth running (seed002_rv's TE against solve_ivp is
+# the same from 1e-11 to 1e-9): on rv40e_class's 8 s hysteresis program, a step left with a few 1e-10 rad of error
+# where a disc crosses its pin clearance kicks the next ones into a contact-set cycle the iteration cannot leave
+# (tol 2e-10: 33000 of 160000 steps unconverged, lost motion 0.38 instead of 0.450 arcmin). Up to 1e-10 the
+# program gives the same figures to 1e-5 with 2-3 steps unconverged; 5e-11 keeps a margin of 4.
+DEFAULT_TOL_Q = 5e-11
 
 
 @dataclass(frozen=True)

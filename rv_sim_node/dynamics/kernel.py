@@ -129,7 +129,7 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
 
 
 MESH_HARM = 16
-D_SMOOTH = 1e-9  # m, contact onset smoothing where a clearance closes
+D_SMOOTH = 2e-8  # m, contact onset smoothing where a clearance closes (1 nm let the contact-set iteration cycle)
 RING_HARM = 20
 ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hairer & Wanner use the unit roundoff)
 
@@ -336,7 +336,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                 if dlt <= 0.0:
                     continue
                 if expo == 1.0 and clr > 0.0 and dlt < D_SMOOTH:
-                    # C1 onset over D_SMOOTH (1 nm) where a clearance closes, so that the implicit iteration does not
+                    # C1 onset over D_SMOOTH (20 nm) where a clearance closes, so that the implicit iteration does not
                     # chatter on the kink; the force-deflection curve is shifted by D_SMOOTH/2 beyond it
                     ksum += kp * lever * lever * dlt / D_SMOOTH
                     fel = 0.5 * kp * dlt * dlt / D_SMOOTH
@@ -656,6 +656,8 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             v1[d] = held_v[step, k]
             a1[d] = held_a[step, k]
         it = 0
+        theta_it = 0.0
+        relax = 1.0
         while True:
             for k in range(nf):
                 d = free[k]
@@ -688,11 +690,20 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                     g[mi, mj] = dm * p_mat[mi, mj]
                 g[mi, mi] += 1.0
             _small_solve(g, z, nr)
+            # a contact set that flips between iterates (a disc crossing its pin clearance at a torque reversal)
+            # makes a cycle that full corrections never leave: halve the corrections each time the iteration
+            # stops contracting (down to 1/16), and double them again while it contracts well
+            if it >= 2:
+                if theta_it >= 0.5:
+                    relax = max(0.0625, 0.5 * relax)
+                elif theta_it < 0.25:
+                    relax = min(1.0, 2.0 * relax)
             worst_dq = 0.0
             for k in range(nf):
                 acc = x0[k]
                 for mi in range(nr):
                     acc -= w[k, mi] * z[mi]
+                acc *= relax
                 a1[free[k]] += acc
                 dq = abs(acc) * c1
                 if dq > worst_dq:
@@ -702,8 +713,8 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             # about eta |dq|, eta = theta / (1 - theta), theta the observed contraction rate; on a step's first
             # correction eta is the previous step's, ** 0.8 and at least ETA_FLOOR. Never stricter than |dq| <= tol.
             if it > 1 and prev_dq > 0.0:
-                theta = worst_dq / prev_dq
-                eta = theta / (1.0 - theta) if theta < 0.5 else 1.0
+                theta_it = worst_dq / prev_dq
+                eta = theta_it / (1.0 - theta_it) if theta_it < 0.5 else 1.0
             elif it == 1:
                 eta = max(eta, ETA_FLOOR) ** 0.8
             prev_dq = worst_dq

@@ -58,10 +58,17 @@ class TorqueSensorConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class AccelerometerConfig:
-    """Three-axis housing accelerometer (x radial, y tangential, z axial at its mounting point)."""
+    """Three-axis housing IEPE accelerometer (x radial, y tangential, z axial at its mounting point) on a DAQ
+    channel: the sensor gives volts at its true sensitivity, the DAQ clips and quantizes them, and the rig converts
+    back to acceleration with the nominal (calibration-sheet) sensitivity."""
 
     rate_hz: float = spec(25600.0, lo=1.0, hi=1e6)
-    range_g: float = spec(50.0, lo=0.0, lo_open=True)
+    range_g: float = spec(50.0, lo=0.0, lo_open=True, doc="the sensor's own measuring range (it saturates beyond)")
+    sensitivity_mv_per_g: float = spec(100.0, lo=0.01, hi=1e5, doc="nominal sensitivity, as on the calibration sheet")
+    sensitivity_error_percent: float = spec(0.0, lo=-50.0, hi=50.0,
+                                            doc="true minus nominal sensitivity (calibration tolerance, e.g. +-5 %)")
+    daq_range_v: float = spec(10.0, lo=0.01, hi=100.0, doc="DAQ input range +-V (clips)")
+    daq_bits: int = spec(24, lo=8, hi=32, doc="DAQ resolution over the full +-range")
     noise_density_g_per_sqrt_hz: float = spec(2e-5, lo=0.0)
     bandwidth_hz: float = spec(10000.0, lo=1.0)
     mounted_resonance_hz: float = spec(30000.0, lo=10.0)

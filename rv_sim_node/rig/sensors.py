@@ -102,8 +102,10 @@ class TorqueSensor:
 
 
 class Accelerometer:
-    """Three-axis accelerometer: mounted resonance (2nd order, if below Nyquist), anti-alias low-pass at its
-    bandwidth, white noise from the noise density over the Nyquist band, clipping at its range."""
+    """Three-axis accelerometer on a DAQ: mounted resonance (2nd order, if below Nyquist), anti-alias low-pass at its
+    bandwidth, saturation at its range, volts at the true sensitivity plus white noise from the noise density over
+    the Nyquist band, the DAQ's clipping at +-daq_range_v and quantization to daq_bits, back to m/s^2 with the
+    nominal sensitivity (so a sensitivity error scales every reading, as an uncalibrated channel would)."""
 
     def __init__(self, cfg: AccelerometerConfig, rng: np.random.Generator):
         self.cfg = cfg
@@ -115,13 +117,19 @@ class Accelerometer:
             res = scipy.signal.tf2sos(b, a)
             sos = res if sos is None else np.vstack([res, sos])
         self.filt = _Filtered(sos, 3)
-        self.noise_m_s2 = cfg.noise_density_g_per_sqrt_hz * math.sqrt(cfg.rate_hz / 2.0) * STANDARD_GRAVITY_M_S2
         self.range_m_s2 = cfg.range_g * STANDARD_GRAVITY_M_S2
+        nominal_v_per_m_s2 = cfg.sensitivity_mv_per_g * 1e-3 / STANDARD_GRAVITY_M_S2
+        self.true_v_per_m_s2 = nominal_v_per_m_s2 * (1.0 + cfg.sensitivity_error_percent / 100.0)
+        self.nominal_m_s2_per_v = 1.0 / nominal_v_per_m_s2
+        self.noise_v = (cfg.noise_density_g_per_sqrt_hz * math.sqrt(cfg.rate_hz / 2.0) * STANDARD_GRAVITY_M_S2
+                        * self.true_v_per_m_s2)
+        self.lsb_v = 2.0 * cfg.daq_range_v / 2 ** cfg.daq_bits
 
     def measure(self, accel_m_s2: np.ndarray) -> np.ndarray:
-        y = self.filt(np.asarray(accel_m_s2, float))
-        y = y + self.rng.normal(0.0, self.noise_m_s2, y.shape)
-        return np.clip(y, -self.range_m_s2, self.range_m_s2)
+        y = np.clip(self.filt(np.asarray(accel_m_s2, float)), -self.range_m_s2, self.range_m_s2)
+        volts = y * self.true_v_per_m_s2 + self.rng.normal(0.0, self.noise_v, y.shape)
+        volts = np.clip(volts, -self.cfg.daq_range_v, self.cfg.daq_range_v)
+        return np.round(volts / self.lsb_v) * self.lsb_v * self.nominal_m_s2_per_v
 
 
 def hermite(t: np.ndarray, t0: np.ndarray, t1: np.ndarray, x0: np.ndarray, x1: np.ndarray, v0: np.ndarray,
