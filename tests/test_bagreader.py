@@ -8,14 +8,14 @@ from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 
 
-def _write_bag(path, blocks):
+def _write_bag(path, blocks, storage="MCAP"):
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     from rv_rig.bag import block_to_cdr
 
     store = get_typestore(Stores.ROS2_JAZZY)
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:  # an independent writer
+    with Writer(path, version=9, storage_plugin=getattr(StoragePlugin, storage)) as w:  # an independent writer
         conns = {}
         for b in blocks:
             if b.stream not in conns:
@@ -33,8 +33,10 @@ def rig_blocks():
     return out
 
 
-def test_bag_of_blocks_reads_back_exactly(tmp_path, rig_blocks):
-    _write_bag(tmp_path / "bag", rig_blocks)
+@pytest.mark.parametrize("storage", ["MCAP", "SQLITE3"])
+def test_bag_of_blocks_reads_back_exactly(tmp_path, rig_blocks, storage):
+    _write_bag(tmp_path / "bag", rig_blocks, storage)
+    assert any((tmp_path / "bag").glob("*.db3" if storage == "SQLITE3" else "*.mcap"))
     got = blocks_from_bag(tmp_path / "bag")
     for stream in ("encoders", "torque", "accel"):
         ref = [b for b in rig_blocks if b.stream == stream]

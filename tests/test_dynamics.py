@@ -197,3 +197,35 @@ def test_table_pin_form_equals_full_pin_loop(seed002):
         f_loop, e_loop = forces(full, q, v)
         assert np.max(np.abs(f_tab - f_loop)) <= 1e-8 * np.max(np.abs(f_loop))
         assert e_tab == pytest.approx(e_loop, rel=1e-9)
+
+
+def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping():
+    """S0 (no meshes, no rings) plus the rank-one terms h^2/4 k u u^T + h/2 c u u^T of every mesh and ring equals the
+    iteration matrix differenced over all elements: the Woodbury update is exact for their damping too."""
+    import dataclasses
+
+    from rv_sim_node.dynamics.kernel import internal_forces, iteration_matrix, rank_vectors
+    from rv_sim_node.dynamics.linearize import fd_steps
+
+    model = build_model(load_reducer("seed002_rv"), "torsional")
+    q0, v0, _ = Simulator(model).steady_initial_state(SteadyCase(1215.0, 412.0, 1e-3))
+    h = 5e-5
+    free = np.array([i for i in range(model.n) if i not in set([model.drive] + model.held)], dtype=np.int64)
+    t = model.tables
+    no_rank = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0], ring_i=t.ring_i[:0],
+                                  ring_f=t.ring_f[:0])
+    fd = fd_steps(model)
+    s0 = np.linalg.inv(iteration_matrix(q0, v0, h, free, model.mass, fd, *no_rank.as_tuple()))
+    full = np.linalg.inv(iteration_matrix(q0, v0, h, free, model.mass, fd, *t.as_tuple()))
+    nr = t.mesh_i.shape[0] + t.ring_i.shape[0]
+    ut, trig = np.zeros((nr, model.n)), np.zeros((model.n, 2))
+    rank_vectors(q0, trig, ut, *t.as_tuple())
+    kc = np.zeros((nr, 2))
+    internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, *t.as_tuple())
+    assert np.all(kc[:, 1] > 0)  # every rank element is damped here
+    u = ut[:, free]
+    with_damping = s0 + u.T @ np.diag(h * h / 4 * kc[:, 0] + h / 2 * kc[:, 1]) @ u
+    stiffness_only = s0 + u.T @ np.diag(h * h / 4 * kc[:, 0]) @ u
+    scale = np.abs(full).max()
+    assert np.max(np.abs(with_damping - full)) < 1e-6 * scale
+    assert np.max(np.abs(stiffness_only - full)) > 1e3 * np.max(np.abs(with_damping - full))
