@@ -22,7 +22,11 @@ FIRST_STEP_SCRIPT = (
     "print(time.perf_counter()-t0)")
 
 
-def bench_core(sim_s_torsional: float = 0.5, sim_s_bending: float = 0.2, sim_s_ivp: float = 0.05) -> dict:
+REPEATS = 3  # each speed is the best of this many runs: the machine is a shared VM whose neighbours come and go
+
+
+def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_ivp: float = 0.05,
+               repeats: int = REPEATS) -> dict:
     from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
     from rv_sim_node.dynamics.reference import solve_steady_reference
     from rv_sim_node.params import load_reducer
@@ -33,9 +37,11 @@ def bench_core(sim_s_torsional: float = 0.5, sim_s_bending: float = 0.2, sim_s_i
         model = build_model(red, fid)
         sim = Simulator(model)
         sim.run_steady(SteadyCase(1215.0, red.rated.torque_nm, 2e-3))  # compile / warm the cache
-        res = sim.run_steady(SteadyCase(1215.0, red.rated.torque_nm, dur))
+        runs = [sim.run_steady(SteadyCase(1215.0, red.rated.torque_nm, dur)) for _ in range(repeats)]
+        res = max(runs, key=lambda r: r.stats["realtime_factor"])
         rtf = res.stats["realtime_factor"]
         entry = {"sim_s": dur, "wall_s": res.stats["wall_s"], "sim_s_per_wall_s": rtf, "h_s": res.plan.h_s,
+                 "all_runs_sim_s_per_wall_s": [r.stats["realtime_factor"] for r in runs], "repeats": repeats,
                  "iterations_per_step": res.stats["iterations"] / res.stats["steps"]}
         t_eval = res.t_s[res.t_s <= sim_s_ivp]
         ref = solve_steady_reference(model, SteadyCase(1215.0, red.rated.torque_nm, sim_s_ivp), t_eval, rtol=1e-6)
@@ -56,9 +62,10 @@ def bench_core(sim_s_torsional: float = 0.5, sim_s_bending: float = 0.2, sim_s_i
     return out
 
 
-def bench_rig(sim_s: float = 2.0) -> dict:
+def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS) -> dict:
     """The whole rig (drive and load controllers, every sensor at its default rate: encoders and torque 10 kHz,
-    accelerometer 25.6 kHz x 3) on seed002_rv, torsional fidelity, one core: seed002_run's conditions held."""
+    accelerometer 25.6 kHz x 3) on seed002_rv, torsional fidelity, one core: seed002_run's conditions held, advanced
+    in 10 ms blocks as the node does; the best of `repeats` stretches of sim_s."""
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import Rig
 
@@ -66,26 +73,32 @@ def bench_rig(sim_s: float = 2.0) -> dict:
     rig = Rig(red)
     rig.command(input_speed_rpm=1215.0, load_torque_nm=red.rated.torque_nm)
     rig.advance(0.05)  # warm-up (compile, controller settling)
-    t0, wall0 = rig.t, time.perf_counter()
-    samples = 0
-    while rig.t < t0 + sim_s - 1e-9:
-        samples += sum(b.n * len(b.channels) for b in rig.advance(0.01))
-    wall = time.perf_counter() - wall0
-    return {"preset": "seed002_rv", "fidelity": "torsional", "sim_s": rig.t - t0, "wall_s": wall,
-            "sim_s_per_wall_s": (rig.t - t0) / wall, "channel_samples_per_s": samples / wall, "h_s": rig.h,
-            "target_sim_s_per_wall_s": 20.0}
+    runs = []
+    for _ in range(repeats):
+        t0, wall0 = rig.t, time.perf_counter()
+        samples = 0
+        while rig.t < t0 + sim_s - 1e-9:
+            samples += sum(b.n * len(b.channels) for b in rig.advance(0.01))
+        wall = time.perf_counter() - wall0
+        runs.append((rig.t - t0, wall, samples))
+    sim, wall, samples = max(runs, key=lambda r: r[0] / r[1])
+    return {"preset": "seed002_rv", "fidelity": "torsional", "sim_s": sim, "wall_s": wall,
+            "sim_s_per_wall_s": sim / wall, "all_runs_sim_s_per_wall_s": [r[0] / r[1] for r in runs],
+            "repeats": repeats, "channel_samples_per_s": samples / wall, "h_s": rig.h, "target_sim_s_per_wall_s": 20.0}
 
 
 def format_rig(r: dict) -> str:
     return (f"rv-rig bench rig: {r['preset']} {r['fidelity']}, all sensors at default rates: "
-            f"{r['sim_s_per_wall_s']:.2f} x real time (h = {r['h_s'] * 1e6:.0f} us, "
+            f"{r['sim_s_per_wall_s']:.2f} x real time (best of {r['repeats']}: "
+            f"{', '.join(f'{x:.1f}' for x in r['all_runs_sim_s_per_wall_s'])}) (h = {r['h_s'] * 1e6:.0f} us, "
             f"{r['channel_samples_per_s'] / 1e6:.2f} M channel-samples/s); target >= {r['target_sim_s_per_wall_s']:g} x")
 
 
 def format_core(r: dict) -> str:
     lines = [f"rv-rig bench core: {r['preset']} at {r['input_rpm']:g} rpm, {r['load_nm']:g} Nm (one core)"]
     for fid, e in r["fidelities"].items():
-        lines.append(f"  {fid:18s} kernel {e['sim_s_per_wall_s']:7.2f} x real time (h = {e['h_s'] * 1e6:.1f} us, "
+        lines.append(f"  {fid:18s} kernel {e['sim_s_per_wall_s']:7.2f} x real time (best of {e['repeats']}; "
+                     f"h = {e['h_s'] * 1e6:.1f} us, "
                      f"{e['iterations_per_step']:.2f} iterations/step); solve_ivp LSODA rtol 1e-6 "
                      f"{e['solve_ivp_sim_s_per_wall_s']:.3f} x; speedup {e['speedup_over_solve_ivp']:.1f} x; "
                      f"TE difference {e['max_te_difference_arcsec']:.4f} arcsec")

@@ -219,7 +219,7 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping():
     full = np.linalg.inv(iteration_matrix(q0, v0, h, free, model.mass, fd, *t.as_tuple()))
     nr = t.mesh_i.shape[0] + t.ring_i.shape[0]
     ut, trig = np.zeros((nr, model.n)), np.zeros((model.n, 2))
-    rank_vectors(q0, trig, ut, *t.as_tuple())
+    rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
     kc = np.zeros((nr, 2))
     internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, *t.as_tuple())
     assert np.all(kc[:, 1] > 0)  # every rank element is damped here

@@ -167,7 +167,7 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     return ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                     mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
@@ -413,10 +413,11 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
                         pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
 
 
-@njit(cache=True)
-def rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
-                 ring_pins, ring_cs, ring_tab, angle_dofs):
-    """ut[m, :] = gradient of mesh m's (loaded-flank) deformation w.r.t. q: the directions of the stiffness changes."""
+@njit(cache=True, _nrt=False)
+def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
+                 ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """ut[m, :] = gradient of rank element m's (loaded-flank) deformation w.r.t. q: the directions of the stiffness
+    changes. v0: a zero vector (work array)."""
     fill_trig(q, trig, angle_dofs)
     ut[:, :] = 0.0
     nm = mesh_i.shape[0]
@@ -432,7 +433,6 @@ def rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, br
         ny = st * mesh_f[n, 12] + ct * mesh_f[n, 13]
         point_force(ut[n], trig, mesh_i[n, 3], nx, ny, pt_t, pt_n, pt_dof, pt_rf)
         point_force(ut[n], trig, mesh_i[n, 4], -nx, -ny, pt_t, pt_n, pt_dof, pt_rf)
-    v0 = np.zeros(q.shape[0])
     for n in range(ring_i.shape[0]):
         ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi = _ring_pose(q, v0, trig, n, ring_i, ring_f, pt_t, pt_n,
                                                                        pt_dof, pt_rf)
@@ -451,20 +451,19 @@ def rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, br
                     pt_rf)
 
 
-@njit(cache=True)
-def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """inv(M + h/2 C + h^2/4 K) on the free DOFs, K and C by central differences of the element forces at (q, v)
-    with mean mesh stiffness."""
-    n = q.shape[0]
+@njit(cache=True, _nrt=False)
+def _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f, pt_t, pt_n,
+                           pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
+                           angle_dofs):
+    """s_mat = M + h/2 C + h^2/4 K on the free DOFs, K and C by central differences of the element forces at (q, v)
+    with mean mesh stiffness (fp, fm, qq, vv, trig, kc: work arrays)."""
     nf = free.shape[0]
-    s_mat = np.zeros((nf, nf))
-    fp = np.empty(n)
-    fm = np.empty(n)
-    trig = np.zeros((n, 2))
-    kc = np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2))
-    qq = q.copy()
-    vv = v.copy()
+    for k in range(q.shape[0]):
+        qq[k] = q[k]
+        vv[k] = v[k]
+    for r in range(nf):
+        for c in range(nf):
+            s_mat[r, c] = 0.0
     for c in range(nf):
         j = free[c]
         d = fd_step[j]
@@ -487,20 +486,64 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
         for r in range(nf):
             s_mat[r, c] -= 0.5 * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
         s_mat[c, c] += mass[j]
-    return np.linalg.inv(s_mat)
+
+
+@njit(cache=True, _nrt=False)
+def _invert_into(a, inv):
+    """inv = a^-1 by Gauss-Jordan elimination with partial pivoting (a is overwritten; a few tens of rows)."""
+    m = a.shape[0]
+    for r in range(m):
+        for c in range(m):
+            inv[r, c] = 1.0 if r == c else 0.0
+    for col in range(m):
+        piv = col
+        for r in range(col + 1, m):
+            if abs(a[r, col]) > abs(a[piv, col]):
+                piv = r
+        if piv != col:
+            for c in range(m):
+                t = a[col, c]
+                a[col, c] = a[piv, c]
+                a[piv, c] = t
+                t = inv[col, c]
+                inv[col, c] = inv[piv, c]
+                inv[piv, c] = t
+        d = 1.0 / a[col, col]
+        for c in range(m):
+            a[col, c] *= d
+            inv[col, c] *= d
+        for r in range(m):
+            if r != col:
+                f = a[r, col]
+                if f != 0.0:
+                    for c in range(m):
+                        a[r, c] -= f * a[col, c]
+                        inv[r, c] -= f * inv[col, c]
 
 
 @njit(cache=True)
-def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-              brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """Mesh directions (ut), W = S0^-1 U, P = U^T W and the reference mesh stiffnesses in S0 at (q, v)."""
+def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """inv(M + h/2 C + h^2/4 K) on the free DOFs (see _iteration_matrix_into)."""
     n = q.shape[0]
     nf = free.shape[0]
+    s_mat = np.zeros((nf, nf))
+    _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                           np.zeros((n, 2)), np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2)), spr_i, spr_f, pt_t,
+                           pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                           ring_tab, angle_dofs)
+    return np.linalg.inv(s_mat)
+
+
+@njit(cache=True, _nrt=False)
+def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, tmp, spr_i, spr_f, pt_t, pt_n, pt_dof,
+              pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """Rank directions (ut), W = S0^-1 U, P = U^T W and the reference stiffness and damping in S0 at (q, v)
+    (v0 zeros, trig, tmp: work arrays)."""
+    nf = free.shape[0]
     nr = kref.shape[0]
-    trig = np.zeros((n, 2))
-    rank_vectors(q, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
-                 ring_pins, ring_cs, ring_tab, angle_dofs)
-    tmp = np.empty(n)
+    rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
+                 ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     internal_forces(q, v, True, tmp, trig, kref, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     # the meshes are not in S (see s_without): their whole stiffness is the Woodbury term; so are the rings when
@@ -527,7 +570,7 @@ def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f
             p_mat[a, b] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _small_solve(a, b, m):
     """Solve a x = b in place (Gaussian elimination with partial pivoting, m <= a few); returns x in b."""
     for col in range(m):
@@ -587,32 +630,42 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     """
     n = q.shape[0]
     nf = free.shape[0]
+    nr = mesh_i.shape[0] + ring_i.shape[0]
+    # the work arrays live here; the stepping loop and everything it calls run without reference counting
+    # (_nrt=False): numba's atomic incref/decref of ~20 array arguments per force evaluation cost more than the
+    # elements themselves (a torsional force evaluation: 1.4 us with them, 0.6 us without)
+    work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
+            np.zeros((nr, 2)), np.zeros((nr, 2)), np.zeros((nr, n)), np.zeros((nf, nr)), np.zeros((nr, nr)),
+            np.zeros((nr, nr)), np.zeros(nr), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
+            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 2)))
+    return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
+                          max_iter, refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
+                          ref_brg_f, ref_mesh_f, ref_ring_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+                          brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs,
+                          mesh_i[:0], ref_mesh_f[:0])
+
+
+@njit(cache=True, _nrt=False)
+def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
+                   refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f,
+                   ref_mesh_f, ref_ring_f, q1, v1, f, r, x0, a1, trig, kcur, kref, ut, w, p_mat, g, z, a_old, v0,
+                   fp, fm, qq, vv, s_mat, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
+                   ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... kc)."""
+    n = q.shape[0]
+    nf = free.shape[0]
     nh = held.shape[0]
     nr = mesh_i.shape[0] + ring_i.shape[0]
-    q1 = np.empty(n)
-    v1 = np.empty(n)
-    f = np.empty(n)
-    r = np.empty(nf)
-    x0 = np.empty(nf)
-    a1 = np.empty(n)
-    trig = np.zeros((n, 2))
-    kcur = np.zeros((nr, 2))
-    kref = np.zeros((nr, 2))
-    ut = np.zeros((nr, n))
-    w = np.zeros((nf, nr))
-    p_mat = np.zeros((nr, nr))
-    g = np.zeros((nr, nr))
-    z = np.zeros(nr)
     c1 = 0.25 * h * h
     c2 = 0.5 * h
     rings_in_s = refresh_every > 0
-    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-              ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, spr_i, spr_f, pt_t, pt_n, pt_dof,
+              pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab,
+              angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
     rec = 0
-    a_old = a.copy()
     drive_mode = int(ctrl[0])
     ddof = int(ctrl[1])
     load_mode = int(ctrl[7])
@@ -640,12 +693,13 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             u_load = -ctrl[9] * math.tanh(v[ldof] / ctrl[10])
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
-            s_inv[:, :] = iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
-                                           brg_i, ref_brg_f, mesh_i[:0], ref_mesh_f[:0], ring_i, ref_ring_f,
-                                           ring_pins, ring_cs, ring_tab, angle_dofs)
-            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
-                      brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab,
-                      angle_dofs)
+            _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f, pt_t,
+                                   pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, ring_i, ref_ring_f,
+                                   ring_pins, ring_cs, ring_tab, angle_dofs)
+            _invert_into(s_mat, s_inv)
+            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, spr_i, spr_f, pt_t, pt_n,
+                      pt_dof, pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs,
+                      ring_tab, angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
