@@ -23,7 +23,7 @@ from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.rig.config import RigConfig, default_rig_config
 from rv_sim_node.rig.program import Program, Segment, segments
-from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, TorqueSensor, hermite
+from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, TorqueSensor, true_signals
 
 ENCODER_CHANNELS = ("input_angle_rad", "output_angle_rad")
 TORQUE_CHANNELS = ("input_torque_nm", "output_torque_nm")
@@ -92,6 +92,18 @@ class Rig:
         self.clk_enc, self.clk_tq, self.clk_acc = Clock(enc_rate), Clock(s.input_torque.rate_hz), \
             Clock(s.accelerometer.rate_hz)
         self._last = (0.0, self.stepper.q.copy(), self.stepper.v.copy(), self.stepper.a.copy())
+        self._enc_dofs = np.array([m.sun, m.carrier], dtype=np.int64)
+        couplings = [m.springs[m.spring_index(name)] for name in ("input_coupling", "output_coupling")]
+        self._spr_dofs = np.array([[sp.i, sp.j] for sp in couplings], dtype=np.int64)
+        self._spr_coef = np.array([[sp.a, sp.b, sp.k, sp.c] for sp in couplings])
+        # generalized accelerations -> the accelerometer point's x (radial) and y (tangential) acceleration:
+        # housing.x, housing.y (bending-torsional only) and r * housing.theta''
+        acc_terms = [(m.dof("housing.theta"), (0.0, reducer.housing.accelerometer_radius_m))]
+        for name, coef in (("housing.x", (1.0, 0.0)), ("housing.y", (0.0, 1.0))):
+            if name in m.dof_names:
+                acc_terms.append((m.dof(name), coef))
+        self._acc_dofs = np.array([d for d, _ in acc_terms], dtype=np.int64)
+        self._acc_coef = np.array([c for _, c in acc_terms], dtype=float)
         self._begin_segment()
 
     # ----- commands (hardware in the loop) -----
@@ -223,53 +235,25 @@ class Rig:
         return self._sense(t, q, v, a)
 
     def _sense(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[SampleBlock]:
-        m = self.model
         t0, q0, v0, a0 = self._last
-        tt = np.concatenate([[t0], t])
-        qq = np.vstack([q0, q])
-        vv = np.vstack([v0, v])
-        aa = np.vstack([a0, a])
         self._last = (t[-1], q[-1].copy(), v[-1].copy(), a[-1].copy())
+        tt = np.concatenate([[t0], t])
+        (k_enc, ts_enc), (k_tq, ts_tq), (k_acc, ts_acc) = (c.take(tt[-1]) for c in (self.clk_enc, self.clk_tq,
+                                                                                      self.clk_acc))
+        enc, tq, acc = true_signals(tt, q0, v0, a0, q, v, a, ts_enc, ts_tq, ts_acc, self._enc_dofs, self._spr_dofs,
+                                    self._spr_coef, self._acc_dofs, self._acc_coef)
         blocks = []
-
-        def interval(ts):
-            i = np.clip(np.searchsorted(tt, ts, side="left") - 1, 0, len(tt) - 2)
-            return i, i + 1
-
-        # encoders: cubic Hermite of the shaft angles between step ends
-        k0, ts = self.clk_enc.take(tt[-1])
-        if len(ts):
-            i, j = interval(ts)
-            ang = []
-            for dof, enc in ((m.sun, self.enc_in), (m.carrier, self.enc_out)):
-                x = hermite(ts, tt[i], tt[j], qq[i, dof], qq[j, dof], vv[i, dof], vv[j, dof])
-                ang.append(enc.measure(x))
-            blocks.append(SampleBlock("encoders", float(ts[0]), 1.0 / self.clk_enc.rate, k0, ENCODER_CHANNELS,
-                                      ("rad", "rad"), np.column_stack(ang)))
-        # torque flanges: the coupling torques, linear between step ends
-        k0, ts = self.clk_tq.take(tt[-1])
-        if len(ts):
-            i, j = interval(ts)
-            w = (ts - tt[i]) / (tt[j] - tt[i])
-            cols = []
-            for name, sensor in (("input_coupling", self.tq_in), ("output_coupling", self.tq_out)):
-                tq = m.springs[m.spring_index(name)].force(qq, vv)
-                cols.append(sensor.measure(tq[i] * (1 - w) + tq[j] * w))
-            blocks.append(SampleBlock("torque", float(ts[0]), 1.0 / self.clk_tq.rate, k0, TORQUE_CHANNELS,
-                                      ("N.m", "N.m"), np.column_stack(cols)))
-        # accelerometer: housing acceleration at the mounting point (x radial, y tangential, z axial)
-        k0, ts = self.clk_acc.take(tt[-1])
-        if len(ts):
-            i, j = interval(ts)
-            w = ((ts - tt[i]) / (tt[j] - tt[i]))[:, None]
-            acc = aa[i] * (1 - w) + aa[j] * w
-            r = self.reducer.housing.accelerometer_radius_m
-            ih = m.dof("housing.theta")
-            ax = acc[:, m.dof("housing.x")] if "housing.x" in m.dof_names else np.zeros(len(ts))
-            ay = (acc[:, m.dof("housing.y")] if "housing.y" in m.dof_names else 0.0) + r * acc[:, ih]
-            true = np.column_stack([ax, ay, np.zeros(len(ts))])
-            blocks.append(SampleBlock("accel", float(ts[0]), 1.0 / self.clk_acc.rate, k0, ACCEL_CHANNELS,
-                                      ("m/s^2",) * 3, self.acc.measure(true)))
+        if len(ts_enc):  # encoders: cubic Hermite of the shaft angles between step ends
+            ang = np.column_stack([self.enc_in.measure(enc[:, 0]), self.enc_out.measure(enc[:, 1])])
+            blocks.append(SampleBlock("encoders", float(ts_enc[0]), 1.0 / self.clk_enc.rate, k_enc, ENCODER_CHANNELS,
+                                      ("rad", "rad"), ang))
+        if len(ts_tq):  # torque flanges: the coupling torques, linear between step ends
+            cols = np.column_stack([self.tq_in.measure(tq[:, 0]), self.tq_out.measure(tq[:, 1])])
+            blocks.append(SampleBlock("torque", float(ts_tq[0]), 1.0 / self.clk_tq.rate, k_tq, TORQUE_CHANNELS,
+                                      ("N.m", "N.m"), cols))
+        if len(ts_acc):  # accelerometer: housing acceleration at the mounting point (x radial, y tangential, z axial)
+            blocks.append(SampleBlock("accel", float(ts_acc[0]), 1.0 / self.clk_acc.rate, k_acc, ACCEL_CHANNELS,
+                                      ("m/s^2",) * 3, self.acc.measure(acc)))
         return blocks
 
     def blocks(self, block_s: float = 0.01, duration_s: float | None = None) -> Iterator[list[SampleBlock]]:

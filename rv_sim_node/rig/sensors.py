@@ -46,8 +46,15 @@ def sosfilt_state(sos, x, zi):
     """scipy.signal.sosfilt along axis 0 with state zi[section, channel, 2] (updated in place), compiled: the sensors
     filter a few samples per control period, where scipy's per-call overhead (~100 us) would dominate. Designs still
     come from scipy.signal; equality with scipy.signal.sosfilt is tested."""
-    n, ch = x.shape
     y = np.empty_like(x)
+    _sosfilt_into(sos, x, zi, y)
+    return y
+
+
+@njit(cache=True, _nrt=False)
+def _sosfilt_into(sos, x, zi, y):
+    """sosfilt_state into y, without reference counting (see dynamics.kernel)."""
+    n, ch = x.shape
     for c in range(ch):
         for k in range(n):
             v = x[k, c]
@@ -59,7 +66,6 @@ def sosfilt_state(sos, x, zi):
                 zi[s_, c, 1] = b2 * v - a2 * out
                 v = out
             y[k, c] = v
-    return y
 
 
 class _Filtered:
@@ -98,7 +104,7 @@ class TorqueSensor:
     def measure(self, torque_nm: np.ndarray) -> np.ndarray:
         y = self.filt(np.asarray(torque_nm, float)[:, None])[:, 0]
         y = y + self.cfg.offset_nm + self.rng.normal(0.0, self.cfg.noise_rms_nm, len(y))
-        return np.clip(y, -self.cfg.range_nm, self.cfg.range_nm)
+        return np.minimum(np.maximum(y, -self.cfg.range_nm), self.cfg.range_nm)
 
 
 class Accelerometer:
@@ -126,19 +132,78 @@ class Accelerometer:
         self.lsb_v = 2.0 * cfg.daq_range_v / 2 ** cfg.daq_bits
 
     def measure(self, accel_m_s2: np.ndarray) -> np.ndarray:
-        y = np.clip(self.filt(np.asarray(accel_m_s2, float)), -self.range_m_s2, self.range_m_s2)
+        y = np.minimum(np.maximum(self.filt(np.asarray(accel_m_s2, float)), -self.range_m_s2), self.range_m_s2)
         volts = y * self.true_v_per_m_s2 + self.rng.normal(0.0, self.noise_v, y.shape)
-        volts = np.clip(volts, -self.cfg.daq_range_v, self.cfg.daq_range_v)
+        volts = np.minimum(np.maximum(volts, -self.cfg.daq_range_v), self.cfg.daq_range_v)
         return np.round(volts / self.lsb_v) * self.lsb_v * self.nominal_m_s2_per_v
 
 
-def hermite(t: np.ndarray, t0: np.ndarray, t1: np.ndarray, x0: np.ndarray, x1: np.ndarray, v0: np.ndarray,
-            v1: np.ndarray) -> np.ndarray:
-    """Cubic Hermite interpolation on [t0, t1] from end values and slopes (elementwise)."""
-    h = t1 - t0
-    s = (t - t0) / h
-    h00 = (1 + 2 * s) * (1 - s) ** 2
-    h10 = s * (1 - s) ** 2
-    h01 = s * s * (3 - 2 * s)
-    h11 = s * s * (s - 1)
-    return h00 * x0 + h10 * h * v0 + h01 * x1 + h11 * h * v1
+@njit(cache=True, _nrt=False)
+def _state(prev, rows, k, d):
+    return prev[d] if k == 0 else rows[k - 1, d]
+
+
+@njit(cache=True)
+def true_signals(tt, q_prev, v_prev, a_prev, q, v, a, ts_enc, ts_tq, ts_acc, enc_dofs, spr_dofs, spr_coef,
+                 acc_dofs, acc_coef):
+    """The true (noise-free) sensor signals at the sample instants of one block interval, from the step-end states
+    (state 0 = the previous interval's last step, then the rows of q, v, a at times tt[1:]; ts_* ascending):
+    - shaft angles (rad) of enc_dofs at ts_enc: cubic Hermite between step ends (angles and speeds);
+    - coupling torques (N.m) at ts_tq: k (a q_i + b q_j) + c (a v_i + b v_j) per spring (spr_dofs[s] = (i, j),
+      spr_coef[s] = (a, b, k, c)), linear between step ends;
+    - housing point acceleration (m/s^2; x radial, y tangential, z = 0) at ts_acc: sum over acc_dofs of
+      acc_coef[d] * a_d, linear between step ends.
+    One compiled pass instead of ~40 small numpy calls per block (their overhead dominated the rig's sensors)."""
+    enc = np.empty((ts_enc.shape[0], enc_dofs.shape[0]))
+    tq = np.empty((ts_tq.shape[0], spr_dofs.shape[0]))
+    acc = np.zeros((ts_acc.shape[0], 3))
+    _true_signals_into(tt, q_prev, v_prev, a_prev, q, v, a, ts_enc, ts_tq, ts_acc, enc_dofs, spr_dofs, spr_coef,
+                       acc_dofs, acc_coef, enc, tq, acc)
+    return enc, tq, acc
+
+
+@njit(cache=True, _nrt=False)
+def _true_signals_into(tt, q_prev, v_prev, a_prev, q, v, a, ts_enc, ts_tq, ts_acc, enc_dofs, spr_dofs, spr_coef,
+                       acc_dofs, acc_coef, enc, tq, acc):
+    """true_signals into enc, tq, acc (acc zeroed), without reference counting (see dynamics.kernel)."""
+    n_int = tt.shape[0] - 2
+    i = 0
+    for s in range(ts_enc.shape[0]):
+        while i < n_int and tt[i + 1] < ts_enc[s]:
+            i += 1
+        h = tt[i + 1] - tt[i]
+        x = (ts_enc[s] - tt[i]) / h
+        h00 = (1 + 2 * x) * (1 - x) ** 2
+        h10 = x * (1 - x) ** 2
+        h01 = x * x * (3 - 2 * x)
+        h11 = x * x * (x - 1)
+        for c in range(enc_dofs.shape[0]):
+            d = enc_dofs[c]
+            enc[s, c] = (h00 * _state(q_prev, q, i, d) + h10 * h * _state(v_prev, v, i, d)
+                         + h01 * _state(q_prev, q, i + 1, d) + h11 * h * _state(v_prev, v, i + 1, d))
+    i = 0
+    for s in range(ts_tq.shape[0]):
+        while i < n_int and tt[i + 1] < ts_tq[s]:
+            i += 1
+        w = (ts_tq[s] - tt[i]) / (tt[i + 1] - tt[i])
+        for c in range(spr_dofs.shape[0]):
+            di, dj = spr_dofs[c, 0], spr_dofs[c, 1]
+            ca, cb, k, damp = spr_coef[c, 0], spr_coef[c, 1], spr_coef[c, 2], spr_coef[c, 3]
+            t0 = k * (ca * _state(q_prev, q, i, di) + cb * _state(q_prev, q, i, dj)) + \
+                damp * (ca * _state(v_prev, v, i, di) + cb * _state(v_prev, v, i, dj))
+            t1 = k * (ca * _state(q_prev, q, i + 1, di) + cb * _state(q_prev, q, i + 1, dj)) + \
+                damp * (ca * _state(v_prev, v, i + 1, di) + cb * _state(v_prev, v, i + 1, dj))
+            tq[s, c] = t0 * (1.0 - w) + t1 * w
+    i = 0
+    for s in range(ts_acc.shape[0]):
+        while i < n_int and tt[i + 1] < ts_acc[s]:
+            i += 1
+        w = (ts_acc[s] - tt[i]) / (tt[i + 1] - tt[i])
+        for ax in range(2):
+            a0 = 0.0
+            a1 = 0.0
+            for c in range(acc_dofs.shape[0]):
+                d = acc_dofs[c]
+                a0 += acc_coef[c, ax] * _state(a_prev, a, i, d)
+                a1 += acc_coef[c, ax] * _state(a_prev, a, i + 1, d)
+            acc[s, ax] = a0 * (1.0 - w) + a1 * w
