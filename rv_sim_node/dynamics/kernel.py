@@ -455,36 +455,30 @@ def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i
 def _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f, pt_t, pt_n,
                            pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
                            angle_dofs):
-    """s_mat = M + h/2 C + h^2/4 K on the free DOFs, K and C by central differences of the element forces at (q, v)
-    with mean mesh stiffness (fp, fm, qq, vv, trig, kc: work arrays)."""
+    """s_mat = M + h/2 C + h^2/4 K on the free DOFs at (q, v) with mean mesh stiffness (fp, fm, qq, vv, trig, kc:
+    work arrays). Column j is minus the derivative of the element forces along the Newmark direction of a change of
+    a_j (dq = h^2/4 da, dv = h/2 da), by one central difference: two force evaluations per column where K and C
+    apart would take four."""
     nf = free.shape[0]
     for k in range(q.shape[0]):
         qq[k] = q[k]
         vv[k] = v[k]
-    for r in range(nf):
-        for c in range(nf):
-            s_mat[r, c] = 0.0
     for c in range(nf):
         j = free[c]
         d = fd_step[j]
+        dv = 2.0 * d / h  # the velocity change that goes with dq = d in one step
         qq[j] = q[j] + d
-        internal_forces(qq, v, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+        vv[j] = v[j] + dv
+        internal_forces(qq, vv, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                         mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         qq[j] = q[j] - d
-        internal_forces(qq, v, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+        vv[j] = v[j] - dv
+        internal_forces(qq, vv, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                         mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         qq[j] = q[j]
-        for r in range(nf):
-            s_mat[r, c] -= 0.25 * h * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
-        vv[j] = v[j] + d
-        internal_forces(q, vv, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-        vv[j] = v[j] - d
-        internal_forces(q, vv, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         vv[j] = v[j]
         for r in range(nf):
-            s_mat[r, c] -= 0.5 * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
+            s_mat[r, c] = -0.25 * h * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
         s_mat[c, c] += mass[j]
 
 
