@@ -141,7 +141,7 @@ class AnalysisNode(Node):
 def main(argv: list[str] | None = None) -> int:
     from rv_msgs_py.ros import run_node
 
-    return run_node(AnalysisNode, "rv_analysis_node", lambda n: n.write_summary(), argv)
+    return run_node(AnalysisNode, "rv_analysis_node", lambda n: n.write_summary(), argv, drain_s=0.5)
 
 
 if __name__ == "__main__":

@@ -5,17 +5,21 @@ Signals are handled in Python (rclpy's own handlers are off): SIGINT and SIGTERM
 loop checks at least every 0.1 s, so a node always ends within that time and never in the middle of a callback
 (a recorder's half-written message). With rclpy's handlers, a SIGTERM arriving while spin() waited with no timeout
 was occasionally not acted upon (the recorder's SIGTERM test, about 1 run in 4).
+
+A consumer (the analysis node, the recorder) passes drain_s: on a signal it first takes, for that long, what DDS has
+already delivered, so that a run's last blocks are counted and recorded rather than dropped with the process.
 """
 
 from __future__ import annotations
 
 import signal
 import sys
+import time
 from collections.abc import Callable
 
 
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
-             argv: list[str] | None = None) -> int:
+             argv: list[str] | None = None, drain_s: float = 0.0) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -41,6 +45,9 @@ def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object
     except SystemExit as exc:
         code = int(exc.code or 0)
     finally:
+        end = time.monotonic() + drain_s
+        while stop and rclpy.ok() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.02)
         if cleanup is not None:
             cleanup(node)
         executor.shutdown(timeout_sec=1.0)

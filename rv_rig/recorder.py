@@ -105,7 +105,7 @@ class RecorderNode(Node):
 def main(argv: list[str] | None = None) -> int:
     from rv_msgs_py.ros import run_node
 
-    return run_node(RecorderNode, "rv_recorder", lambda n: n.close(), argv)
+    return run_node(RecorderNode, "rv_recorder", lambda n: n.close(), argv, drain_s=0.5)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ import numpy as np
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, PointCloud2
@@ -226,6 +227,11 @@ class SimNode(Node):
                                    f"{worst_cmd * 1e3:.3f} ms of arrival, p50 {p50_cmd * 1e3:.3f} ms, p99 {p99_cmd * 1e3:.3f} ms)")
             self._diagnostics()
             if self.exit_when_done:
+                # reliable topics: a writer destroyed before its readers acknowledged drops what is in flight
+                # (the 60 s test lost a last block in 2 of 8 runs without this wait)
+                for pub in self.pub_blocks.values():
+                    if not pub.wait_for_all_acked(Duration(seconds=5.0)):
+                        self.get_logger().warn(f"{pub.topic_name}: the last blocks were not acknowledged within 5 s")
                 raise SystemExit(0)
 
     def _subscribers_ready(self) -> bool:
