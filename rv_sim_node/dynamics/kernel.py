@@ -482,39 +482,6 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, 
         s_mat[c, c] += mass[j]
 
 
-@njit(cache=True, _nrt=False)
-def _invert_into(a, inv):
-    """inv = a^-1 by Gauss-Jordan elimination with partial pivoting (a is overwritten; a few tens of rows)."""
-    m = a.shape[0]
-    for r in range(m):
-        for c in range(m):
-            inv[r, c] = 1.0 if r == c else 0.0
-    for col in range(m):
-        piv = col
-        for r in range(col + 1, m):
-            if abs(a[r, col]) > abs(a[piv, col]):
-                piv = r
-        if piv != col:
-            for c in range(m):
-                t = a[col, c]
-                a[col, c] = a[piv, c]
-                a[piv, c] = t
-                t = inv[col, c]
-                inv[col, c] = inv[piv, c]
-                inv[piv, c] = t
-        d = 1.0 / a[col, col]
-        for c in range(m):
-            a[col, c] *= d
-            inv[col, c] *= d
-        for r in range(m):
-            if r != col:
-                f = a[r, col]
-                if f != 0.0:
-                    for c in range(m):
-                        a[r, c] -= f * a[col, c]
-                        inv[r, c] -= f * inv[col, c]
-
-
 @njit(cache=True)
 def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                      mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
@@ -565,8 +532,11 @@ def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, tm
 
 
 @njit(cache=True, _nrt=False)
-def _small_solve(a, b, m):
-    """Solve a x = b in place (Gaussian elimination with partial pivoting, m <= a few); returns x in b."""
+def _solve_in_place(a, b):
+    """Solve a x = b for the columns of b (m x k) in place: Gaussian elimination with partial pivoting, a few tens
+    of rows at most; a is overwritten, x is returned in b (b = the identity gives the inverse)."""
+    m = a.shape[0]
+    k = b.shape[1]
     for col in range(m):
         piv = col
         for r in range(col + 1, m):
@@ -577,19 +547,22 @@ def _small_solve(a, b, m):
                 t = a[col, c]
                 a[col, c] = a[piv, c]
                 a[piv, c] = t
-            t = b[col]
-            b[col] = b[piv]
-            b[piv] = t
+            for c in range(k):
+                t = b[col, c]
+                b[col, c] = b[piv, c]
+                b[piv, c] = t
         for r in range(col + 1, m):
             f = a[r, col] / a[col, col]
             for c in range(col, m):
                 a[r, c] -= f * a[col, c]
-            b[r] -= f * b[col]
+            for c in range(k):
+                b[r, c] -= f * b[col, c]
     for r in range(m - 1, -1, -1):
-        acc = b[r]
-        for c in range(r + 1, m):
-            acc -= a[r, c] * b[c]
-        b[r] = acc / a[r, r]
+        for c in range(k):
+            acc = b[r, c]
+            for j in range(r + 1, m):
+                acc -= a[r, j] * b[j, c]
+            b[r, c] = acc / a[r, r]
 
 
 @njit(cache=True)
@@ -630,7 +603,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     # elements themselves (a torsional force evaluation: 1.4 us with them, 0.6 us without)
     work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
             np.zeros((nr, 2)), np.zeros((nr, 2)), np.zeros((nr, n)), np.zeros((nf, nr)), np.zeros((nr, nr)),
-            np.zeros((nr, nr)), np.zeros(nr), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
+            np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
             np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 2)))
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
                           max_iter, refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
@@ -690,7 +663,10 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f, pt_t,
                                    pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, ring_i, ref_ring_f,
                                    ring_pins, ring_cs, ring_tab, angle_dofs)
-            _invert_into(s_mat, s_inv)
+            for r_ in range(nf):
+                for c_ in range(nf):
+                    s_inv[r_, c_] = 1.0 if r_ == c_ else 0.0
+            _solve_in_place(s_mat, s_inv)
             _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, spr_i, spr_f, pt_t, pt_n,
                       pt_dof, pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs,
                       ring_tab, angle_dofs)
@@ -733,11 +709,11 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 acc = 0.0
                 for k in range(nf):
                     acc += ut[mi, free[k]] * x0[k]
-                z[mi] = dm * acc
+                z[mi, 0] = dm * acc
                 for mj in range(nr):
                     g[mi, mj] = dm * p_mat[mi, mj]
                 g[mi, mi] += 1.0
-            _small_solve(g, z, nr)
+            _solve_in_place(g, z)
             # a contact set that flips between iterates (a disc crossing its pin clearance at a torque reversal)
             # makes a cycle that full corrections never leave: halve the corrections each time the iteration
             # stops contracting (down to 1/16), and double them again while it contracts well
@@ -750,7 +726,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             for k in range(nf):
                 acc = x0[k]
                 for mi in range(nr):
-                    acc -= w[k, mi] * z[mi]
+                    acc -= w[k, mi] * z[mi, 0]
                 acc *= relax
                 a1[free[k]] += acc
                 dq = abs(acc) * c1
