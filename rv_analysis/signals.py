@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from rv_msgs_py.blocks import SampleBlock
+from rv_msgs_py.blocks import SampleBlock, channel_column
 
 
 @dataclass
@@ -59,11 +59,7 @@ class Stream:
     report: StreamReport
 
     def channel(self, name: str) -> np.ndarray:
-        try:
-            return self.data[:, self.channels.index(name)]
-        except ValueError:
-            raise KeyError(f"stream {self.name!r} has no channel {name!r} (has {', '.join(self.channels)})"
-                           ) from None
+        return channel_column(self.data, self.channels, name, self.name)
 
 
 def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream:

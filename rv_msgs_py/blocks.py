@@ -49,11 +49,15 @@ class SampleBlock:
         return self.seq0 + np.arange(self.n, dtype=np.int64)
 
     def channel(self, name: str) -> np.ndarray:
-        try:
-            return self.data[:, self.channels.index(name)]
-        except ValueError:
-            raise KeyError(f"stream {self.stream!r} has no channel {name!r} (has {', '.join(self.channels)})"
-                           ) from None
+        return channel_column(self.data, self.channels, name, self.stream)
+
+
+def channel_column(data: np.ndarray, channels: tuple[str, ...], name: str, stream: str) -> np.ndarray:
+    """The column of channel `name` in a (samples, channels) table; KeyError naming the stream's channels."""
+    try:
+        return data[:, channels.index(name)]
+    except ValueError:
+        raise KeyError(f"stream {stream!r} has no channel {name!r} (has {', '.join(channels)})") from None
 
 
 def concatenate(blocks: list[SampleBlock]) -> SampleBlock:
