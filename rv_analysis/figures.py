@@ -103,7 +103,9 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
         rep.t_start_s, rep.t_end_s = float(al.t_s[0]), float(al.t_s[-1])
         th_in, th_out = al[f"{ENC}.{IN_ANGLE}"], al[f"{ENC}.{OUT_ANGLE}"]
         if tare is None:
-            tare = tare_from_streams(streams, info, al if t_range is None else None)
+            # over all the data (the streams are unwrapped already): the window's alignment when it is all of it
+            whole = align(torque_streams) if t_range is not None and TQ in streams else al
+            tare = tare_from_streams(streams, info, whole)
         rep.angle_tare = tare
         th_in, th_out = tare.apply(th_in, th_out)
         dur = al.t_s[-1] - al.t_s[0]
@@ -152,7 +154,8 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
 def tare_from_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: ReducerInfo,
                       aligned: Aligned | None = None) -> AngleTare:
     """The no-load tare of the encoder angles from the opening samples of the encoder and torque streams (see
-    signals.no_load_tare); `aligned`: those two streams already aligned over all their samples."""
+    signals.no_load_tare); `aligned`: those two streams, unwrapped and aligned over all their samples,
+    when the caller has them."""
     streams = _as_streams(data)
     if ENC not in streams:
         return AngleTare(source="not tared: no encoder stream", complete=False)
