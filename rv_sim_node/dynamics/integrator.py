@@ -172,7 +172,10 @@ class Stepper:
         # In bending-torsional fidelity the load paths (eccentrics, orbiting discs) turn with the cranks in the
         # ground frame, so the iteration matrix is refreshed every refresh_deg of crank rotation (at most every 2 ms).
         self.refresh_every = 0
-        if model.fidelity is Fidelity.BENDING_TORSIONAL:
+        # In torsional fidelity the rings stay out of S: their pin (or internal-gear) stiffness acts along eps alone and
+        # enters as an exact rank-one term per disc (see kernel.newmark_chunk).
+        self.rings_in_s = model.fidelity is Fidelity.BENDING_TORSIONAL
+        if self.rings_in_s:
             w_crank = abs(self.v[model.dof("crank1.theta")])
             period = min(2e-3, math.radians(refresh_deg) / w_crank) if w_crank > 0 else 2e-3
             self.refresh_every = max(1, int(period / self.h))
@@ -198,7 +201,7 @@ class Stepper:
     def _iteration_matrix(self) -> np.ndarray:
         """S^-1 without the meshes (and, in torsional fidelity, without the rings): see kernel.newmark_chunk."""
         t = self.ref_tables
-        rings_in_s = self.refresh_every > 0
+        rings_in_s = self.rings_in_s
         tabs = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0],
                                    ring_i=t.ring_i if rings_in_s else t.ring_i[:0],
                                    ring_f=t.ring_f if rings_in_s else t.ring_f[:0])
@@ -222,7 +225,8 @@ class Stepper:
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
-            self.max_iter, self.refresh_every, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp), record_every,
+            self.max_iter, self.refresh_every, self.rings_in_s, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp),
+            record_every,
             *rec, rec_u, self.ref_tables.brg_f, self.ref_tables.mesh_f, self.ref_tables.ring_f,
             *self.model.tables.as_tuple())
         self.stats["iterations"] += int(it)
@@ -275,7 +279,7 @@ class Simulator:
         v0 = m.rigid_velocity_at(q0, rpm_to_rad_s(case.input_rpm))
         return q0, v0, ext
 
-    def run_steady(self, case: SteadyCase, chunk_s: float = 0.01,
+    def run_steady(self, case: SteadyCase, chunk_s: float = 0.05,
                    progress: Callable[[float, float], None] | None = None) -> RunResult:
         """Run a SteadyCase; `progress(t_sim, wall_s)` is called after each chunk."""
         m = self.model

@@ -132,6 +132,13 @@ MESH_HARM = 16
 D_SMOOTH = 2e-8  # m, contact onset smoothing where a clearance closes (1 nm let the contact-set iteration cycle)
 RING_HARM = 20
 ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hairer & Wanner use the unit roundoff)
+# Growth of the carried eta per step. RADAU5 carries eta ** 0.8, which lets an eta of 5e-5 (seed002_rv's measured
+# contraction) reach 2e-3 in two steps, so that nearly every other step re-measures it (1.59 iterations/step). Here
+# h is fixed and the iteration matrix changes slowly, so the measured theta stays put (same percentiles either way):
+# doubling per step re-measures it every few steps (1.31 iterations/step). Not growing it at all lets stale estimates
+# accept steps whose error then builds up (measured theta rose 500-fold).
+ETA_GROWTH = 2.0
+K_JUMP = 0.1  # relative change of a rank element's stiffness between steps that counts as a contact change
 
 
 @njit(cache=True, inline="always")
@@ -318,11 +325,16 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             else:
                 cth = 1.0
                 sth = 0.0
+            # a pin on the unloaded side (lever arm sign = sign(u x C) against eps) is compressed by at most
+            # slack - |lever eps|, and |lever| >= arm (r_p - max |pin error|) |u x C| / w_max: the pins that bound
+            # rules out are skipped before their normal (a square root) is computed. Exact: they carry no force.
+            w_max = rp + ring_f[n, 18] + rpitch
+            skip_gain = arm * (rp - ring_f[n, 18]) * abs(eps) / w_max
             for i in range(int(zr)):
                 cb = cth * ring_cs[n, i, 0] - sth * ring_cs[n, i, 1]
                 sb = sth * ring_cs[n, i, 0] + cth * ring_cs[n, i, 1]
-                # lever arm sign = sign(u x C): a pin on the unloaded side cannot be compressed beyond `slack`
-                if (ux * sb - uy * cb) * eps <= 0.0 and slack <= 1e-15:
+                cross = ux * sb - uy * cb
+                if cross * eps <= 0.0 and skip_gain * abs(cross) >= slack:
                     continue
                 perr = ring_pins[n, i]
                 wx = (rp + perr) * cb - px
@@ -398,6 +410,11 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
         point_force(out, trig, ring_i[n, 2], -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
         point_force(out, trig, ring_i[n, 4], gx, gy, pt_t, pt_n, pt_dof, pt_rf)
     return energy
+
+
+# The same function inlined into the stepping loop (its one call site there): a call passing ~20 array arguments
+# costs about 0.1 us per torsional step. The other callers keep the called version, which keeps compile time down.
+_internal_forces_inline = njit(cache=True, _nrt=False, inline="always")(internal_forces.py_func)
 
 
 @njit(cache=True)
@@ -567,22 +584,23 @@ def _solve_in_place(a, b):
 
 @njit(cache=True)
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f,
-                  ref_mesh_f, ref_ring_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                  ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+                  refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
+                  ref_brg_f, ref_mesh_f, ref_ring_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                  mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
-    is updated in place). Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor
+    is updated in place). rings_in_s: the rings are part of S (bending-torsional) rather than rank-one terms alone
+    (torsional). Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor
     torque and the load's brake torque); the internal forces of recorded states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
 
     Each step's iteration stops by the test of Hairer & Wanner (Solving ODEs II, sec. IV.8, the simplified Newton
     of RADAU5): the error left after a correction dq is about eta |dq|, eta = theta / (1 - theta) with theta the
-    observed contraction rate (on a step's first correction, the previous step's eta^0.8). Since the meshes' and
-    the rings' stiffness and damping are exact in the Woodbury update, theta is small and most steps stop after one
-    correction.
+    observed contraction rate (on a step's first correction, the previous step's eta doubled, ETA_GROWTH, or 1 when a
+    contact changed: K_JUMP). Since the meshes' and the rings' stiffness and damping are exact in the Woodbury
+    update, theta is small and most steps stop after one correction.
 
     The rig's digital controllers run at the step rate on the state at the start of each step (one-step delay, as a
     sampled drive): ctrl = (drive mode 0 none / 1 speed PI / 2 position P + speed PI, drive DOF, kp [Nm s/rad],
@@ -604,28 +622,30 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
             np.zeros((nr, 2)), np.zeros((nr, 2)), np.zeros((nr, n)), np.zeros((nf, nr)), np.zeros((nr, nr)),
             np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
-            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 2)))
+            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 2)), np.zeros(nr))
+    s_ring_i = ring_i if rings_in_s else ring_i[:0]
+    s_ring_f = ref_ring_f if rings_in_s else ref_ring_f[:0]
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
-                          max_iter, refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
-                          ref_brg_f, ref_mesh_f, ref_ring_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-                          brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs,
-                          mesh_i[:0], ref_mesh_f[:0])
+                          max_iter, refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v,
+                          rec_a, rec_u, ref_brg_f, ref_mesh_f, ref_ring_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof,
+                          pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs,
+                          mesh_i[:0], ref_mesh_f[:0], s_ring_i, s_ring_f)
 
 
 @njit(cache=True, _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                   refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f,
-                   ref_mesh_f, ref_ring_f, q1, v1, f, r, x0, a1, trig, kcur, kref, ut, w, p_mat, g, z, a_old, v0,
-                   fp, fm, qq, vv, s_mat, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                   ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... kc)."""
+                   refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
+                   ref_brg_f, ref_mesh_f, ref_ring_f, q1, v1, f, r, x0, a1, trig, kcur, kref, ut, w, p_mat, g, z,
+                   a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                   mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f,
+                   s_ring_i, s_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... kprev)."""
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
     nr = mesh_i.shape[0] + ring_i.shape[0]
     c1 = 0.25 * h * h
     c2 = 0.5 * h
-    rings_in_s = refresh_every > 0
     _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, spr_i, spr_f, pt_t, pt_n, pt_dof,
               pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab,
               angle_dofs)
@@ -661,7 +681,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
             _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f, pt_t,
-                                   pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, ring_i, ref_ring_f,
+                                   pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, s_ring_i, s_ring_f,
                                    ring_pins, ring_cs, ring_tab, angle_dofs)
             for r_ in range(nf):
                 for c_ in range(nf):
@@ -687,8 +707,16 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 d = free[k]
                 q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
                 v1[d] = v[d] + c2 * (a[d] + a1[d])
-            internal_forces(q1, v1, False, f, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            _internal_forces_inline(q1, v1, False, f, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+                                    brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            if it == 0:
+                # a rank element whose stiffness jumped since the last step (a contact made or lost, pins entering or
+                # leaving the loaded set) makes the carried eta stale: re-measure the contraction on this step
+                for mi in range(nr):
+                    k_new = kcur[mi, 0]
+                    if abs(k_new - kprev[mi]) > K_JUMP * max(abs(k_new), abs(kprev[mi])):
+                        eta = 1.0
+                    kprev[mi] = k_new
             for k in range(nf):
                 d = free[k]
                 r[k] = f[d] + ext[step, d] - mass[d] * a1[d]
@@ -735,12 +763,13 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             it += 1
             # stopping test of Hairer & Wanner (simplified Newton, RADAU5): the error left after this correction is
             # about eta |dq|, eta = theta / (1 - theta), theta the observed contraction rate; on a step's first
-            # correction eta is the previous step's, ** 0.8 and at least ETA_FLOOR. Never stricter than |dq| <= tol.
+            # correction eta is the previous step's times ETA_GROWTH (RADAU5: ** 0.8), at least ETA_FLOOR. Never
+            # stricter than |dq| <= tol.
             if it > 1 and prev_dq > 0.0:
                 theta_it = worst_dq / prev_dq
                 eta = theta_it / (1.0 - theta_it) if theta_it < 0.5 else 1.0
             elif it == 1:
-                eta = max(eta, ETA_FLOOR) ** 0.8
+                eta = min(1.0, max(eta, ETA_FLOOR) * ETA_GROWTH)
             prev_dq = worst_dq
             if eta * worst_dq <= tol_q or worst_dq <= tol_q:
                 break
