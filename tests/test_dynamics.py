@@ -11,7 +11,7 @@ from rv_msgs_py.definitions import twist_rad
 from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.assembly import Model, pack
 from rv_sim_node.dynamics.elements import Spring, mesh_stiffness_series
-from rv_sim_node.dynamics.integrator import Stepper
+from rv_sim_node.dynamics.integrator import TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, Stepper
 from rv_sim_node.dynamics.linearize import forces, static_equilibrium, tangent
 from rv_sim_node.params import list_presets, load_reducer
 
@@ -146,6 +146,25 @@ def test_steady_run_torque_balance_and_stiffness(seed002):
     assert np.mean(res.housing_torque_nm) == pytest.approx(412 - 412 / 81, rel=2e-3)
     k = res.dynamic_stiffness_nm_per_rad
     assert np.allclose(k, res.torque_out_nm / res.twist_rad)
+
+
+def test_newton_tolerance_follows_the_contacts(seed002):
+    """A model whose contacts cannot open or close takes the looser tolerance; a clearance anywhere, the tight one;
+    the looser one leaves the smooth model's TE where the tight one puts it."""
+    model = build_model(seed002)
+    assert model.tables.contacts_smooth
+    assert not build_model(load_reducer("rv40e_class")).tables.contacts_smooth
+    for changed in (dataclasses.replace(seed002, second_stage=dataclasses.replace(seed002.second_stage,
+                                                                                 pin_clearance_m=1e-6)),
+                    dataclasses.replace(seed002, cranks=dataclasses.replace(seed002.cranks,
+                                                                           crank_bearing_clearance_m=1e-6))):
+        assert not build_model(changed).tables.contacts_smooth
+    case = SteadyCase(1215, 412, 0.02)
+    loose = Simulator(model).run_steady(case)
+    tight = Simulator(model, tol_q=TOL_Q_WITH_CLEARANCES).run_steady(case)
+    assert loose.stats["tol_q"] == TOL_Q_SMOOTH and tight.stats["tol_q"] == TOL_Q_WITH_CLEARANCES
+    assert loose.stats["iterations"] < tight.stats["iterations"]
+    assert np.max(np.abs(loose.te_rad - tight.te_rad)) * 206264.806 < 1e-3
 
 
 def test_kernel_matches_solve_ivp(seed002):

@@ -82,6 +82,15 @@ class Tables:
         ring_f[:, 19] = np.where(ring_f[:, 7] == 0.0, self.ring_f[:, 19], 0.0)
         return dataclasses.replace(self, brg_f=brg_f, mesh_f=mesh_f, ring_f=ring_f)
 
+    @property
+    def contacts_smooth(self) -> bool:
+        """No contact can open or close along a run: no clearance or backlash anywhere, and every cycloid stage in the
+        reduced pin form (each pin loaded by the sign of the disc's twist alone, see kernel.py)."""
+        cycloid = self.ring_i[:, 0] == 0
+        return bool(not np.any(self.brg_f[:, 2] > 0.0) and not np.any(self.mesh_f[:, 8] > 0.0)
+                    and not np.any(self.ring_f[:, 7] > 0.0) and not np.any(self.ring_f[:, 15] > 0.0)
+                    and np.all(self.ring_f[cycloid, 19] > 0.0))
+
     def as_tuple(self) -> tuple:
         return (self.spr_i, self.spr_f, self.pt_t, self.pt_n, self.pt_dof, self.pt_rf, self.brg_i, self.brg_f,
                 self.mesh_i, self.mesh_f, self.ring_i, self.ring_f, self.ring_pins, self.ring_cs, self.ring_tab,

@@ -33,9 +33,18 @@ DEFAULT_REFRESH_DEG = 6.0
 # What sets it is the clearance contacts, not the accuracy of smooth running (seed002_rv's TE against solve_ivp is
 # the same from 1e-11 to 1e-9): on rv40e_class's 8 s hysteresis program, a step left with a few 1e-10 rad of error
 # where a disc crosses its pin clearance kicks the next ones into a contact-set cycle the iteration cannot leave
-# (tol 2e-10: 33000 of 160000 steps unconverged, lost motion 0.38 instead of 0.450 arcmin). Up to 1e-10 the
-# program gives the same figures to 1e-5 with 2-3 steps unconverged; 5e-11 keeps a margin of 4.
-DEFAULT_TOL_Q = 5e-11
+# (tol 2e-10: 16000-33000 of 160000 steps unconverged, lost motion 0.39 instead of 0.450 arcmin). Up to 1e-10 the
+# program gives the same figures to 1e-5 with 2-4 steps unconverged; 5e-11 keeps a margin of 4. A model none of whose
+# contacts can open or close (Tables.contacts_smooth) has no such cycle and takes 5e-10, 10 times below where its TE
+# starts to move: seed002_rv then needs 1.19 instead of 1.42 iterations per step.
+TOL_Q_WITH_CLEARANCES = 5e-11
+TOL_Q_SMOOTH = 5e-10
+
+
+def default_tol_q(model: Model) -> float:
+    """The Newton tolerance for `model` (rad or m): TOL_Q_SMOOTH when no contact can open or close, else
+    TOL_Q_WITH_CLEARANCES."""
+    return TOL_Q_SMOOTH if model.tables.contacts_smooth else TOL_Q_WITH_CLEARANCES
 
 
 @dataclass(frozen=True)
@@ -155,7 +164,7 @@ class Stepper:
     """
 
     def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
-                 tol_q: float = DEFAULT_TOL_Q, max_iter: int = 40, refresh_deg: float = DEFAULT_REFRESH_DEG):
+                 tol_q: float | None = None, max_iter: int = 40, refresh_deg: float = DEFAULT_REFRESH_DEG):
         self.model = model
         self.h = float(h_s)
         self.q = np.array(q0, float)
@@ -164,7 +173,7 @@ class Stepper:
         self.step_count = 0
         self.held = np.array(sorted(set(held)), dtype=np.int64)
         self.free = np.array([i for i in range(model.n) if i not in set(held)], dtype=np.int64)
-        self.tol_q = tol_q
+        self.tol_q = default_tol_q(model) if tol_q is None else tol_q
         self.max_iter = max_iter
         self.stats = {"iterations": 0, "worst_iterations": 0, "unconverged_steps": 0}
         self.fd_step = fd_steps(model)
@@ -252,7 +261,7 @@ class Simulator:
 
     def __init__(self, model: Model, resolve_hz: float | None = None,
                  points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
-                 tol_q: float = DEFAULT_TOL_Q, f_max_hz: float | None = None,
+                 tol_q: float | None = None, f_max_hz: float | None = None,
                  refresh_deg: float = DEFAULT_REFRESH_DEG):
         self.model = model
         self.resolve_hz = resolve_hz
@@ -318,5 +327,6 @@ class Simulator:
                 progress(stepper.t, time.perf_counter() - wall0)
         wall = time.perf_counter() - wall0
         t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
-        stats = dict(stepper.stats, steps=done, wall_s=wall, realtime_factor=stepper.t / wall if wall > 0 else 0.0)
+        stats = dict(stepper.stats, steps=done, wall_s=wall, realtime_factor=stepper.t / wall if wall > 0 else 0.0,
+                     tol_q=stepper.tol_q)
         return RunResult(m, t, q, v, a, plan, stats)
