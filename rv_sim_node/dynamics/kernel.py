@@ -138,7 +138,7 @@ ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hai
 # doubling per step re-measures it every few steps (1.31 iterations/step). Not growing it at all lets stale estimates
 # accept steps whose error then builds up (measured theta rose 500-fold).
 ETA_GROWTH = 2.0
-K_JUMP = 0.1  # relative change of a rank element's stiffness between steps that counts as a contact change
+K_JUMP = 0.1  # relative change of a disc's pin stiffness between steps that counts as a contact change
 
 
 @njit(cache=True, inline="always")
@@ -469,17 +469,22 @@ def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i
 
 
 @njit(cache=True, _nrt=False)
-def _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f, pt_t, pt_n,
-                           pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
-                           angle_dofs):
+def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f,
+                           pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                           ring_tab, angle_dofs):
     """s_mat = M + h/2 C + h^2/4 K on the free DOFs at (q, v) with mean mesh stiffness (fp, fm, qq, vv, trig, kc:
     work arrays). Column j is minus the derivative of the element forces along the Newmark direction of a change of
-    a_j (dq = h^2/4 da, dv = h/2 da), by one central difference: two force evaluations per column where K and C
-    apart would take four."""
+    a_j (dq = h^2/4 da, dv = h/2 da): by one central difference (central: two force evaluations per column where K
+    and C apart would take four), or by one forward difference from the forces at (q, v) (one per column: the
+    in-loop refresh, whose matrix is a few degrees of crank rotation stale by the next refresh anyway; a relative
+    error of about the FD step, 1e-9, against the 1e-3-1e-2 contraction rates the staleness gives)."""
     nf = free.shape[0]
     for k in range(q.shape[0]):
         qq[k] = q[k]
         vv[k] = v[k]
+    if not central:
+        internal_forces(q, v, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     for c in range(nf):
         j = free[c]
         d = fd_step[j]
@@ -488,14 +493,17 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, 
         vv[j] = v[j] + dv
         internal_forces(qq, vv, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                         mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-        qq[j] = q[j] - d
-        vv[j] = v[j] - dv
-        internal_forces(qq, vv, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+        span = d
+        if central:
+            qq[j] = q[j] - d
+            vv[j] = v[j] - dv
+            internal_forces(qq, vv, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            span = 2.0 * d
         qq[j] = q[j]
         vv[j] = v[j]
         for r in range(nf):
-            s_mat[r, c] = -0.25 * h * h * (fp[free[r]] - fm[free[r]]) / (2.0 * d)
+            s_mat[r, c] = -0.25 * h * h * (fp[free[r]] - fm[free[r]]) / span
         s_mat[c, c] += mass[j]
 
 
@@ -506,10 +514,10 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     n = q.shape[0]
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
-    _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                           np.zeros((n, 2)), np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2)), spr_i, spr_f, pt_t,
-                           pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                           ring_tab, angle_dofs)
+    _iteration_matrix_into(q, v, h, free, mass, fd_step, True, s_mat, np.empty(n), np.empty(n), np.empty(n),
+                           np.empty(n), np.zeros((n, 2)), np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2)), spr_i,
+                           spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
+                           ring_cs, ring_tab, angle_dofs)
     return np.linalg.inv(s_mat)
 
 
@@ -643,7 +651,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
-    nr = mesh_i.shape[0] + ring_i.shape[0]
+    nm = mesh_i.shape[0]
+    nr = nm + ring_i.shape[0]
     c1 = 0.25 * h * h
     c2 = 0.5 * h
     _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, spr_i, spr_f, pt_t, pt_n, pt_dof,
@@ -680,9 +689,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             u_load = -ctrl[9] * math.tanh(v[ldof] / ctrl[10])
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
-            _iteration_matrix_into(q, v, h, free, mass, fd_step, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f, pt_t,
-                                   pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, s_ring_i, s_ring_f,
-                                   ring_pins, ring_cs, ring_tab, angle_dofs)
+            _iteration_matrix_into(q, v, h, free, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, spr_i,
+                                   spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, s_ring_i,
+                                   s_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             for r_ in range(nf):
                 for c_ in range(nf):
                     s_inv[r_, c_] = 1.0 if r_ == c_ else 0.0
@@ -710,11 +719,16 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             _internal_forces_inline(q1, v1, False, f, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
                                     brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             if it == 0:
-                # a rank element whose stiffness jumped since the last step (a contact made or lost, pins entering or
-                # leaving the loaded set) makes the carried eta stale: re-measure the contraction on this step
+                # a contact made or lost since the last step (a mesh or a disc's pins taking up or losing load,
+                # pins entering or leaving a disc's loaded set) makes the carried eta stale: re-measure the
+                # contraction on this step. A mesh's stiffness also moves along its cycle, smoothly: only its
+                # contact or loss counts.
                 for mi in range(nr):
                     k_new = kcur[mi, 0]
-                    if abs(k_new - kprev[mi]) > K_JUMP * max(abs(k_new), abs(kprev[mi])):
+                    k_old = kprev[mi]
+                    if (k_new == 0.0) != (k_old == 0.0):
+                        eta = 1.0
+                    elif mi >= nm and abs(k_new - k_old) > K_JUMP * max(abs(k_new), abs(k_old)):
                         eta = 1.0
                     kprev[mi] = k_new
             for k in range(nf):
