@@ -248,3 +248,30 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping():
     scale = np.abs(full).max()
     assert np.max(np.abs(with_damping - full)) < 1e-6 * scale
     assert np.max(np.abs(stiffness_only - full)) > 1e3 * np.max(np.abs(with_damping - full))
+
+
+@pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 2e-3, 0.5, -2.5])
+def test_orbit_angle_of_a_disc_follows_its_centre(turn_rad):
+    """The kernel's orbit angle (a short arctangent series next to the crank angle, atan2 beyond) turns by exactly the
+    angle the disc centre is turned by about the housing centre, on both sides of the series' limit."""
+    from rv_sim_node.dynamics.kernel import _ring_pose, fill_trig, point_state
+
+    model = build_model(load_reducer("seed002_rv"), "bending_torsional")
+    t = model.tables
+    q = model.rigid_configuration(0.3)
+    v = np.zeros(model.n)
+    trig = np.zeros((model.n, 2))
+    pts = (t.pt_t, t.pt_n, t.pt_dof, t.pt_rf)
+
+    def psi(qq):
+        fill_trig(qq, trig, t.angle_dofs)
+        return _ring_pose(qq, v, trig, 0, t.ring_i, t.ring_f, *pts)[9]
+
+    fill_trig(q, trig, t.angle_dofs)
+    dx, dy = (np.array(point_state(q, v, trig, t.ring_i[0, 2], *pts)[:2])
+              - np.array(point_state(q, v, trig, t.ring_i[0, 4], *pts)[:2]))
+    c, s = math.cos(turn_rad), math.sin(turn_rad)
+    turned = q.copy()
+    turned[model.dof("disc1.x")] += (c - 1.0) * dx - s * dy
+    turned[model.dof("disc1.y")] += s * dx + (c - 1.0) * dy
+    assert psi(turned) - psi(q) == pytest.approx(turn_rad, abs=1e-13)

@@ -35,6 +35,7 @@ from rv_sim_node.dynamics.elements import (
     involute_contact_ratio,
     mesh_stiffness_series,
 )
+from rv_sim_node.dynamics.kernel import RING_HARM
 from rv_sim_node.kinematics import reduction_ratio, stage_teeth
 from rv_sim_node.params.reducer import CycloidStage, Reducer
 
@@ -434,7 +435,7 @@ def pack(model: Model) -> Tables:
         mesh_f[n, 16:16 + len(m.harmonics)] = m.harmonics
     nh_ring = max([len(r.harmonics) for r in model.rings] + [0])
     ring_i = np.zeros((max(len(model.rings), 1), 6), dtype=np.int64)
-    ring_f = np.zeros((max(len(model.rings), 1), 20 + nh_ring))
+    ring_f = np.zeros((max(len(model.rings), 1), RING_HARM + nh_ring))
     zmax = max([r.z_ring for r in model.rings] + [1])
     ring_pins = np.zeros((max(len(model.rings), 1), zmax))
     ring_cs = np.zeros((max(len(model.rings), 1), zmax, 2))
@@ -443,10 +444,11 @@ def pack(model: Model) -> Tables:
         ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref)
         ring_f[n, :20] = (r.phase_rad, r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m, r.pin_radius_m,
                           r.pin_k_scale_n_m, r.pin_clearance_m, r.exponent, r.pin_damping_ratio,
-                          math.sqrt(r.pin_mass_eq_kg), r.r_base_m, r.pressure_angle_rad, r.k_mean_n_m, r.c_ns_m,
-                          r.backlash_m, len(r.harmonics), CONTACT_REF_M,
+                          2.0 * r.pin_damping_ratio * math.sqrt(r.pin_k_scale_n_m * r.pin_mass_eq_kg), r.r_base_m,
+                          r.pressure_angle_rad, r.k_mean_n_m, r.c_ns_m, r.backlash_m, len(r.harmonics), CONTACT_REF_M,
                           float(np.max(np.abs(r.pin_errors_m))) if len(r.pin_errors_m) else 0.0, 0.0)
-        ring_f[n, 20:20 + len(r.harmonics)] = r.harmonics
+        ring_f[n, 20:22] = (math.cos(r.phase_rad), math.sin(r.phase_rad))
+        ring_f[n, RING_HARM:RING_HARM + len(r.harmonics)] = r.harmonics
         if r.kind == 0:
             ring_pins[n, :len(r.pin_errors_m)] = r.pin_errors_m
             ang = 2.0 * np.pi * np.arange(r.z_ring) / r.z_ring
@@ -459,6 +461,7 @@ def pack(model: Model) -> Tables:
     pt_t, pt_n, pt_dof, pt_rf = _pack_points(points)
     angles = {int(d) for d in pt_dof.ravel() if d >= 0}
     angles |= {m.carrier for m in model.meshes} | {r.housing_rot for r in model.rings if r.housing_rot >= 0}
+    angles |= {r.unwrap_ref for r in model.rings if r.unwrap_ref >= 0}  # the orbit angle's reference direction
     angle_dofs = np.array(sorted(angles), dtype=np.int64)
     nspr = len(model.springs)
     return Tables(spr_i[:nspr] if nspr else spr_i[:0], spr_f[:nspr] if nspr else spr_f[:0], pt_t, pt_n, pt_dof,

@@ -9,8 +9,9 @@ Table layouts (built by assembly.pack):
   mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm,
   cos loa, sin loa, cos loa_rev, sin loa_rev, harm...).
 - ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref);
-  ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta, sqrt(m_eq),
-  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, max |pin error|, -, harm...);
+  ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta,
+  c_pin = 2 zeta sqrt(k_scale m_eq),
+  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, max |pin error|, -, cos phase, sin phase, harm...);
   ring_pins[n, i] = radial pin error; ring_cs[n, i] = (cos, sin) of pin i's angle in the housing frame;
   ring_f[n, 19] = 1 when the exact reduced pin form applies, with ring_tab[n, :, side] = sum of l_i^2 over the pins
   loaded by eps >= 0 (side 0) or eps < 0 (side 1), sampled over one pin pitch of orbit angle.
@@ -130,7 +131,7 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
 
 MESH_HARM = 16
 D_SMOOTH = 2e-8  # m, contact onset smoothing where a clearance closes (1 nm let the contact-set iteration cycle)
-RING_HARM = 20
+RING_HARM = 22
 ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hairer & Wanner use the unit roundoff)
 # Growth of the carried eta per step. RADAU5 carries eta ** 0.8, which lets an eta of 5e-5 (seed002_rv's measured
 # contraction) reach 2e-3 in two steps, so that nearly every other step re-measures it (1.59 iterations/step). Here
@@ -158,9 +159,25 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     rho = math.sqrt(dx * dx + dy * dy)
     ux = dx / rho
     uy = dy / rho
-    ref = _val(q, ring_i[n, 5]) + phase
-    wrap = math.atan2(dy, dx) - ref
-    wrap -= TWO_PI * math.floor((wrap + math.pi) / TWO_PI)
+    # orbit angle psi = atan2(dy, dx), unwrapped next to ref (the crank angle the disc follows): the angle of (dx, dy)
+    # from the direction of ref, which stays small, so that its arctangent is a short series (truncation below
+    # 1e-21 rad) where |t| < 1e-3, instead of an atan2 per disc and force evaluation
+    ref_dof = ring_i[n, 5]
+    ref = _val(q, ref_dof) + phase
+    if ref_dof >= 0:
+        cr = trig[ref_dof, 0] * ring_f[n, 20] - trig[ref_dof, 1] * ring_f[n, 21]
+        sr = trig[ref_dof, 1] * ring_f[n, 20] + trig[ref_dof, 0] * ring_f[n, 21]
+    else:
+        cr = ring_f[n, 20]
+        sr = ring_f[n, 21]
+    along = dx * cr + dy * sr
+    across = dy * cr - dx * sr
+    if along > 0.0 and abs(across) < 1e-3 * along:
+        t = across / along
+        t2 = t * t
+        wrap = t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 / 7.0)))
+    else:
+        wrap = math.atan2(across, along)
     psi = ref + wrap
     psi_d = (dx * rvy - dy * rvx) / (rho * rho)
     rho_d = (dx * rvx + dy * rvy) / rho
@@ -295,7 +312,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             # deflects by l_i eps, so the pin torque is (k eps + c eps') * sum(l_i^2) over the loaded side, a
             # function of the orbit angle within one pin pitch only, tabulated at assembly (ring_tab)
             kp = ring_f[n, 6]
-            cpin = 2.0 * ring_f[n, 9] * math.sqrt(kp) * ring_f[n, 10]
+            cpin = ring_f[n, 10]
             l2 = _pin_table(ring_tab, n, psi - _val(q, hrot), zr, 0 if eps >= 0.0 else 1)
             kcur[nm + n, 0] = kp * l2
             kcur[nm + n, 1] = cpin * l2
@@ -310,7 +327,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             kp = ring_f[n, 6]
             clr = ring_f[n, 7]
             expo = ring_f[n, 8]
-            cpin = 2.0 * ring_f[n, 9] * math.sqrt(kp) * ring_f[n, 10]
+            cpin = ring_f[n, 10]
             dref = ring_f[n, 17]
             ksum = 0.0
             csum = 0.0
