@@ -98,12 +98,18 @@ def test_machining_error_gives_crank_rotation_harmonic():
 
 
 def test_rv40e_class_hysteresis_in_catalogue_class():
-    run = Rig(load_reducer("rv40e_class"), load_program("hysteresis")).collect()
+    rig = Rig(load_reducer("rv40e_class"), load_program("hysteresis"))
+    run = rig.collect()
     rep = analyze(run.streams, ReducerInfo(81.0, 412.0))
     h = rep.hysteresis
     assert h is not None and h.valid, h.reason if h else "no hysteresis"
     assert 100.0 <= h.rigidity_nm_per_arcmin <= 130.0
     assert 0.3 <= h.lost_motion_arcmin <= 0.6
+    # the discs cross their pin clearance twice per cycle: every step there must still converge (a stale stopping
+    # estimate once let 16000 of the 160000 steps hit the iteration limit and moved the lost motion by 14 %)
+    stats = rig.stepper.stats
+    assert stats["unconverged_steps"] <= 16
+    assert stats["iterations"] / rig.stepper.step_count < 1.2
 
 
 def test_rv320e_vibration_rises_with_speed_and_falls_with_damping():
