@@ -2,7 +2,8 @@
 
 Measures, for seed002_rv at 1215 rpm and rated load: sim-seconds per wall-second of the compiled kernel on one core
 for each fidelity; the same equations through scipy solve_ivp (LSODA, tangent Jacobian, rtol 1e-6) in the same run,
-and the speedup; and the time from process start to the first step with a warm compile cache.
+and the speedup (each side the best of REPEATS runs); and the time from process start to the first step with a warm
+compile cache.
 """
 
 from __future__ import annotations
@@ -44,9 +45,13 @@ def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_i
                  "all_runs_sim_s_per_wall_s": [r.stats["realtime_factor"] for r in runs], "repeats": repeats,
                  "iterations_per_step": res.stats["iterations"] / res.stats["steps"]}
         t_eval = res.t_s[res.t_s <= sim_s_ivp]
-        ref = solve_steady_reference(model, SteadyCase(1215.0, red.rated.torque_nm, sim_s_ivp), t_eval, rtol=1e-6)
+        # the baseline gets the same best-of-N as the kernel, so that a neighbour's load on one run favours neither
+        refs = [solve_steady_reference(model, SteadyCase(1215.0, red.rated.torque_nm, sim_s_ivp), t_eval, rtol=1e-6)
+                for _ in range(repeats)]
+        ref = min(refs, key=lambda r: r.wall_s)
         ivp_rtf = t_eval[-1] / ref.wall_s
         entry.update({"solve_ivp_sim_s": float(t_eval[-1]), "solve_ivp_wall_s": ref.wall_s,
+                      "all_solve_ivp_sim_s_per_wall_s": [t_eval[-1] / r.wall_s for r in refs],
                       "solve_ivp_sim_s_per_wall_s": ivp_rtf, "speedup_over_solve_ivp": rtf / ivp_rtf,
                       "max_te_difference_arcsec": float(np.max(np.abs(
                           ref.te_rad(model) - res.te_rad[: len(t_eval)])) * 206264.806)})
@@ -100,7 +105,7 @@ def format_core(r: dict) -> str:
         lines.append(f"  {fid:18s} kernel {e['sim_s_per_wall_s']:7.2f} x real time (best of {e['repeats']}; "
                      f"h = {e['h_s'] * 1e6:.1f} us, "
                      f"{e['iterations_per_step']:.2f} iterations/step); solve_ivp LSODA rtol 1e-6 "
-                     f"{e['solve_ivp_sim_s_per_wall_s']:.3f} x; speedup {e['speedup_over_solve_ivp']:.1f} x; "
+                     f"{e['solve_ivp_sim_s_per_wall_s']:.3f} x (best of {e['repeats']}); speedup {e['speedup_over_solve_ivp']:.1f} x; "
                      f"TE difference {e['max_te_difference_arcsec']:.4f} arcsec")
     lines.append(f"  process start to first step (warm cache): {r['process_start_to_first_step_s']:.2f} s")
     t = r["targets"]
