@@ -62,8 +62,10 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     p99_ms = float(re.search(r"p99 ([\d.]+) ms\)", out).group(1))
     print(f"\n{m.group(1)} commands applied by the sim within {float(m.group(2)):.3f} ms of arrival (p50 "
           f"{p50_ms:.3f} ms, p99 {p99_ms:.3f} ms, stamp time base)")
-    # one 1 kHz control period (plus the step); the tail is the schedule lag of a loaded 2-core machine
-    assert p50_ms <= 1.0 + 0.2
+    # a command waits for the next 1 kHz control period (p50 0.67-0.73 ms on an idle machine); a neighbour's load on
+    # this 2-core VM once pushed the median to 1.33 ms. Two periods still tell per-period application from per-block
+    # (10 ms blocks: a median of ~5 ms); the tail is the schedule lag of a loaded machine
+    assert p50_ms <= 2.0
     latency = state["effect_wall"] - state["first_cmd_wall"]
     print(f"\ncommand-to-effect latency (command published -> input speed seen in joint_states): "
           f"{latency * 1e3:.1f} ms")
