@@ -96,7 +96,8 @@ def format_rig(r: dict) -> str:
     return (f"rv-rig bench rig: {r['preset']} {r['fidelity']}, all sensors at default rates: "
             f"{r['sim_s_per_wall_s']:.2f} x real time (best of {r['repeats']}: "
             f"{', '.join(f'{x:.1f}' for x in r['all_runs_sim_s_per_wall_s'])}) (h = {r['h_s'] * 1e6:.0f} us, "
-            f"{r['channel_samples_per_s'] / 1e6:.2f} M channel-samples/s); target >= {r['target_sim_s_per_wall_s']:g} x")
+            f"{r['channel_samples_per_s'] / 1e6:.2f} M channel-samples/s); "
+            f"target >= {r['target_sim_s_per_wall_s']:g} x")
 
 
 def format_core(r: dict) -> str:
@@ -105,7 +106,8 @@ def format_core(r: dict) -> str:
         lines.append(f"  {fid:18s} kernel {e['sim_s_per_wall_s']:7.2f} x real time (best of {e['repeats']}; "
                      f"h = {e['h_s'] * 1e6:.1f} us, "
                      f"{e['iterations_per_step']:.2f} iterations/step); solve_ivp LSODA rtol 1e-6 "
-                     f"{e['solve_ivp_sim_s_per_wall_s']:.3f} x (best of {e['repeats']}); speedup {e['speedup_over_solve_ivp']:.1f} x; "
+                     f"{e['solve_ivp_sim_s_per_wall_s']:.3f} x (best of {e['repeats']}); "
+                     f"speedup {e['speedup_over_solve_ivp']:.1f} x; "
                      f"TE difference {e['max_te_difference_arcsec']:.4f} arcsec")
     lines.append(f"  process start to first step (warm cache): {r['process_start_to_first_step_s']:.2f} s")
     t = r["targets"]

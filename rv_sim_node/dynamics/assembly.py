@@ -40,6 +40,9 @@ from rv_sim_node.kinematics import reduction_ratio, stage_teeth
 from rv_sim_node.params.reducer import CycloidStage, Reducer
 
 CONTACT_REF_M = 1e-6  # reference deflection of the power-law contact F = k d_ref^(1-e) d^e
+# the table columns that hold a clearance or backlash (m): bearing radial clearance, mesh backlash, pin clearance,
+# PRVT internal-mesh backlash (layouts in kernel.py)
+CLEARANCE_COLUMNS = (("brg_f", 2), ("mesh_f", 8), ("ring_f", 7), ("ring_f", 15))
 
 
 class Fidelity(str, enum.Enum):
@@ -70,26 +73,23 @@ class Tables:
 
     @property
     def n_rank(self) -> int:
-        """Number of meshes (the kernel's rank elements)."""
+        """Number of the kernel's rank elements (the meshes, then the rings)."""
         return self.mesh_i.shape[0] + self.ring_i.shape[0]
 
     def closed(self) -> "Tables":
         """The same tables with every clearance and backlash closed (the contact stiffness always present)."""
-        brg_f, mesh_f, ring_f = self.brg_f.copy(), self.mesh_f.copy(), self.ring_f.copy()
-        brg_f[:, 2] = 0.0
-        mesh_f[:, 8] = 0.0
-        ring_f[:, 7] = 0.0
-        ring_f[:, 15] = 0.0
-        ring_f[:, 19] = np.where(ring_f[:, 7] == 0.0, self.ring_f[:, 19], 0.0)
-        return dataclasses.replace(self, brg_f=brg_f, mesh_f=mesh_f, ring_f=ring_f)
+        closed = {name: getattr(self, name).copy() for name in ("brg_f", "mesh_f", "ring_f")}
+        for name, col in CLEARANCE_COLUMNS:
+            closed[name][:, col] = 0.0
+        closed["ring_f"][:, 19] = np.where(self.ring_f[:, 7] == 0.0, self.ring_f[:, 19], 0.0)
+        return dataclasses.replace(self, **closed)
 
     @property
     def contacts_smooth(self) -> bool:
         """No contact can open or close along a run: no clearance or backlash anywhere, and every cycloid stage in the
         reduced pin form (each pin loaded by the sign of the disc's twist alone, see kernel.py)."""
         cycloid = self.ring_i[:, 0] == 0
-        return bool(not np.any(self.brg_f[:, 2] > 0.0) and not np.any(self.mesh_f[:, 8] > 0.0)
-                    and not np.any(self.ring_f[:, 7] > 0.0) and not np.any(self.ring_f[:, 15] > 0.0)
+        return bool(not any(np.any(getattr(self, name)[:, col] > 0.0) for name, col in CLEARANCE_COLUMNS)
                     and np.all(self.ring_f[cycloid, 19] > 0.0))
 
     def as_tuple(self) -> tuple:

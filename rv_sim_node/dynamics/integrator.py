@@ -178,12 +178,12 @@ class Stepper:
         self.stats = {"iterations": 0, "worst_iterations": 0, "unconverged_steps": 0}
         self.fd_step = fd_steps(model)
         self.ref_tables = model.tables.closed()
-        # In bending-torsional fidelity the load paths (eccentrics, orbiting discs) turn with the cranks in the
-        # ground frame, so the iteration matrix is refreshed every refresh_deg of crank rotation (at most every 2 ms).
-        self.refresh_every = 0
         # In torsional fidelity the rings stay out of S: their pin (or internal-gear) stiffness acts along eps alone and
-        # enters as an exact rank-one term per disc (see kernel.newmark_chunk).
+        # enters as an exact rank-one term per disc (see kernel.newmark_chunk). In bending-torsional fidelity they are
+        # in S, and the load paths (eccentrics, orbiting discs) turn with the cranks in the ground frame, so the
+        # iteration matrix is refreshed every refresh_deg of crank rotation (at most every 2 ms).
         self.rings_in_s = model.fidelity is Fidelity.BENDING_TORSIONAL
+        self.refresh_every = 0
         if self.rings_in_s:
             w_crank = abs(self.v[model.dof("crank1.theta")])
             period = min(2e-3, math.radians(refresh_deg) / w_crank) if w_crank > 0 else 2e-3
@@ -210,10 +210,9 @@ class Stepper:
     def _iteration_matrix(self) -> np.ndarray:
         """S^-1 without the meshes (and, in torsional fidelity, without the rings): see kernel.newmark_chunk."""
         t = self.ref_tables
-        rings_in_s = self.rings_in_s
         tabs = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0],
-                                   ring_i=t.ring_i if rings_in_s else t.ring_i[:0],
-                                   ring_f=t.ring_f if rings_in_s else t.ring_f[:0])
+                                   ring_i=t.ring_i if self.rings_in_s else t.ring_i[:0],
+                                   ring_f=t.ring_f if self.rings_in_s else t.ring_f[:0])
         return iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step, *tabs.as_tuple())
 
     def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],

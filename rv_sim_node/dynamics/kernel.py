@@ -549,8 +549,8 @@ def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, tm
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     internal_forces(q, v, True, tmp, trig, kref, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-    # the meshes are not in S (see s_without): their whole stiffness is the Woodbury term; so are the rings when
-    # they are left out of S as well
+    # the meshes are not in S (see Stepper._iteration_matrix): their whole stiffness is the Woodbury term; so are the
+    # rings when they are left out of S as well
     nm = mesh_i.shape[0]
     for m in range(nm):
         kref[m, 0] = 0.0

@@ -143,6 +143,21 @@ def _state(prev, rows, k, d):
     return prev[d] if k == 0 else rows[k - 1, d]
 
 
+@njit(cache=True, _nrt=False)
+def _interval(tt, i, t):
+    """The step interval [tt[i], tt[i + 1]] holding t, searched on from interval i (the sample times ascend)."""
+    while i < tt.shape[0] - 2 and tt[i + 1] < t:
+        i += 1
+    return i
+
+
+@njit(cache=True, _nrt=False)
+def _coupling_torque(q_prev, v_prev, q, v, k, di, dj, coef):
+    """A spring's torque k (a q_i + b q_j) + c (a v_i + b v_j) at step end k (coef = (a, b, k, c))."""
+    return coef[2] * (coef[0] * _state(q_prev, q, k, di) + coef[1] * _state(q_prev, q, k, dj)) + \
+        coef[3] * (coef[0] * _state(v_prev, v, k, di) + coef[1] * _state(v_prev, v, k, dj))
+
+
 @njit(cache=True)
 def true_signals(tt, q_prev, v_prev, a_prev, q, v, a, ts_enc, ts_tq, ts_acc, enc_dofs, spr_dofs, spr_coef,
                  acc_dofs, acc_coef):
@@ -166,11 +181,9 @@ def true_signals(tt, q_prev, v_prev, a_prev, q, v, a, ts_enc, ts_tq, ts_acc, enc
 def _true_signals_into(tt, q_prev, v_prev, a_prev, q, v, a, ts_enc, ts_tq, ts_acc, enc_dofs, spr_dofs, spr_coef,
                        acc_dofs, acc_coef, enc, tq, acc):
     """true_signals into enc, tq, acc (acc zeroed), without reference counting (see dynamics.kernel)."""
-    n_int = tt.shape[0] - 2
     i = 0
     for s in range(ts_enc.shape[0]):
-        while i < n_int and tt[i + 1] < ts_enc[s]:
-            i += 1
+        i = _interval(tt, i, ts_enc[s])
         h = tt[i + 1] - tt[i]
         x = (ts_enc[s] - tt[i]) / h
         h00 = (1 + 2 * x) * (1 - x) ** 2
@@ -183,21 +196,16 @@ def _true_signals_into(tt, q_prev, v_prev, a_prev, q, v, a, ts_enc, ts_tq, ts_ac
                          + h01 * _state(q_prev, q, i + 1, d) + h11 * h * _state(v_prev, v, i + 1, d))
     i = 0
     for s in range(ts_tq.shape[0]):
-        while i < n_int and tt[i + 1] < ts_tq[s]:
-            i += 1
+        i = _interval(tt, i, ts_tq[s])
         w = (ts_tq[s] - tt[i]) / (tt[i + 1] - tt[i])
         for c in range(spr_dofs.shape[0]):
             di, dj = spr_dofs[c, 0], spr_dofs[c, 1]
-            ca, cb, k, damp = spr_coef[c, 0], spr_coef[c, 1], spr_coef[c, 2], spr_coef[c, 3]
-            t0 = k * (ca * _state(q_prev, q, i, di) + cb * _state(q_prev, q, i, dj)) + \
-                damp * (ca * _state(v_prev, v, i, di) + cb * _state(v_prev, v, i, dj))
-            t1 = k * (ca * _state(q_prev, q, i + 1, di) + cb * _state(q_prev, q, i + 1, dj)) + \
-                damp * (ca * _state(v_prev, v, i + 1, di) + cb * _state(v_prev, v, i + 1, dj))
+            t0 = _coupling_torque(q_prev, v_prev, q, v, i, di, dj, spr_coef[c])
+            t1 = _coupling_torque(q_prev, v_prev, q, v, i + 1, di, dj, spr_coef[c])
             tq[s, c] = t0 * (1.0 - w) + t1 * w
     i = 0
     for s in range(ts_acc.shape[0]):
-        while i < n_int and tt[i + 1] < ts_acc[s]:
-            i += 1
+        i = _interval(tt, i, ts_acc[s])
         w = (ts_acc[s] - tt[i]) / (tt[i + 1] - tt[i])
         for ax in range(2):
             a0 = 0.0
