@@ -32,6 +32,7 @@ from rv_msgs_py import codec
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
                                  MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock, qos_commands,
                                  qos_display, qos_figures, topic)
+from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 
@@ -127,6 +128,7 @@ class SimNode(Node):
         self.cmd_offsets_s: list[float] = []  # (stamp time of the first step using a command) - its arrival
         self.blocks_published = 0
         self.done = False
+        self.failure = ""  # why the program stopped early (a diverged simulation), empty while it has not
         self.wall0: float | None = None
         self.sim0 = 0.0
         period = self.chunk_s / 4.0 if self.pacing == "realtime" else 0.0
@@ -178,7 +180,7 @@ class SimNode(Node):
 
     def _srv_reset(self, req, resp):
         self._new_rig()
-        self.done, self.wall0 = False, None
+        self.done, self.wall0, self.failure = False, None, ""
         resp.success, resp.message = True, "program reset to t = 0"
         return resp
 
@@ -190,7 +192,8 @@ class SimNode(Node):
             return
         if self.wall0 is None:
             # the first period also warms the kernel: the schedule starts once it is out
-            self._collect(self.rig.advance(min(self.chunk_s, self.end_s - self.rig.t)))
+            if not self._advance():
+                return
             self.wall0, self.sim0 = time.monotonic() - self.chunk_s, self.rig.t - self.chunk_s
             # in realtime pacing the stamps are ROS time on that schedule (as a real rig's driver would stamp)
             if self.pacing == "realtime" and self.time_offset_s == 0.0:
@@ -202,7 +205,8 @@ class SimNode(Node):
                 effect = self.time_offset_s + self.rig.t + self.rig.h
                 self.cmd_offsets_s += [effect - t for t in self.pending_cmds]
                 self.pending_cmds.clear()
-            self._collect(self.rig.advance(min(self.chunk_s, self.end_s - self.rig.t)))
+            if not self._advance():
+                return
             if self.pacing == "realtime":
                 lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0))
                 self.max_lag_s = max(self.max_lag_s, lag)
@@ -233,6 +237,21 @@ class SimNode(Node):
                     if not pub.wait_for_all_acked(Duration(seconds=5.0)):
                         self.get_logger().warn(f"{pub.topic_name}: the last blocks were not acknowledged within 5 s")
                 raise SystemExit(0)
+
+    def _advance(self) -> bool:
+        """One control period of the rig, its blocks published. A simulation that diverged ends the program with an
+        ERROR diagnostic and a log line naming the cause (exit code 1 when exit_when_done) instead of a traceback."""
+        try:
+            self._collect(self.rig.advance(min(self.chunk_s, self.end_s - self.rig.t)))
+            return True
+        except SimulationDiverged as exc:
+            self.failure = str(exc)
+            self.done = True
+            self.get_logger().error(f"simulation stopped: {exc}")
+            self._diagnostics()
+            if self.exit_when_done:
+                raise SystemExit(1) from exc
+            return False
 
     def _subscribers_ready(self) -> bool:
         counts = [pub.get_subscription_count() for pub in self.pub_blocks.values()]
@@ -289,6 +308,8 @@ class SimNode(Node):
         st = DiagnosticStatus(name="rv_sim_node", hardware_id=self.reducer.name)
         st.level = DiagnosticStatus.WARN if self.overruns else DiagnosticStatus.OK
         st.message = "done" if self.done else ("running" if self.running else "stopped")
+        if self.failure:
+            st.level, st.message = DiagnosticStatus.ERROR, f"failed: {self.failure}"
         seg = self.rig.step_log[-1][1] if self.rig.step_log else ""
         for k, v in (("sim_time_s", f"{self.rig.t:.6f}"), ("overruns", str(self.overruns)),
                      ("max_lag_s", f"{self.max_lag_s:.6f}"), ("blocks_published", str(self.blocks_published)),

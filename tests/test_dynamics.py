@@ -11,7 +11,7 @@ from rv_msgs_py.definitions import twist_rad
 from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.assembly import Model, pack
 from rv_sim_node.dynamics.elements import Spring, mesh_stiffness_series
-from rv_sim_node.dynamics.integrator import TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, Stepper
+from rv_sim_node.dynamics.integrator import TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, SimulationDiverged, Stepper
 from rv_sim_node.dynamics.linearize import forces, static_equilibrium, tangent
 from rv_sim_node.params import list_presets, load_reducer
 
@@ -138,6 +138,23 @@ def test_deterministic_bit_identical(seed002):
     assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
 
 
+def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
+    """A NaN load drives the state non-finite inside the kernel (IEEE arithmetic, no exception there): the chunk's
+    end check raises SimulationDiverged naming the time span and the DOFs."""
+    model = build_model(seed002)
+    q0, v0, ext0 = Simulator(model).steady_initial_state(SteadyCase(1215.0, 412.0, 1e-3))
+    held = [model.drive] + model.held
+    st = Stepper(model, 5e-5, q0, v0, held)
+    still = (lambda t: (np.tile(q0[st.held], (len(t), 1)), np.zeros((len(t), len(st.held))),
+                        np.zeros((len(t), len(st.held)))))
+    st.advance(20, still, lambda t: np.tile(ext0, (len(t), 1)))
+    assert np.all(np.isfinite(st.q))
+    bad = ext0.copy()
+    bad[model.load] = np.nan
+    with pytest.raises(SimulationDiverged, match=r"non-finite between t = 0\.001000 s and 0\.002000 s.*load"):
+        st.advance(20, still, lambda t: np.tile(bad, (len(t), 1)))
+
+
 def test_steady_run_torque_balance_and_stiffness(seed002):
     res = Simulator(build_model(seed002)).run_steady(SteadyCase(1215, 412, 0.05))
     assert res.stats["unconverged_steps"] == 0
@@ -240,7 +257,7 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping():
     ut, trig = np.zeros((nr, model.n)), np.zeros((model.n, 2))
     rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
     kc = np.zeros((nr, 2))
-    internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, *t.as_tuple())
+    internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, np.zeros((3, t.ring_cs.shape[2])), *t.as_tuple())
     assert np.all(kc[:, 1] > 0)  # every rank element is damped here
     u = ut[:, free]
     with_damping = s0 + u.T @ np.diag(h * h / 4 * kc[:, 0] + h / 2 * kc[:, 1]) @ u

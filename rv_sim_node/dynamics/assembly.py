@@ -438,7 +438,7 @@ def pack(model: Model) -> Tables:
     ring_f = np.zeros((max(len(model.rings), 1), RING_HARM + nh_ring))
     zmax = max([r.z_ring for r in model.rings] + [1])
     ring_pins = np.zeros((max(len(model.rings), 1), zmax))
-    ring_cs = np.zeros((max(len(model.rings), 1), zmax, 2))
+    ring_cs = np.zeros((max(len(model.rings), 1), 2, zmax))
     ring_tab = np.zeros((max(len(model.rings), 1), PIN_TABLE_POINTS + 1, 2))
     for n, r in enumerate(model.rings):
         ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref)
@@ -446,14 +446,14 @@ def pack(model: Model) -> Tables:
                           r.pin_k_scale_n_m, r.pin_clearance_m, r.exponent, r.pin_damping_ratio,
                           2.0 * r.pin_damping_ratio * math.sqrt(r.pin_k_scale_n_m * r.pin_mass_eq_kg), r.r_base_m,
                           r.pressure_angle_rad, r.k_mean_n_m, r.c_ns_m, r.backlash_m, len(r.harmonics), CONTACT_REF_M,
-                          float(np.max(np.abs(r.pin_errors_m))) if len(r.pin_errors_m) else 0.0, 0.0)
+                          0.0, 0.0)
         ring_f[n, 20:22] = (math.cos(r.phase_rad), math.sin(r.phase_rad))
         ring_f[n, RING_HARM:RING_HARM + len(r.harmonics)] = r.harmonics
         if r.kind == 0:
             ring_pins[n, :len(r.pin_errors_m)] = r.pin_errors_m
             ang = 2.0 * np.pi * np.arange(r.z_ring) / r.z_ring
-            ring_cs[n, :r.z_ring, 0] = np.cos(ang)
-            ring_cs[n, :r.z_ring, 1] = np.sin(ang)
+            ring_cs[n, 0, :r.z_ring] = np.cos(ang)
+            ring_cs[n, 1, :r.z_ring] = np.sin(ang)
             on_orbit = r.disc_centre.tx == NO_DOF and r.disc_centre.ty == NO_DOF
             if on_orbit and r.pin_clearance_m == 0.0 and r.exponent == 1.0 and not np.any(r.pin_errors_m):
                 ring_f[n, 19] = 1.0

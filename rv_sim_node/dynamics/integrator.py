@@ -153,6 +153,12 @@ class RunResult:
 
 
 HeldFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+class SimulationDiverged(RuntimeError):
+    """The state stopped being finite during a chunk (a non-finite input, or a model driven beyond what its contacts
+    can carry). The kernel computes with IEEE semantics (a division by zero gives inf, not an exception), so this
+    check after every chunk is where such a run stops."""
 NO_CONTROL = np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0])
 
 
@@ -240,8 +246,15 @@ class Stepper:
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
         self.stats["unconverged_steps"] += int(unconv)
+        t_start = self.t
         self.step_count += n_steps
         self.t = self.step_count * self.h
+        if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.v))):
+            bad = [self.model.dof_names[i] for i in np.flatnonzero(~(np.isfinite(self.q) & np.isfinite(self.v)))]
+            raise SimulationDiverged(
+                f"{self.model.reducer.name} ({self.model.fidelity.value}): the state became non-finite between "
+                f"t = {t_start:.6f} s and {self.t:.6f} s (DOFs {', '.join(bad)}); check the inputs (external loads, "
+                f"commands) and the parameters")
         return (t_end[record_every - 1::record_every][:n_rec], *rec, rec_u)
 
 

@@ -11,8 +11,8 @@ Table layouts (built by assembly.pack):
 - ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref);
   ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta,
   c_pin = 2 zeta sqrt(k_scale m_eq),
-  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, max |pin error|, -, cos phase, sin phase, harm...);
-  ring_pins[n, i] = radial pin error; ring_cs[n, i] = (cos, sin) of pin i's angle in the housing frame;
+  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, -, reduced form (below), cos phase, sin phase, harm...);
+  ring_pins[n, i] = radial pin error; ring_cs[n, :, i] = (cos, sin) of pin i's angle in the housing frame;
   ring_f[n, 19] = 1 when the exact reduced pin form applies, with ring_tab[n, :, side] = sum of l_i^2 over the pins
   loaded by eps >= 0 (side 0) or eps < 0 (side 1), sampled over one pin pitch of orbit angle.
 - angle_dofs: the DOFs whose cos/sin the elements need (computed once per force evaluation into trig[dof]).
@@ -40,12 +40,12 @@ from numba import njit
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _val(x, i):
     return x[i] if i >= 0 else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def fill_trig(q, trig, angle_dofs):
     for k in range(angle_dofs.shape[0]):
         d = angle_dofs[k]
@@ -53,7 +53,7 @@ def fill_trig(q, trig, angle_dofs):
         trig[d, 1] = math.sin(q[d])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     """Position and velocity of body point p."""
     px = _val(q, pt_t[p, 0])
@@ -80,7 +80,7 @@ def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     return px, py, vx, vy
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
     """Add the generalized forces of force (fx, fy) acting at body point p (the transposed point Jacobian)."""
     if pt_t[p, 0] >= 0:
@@ -98,7 +98,7 @@ def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
             out[dof] += r * (-s * fx + c * fy)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
     k = k_mean
     if not mean_only and nh > 0:
@@ -114,7 +114,7 @@ def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
     return k
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad)."""
     nt = ring_tab.shape[1] - 1
@@ -142,7 +142,7 @@ ETA_GROWTH = 2.0
 K_JUMP = 0.1  # relative change of a disc's pin stiffness between steps that counts as a contact change
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     """Disc pose relative to the ring: (ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi)."""
     drot = ring_i[n, 1]
@@ -191,14 +191,15 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     return ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi
 
 
-@njit(cache=True, _nrt=False)
-def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+@njit(cache=True, error_model="numpy", _nrt=False)
+def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                     mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
 
     kcur[m, 0], kcur[m, 1]: current stiffness and damping of rank element m (sun-planet meshes, then the rings: the
     cycloid pins along eps, or the PRVT internal meshes) along its deformation direction, 0 out of contact.
     mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
+    trig (n, 2), kcur (rank elements, 2), pin_w (3, pins): work arrays (force_work).
     """
     fill_trig(q, trig, angle_dofs)
     out[:] = 0.0
@@ -331,7 +332,6 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             dref = ring_f[n, 17]
             ksum = 0.0
             csum = 0.0
-            slack = abs(rho - e) + ring_f[n, 18] - clr  # bound on the non-lever part of every pin's deflection
             rpitch = e * zr / (zr - zd)
             px = rpitch * ux
             py = rpitch * uy
@@ -342,17 +342,13 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
             else:
                 cth = 1.0
                 sth = 0.0
-            # a pin on the unloaded side (lever arm sign = sign(u x C) against eps) is compressed by at most
-            # slack - |lever eps|, and |lever| >= arm (r_p - max |pin error|) |u x C| / w_max: the pins that bound
-            # rules out are skipped before their normal (a square root) is computed. Exact: they carry no force.
-            w_max = rp + ring_f[n, 18] + rpitch
-            skip_gain = arm * (rp - ring_f[n, 18]) * abs(eps) / w_max
-            for i in range(int(zr)):
-                cb = cth * ring_cs[n, i, 0] - sth * ring_cs[n, i, 1]
-                sb = sth * ring_cs[n, i, 0] + cth * ring_cs[n, i, 1]
-                cross = ux * sb - uy * cb
-                if cross * eps <= 0.0 and skip_gain * abs(cross) >= slack:
-                    continue
+            # every pin's deflection, lever arm and radial share, in a loop without branches that the compiler
+            # vectorizes (its square roots and divisions run several pins to an instruction); the forces of the
+            # loaded pins follow in a second, scalar pass, in the same order
+            nz = int(zr)
+            for i in range(nz):
+                cb = cth * ring_cs[n, 0, i] - sth * ring_cs[n, 1, i]
+                sb = sth * ring_cs[n, 0, i] + cth * ring_cs[n, 1, i]
                 perr = ring_pins[n, i]
                 wx = (rp + perr) * cb - px
                 wy = (rp + perr) * sb - py
@@ -361,9 +357,15 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
                 ny = wy * inv_wl
                 lever = arm * (ux * ny - uy * nx)
                 un = ux * nx + uy * ny
-                dlt = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
+                pin_w[0, i] = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
+                pin_w[1, i] = lever
+                pin_w[2, i] = un
+            for i in range(nz):
+                dlt = pin_w[0, i]
                 if dlt <= 0.0:
                     continue
+                lever = pin_w[1, i]
+                un = pin_w[2, i]
                 if expo == 1.0 and clr > 0.0 and dlt < D_SMOOTH:
                     # C1 onset over D_SMOOTH (20 nm) where a clearance closes, so that the implicit iteration does not
                     # chatter on the kink; the force-deflection curve is shifted by D_SMOOTH/2 beyond it
@@ -431,10 +433,16 @@ def internal_forces(q, v, mean_only, out, trig, kcur, spr_i, spr_f, pt_t, pt_n, 
 
 # The same function inlined into the stepping loop (its one call site there): a call passing ~20 array arguments
 # costs about 0.1 us per torsional step. The other callers keep the called version, which keeps compile time down.
-_internal_forces_inline = njit(cache=True, _nrt=False, inline="always")(internal_forces.py_func)
+_internal_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inline="always")(internal_forces.py_func)
 
 
-@njit(cache=True)
+def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The work arrays internal_forces takes for a model of n_dof DOFs and n_rank rank elements: trig (n_dof, 2),
+    kcur (n_rank, 2; at least one row) and pin_w (3, the most pins of a ring)."""
+    return np.zeros((n_dof, 2)), np.zeros((max(n_rank, 1), 2)), np.zeros((3, ring_cs.shape[2]))
+
+
+@njit(cache=True, error_model="numpy")
 def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
               ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out_rows[k] = internal forces at (q_rows[k], v_rows[k]) for every recorded state k (entries at held DOFs are
@@ -442,12 +450,14 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
     n = q_rows.shape[1]
     trig = np.zeros((n, 2))
     kcur = np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2))
+    pin_w = np.zeros((3, ring_cs.shape[2]))
     for k in range(q_rows.shape[0]):
-        internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof,
-                        pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+        internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
+                        pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
+                        angle_dofs)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)
 def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """ut[m, :] = gradient of rank element m's (loaded-flank) deformation w.r.t. q: the directions of the stiffness
@@ -485,11 +495,11 @@ def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i
                     pt_rf)
 
 
-@njit(cache=True, _nrt=False)
-def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm, qq, vv, trig, kc, spr_i, spr_f,
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm, qq, vv, trig, kc, pw, spr_i, spr_f,
                            pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
                            ring_tab, angle_dofs):
-    """s_mat = M + h/2 C + h^2/4 K on the free DOFs at (q, v) with mean mesh stiffness (fp, fm, qq, vv, trig, kc:
+    """s_mat = M + h/2 C + h^2/4 K on the free DOFs at (q, v) with mean mesh stiffness (fp, fm, qq, vv, trig, kc, pw:
     work arrays). Column j is minus the derivative of the element forces along the Newmark direction of a change of
     a_j (dq = h^2/4 da, dv = h/2 da): by one central difference (central: two force evaluations per column where K
     and C apart would take four), or by one forward difference from the forces at (q, v) (one per column: the
@@ -500,7 +510,7 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm,
         qq[k] = q[k]
         vv[k] = v[k]
     if not central:
-        internal_forces(q, v, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+        internal_forces(q, v, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                         mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     for c in range(nf):
         j = free[c]
@@ -508,13 +518,13 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm,
         dv = 2.0 * d / h  # the velocity change that goes with dq = d in one step
         qq[j] = q[j] + d
         vv[j] = v[j] + dv
-        internal_forces(qq, vv, True, fp, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+        internal_forces(qq, vv, True, fp, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                         mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         span = d
         if central:
             qq[j] = q[j] - d
             vv[j] = v[j] - dv
-            internal_forces(qq, vv, True, fm, trig, kc, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+            internal_forces(qq, vv, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                             mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             span = 2.0 * d
         qq[j] = q[j]
@@ -524,7 +534,7 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm,
         s_mat[c, c] += mass[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                      mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """inv(M + h/2 C + h^2/4 K) on the free DOFs (see _iteration_matrix_into)."""
@@ -532,22 +542,23 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
     _iteration_matrix_into(q, v, h, free, mass, fd_step, True, s_mat, np.empty(n), np.empty(n), np.empty(n),
-                           np.empty(n), np.zeros((n, 2)), np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2)), spr_i,
+                           np.empty(n), np.zeros((n, 2)), np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2)),
+                           np.zeros((3, ring_cs.shape[2])), spr_i,
                            spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
                            ring_cs, ring_tab, angle_dofs)
     return np.linalg.inv(s_mat)
 
 
-@njit(cache=True, _nrt=False)
-def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, tmp, spr_i, spr_f, pt_t, pt_n, pt_dof,
-              pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, tmp, pw, spr_i, spr_f, pt_t, pt_n,
+              pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Rank directions (ut), W = S0^-1 U, P = U^T W and the reference stiffness and damping in S0 at (q, v)
-    (v0 zeros, trig, tmp: work arrays)."""
+    (v0 zeros, trig, tmp, pw: work arrays)."""
     nf = free.shape[0]
     nr = kref.shape[0]
     rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-    internal_forces(q, v, True, tmp, trig, kref, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+    internal_forces(q, v, True, tmp, trig, kref, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                     mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     # the meshes are not in S (see Stepper._iteration_matrix): their whole stiffness is the Woodbury term; so are the
     # rings when they are left out of S as well
@@ -573,7 +584,7 @@ def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, tm
             p_mat[a, b] = acc
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _solve_in_place(a, b):
     """Solve a x = b for the columns of b (m x k) in place: Gaussian elimination with partial pivoting, a few tens
     of rows at most; a is overwritten, x is returned in b (b = the identity gives the inverse)."""
@@ -607,7 +618,7 @@ def _solve_in_place(a, b):
             b[r, c] = acc / a[r, r]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                   refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                   ref_brg_f, ref_mesh_f, ref_ring_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
@@ -647,7 +658,8 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
             np.zeros((nr, 2)), np.zeros((nr, 2)), np.zeros((nr, n)), np.zeros((nf, nr)), np.zeros((nr, nr)),
             np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
-            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 2)), np.zeros(nr))
+            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 2)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
+            np.ascontiguousarray(s_inv.T))
     s_ring_i = ring_i if rings_in_s else ring_i[:0]
     s_ring_f = ref_ring_f if rings_in_s else ref_ring_f[:0]
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
@@ -657,14 +669,14 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                           mesh_i[:0], ref_mesh_f[:0], s_ring_i, s_ring_f)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                    refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                    ref_brg_f, ref_mesh_f, ref_ring_f, q1, v1, f, r, x0, a1, trig, kcur, kref, ut, w, p_mat, g, z,
-                   a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                   mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f,
-                   s_ring_i, s_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... kprev)."""
+                   a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, pin_w, s_inv_t, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
+                   brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i,
+                   no_mesh_f, s_ring_i, s_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... s_inv_t, the transpose of s_inv)."""
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
@@ -672,8 +684,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     nr = nm + ring_i.shape[0]
     c1 = 0.25 * h * h
     c2 = 0.5 * h
-    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, spr_i, spr_f, pt_t, pt_n, pt_dof,
-              pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab,
+    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, pin_w, spr_i, spr_f, pt_t, pt_n,
+              pt_dof, pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab,
               angle_dofs)
     total_iter = 0
     worst = 0
@@ -706,16 +718,19 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             u_load = -ctrl[9] * math.tanh(v[ldof] / ctrl[10])
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
-            _iteration_matrix_into(q, v, h, free, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, spr_i,
+            _iteration_matrix_into(q, v, h, free, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, pin_w, spr_i,
                                    spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, s_ring_i,
                                    s_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             for r_ in range(nf):
                 for c_ in range(nf):
                     s_inv[r_, c_] = 1.0 if r_ == c_ else 0.0
             _solve_in_place(s_mat, s_inv)
-            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, spr_i, spr_f, pt_t, pt_n,
-                      pt_dof, pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs,
-                      ring_tab, angle_dofs)
+            for r_ in range(nf):
+                for c_ in range(nf):
+                    s_inv_t[c_, r_] = s_inv[r_, c_]
+            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, pin_w, spr_i, spr_f, pt_t,
+                      pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins,
+                      ring_cs, ring_tab, angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
@@ -733,7 +748,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 d = free[k]
                 q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
                 v1[d] = v[d] + c2 * (a[d] + a1[d])
-            _internal_forces_inline(q1, v1, False, f, trig, kcur, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+            _internal_forces_inline(q1, v1, False, f, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
                                     brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             if it == 0:
                 # a contact made or lost since the last step (a mesh or a disc's pins taking up or losing load,
@@ -755,11 +770,14 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                     r[k] += u_drive
                 if d == ldof:
                     r[k] += u_load
+            # x0 = S^-1 r as a sum of S^-1's columns (rows of its transpose), which the compiler vectorizes: each
+            # x0[k] adds up the same products in the same order as a row-times-vector loop would
             for k in range(nf):
-                acc = 0.0
-                for m in range(nf):
-                    acc += s_inv[k, m] * r[m]
-                x0[k] = acc
+                x0[k] = 0.0
+            for m in range(nf):
+                rm = r[m]
+                for k in range(nf):
+                    x0[k] += s_inv_t[m, k] * rm
             # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0,
             # D = h^2/4 (k_now - k_ref) + h/2 (c_now - c_ref): each element's stiffness and damping act along the
             # same deformation direction, so the update is exact for both

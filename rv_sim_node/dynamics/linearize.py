@@ -5,17 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from rv_sim_node.dynamics.assembly import Model
-from rv_sim_node.dynamics.kernel import internal_forces
+from rv_sim_node.dynamics.kernel import force_work, internal_forces
 
 
 def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False, tables=None) -> tuple[np.ndarray, float]:
     """Internal generalized forces and potential energy at (q, v)."""
     out = np.zeros(model.n)
     tables = tables or model.tables
-    trig = np.zeros((model.n, 2))
-    kcur = np.zeros((max(tables.n_rank, 1), 2))
-    energy = internal_forces(np.asarray(q, float), np.asarray(v, float), mean_only, out, trig, kcur,
-                             *tables.as_tuple())
+    energy = internal_forces(np.asarray(q, float), np.asarray(v, float), mean_only, out,
+                             *force_work(model.n, tables.n_rank, tables.ring_cs), *tables.as_tuple())
     return out, energy
 
 

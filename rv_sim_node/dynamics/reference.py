@@ -12,7 +12,7 @@ from rv_msgs_py.definitions import transmission_error_rad, twist_rad
 from rv_msgs_py.units import rpm_to_rad_s
 from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.integrator import Simulator, SteadyCase
-from rv_sim_node.dynamics.kernel import internal_forces
+from rv_sim_node.dynamics.kernel import force_work, internal_forces
 from rv_sim_node.dynamics.linearize import tangent
 
 
@@ -53,8 +53,7 @@ def solve_steady_reference(model: Model, case: SteadyCase, t_eval: np.ndarray, m
     qf = np.empty(model.n)
     vf = np.empty(model.n)
     out = np.empty(model.n)
-    trig = np.zeros((model.n, 2))
-    kcur = np.zeros((max(model.tables.n_rank, 1), 2))
+    work = force_work(model.n, model.tables.n_rank, model.tables.ring_cs)
 
     def fill(t: float, y: np.ndarray) -> None:
         qf[held] = held_q0 + held_v * t
@@ -64,7 +63,7 @@ def solve_steady_reference(model: Model, case: SteadyCase, t_eval: np.ndarray, m
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         fill(t, y)
-        internal_forces(qf, vf, False, out, trig, kcur, *tabs)
+        internal_forces(qf, vf, False, out, *work, *tabs)
         return np.concatenate([y[nf:], (out[free] + ext[free]) * inv_m])
 
     def jac(t: float, y: np.ndarray) -> np.ndarray:
