@@ -235,16 +235,21 @@ def test_table_pin_form_equals_full_pin_loop(seed002):
         assert e_tab == pytest.approx(e_loop, rel=1e-9)
 
 
-def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping():
-    """S0 (no meshes, no rings) plus the rank-one terms h^2/4 k u u^T + h/2 c u u^T of every mesh and ring equals the
-    iteration matrix differenced over all elements: the Woodbury update is exact for their damping too."""
-    import dataclasses
-
-    from rv_sim_node.dynamics.kernel import internal_forces, iteration_matrix, rank_vectors
+@pytest.mark.parametrize("preset, fidelity, bound", [("seed002_rv", "torsional", 1e-6),
+                                                     ("seed002_rv", "bending_torsional", 5e-4),
+                                                     ("rv40e_class", "bending_torsional", 5e-4),
+                                                     ("seed000_prvt", "bending_torsional", 5e-4)])
+def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, fidelity, bound):
+    """S0 (no meshes, no rings) plus the rank terms U (h^2/4 K + h/2 C) U^T of every mesh and ring (a disc's 2 x 2
+    block on grad(eps) and grad(rho) where its centre translates) equals the iteration matrix differenced over all
+    elements: the Woodbury update is exact for the damping too, and in bending-torsional fidelity for the pins'
+    radial stiffness, up to the turning of their normals (geometric stiffness)."""
+    from rv_sim_node.dynamics.kernel import force_work, internal_forces, iteration_matrix, rank_vectors
     from rv_sim_node.dynamics.linearize import fd_steps
 
-    model = build_model(load_reducer("seed002_rv"), "torsional")
-    q0, v0, _ = Simulator(model).steady_initial_state(SteadyCase(1215.0, 412.0, 1e-3))
+    red = load_reducer(preset)
+    model = build_model(red, fidelity)
+    q0, v0, _ = Simulator(model).steady_initial_state(SteadyCase(1215.0, red.rated.torque_nm, 1e-3))
     h = 5e-5
     free = np.array([i for i in range(model.n) if i not in set([model.drive] + model.held)], dtype=np.int64)
     t = model.tables
@@ -253,18 +258,30 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping():
     fd = fd_steps(model)
     s0 = np.linalg.inv(iteration_matrix(q0, v0, h, free, model.mass, fd, *no_rank.as_tuple()))
     full = np.linalg.inv(iteration_matrix(q0, v0, h, free, model.mass, fd, *t.as_tuple()))
-    nr = t.mesh_i.shape[0] + t.ring_i.shape[0]
-    ut, trig = np.zeros((nr, model.n)), np.zeros((model.n, 2))
+    nr = t.n_rank
+    trig, kc, pin_w = force_work(model.n, nr, t.ring_cs)
+    ut = np.zeros((nr, model.n))
     rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
-    kc = np.zeros((nr, 2))
-    internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, np.zeros((3, t.ring_cs.shape[2])), *t.as_tuple())
-    assert np.all(kc[:, 1] > 0)  # every rank element is damped here
+    internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, pin_w, *t.as_tuple())
+    assert np.all(kc[:, 1] > 0)  # every rank row is damped here
+    n_rho = int(np.count_nonzero(t.ring_i[:, 6] >= 0))
+    assert n_rho == (len(t.ring_i) if fidelity == "bending_torsional" else 0)
+
+    def block(k_col, c_col):
+        d = np.diag(h * h / 4 * kc[:, k_col] + h / 2 * kc[:, c_col])
+        return d
+
+    d_full = block(0, 1)
+    for n, rr in enumerate(t.ring_i[:, 6]):
+        if rr >= 0:
+            row = len(t.mesh_i) + n
+            d_full[row, rr] = d_full[rr, row] = h * h / 4 * kc[row, 2] + h / 2 * kc[row, 3]
     u = ut[:, free]
-    with_damping = s0 + u.T @ np.diag(h * h / 4 * kc[:, 0] + h / 2 * kc[:, 1]) @ u
+    with_damping = s0 + u.T @ d_full @ u
     stiffness_only = s0 + u.T @ np.diag(h * h / 4 * kc[:, 0]) @ u
     scale = np.abs(full).max()
-    assert np.max(np.abs(with_damping - full)) < 1e-6 * scale
-    assert np.max(np.abs(stiffness_only - full)) > 1e3 * np.max(np.abs(with_damping - full))
+    assert np.max(np.abs(with_damping - full)) < bound * scale
+    assert np.max(np.abs(stiffness_only - full)) > 10 * np.max(np.abs(with_damping - full))
 
 
 @pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 2e-3, 0.5, -2.5])

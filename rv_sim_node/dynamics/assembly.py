@@ -73,8 +73,8 @@ class Tables:
 
     @property
     def n_rank(self) -> int:
-        """Number of the kernel's rank elements (the meshes, then the rings)."""
-        return self.mesh_i.shape[0] + self.ring_i.shape[0]
+        """Number of the kernel's rank rows (the meshes, the rings' eps, the rings' rho where their discs translate)."""
+        return self.mesh_i.shape[0] + self.ring_i.shape[0] + int(np.count_nonzero(self.ring_i[:, 6] >= 0))
 
     def closed(self) -> "Tables":
         """The same tables with every clearance and backlash closed (the contact stiffness always present)."""
@@ -434,14 +434,18 @@ def pack(model: Model) -> Tables:
                             math.sin(m.loa_angle_reverse_rad))
         mesh_f[n, 16:16 + len(m.harmonics)] = m.harmonics
     nh_ring = max([len(r.harmonics) for r in model.rings] + [0])
-    ring_i = np.zeros((max(len(model.rings), 1), 6), dtype=np.int64)
+    ring_i = np.zeros((max(len(model.rings), 1), 7), dtype=np.int64)
+    rho_row = len(model.meshes) + len(model.rings)
     ring_f = np.zeros((max(len(model.rings), 1), RING_HARM + nh_ring))
     zmax = max([r.z_ring for r in model.rings] + [1])
     ring_pins = np.zeros((max(len(model.rings), 1), zmax))
     ring_cs = np.zeros((max(len(model.rings), 1), 2, zmax))
     ring_tab = np.zeros((max(len(model.rings), 1), PIN_TABLE_POINTS + 1, 2))
     for n, r in enumerate(model.rings):
-        ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref)
+        translates = r.disc_centre.tx != NO_DOF or r.disc_centre.ty != NO_DOF
+        ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref,
+                     rho_row if translates else -1)
+        rho_row += 1 if translates else 0
         ring_f[n, :20] = (r.phase_rad, r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m, r.pin_radius_m,
                           r.pin_k_scale_n_m, r.pin_clearance_m, r.exponent, r.pin_damping_ratio,
                           2.0 * r.pin_damping_ratio * math.sqrt(r.pin_k_scale_n_m * r.pin_mass_eq_kg), r.r_base_m,
@@ -454,8 +458,7 @@ def pack(model: Model) -> Tables:
             ang = 2.0 * np.pi * np.arange(r.z_ring) / r.z_ring
             ring_cs[n, 0, :r.z_ring] = np.cos(ang)
             ring_cs[n, 1, :r.z_ring] = np.sin(ang)
-            on_orbit = r.disc_centre.tx == NO_DOF and r.disc_centre.ty == NO_DOF
-            if on_orbit and r.pin_clearance_m == 0.0 and r.exponent == 1.0 and not np.any(r.pin_errors_m):
+            if not translates and r.pin_clearance_m == 0.0 and r.exponent == 1.0 and not np.any(r.pin_errors_m):
                 ring_f[n, 19] = 1.0
                 ring_tab[n] = pin_lever_table(r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m)
     pt_t, pt_n, pt_dof, pt_rf = _pack_points(points)

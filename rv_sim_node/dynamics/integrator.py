@@ -184,13 +184,12 @@ class Stepper:
         self.stats = {"iterations": 0, "worst_iterations": 0, "unconverged_steps": 0}
         self.fd_step = fd_steps(model)
         self.ref_tables = model.tables.closed()
-        # In torsional fidelity the rings stay out of S: their pin (or internal-gear) stiffness acts along eps alone and
-        # enters as an exact rank-one term per disc (see kernel.newmark_chunk). In bending-torsional fidelity they are
-        # in S, and the load paths (eccentrics, orbiting discs) turn with the cranks in the ground frame, so the
-        # iteration matrix is refreshed every refresh_deg of crank rotation (at most every 2 ms).
-        self.rings_in_s = model.fidelity is Fidelity.BENDING_TORSIONAL
+        # The meshes and the rings stay out of S: their stiffness and damping enter as exact rank terms (see
+        # kernel.newmark_chunk). In bending-torsional fidelity the load paths (eccentrics, orbiting discs) turn with
+        # the cranks in the ground frame, so S and the rank directions are refreshed every refresh_deg of crank
+        # rotation (at most every 2 ms).
         self.refresh_every = 0
-        if self.rings_in_s:
+        if model.fidelity is Fidelity.BENDING_TORSIONAL:
             w_crank = abs(self.v[model.dof("crank1.theta")])
             period = min(2e-3, math.radians(refresh_deg) / w_crank) if w_crank > 0 else 2e-3
             self.refresh_every = max(1, int(period / self.h))
@@ -214,11 +213,10 @@ class Stepper:
         self.a[self.held] = 0.0
 
     def _iteration_matrix(self) -> np.ndarray:
-        """S^-1 without the meshes (and, in torsional fidelity, without the rings): see kernel.newmark_chunk."""
+        """S^-1 without the meshes and the rings (see kernel.newmark_chunk), bearing clearances closed."""
         t = self.ref_tables
-        tabs = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0],
-                                   ring_i=t.ring_i if self.rings_in_s else t.ring_i[:0],
-                                   ring_f=t.ring_f if self.rings_in_s else t.ring_f[:0])
+        tabs = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0], ring_i=t.ring_i[:0],
+                                   ring_f=t.ring_f[:0])
         return iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step, *tabs.as_tuple())
 
     def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],
@@ -239,10 +237,8 @@ class Stepper:
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
-            self.max_iter, self.refresh_every, self.rings_in_s, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp),
-            record_every,
-            *rec, rec_u, self.ref_tables.brg_f, self.ref_tables.mesh_f, self.ref_tables.ring_f,
-            *self.model.tables.as_tuple())
+            self.max_iter, self.refresh_every, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp), record_every,
+            *rec, rec_u, self.ref_tables.brg_f, *self.model.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
         self.stats["unconverged_steps"] += int(unconv)

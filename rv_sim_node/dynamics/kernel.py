@@ -8,7 +8,7 @@ Table layouts (built by assembly.pack):
 - mesh_i[n] = (sun, planet, carrier, sun point, planet point);
   mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm,
   cos loa, sin loa, cos loa_rev, sin loa_rev, harm...).
-- ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref);
+- ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref, rho rank row or -1);
   ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta,
   c_pin = 2 zeta sqrt(k_scale m_eq),
   r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, -, reduced form (below), cos phase, sin phase, harm...);
@@ -20,14 +20,17 @@ Table layouts (built by assembly.pack):
 A DOF index of -1 means "not a DOF of this fidelity" (value 0, force discarded).
 
 The "rank elements" are the meshes (sun-planet; their stiffness varies along the mesh cycle, seed 001's series) and
-the rings (cycloid pins, whose loaded set varies with the orbit angle, or the PRVT internal mesh): the kernel reports
-each one's current stiffness and damping along its deformation direction (0 when out of contact) in kcur.
+the rings (cycloid pins, whose loaded set varies with the orbit angle, or the PRVT internal mesh). Their rank rows:
+one per mesh (its deformation direction), one per ring (the disc's twist eps), and one more per ring whose disc centre
+translates (bending-torsional: rho, the centre's distance from the housing centre, row ring_i[n, 6]). The kernel
+reports each row's current stiffness and damping in kcur[row, 0:2] (0 out of contact) and, for a ring's two rows,
+their coupling in kcur[row, 2:4] (the pins' or flanks' 2 x 2 block on eps and rho).
 
 Integrator: Newmark average acceleration (trapezoidal rule, beta = 1/4, gamma = 1/2): unconditionally stable, second
 order, no numerical damping, and energy-conserving for a linear undamped system. The implicit equations of each step
 are solved by a modified Newton iteration with S = M + h/2 C0 + h^2/4 K0 (the tangent without the rank elements,
 inverse precomputed), corrected exactly for the current stiffness and damping of every rank element by a
-Sherman-Morrison-Woodbury update of rank = number of rank elements (U: their deformation gradients).
+Sherman-Morrison-Woodbury update of rank = number of rank rows (U: their directions).
 """
 
 from __future__ import annotations
@@ -191,15 +194,44 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     return ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr):
+    """A ring's rank rows: its eps row (row), and where its disc centre translates, its rho row, with the coupling
+    of the two (k_er, c_er) in columns 2 and 3 of both."""
+    kcur[row, 0] = k_ee
+    kcur[row, 1] = c_ee
+    if rho_row >= 0:
+        kcur[row, 2] = k_er
+        kcur[row, 3] = c_er
+        kcur[rho_row, 0] = k_rr
+        kcur[rho_row, 1] = c_rr
+        kcur[rho_row, 2] = k_er
+        kcur[rho_row, 3] = c_er
+    else:
+        kcur[row, 2] = 0.0
+        kcur[row, 3] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def n_rank_rows(mesh_i, ring_i):
+    """The kernel's rank rows: one per mesh, one per ring (its eps direction), one more per ring whose disc centre
+    translates (its rho direction, ring_i[n, 6])."""
+    nr = mesh_i.shape[0] + ring_i.shape[0]
+    for n in range(ring_i.shape[0]):
+        if ring_i[n, 6] >= 0:
+            nr += 1
+    return nr
+
+
 @njit(cache=True, error_model="numpy", _nrt=False)
 def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                     mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
 
-    kcur[m, 0], kcur[m, 1]: current stiffness and damping of rank element m (sun-planet meshes, then the rings: the
-    cycloid pins along eps, or the PRVT internal meshes) along its deformation direction, 0 out of contact.
+    kcur[m, 0:2]: current stiffness and damping of rank row m (sun-planet meshes, then the rings along eps, then
+    along rho), 0 out of contact; kcur[m, 2:4]: the coupling of a ring's eps and rho rows (see the module doc).
     mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
-    trig (n, 2), kcur (rank elements, 2), pin_w (3, pins): work arrays (force_work).
+    trig (n, 2), kcur (rank rows, 4), pin_w (3, pins): work arrays (force_work).
     """
     fill_trig(q, trig, angle_dofs)
     out[:] = 0.0
@@ -317,6 +349,8 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
             l2 = _pin_table(ring_tab, n, psi - _val(q, hrot), zr, 0 if eps >= 0.0 else 1)
             kcur[nm + n, 0] = kp * l2
             kcur[nm + n, 1] = cpin * l2
+            kcur[nm + n, 2] = 0.0
+            kcur[nm + n, 3] = 0.0
             s_ = kp * eps + cpin * eps_d
             if (eps >= 0.0 and s_ > 0.0) or (eps < 0.0 and s_ < 0.0):
                 tq = s_ * l2
@@ -330,8 +364,14 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
             expo = ring_f[n, 8]
             cpin = ring_f[n, 10]
             dref = ring_f[n, 17]
+            # the pins' tangent stiffness and damping in the plane of (eps, rho): every pin deflects along
+            # un grad(rho) + lever grad(eps), so their sum is a 2 x 2 block (ee, er, rr) on those two directions
             ksum = 0.0
             csum = 0.0
+            k_er = 0.0
+            c_er = 0.0
+            k_rr = 0.0
+            c_rr = 0.0
             rpitch = e * zr / (zr - zd)
             px = rpitch * ux
             py = rpitch * uy
@@ -369,29 +409,33 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
                 if expo == 1.0 and clr > 0.0 and dlt < D_SMOOTH:
                     # C1 onset over D_SMOOTH (20 nm) where a clearance closes, so that the implicit iteration does not
                     # chatter on the kink; the force-deflection curve is shifted by D_SMOOTH/2 beyond it
-                    ksum += kp * lever * lever * dlt / D_SMOOTH
+                    kt = kp * dlt / D_SMOOTH
                     fel = 0.5 * kp * dlt * dlt / D_SMOOTH
                     energy += kp * dlt ** 3 / (6.0 * D_SMOOTH)
                 elif expo == 1.0:
-                    ksum += kp * lever * lever
+                    kt = kp
                     fel = kp * (dlt - 0.5 * D_SMOOTH) if clr > 0.0 else kp * dlt
                     energy += 0.5 * kp * dlt * dlt
                     if clr > 0.0:
                         energy += -0.5 * kp * D_SMOOTH * dlt + kp * D_SMOOTH * D_SMOOTH / 6.0
                 else:
-                    ksum += kp * lever * lever
                     kk = kp * dref ** (1.0 - expo)
+                    kt = expo * kk * dlt ** (expo - 1.0)
                     fel = kk * dlt ** expo
                     energy += kk * dlt ** (expo + 1.0) / (expo + 1.0)
+                ksum += kt * lever * lever
+                k_er += kt * un * lever
+                k_rr += kt * un * un
                 f = fel + cpin * (rho_d * un + lever * eps_d)
                 if f <= 0.0:
                     continue
                 csum += cpin * lever * lever
+                c_er += cpin * un * lever
+                c_rr += cpin * un * un
                 gx += f * (un * ux + lever * gpx)
                 gy += f * (un * uy + lever * gpy)
                 tq += f * lever
-            kcur[nm + n, 0] = ksum
-            kcur[nm + n, 1] = csum
+            _set_ring_rank(kcur, nm + n, ring_i[n, 6], ksum, csum, k_er, c_er, k_rr, c_rr)
         else:
             rb = ring_f[n, 11]
             sa = math.sin(ring_f[n, 12])
@@ -401,12 +445,16 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
             k = _mesh_k(ring_f[n, 13], ring_f[n], RING_HARM, int(ring_f[n, 16]), phi, mean_only)
             rad = (rho - e) * sa
             rad_d = rho_d * sa
-            kcur[nm + n, 0] = 0.0
-            kcur[nm + n, 1] = 0.0
+            # each flank in contact deflects along +-rb grad(eps) + sa grad(rho): k_pos and k_neg make the 2 x 2
+            # block rb^2 (k+ + k-), rb sa (k+ - k-), sa^2 (k+ + k-)
+            k_pos = 0.0
+            k_neg = 0.0
+            c_pos = 0.0
+            c_neg = 0.0
             dpos = rb * eps + rad - half_b
             if dpos > 0.0:
-                kcur[nm + n, 0] = k
-                kcur[nm + n, 1] = cmesh
+                k_pos = k
+                c_pos = cmesh
                 f = k * dpos + cmesh * (rb * eps_d + rad_d)
                 if f > 0.0:
                     energy += 0.5 * k * dpos * dpos
@@ -415,14 +463,17 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
                     tq += f * rb
             dneg = -rb * eps + rad - half_b
             if dneg > 0.0:
-                kcur[nm + n, 0] = k
-                kcur[nm + n, 1] = cmesh
+                k_neg = k
+                c_neg = cmesh
                 f = k * dneg + cmesh * (-rb * eps_d + rad_d)
                 if f > 0.0:
                     energy += 0.5 * k * dneg * dneg
                     gx += f * (sa * ux - rb * gpx)
                     gy += f * (sa * uy - rb * gpy)
                     tq -= f * rb
+            _set_ring_rank(kcur, nm + n, ring_i[n, 6], rb * rb * (k_pos + k_neg), rb * rb * (c_pos + c_neg),
+                           rb * sa * (k_pos - k_neg), rb * sa * (c_pos - c_neg), sa * sa * (k_pos + k_neg),
+                           sa * sa * (c_pos + c_neg))
         out[drot] -= tq
         if hrot >= 0:
             out[hrot] += tq * (1.0 + gr)
@@ -437,9 +488,9 @@ _internal_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inli
 
 
 def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The work arrays internal_forces takes for a model of n_dof DOFs and n_rank rank elements: trig (n_dof, 2),
-    kcur (n_rank, 2; at least one row) and pin_w (3, the most pins of a ring)."""
-    return np.zeros((n_dof, 2)), np.zeros((max(n_rank, 1), 2)), np.zeros((3, ring_cs.shape[2]))
+    """The work arrays internal_forces takes for a model of n_dof DOFs and n_rank rank rows: trig (n_dof, 2),
+    kcur (n_rank, 4; at least one row) and pin_w (3, the most pins of a ring)."""
+    return np.zeros((n_dof, 2)), np.zeros((max(n_rank, 1), 4)), np.zeros((3, ring_cs.shape[2]))
 
 
 @njit(cache=True, error_model="numpy")
@@ -449,7 +500,7 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
     the reactions)."""
     n = q_rows.shape[1]
     trig = np.zeros((n, 2))
-    kcur = np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2))
+    kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 4))
     pin_w = np.zeros((3, ring_cs.shape[2]))
     for k in range(q_rows.shape[0]):
         internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
@@ -460,8 +511,9 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
 @njit(cache=True, error_model="numpy", _nrt=False)
 def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """ut[m, :] = gradient of rank element m's (loaded-flank) deformation w.r.t. q: the directions of the stiffness
-    changes. v0: a zero vector (work array)."""
+    """ut[m, :] = the direction of rank row m w.r.t. q: a mesh's (loaded-flank) deformation gradient; a ring's
+    grad(eps) and, where its disc centre translates, grad(rho) (row ring_i[n, 6]), the plane every pin's (or
+    internal-mesh flank's) deflection lies in. v0: a zero vector (work array)."""
     fill_trig(q, trig, angle_dofs)
     ut[:, :] = 0.0
     nm = mesh_i.shape[0]
@@ -480,19 +532,16 @@ def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i
     for n in range(ring_i.shape[0]):
         ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi = _ring_pose(q, v0, trig, n, ring_i, ring_f, pt_t, pt_n,
                                                                        pt_dof, pt_rf)
-        if ring_i[n, 0] == 0:  # cycloid: the pin stiffness acts on eps (k_pins = k sum(l_i^2))
-            rb = 1.0
-            sa = 0.0
-        else:
-            rb = ring_f[n, 11]
-            sa = math.sin(ring_f[n, 12])
         row = nm + n
-        ut[row, ring_i[n, 1]] += rb
+        ut[row, ring_i[n, 1]] += 1.0
         if ring_i[n, 3] >= 0:
-            ut[row, ring_i[n, 3]] -= rb * (1.0 + gr)
-        point_force(ut[row], trig, ring_i[n, 2], sa * ux + rb * gpx, sa * uy + rb * gpy, pt_t, pt_n, pt_dof, pt_rf)
-        point_force(ut[row], trig, ring_i[n, 4], -(sa * ux + rb * gpx), -(sa * uy + rb * gpy), pt_t, pt_n, pt_dof,
-                    pt_rf)
+            ut[row, ring_i[n, 3]] -= 1.0 + gr
+        point_force(ut[row], trig, ring_i[n, 2], gpx, gpy, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(ut[row], trig, ring_i[n, 4], -gpx, -gpy, pt_t, pt_n, pt_dof, pt_rf)
+        rr = ring_i[n, 6]
+        if rr >= 0:
+            point_force(ut[rr], trig, ring_i[n, 2], ux, uy, pt_t, pt_n, pt_dof, pt_rf)
+            point_force(ut[rr], trig, ring_i[n, 4], -ux, -uy, pt_t, pt_n, pt_dof, pt_rf)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -542,7 +591,7 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
     _iteration_matrix_into(q, v, h, free, mass, fd_step, True, s_mat, np.empty(n), np.empty(n), np.empty(n),
-                           np.empty(n), np.zeros((n, 2)), np.zeros((mesh_i.shape[0] + ring_i.shape[0], 2)),
+                           np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 4)),
                            np.zeros((3, ring_cs.shape[2])), spr_i,
                            spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
                            ring_cs, ring_tab, angle_dofs)
@@ -550,26 +599,13 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, tmp, pw, spr_i, spr_f, pt_t, pt_n,
-              pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """Rank directions (ut), W = S0^-1 U, P = U^T W and the reference stiffness and damping in S0 at (q, v)
-    (v0 zeros, trig, tmp, pw: work arrays)."""
+def _woodbury(q, free, s_inv, w, p_mat, ut, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+              mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """Rank directions (ut) at q, W = S^-1 U and P = U^T W (v0 zeros, trig: work arrays)."""
     nf = free.shape[0]
-    nr = kref.shape[0]
+    nr = ut.shape[0]
     rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-    internal_forces(q, v, True, tmp, trig, kref, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                    mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-    # the meshes are not in S (see Stepper._iteration_matrix): their whole stiffness is the Woodbury term; so are the
-    # rings when they are left out of S as well
-    nm = mesh_i.shape[0]
-    for m in range(nm):
-        kref[m, 0] = 0.0
-        kref[m, 1] = 0.0
-    if not rings_in_s:
-        for m in range(nm, nr):
-            kref[m, 0] = 0.0
-            kref[m, 1] = 0.0
     for m in range(nr):
         for r in range(nf):
             acc = 0.0
@@ -620,16 +656,16 @@ def _solve_in_place(a, b):
 
 @njit(cache=True, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
-                  ref_brg_f, ref_mesh_f, ref_ring_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                  mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, spr_i,
+                  spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                  ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
-    is updated in place). rings_in_s: the rings are part of S (bending-torsional) rather than rank-one terms alone
-    (torsional). Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor
-    torque and the load's brake torque); the internal forces of recorded states come from `forces_at` on demand.
+    is updated in place), with the bearings' clearances closed (ref_brg_f). Every `record_every`-th step end is
+    written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake torque); the internal forces of
+    recorded states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
 
     Each step's iteration stops by the test of Hairer & Wanner (Solving ODEs II, sec. IV.8, the simplified Newton
@@ -643,50 +679,54 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     ki [Nm/rad], kp_pos [1/s], torque limit [Nm], integrator state [Nm, in/out], load mode 0 commanded / 1 brake,
     load DOF, brake torque [Nm], brake smoothing speed [rad/s]); ctrl_sp[step] = (position, speed) setpoints.
 
-    S and the Woodbury terms: the meshes are never in S; their whole current stiffness enters through the rank
-    update, which is exact for them. In torsional fidelity (refresh_every == 0) the discs' pin (or internal-gear)
-    stiffness acts along eps alone, so it too is left out of S and enters as a rank-one term per disc, exact whatever
-    the contact state (gap, one flank, the other). In bending-torsional fidelity the rings stay in S, linearized with
-    every clearance closed (ref_brg_f, ref_mesh_f, ref_ring_f: the tables with clearances closed).
+    S and the Woodbury terms: the meshes and the rings are never in S; their whole current stiffness and damping
+    enter through the rank update. A mesh acts along its deformation gradient (rank one). Every pin of a cycloid
+    stage, and each flank of a PRVT internal mesh, deflects along a combination of the disc's grad(eps) and grad(rho)
+    (rho: the distance of the disc centre from the housing centre): a 2 x 2 block per disc on those two directions,
+    whatever the contact state (gap, one flank, the other, any set of pins), which is one rank row in torsional
+    fidelity, where the disc centre stays on its orbit (grad(rho) = 0). The update leaves out only the turning of
+    the pins' normals over a step (geometric stiffness, ~1e-4 of the pins'). In bending-torsional fidelity the
+    directions turn with the cranks: they are recomputed with S every refresh_every steps.
     """
     n = q.shape[0]
     nf = free.shape[0]
-    nr = mesh_i.shape[0] + ring_i.shape[0]
+    nr = n_rank_rows(mesh_i, ring_i)
     # the work arrays live here; the stepping loop and everything it calls run without reference counting
     # (_nrt=False): numba's atomic incref/decref of ~20 array arguments per force evaluation cost more than the
     # elements themselves (a torsional force evaluation: 1.4 us with them, 0.6 us without)
+    partner = np.full(nr, -1, dtype=np.int64)  # a ring's eps row <-> its rho row
+    for k in range(ring_i.shape[0]):
+        if ring_i[k, 6] >= 0:
+            partner[mesh_i.shape[0] + k] = ring_i[k, 6]
+            partner[ring_i[k, 6]] = mesh_i.shape[0] + k
     work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
-            np.zeros((nr, 2)), np.zeros((nr, 2)), np.zeros((nr, n)), np.zeros((nf, nr)), np.zeros((nr, nr)),
+            np.zeros((nr, 4)), np.zeros(nr), np.zeros((nr, n)), np.zeros((nf, nr)), np.zeros((nr, nr)),
             np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
-            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 2)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
-            np.ascontiguousarray(s_inv.T))
-    s_ring_i = ring_i if rings_in_s else ring_i[:0]
-    s_ring_f = ref_ring_f if rings_in_s else ref_ring_f[:0]
+            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 4)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
+            np.ascontiguousarray(s_inv.T), partner)
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
-                          max_iter, refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v,
-                          rec_a, rec_u, ref_brg_f, ref_mesh_f, ref_ring_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof,
-                          pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs,
-                          mesh_i[:0], ref_mesh_f[:0], s_ring_i, s_ring_f)
+                          max_iter, refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
+                          ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
+                          ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, mesh_i[:0], mesh_f[:0], ring_i[:0],
+                          ring_f[:0])
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                   refresh_every, rings_in_s, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
-                   ref_brg_f, ref_mesh_f, ref_ring_f, q1, v1, f, r, x0, a1, trig, kcur, kref, ut, w, p_mat, g, z,
-                   a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, pin_w, s_inv_t, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
-                   brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i,
-                   no_mesh_f, s_ring_i, s_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... s_inv_t, the transpose of s_inv)."""
+                   refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1,
+                   f, r, x0, a1, trig, kcur, y, ut, w, p_mat, g, z, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, pin_w,
+                   s_inv_t, partner, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
+                   ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... partner; s_inv_t: the transpose of s_inv)."""
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
     nm = mesh_i.shape[0]
-    nr = nm + ring_i.shape[0]
+    nr = kcur.shape[0]
     c1 = 0.25 * h * h
     c2 = 0.5 * h
-    _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, pin_w, spr_i, spr_f, pt_t, pt_n,
-              pt_dof, pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins, ring_cs, ring_tab,
-              angle_dofs)
+    _woodbury(q, free, s_inv, w, p_mat, ut, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+              mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
@@ -719,8 +759,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         if refresh_every > 0 and step % refresh_every == 0 and step > 0:
             # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
             _iteration_matrix_into(q, v, h, free, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, pin_w, spr_i,
-                                   spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, s_ring_i,
-                                   s_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+                                   spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, no_ring_i,
+                                   no_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             for r_ in range(nf):
                 for c_ in range(nf):
                     s_inv[r_, c_] = 1.0 if r_ == c_ else 0.0
@@ -728,9 +768,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             for r_ in range(nf):
                 for c_ in range(nf):
                     s_inv_t[c_, r_] = s_inv[r_, c_]
-            _woodbury(q, v, h, free, s_inv, w, p_mat, kref, ut, rings_in_s, v0, trig, fp, pin_w, spr_i, spr_f, pt_t,
-                      pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, mesh_i, ref_mesh_f, ring_i, ref_ring_f, ring_pins,
-                      ring_cs, ring_tab, angle_dofs)
+            _woodbury(q, free, s_inv, w, p_mat, ut, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                      mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
@@ -778,17 +817,26 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 rm = r[m]
                 for k in range(nf):
                     x0[k] += s_inv_t[m, k] * rm
-            # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0,
-            # D = h^2/4 (k_now - k_ref) + h/2 (c_now - c_ref): each element's stiffness and damping act along the
-            # same deformation direction, so the update is exact for both
+            # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
+            # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
+            # Each element's stiffness and damping act along the same directions, so the update is exact for both.
             for mi in range(nr):
-                dm = c1 * (kcur[mi, 0] - kref[mi, 0]) + c2 * (kcur[mi, 1] - kref[mi, 1])
                 acc = 0.0
                 for k in range(nf):
                     acc += ut[mi, free[k]] * x0[k]
-                z[mi, 0] = dm * acc
+                y[mi] = acc
+            for mi in range(nr):
+                dm = c1 * kcur[mi, 0] + c2 * kcur[mi, 1]
+                zi = dm * y[mi]
                 for mj in range(nr):
                     g[mi, mj] = dm * p_mat[mi, mj]
+                pm = partner[mi]
+                if pm >= 0:
+                    dx = c1 * kcur[mi, 2] + c2 * kcur[mi, 3]
+                    zi += dx * y[pm]
+                    for mj in range(nr):
+                        g[mi, mj] += dx * p_mat[pm, mj]
+                z[mi, 0] = zi
                 g[mi, mi] += 1.0
             _solve_in_place(g, z)
             # a contact set that flips between iterates (a disc crossing its pin clearance at a torque reversal)

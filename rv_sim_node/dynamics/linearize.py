@@ -8,7 +8,8 @@ from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import force_work, internal_forces
 
 
-def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False, tables=None) -> tuple[np.ndarray, float]:
+def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False,
+           tables=None) -> tuple[np.ndarray, float]:
     """Internal generalized forces and potential energy at (q, v)."""
     out = np.zeros(model.n)
     tables = tables or model.tables
