@@ -155,6 +155,17 @@ def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
         st.advance(20, still, lambda t: np.tile(bad, (len(t), 1)))
 
 
+def test_clearance_model_converges_in_bending_torsional_fidelity():
+    """rv40e_class (pin clearance) in bending-torsional fidelity at rated load: the loaded pin set changes all along
+    the run, and the 2 x 2 rank blocks follow it, so no step reaches the iteration limit (it was 292 of 5000 steps
+    with the discs' contacts linearized closed in the iteration matrix, at 12.5 iterations per step)."""
+    red = load_reducer("rv40e_class")
+    res = Simulator(build_model(red, "bending_torsional")).run_steady(SteadyCase(1215, red.rated.torque_nm, 0.05))
+    assert res.stats["unconverged_steps"] == 0
+    assert res.stats["iterations"] / res.stats["steps"] < 2.0
+    assert np.mean(res.torque_out_nm[len(res.t_s) // 2:]) == pytest.approx(red.rated.torque_nm, rel=2e-2)
+
+
 def test_steady_run_torque_balance_and_stiffness(seed002):
     res = Simulator(build_model(seed002)).run_steady(SteadyCase(1215, 412, 0.05))
     assert res.stats["unconverged_steps"] == 0
