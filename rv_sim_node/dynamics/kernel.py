@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 TWO_PI = 2.0 * math.pi
+INV_TWO_PI = 1.0 / TWO_PI
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -121,8 +122,7 @@ def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
 def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad)."""
     nt = ring_tab.shape[1] - 1
-    pitch = TWO_PI / z_ring
-    x = rel_angle / pitch
+    x = rel_angle * (z_ring * INV_TWO_PI)  # in pin pitches (multiplications: two divisions here cost ~7 % of a step)
     x -= math.floor(x)
     xi = x * nt
     i = int(xi)
@@ -599,24 +599,28 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _woodbury(q, free, s_inv, w, p_mat, ut, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-              mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """Rank directions (ut) at q, W = S^-1 U and P = U^T W (v0 zeros, trig: work arrays)."""
+def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """Rank directions (ut) at q, their free entries transposed (ut_ft: nf x rank), W^T = (S^-1 U)^T (w_t:
+    rank x nf) and P = U^T W (v0 zeros, trig: work arrays). The transposes let the stepping loop run its rank
+    products as vector operations along the free DOFs."""
     nf = free.shape[0]
     nr = ut.shape[0]
     rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     for m in range(nr):
+        for c in range(nf):
+            ut_ft[c, m] = ut[m, free[c]]
         for r in range(nf):
             acc = 0.0
             for c in range(nf):
                 acc += s_inv[r, c] * ut[m, free[c]]
-            w[r, m] = acc
+            w_t[m, r] = acc
     for a in range(nr):
         for b in range(nr):
             acc = 0.0
             for r in range(nf):
-                acc += ut[a, free[r]] * w[r, b]
+                acc += ut[a, free[r]] * w_t[b, r]
             p_mat[a, b] = acc
 
 
@@ -700,10 +704,10 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             partner[mesh_i.shape[0] + k] = ring_i[k, 6]
             partner[ring_i[k, 6]] = mesh_i.shape[0] + k
     work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
-            np.zeros((nr, 4)), np.zeros(nr), np.zeros((nr, n)), np.zeros((nf, nr)), np.zeros((nr, nr)),
+            np.zeros((nr, 4)), np.zeros(nr), np.zeros((nr, n)), np.zeros((nr, nf)), np.zeros((nr, nr)),
             np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
             np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 4)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
-            np.ascontiguousarray(s_inv.T), partner)
+            np.ascontiguousarray(s_inv.T), partner, np.zeros((nf, nr)))
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
                           max_iter, refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                           ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
@@ -714,10 +718,11 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                    refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1,
-                   f, r, x0, a1, trig, kcur, y, ut, w, p_mat, g, z, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, pin_w,
-                   s_inv_t, partner, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
-                   ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... partner; s_inv_t: the transpose of s_inv)."""
+                   f, r, x0, a1, trig, kcur, y, ut, w_t, p_mat, g, z, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev,
+                   pin_w, s_inv_t, partner, ut_ft, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                   mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i,
+                   no_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... ut_ft; s_inv_t: the transpose of s_inv)."""
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
@@ -725,8 +730,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     nr = kcur.shape[0]
     c1 = 0.25 * h * h
     c2 = 0.5 * h
-    _woodbury(q, free, s_inv, w, p_mat, ut, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-              mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+    _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
@@ -739,6 +744,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     u_load = 0.0
     eta = 1.0
     prev_dq = 0.0
+    to_record = record_every  # steps to the next recorded one (a countdown instead of a modulo per step)
     for step in range(n_steps):
         if drive_mode > 0:
             w_ref = ctrl_sp[step, 1]
@@ -768,8 +774,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             for r_ in range(nf):
                 for c_ in range(nf):
                     s_inv_t[c_, r_] = s_inv[r_, c_]
-            _woodbury(q, free, s_inv, w, p_mat, ut, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                      mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+                      brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
@@ -783,10 +789,14 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         theta_it = 0.0
         relax = 1.0
         while True:
-            for k in range(nf):
-                d = free[k]
+            # every DOF by the Newmark formulas, then the held ones set back to their imposed motion (a loop over all
+            # DOFs compiles to plain vector code, one over the free ones to gathers and index checks)
+            for d in range(n):
                 q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
                 v1[d] = v[d] + c2 * (a[d] + a1[d])
+            for k in range(nh):
+                q1[held[k]] = held_q[step, k]
+                v1[held[k]] = held_v[step, k]
             _internal_forces_inline(q1, v1, False, f, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
                                     brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             if it == 0:
@@ -821,10 +831,11 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
             # Each element's stiffness and damping act along the same directions, so the update is exact for both.
             for mi in range(nr):
-                acc = 0.0
-                for k in range(nf):
-                    acc += ut[mi, free[k]] * x0[k]
-                y[mi] = acc
+                y[mi] = 0.0
+            for k in range(nf):
+                xk = x0[k]
+                for mi in range(nr):
+                    y[mi] += ut_ft[k, mi] * xk
             for mi in range(nr):
                 dm = c1 * kcur[mi, 0] + c2 * kcur[mi, 1]
                 zi = dm * y[mi]
@@ -847,12 +858,13 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                     relax = max(0.0625, 0.5 * relax)
                 elif theta_it < 0.25:
                     relax = min(1.0, 2.0 * relax)
+            for mi in range(nr):
+                zm = z[mi, 0]
+                for k in range(nf):
+                    x0[k] -= w_t[mi, k] * zm
             worst_dq = 0.0
             for k in range(nf):
-                acc = x0[k]
-                for mi in range(nr):
-                    acc -= w[k, mi] * z[mi, 0]
-                acc *= relax
+                acc = x0[k] * relax
                 a1[free[k]] += acc
                 dq = abs(acc) * c1
                 if dq > worst_dq:
@@ -873,10 +885,12 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             if it >= max_iter:
                 unconverged += 1
                 break
-        for k in range(nf):
-            d = free[k]
+        for d in range(n):
             q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
             v1[d] = v[d] + c2 * (a[d] + a1[d])
+        for k in range(nh):
+            q1[held[k]] = held_q[step, k]
+            v1[held[k]] = held_v[step, k]
         for k in range(n):
             q[k] = q1[k]
             v[k] = v1[k]
@@ -884,7 +898,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         total_iter += it
         if it > worst:
             worst = it
-        if (step + 1) % record_every == 0:
+        to_record -= 1
+        if to_record == 0:
+            to_record = record_every
             for k in range(n):
                 rec_q[rec, k] = q[k]
                 rec_v[rec, k] = v[k]
