@@ -295,6 +295,42 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, f
     assert np.max(np.abs(stiffness_only - full)) > 10 * np.max(np.abs(with_damping - full))
 
 
+@pytest.mark.parametrize("preset", ["seed002_rv", "rv320e", "seed000_prvt"])
+def test_phase_terms_complete_the_tangent_along_the_mesh_cycle(preset):
+    """With the meshes' stiffness series on (not the mean), each rank row's force also changes along its element's
+    phase (mesh phase, PRVT internal-mesh phase, orbit angle over the pin pitch): U (K) U^T plus those terms
+    U (dF/dphi) Vphi^T reproduce the differenced stiffness of the meshes and rings at a running state; without them
+    it is off by the stiffness variation along the cycle."""
+    from rv_sim_node.dynamics.kernel import force_work, internal_forces, phase_vectors, rank_vectors
+    from rv_sim_node.dynamics.linearize import tangent
+
+    red = load_reducer(preset)
+    model = build_model(red, "torsional")
+    run = Simulator(model).run_steady(SteadyCase(1215.0, red.rated.torque_nm, 0.01))
+    q0, v0 = run.q[-1].copy(), run.v[-1].copy()
+    t = model.tables
+    no_rank = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0], ring_i=t.ring_i[:0],
+                                  ring_f=t.ring_f[:0])
+    k_elements = tangent(model, q0, v0, mean_only=False)[0] - tangent(model, q0, v0, mean_only=False,
+                                                                       tables=no_rank)[0]
+    nr, nph = t.n_rank, len(t.mesh_i) + len(t.ring_i)
+    trig, kc, pin_w = force_work(model.n, nr, t.ring_cs)
+    ut, vphi = np.zeros((nr, model.n)), np.zeros((nph, model.n))
+    rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
+    phase_vectors(q0, np.zeros(model.n), trig, vphi, *t.as_tuple())
+    internal_forces(q0, v0, False, np.zeros(model.n), trig, kc, pin_w, *t.as_tuple())
+    assert nr == nph  # torsional: no rho rows, each row's phase is its own element's
+    rank = ut.T @ np.diag(kc[:, 0]) @ ut
+    phase = ut.T @ np.diag(kc[:, 4]) @ vphi
+    free = [i for i in range(model.n) if i not in set([model.drive] + model.held)]
+    ix = np.ix_(free, free)
+    scale = np.abs(k_elements[ix]).max()
+    with_phase = np.abs((rank + phase)[ix] - k_elements[ix]).max() / scale
+    without = np.abs(rank[ix] - k_elements[ix]).max() / scale
+    assert with_phase < 2e-8
+    assert without > 20 * with_phase
+
+
 @pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 2e-3, 0.5, -2.5])
 def test_orbit_angle_of_a_disc_follows_its_centre(turn_rad):
     """The kernel's orbit angle (a short arctangent series next to the crank angle, atan2 beyond) turns by exactly the

@@ -30,7 +30,11 @@ Integrator: Newmark average acceleration (trapezoidal rule, beta = 1/4, gamma = 
 order, no numerical damping, and energy-conserving for a linear undamped system. The implicit equations of each step
 are solved by a modified Newton iteration with S = M + h/2 C0 + h^2/4 K0 (the tangent without the rank elements,
 inverse precomputed), corrected exactly for the current stiffness and damping of every rank element by a
-Sherman-Morrison-Woodbury update of rank = number of rank rows (U: their directions).
+Sherman-Morrison-Woodbury update of rank = number of rank rows (U: their directions). A row's force also changes
+along its element's phase (a mesh's stiffness along its cycle, seed 001's series; the PRVT internal mesh's; the
+reduced pin form's lever arms along the pin pitch): kcur[row, 4] is that derivative and phase_vectors the phase's
+gradient, a term U (dF/dphi) Vphi^T that enters the same update without adding rows (V^T W gains the rows
+Q = Vphi^T W).
 """
 
 from __future__ import annotations
@@ -104,23 +108,35 @@ def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
+    """Mesh stiffness k(phi) = k_mean + sum a_n cos(n phi) (seed 001's series) and its derivative dk/dphi."""
     k = k_mean
+    dk = 0.0
     if not mean_only and nh > 0:
-        # cos((n+1) phi) by the Chebyshev recurrence: one cosine call for all harmonics
+        # cos((n+1) phi) by the Chebyshev recurrence (one cosine call for all harmonics), and sin((n+1) phi) =
+        # sin(phi) U_n(cos phi) by the second kind's
         c1 = math.cos(phi)
         c_prev = 1.0
         c_cur = c1
+        u_prev = 0.0
+        u_cur = 1.0
+        dsum = 0.0
         for n in range(nh):
             k += row[offset + n] * c_cur
+            dsum += (n + 1) * row[offset + n] * u_cur
             c_next = 2.0 * c1 * c_cur - c_prev
             c_prev = c_cur
             c_cur = c_next
-    return k
+            u_next = 2.0 * c1 * u_cur - u_prev
+            u_prev = u_cur
+            u_cur = u_next
+        dk = -math.sin(phi) * dsum
+    return k, dk
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _pin_table(ring_tab, n, rel_angle, z_ring, side):
-    """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad)."""
+    """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad), and its
+    slope."""
     nt = ring_tab.shape[1] - 1
     x = rel_angle * (z_ring * INV_TWO_PI)  # in pin pitches (multiplications: two divisions here cost ~7 % of a step)
     x -= math.floor(x)
@@ -129,7 +145,10 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     if i >= nt:
         i = nt - 1
     fr = xi - i
-    return ring_tab[n, i, side] * (1.0 - fr) + ring_tab[n, i + 1, side] * fr
+    lo = ring_tab[n, i, side]
+    hi = ring_tab[n, i + 1, side]
+    # the value and its slope along the orbit angle (per rad)
+    return lo * (1.0 - fr) + hi * fr, (hi - lo) * nt * z_ring * INV_TWO_PI
 
 
 MESH_HARM = 16
@@ -195,11 +214,13 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr):
+def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e, ph_r):
     """A ring's rank rows: its eps row (row), and where its disc centre translates, its rho row, with the coupling
-    of the two (k_er, c_er) in columns 2 and 3 of both."""
+    of the two (k_er, c_er) in columns 2 and 3 of both, and each row's force derivative along the ring's phase
+    (ph_e, ph_r) in column 4."""
     kcur[row, 0] = k_ee
     kcur[row, 1] = c_ee
+    kcur[row, 4] = ph_e
     if rho_row >= 0:
         kcur[row, 2] = k_er
         kcur[row, 3] = c_er
@@ -207,6 +228,7 @@ def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr):
         kcur[rho_row, 1] = c_rr
         kcur[rho_row, 2] = k_er
         kcur[rho_row, 3] = c_er
+        kcur[rho_row, 4] = ph_r
     else:
         kcur[row, 2] = 0.0
         kcur[row, 3] = 0.0
@@ -280,12 +302,14 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
         rbp = mesh_f[n, 1]
         tc = q[cc]
         phi = mesh_f[n, 4] * (q[s] - tc) + mesh_f[n, 5]
-        k = _mesh_k(mesh_f[n, 6], mesh_f[n], MESH_HARM, int(mesh_f[n, 11]), phi, mean_only)
+        k, dk = _mesh_k(mesh_f[n, 6], mesh_f[n], MESH_HARM, int(mesh_f[n, 11]), phi, mean_only)
         c = mesh_f[n, 7]
         half_b = 0.5 * mesh_f[n, 8]
         exc = mesh_f[n, 10]
+        dexc = 0.0  # d(exc)/dphi
         if not mean_only and mesh_f[n, 9] != 0.0:
             exc += mesh_f[n, 9] * math.sin(phi)
+            dexc = mesh_f[n, 9] * math.cos(phi)
         dr = rbs * (q[s] - tc) + rbp * (q[p] - tc) - exc
         dr_d = rbs * (v[s] - v[cc]) + rbp * (v[p] - v[cc])
         sx, sy, svx, svy = point_state(q, v, trig, mesh_i[n, 3], pt_t, pt_n, pt_dof, pt_rf)
@@ -304,20 +328,27 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
         fneg = 0.0
         kcur[n, 0] = 0.0
         kcur[n, 1] = 0.0
+        kcur[n, 4] = 0.0
+        # a flank carries load while its deflection and its force (elastic + damping) are positive; its tangent
+        # (kcur) is that of the force law, so it is zero where the damping would pull and the force is cut off
         dpos = dr + nx * relx + ny * rely - half_b
         if dpos > 0.0:
-            kcur[n, 0] = k
-            kcur[n, 1] = c
             fpos = k * dpos + c * (dr_d + nx * relvx + ny * relvy)
-            if fpos < 0.0:
+            if fpos > 0.0:
+                kcur[n, 0] = k
+                kcur[n, 1] = c
+                kcur[n, 4] = dk * dpos - k * dexc  # d(contact force)/dphi
+            else:
                 fpos = 0.0
             energy += 0.5 * k * dpos * dpos
         dneg = -dr + mx * relx + my * rely - half_b
         if dneg > 0.0:
-            kcur[n, 0] = k
-            kcur[n, 1] = c
             fneg = k * dneg + c * (-dr_d + mx * relvx + my * relvy)
-            if fneg < 0.0:
+            if fneg > 0.0:
+                kcur[n, 0] = k
+                kcur[n, 1] = c
+                kcur[n, 4] -= dk * dneg + k * dexc
+            else:
                 fneg = 0.0
             energy += 0.5 * k * dneg * dneg
         fr = fpos - fneg
@@ -346,16 +377,20 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
             # function of the orbit angle within one pin pitch only, tabulated at assembly (ring_tab)
             kp = ring_f[n, 6]
             cpin = ring_f[n, 10]
-            l2 = _pin_table(ring_tab, n, psi - _val(q, hrot), zr, 0 if eps >= 0.0 else 1)
-            kcur[nm + n, 0] = kp * l2
-            kcur[nm + n, 1] = cpin * l2
+            l2, dl2 = _pin_table(ring_tab, n, psi - _val(q, hrot), zr, 0 if eps >= 0.0 else 1)
+            kcur[nm + n, 0] = 0.0
+            kcur[nm + n, 1] = 0.0
             kcur[nm + n, 2] = 0.0
             kcur[nm + n, 3] = 0.0
+            kcur[nm + n, 4] = 0.0
             s_ = kp * eps + cpin * eps_d
             if (eps >= 0.0 and s_ > 0.0) or (eps < 0.0 and s_ < 0.0):
                 tq = s_ * l2
                 gx = tq * gpx
                 gy = tq * gpy
+                kcur[nm + n, 0] = kp * l2
+                kcur[nm + n, 1] = cpin * l2
+                kcur[nm + n, 4] = s_ * dl2  # d(pin torque)/d(orbit angle): pins' lever arms along the pitch
             energy += 0.5 * kp * eps * eps * l2
         elif kind == 0:
             rp = ring_f[n, 4]
@@ -423,26 +458,26 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
                     kt = expo * kk * dlt ** (expo - 1.0)
                     fel = kk * dlt ** expo
                     energy += kk * dlt ** (expo + 1.0) / (expo + 1.0)
-                ksum += kt * lever * lever
-                k_er += kt * un * lever
-                k_rr += kt * un * un
                 f = fel + cpin * (rho_d * un + lever * eps_d)
                 if f <= 0.0:
                     continue
+                ksum += kt * lever * lever
+                k_er += kt * un * lever
+                k_rr += kt * un * un
                 csum += cpin * lever * lever
                 c_er += cpin * un * lever
                 c_rr += cpin * un * un
                 gx += f * (un * ux + lever * gpx)
                 gy += f * (un * uy + lever * gpy)
                 tq += f * lever
-            _set_ring_rank(kcur, nm + n, ring_i[n, 6], ksum, csum, k_er, c_er, k_rr, c_rr)
+            _set_ring_rank(kcur, nm + n, ring_i[n, 6], ksum, csum, k_er, c_er, k_rr, c_rr, 0.0, 0.0)
         else:
             rb = ring_f[n, 11]
             sa = math.sin(ring_f[n, 12])
             cmesh = ring_f[n, 14]
             half_b = 0.5 * ring_f[n, 15]
             phi = zd * (psi - ring_f[n, 0] - q[drot])
-            k = _mesh_k(ring_f[n, 13], ring_f[n], RING_HARM, int(ring_f[n, 16]), phi, mean_only)
+            k, dk = _mesh_k(ring_f[n, 13], ring_f[n], RING_HARM, int(ring_f[n, 16]), phi, mean_only)
             rad = (rho - e) * sa
             rad_d = rho_d * sa
             # each flank in contact deflects along +-rb grad(eps) + sa grad(rho): k_pos and k_neg make the 2 x 2
@@ -451,29 +486,33 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
             k_neg = 0.0
             c_pos = 0.0
             c_neg = 0.0
+            d_pos = 0.0  # the flanks' deflections in contact, for d(force)/dphi = dk/dphi * deflection
+            d_neg = 0.0
             dpos = rb * eps + rad - half_b
             if dpos > 0.0:
-                k_pos = k
-                c_pos = cmesh
                 f = k * dpos + cmesh * (rb * eps_d + rad_d)
                 if f > 0.0:
+                    k_pos = k
+                    c_pos = cmesh
+                    d_pos = dpos
                     energy += 0.5 * k * dpos * dpos
                     gx += f * (sa * ux + rb * gpx)
                     gy += f * (sa * uy + rb * gpy)
                     tq += f * rb
             dneg = -rb * eps + rad - half_b
             if dneg > 0.0:
-                k_neg = k
-                c_neg = cmesh
                 f = k * dneg + cmesh * (-rb * eps_d + rad_d)
                 if f > 0.0:
+                    k_neg = k
+                    c_neg = cmesh
+                    d_neg = dneg
                     energy += 0.5 * k * dneg * dneg
                     gx += f * (sa * ux - rb * gpx)
                     gy += f * (sa * uy - rb * gpy)
                     tq -= f * rb
             _set_ring_rank(kcur, nm + n, ring_i[n, 6], rb * rb * (k_pos + k_neg), rb * rb * (c_pos + c_neg),
                            rb * sa * (k_pos - k_neg), rb * sa * (c_pos - c_neg), sa * sa * (k_pos + k_neg),
-                           sa * sa * (c_pos + c_neg))
+                           sa * sa * (c_pos + c_neg), dk * rb * (d_pos - d_neg), dk * sa * (d_pos + d_neg))
         out[drot] -= tq
         if hrot >= 0:
             out[hrot] += tq * (1.0 + gr)
@@ -489,8 +528,8 @@ _internal_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inli
 
 def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The work arrays internal_forces takes for a model of n_dof DOFs and n_rank rank rows: trig (n_dof, 2),
-    kcur (n_rank, 4; at least one row) and pin_w (3, the most pins of a ring)."""
-    return np.zeros((n_dof, 2)), np.zeros((max(n_rank, 1), 4)), np.zeros((3, ring_cs.shape[2]))
+    kcur (n_rank, 5; at least one row) and pin_w (3, the most pins of a ring)."""
+    return np.zeros((n_dof, 2)), np.zeros((max(n_rank, 1), 5)), np.zeros((3, ring_cs.shape[2]))
 
 
 @njit(cache=True, error_model="numpy")
@@ -500,7 +539,7 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
     the reactions)."""
     n = q_rows.shape[1]
     trig = np.zeros((n, 2))
-    kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 4))
+    kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 5))
     pin_w = np.zeros((3, ring_cs.shape[2]))
     for k in range(q_rows.shape[0]):
         internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
@@ -542,6 +581,35 @@ def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i
         if rr >= 0:
             point_force(ut[rr], trig, ring_i[n, 2], ux, uy, pt_t, pt_n, pt_dof, pt_rf)
             point_force(ut[rr], trig, ring_i[n, 4], -ux, -uy, pt_t, pt_n, pt_dof, pt_rf)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def phase_vectors(q, v0, trig, vphi, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
+                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """vphi[p, :] = gradient w.r.t. q of the phase along which element p's stiffness varies: a mesh's mesh phase
+    (seed 001's series), a PRVT ring's internal-mesh phase, a cycloid ring's orbit angle relative to the pins (the
+    reduced pin form's lever-arm table); zero for a cycloid ring on its full pin loop. Each rank row's force
+    derivative along it is kcur[row, 4]. v0: a zero vector (work array)."""
+    fill_trig(q, trig, angle_dofs)
+    vphi[:, :] = 0.0
+    nm = mesh_i.shape[0]
+    for n in range(nm):
+        vphi[n, mesh_i[n, 0]] += mesh_f[n, 4]
+        vphi[n, mesh_i[n, 2]] -= mesh_f[n, 4]
+    for n in range(ring_i.shape[0]):
+        kind = ring_i[n, 0]
+        if kind == 0 and ring_f[n, 19] == 0.0:
+            continue
+        ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi = _ring_pose(q, v0, trig, n, ring_i, ring_f, pt_t, pt_n,
+                                                                       pt_dof, pt_rf)
+        row = nm + n
+        scale = ring_f[n, 2] if kind == 1 else 1.0  # PRVT: phi = z_disc (psi - phase - theta_disc)
+        point_force(vphi[row], trig, ring_i[n, 2], -scale * uy / rho, scale * ux / rho, pt_t, pt_n, pt_dof, pt_rf)
+        point_force(vphi[row], trig, ring_i[n, 4], scale * uy / rho, -scale * ux / rho, pt_t, pt_n, pt_dof, pt_rf)
+        if kind == 1:
+            vphi[row, ring_i[n, 1]] -= scale
+        elif ring_i[n, 3] >= 0:
+            vphi[row, ring_i[n, 3]] -= 1.0  # the reduced form's table is over psi - theta_housing
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -591,7 +659,7 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
     _iteration_matrix_into(q, v, h, free, mass, fd_step, True, s_mat, np.empty(n), np.empty(n), np.empty(n),
-                           np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 4)),
+                           np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 5)),
                            np.zeros((3, ring_cs.shape[2])), spr_i,
                            spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
                            ring_cs, ring_tab, angle_dofs)
@@ -599,15 +667,18 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof,
+              pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Rank directions (ut) at q, their free entries transposed (ut_ft: nf x rank), W^T = (S^-1 U)^T (w_t:
-    rank x nf) and P = U^T W (v0 zeros, trig: work arrays). The transposes let the stepping loop run its rank
-    products as vector operations along the free DOFs."""
+    rank x nf) and P = U^T W; the phase directions (vphi, vphi_ft transposed) and Q = Vphi^T W (q_mat) (v0 zeros,
+    trig: work arrays). The transposes let the stepping loop run its rank products as vector operations along the
+    free DOFs."""
     nf = free.shape[0]
     nr = ut.shape[0]
     rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+    phase_vectors(q, v0, trig, vphi, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
+                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     for m in range(nr):
         for c in range(nf):
             ut_ft[c, m] = ut[m, free[c]]
@@ -622,6 +693,14 @@ def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, v0, trig, spr_i, spr_f, pt_
             for r in range(nf):
                 acc += ut[a, free[r]] * w_t[b, r]
             p_mat[a, b] = acc
+    for p in range(vphi.shape[0]):
+        for c in range(nf):
+            vphi_ft[c, p] = vphi[p, free[c]]
+        for b in range(nr):
+            acc = 0.0
+            for r in range(nf):
+                acc += vphi[p, free[r]] * w_t[b, r]
+            q_mat[p, b] = acc
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -698,16 +777,23 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     # the work arrays live here; the stepping loop and everything it calls run without reference counting
     # (_nrt=False): numba's atomic incref/decref of ~20 array arguments per force evaluation cost more than the
     # elements themselves (a torsional force evaluation: 1.4 us with them, 0.6 us without)
+    nph = mesh_i.shape[0] + ring_i.shape[0]  # phase directions: one per mesh and ring
     partner = np.full(nr, -1, dtype=np.int64)  # a ring's eps row <-> its rho row
+    pin_rows = np.zeros(nr, dtype=np.int64)  # rows of a cycloid stage's pins (their loaded set jumps: K_JUMP)
     for k in range(ring_i.shape[0]):
         if ring_i[k, 6] >= 0:
             partner[mesh_i.shape[0] + k] = ring_i[k, 6]
             partner[ring_i[k, 6]] = mesh_i.shape[0] + k
+        if ring_i[k, 0] == 0:
+            pin_rows[mesh_i.shape[0] + k] = 1
+            if ring_i[k, 6] >= 0:
+                pin_rows[ring_i[k, 6]] = 1
     work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
-            np.zeros((nr, 4)), np.zeros(nr), np.zeros((nr, n)), np.zeros((nr, nf)), np.zeros((nr, nr)),
+            np.zeros((nr, 5)), np.zeros(nr), np.zeros((nr, n)), np.zeros((nr, nf)), np.zeros((nr, nr)),
             np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
-            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 4)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
-            np.ascontiguousarray(s_inv.T), partner, np.zeros((nf, nr)))
+            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
+            np.ascontiguousarray(s_inv.T), partner, np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)),
+            np.zeros((nph, nr)), np.zeros(nph), pin_rows)
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
                           max_iter, refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                           ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
@@ -719,19 +805,18 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                    refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1,
                    f, r, x0, a1, trig, kcur, y, ut, w_t, p_mat, g, z, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev,
-                   pin_w, s_inv_t, partner, ut_ft, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                   mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i,
-                   no_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... ut_ft; s_inv_t: the transpose of s_inv)."""
+                   pin_w, s_inv_t, partner, ut_ft, vphi, vphi_ft, q_mat, yphi, pin_rows, spr_i, spr_f, pt_t,
+                   pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
+                   angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... pin_rows; s_inv_t: the transpose of s_inv)."""
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
-    nm = mesh_i.shape[0]
     nr = kcur.shape[0]
     c1 = 0.25 * h * h
     c2 = 0.5 * h
-    _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-              mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+    _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof,
+              pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
@@ -774,8 +859,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             for r_ in range(nf):
                 for c_ in range(nf):
                     s_inv_t[c_, r_] = s_inv[r_, c_]
-            _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-                      brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, trig, spr_i, spr_f, pt_t, pt_n,
+                      pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
+                      angle_dofs)
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
@@ -802,14 +888,14 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             if it == 0:
                 # a contact made or lost since the last step (a mesh or a disc's pins taking up or losing load,
                 # pins entering or leaving a disc's loaded set) makes the carried eta stale: re-measure the
-                # contraction on this step. A mesh's stiffness also moves along its cycle, smoothly: only its
-                # contact or loss counts.
+                # contraction on this step. A mesh's (or PRVT internal mesh's) stiffness also moves along its
+                # cycle, smoothly, by up to tens of percent per step at speed: only its contact or loss counts.
                 for mi in range(nr):
                     k_new = kcur[mi, 0]
                     k_old = kprev[mi]
                     if (k_new == 0.0) != (k_old == 0.0):
                         eta = 1.0
-                    elif mi >= nm and abs(k_new - k_old) > K_JUMP * max(abs(k_new), abs(k_old)):
+                    elif pin_rows[mi] and abs(k_new - k_old) > K_JUMP * max(abs(k_new), abs(k_old)):
                         eta = 1.0
                     kprev[mi] = k_new
             for k in range(nf):
@@ -830,12 +916,17 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
             # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
             # Each element's stiffness and damping act along the same directions, so the update is exact for both.
+            nph = yphi.shape[0]
             for mi in range(nr):
                 y[mi] = 0.0
+            for p_ in range(nph):
+                yphi[p_] = 0.0
             for k in range(nf):
                 xk = x0[k]
                 for mi in range(nr):
                     y[mi] += ut_ft[k, mi] * xk
+                for p_ in range(nph):
+                    yphi[p_] += vphi_ft[k, p_] * xk
             for mi in range(nr):
                 dm = c1 * kcur[mi, 0] + c2 * kcur[mi, 1]
                 zi = dm * y[mi]
@@ -847,16 +938,28 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                     zi += dx * y[pm]
                     for mj in range(nr):
                         g[mi, mj] += dx * p_mat[pm, mj]
+                # the row's force changing along its element's phase (a mesh's stiffness along its cycle, the pins'
+                # lever arms along the pitch): a term U_mi d V_phase^T, whose phase direction is not a rank row
+                dph = c1 * kcur[mi, 4]
+                if dph != 0.0:
+                    ph = mi if mi < nph else partner[mi]
+                    zi += dph * yphi[ph]
+                    for mj in range(nr):
+                        g[mi, mj] += dph * q_mat[ph, mj]
                 z[mi, 0] = zi
                 g[mi, mi] += 1.0
             _solve_in_place(g, z)
             # a contact set that flips between iterates (a disc crossing its pin clearance at a torque reversal)
             # makes a cycle that full corrections never leave: halve the corrections each time the iteration
-            # stops contracting (down to 1/16), and double them again while it contracts well
+            # stops contracting (down to 1/16), and double them again while it contracts well. Judged by the
+            # contraction a full correction would have had: corrections scaled by relax leave 1 - relax of the error
+            # even where Newton converges, so the observed rate alone would never let relax grow back (it stayed
+            # at 1/16 with theta ~ 0.94 until the iteration limit: seed000_prvt's internal meshes)
             if it >= 2:
-                if theta_it >= 0.5:
+                theta_full = (theta_it - (1.0 - relax)) / relax
+                if theta_full >= 0.5:
                     relax = max(0.0625, 0.5 * relax)
-                elif theta_it < 0.25:
+                elif theta_full < 0.25:
                     relax = min(1.0, 2.0 * relax)
             for mi in range(nr):
                 zm = z[mi, 0]
