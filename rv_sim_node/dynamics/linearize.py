@@ -30,20 +30,26 @@ def tangent(model: Model, q: np.ndarray, v: np.ndarray | None = None, mean_only:
     Not symmetrized: the contact laws neglect the second-order geometric terms (the change of the pins' lever arms
     and normals with the orbit angle), which leaves K very slightly non-symmetric. Newton needs the true derivative;
     the eigenproblem symmetrizes (modal.py)."""
-    v = np.zeros(model.n) if v is None else np.asarray(v, float)
-    q = np.asarray(q, float)
+    v = np.zeros(model.n) if v is None else np.array(v, float)
+    q = np.array(q, float)
+    tables = tables or model.tables
+    tabs = tables.as_tuple()
+    work = force_work(model.n, tables.n_rank, tables.ring_cs)  # once: this is solve_ivp's Jacobian, called often
+    fp = np.empty(model.n)
+    fm = np.empty(model.n)
     steps = fd_steps(model)
     k_mat = np.zeros((model.n, model.n))
     c_mat = np.zeros((model.n, model.n))
     for j in range(model.n):
-        dq = np.zeros(model.n)
-        dq[j] = steps[j]
-        fp, _ = forces(model, q + dq, v, mean_only, tables)
-        fm, _ = forces(model, q - dq, v, mean_only, tables)
-        k_mat[:, j] = -(fp - fm) / (2.0 * steps[j])
-        fp, _ = forces(model, q, v + dq, mean_only, tables)
-        fm, _ = forces(model, q, v - dq, mean_only, tables)
-        c_mat[:, j] = -(fp - fm) / (2.0 * steps[j])
+        d = steps[j]
+        for x, col in ((q, k_mat), (v, c_mat)):
+            x0 = x[j]
+            x[j] = x0 + d
+            internal_forces(q, v, mean_only, fp, *work, *tabs)
+            x[j] = x0 - d
+            internal_forces(q, v, mean_only, fm, *work, *tabs)
+            x[j] = x0
+            col[:, j] = -(fp - fm) / (2.0 * d)
     return k_mat, c_mat
 
 
