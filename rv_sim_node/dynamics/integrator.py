@@ -19,7 +19,7 @@ import numpy as np
 
 from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, transmission_error_rad, twist_rad
 from rv_msgs_py.units import rpm_to_rad_s
-from rv_sim_node.dynamics.assembly import Fidelity, Model
+from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import forces_at, iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
@@ -28,7 +28,15 @@ from rv_sim_node.dynamics.modal import modal_analysis
 # (mesh harmonics up to ~2 kHz at rated speeds); the bending-torsional model also drives the housing accelerometer.
 DEFAULT_RESOLVE_HZ = {"torsional": 2000.0, "bending_torsional": 5000.0}
 DEFAULT_POINTS_PER_PERIOD = 10.0
-DEFAULT_REFRESH_DEG = 6.0
+# How often the iteration matrix (without the meshes and the discs' contacts) and the rank directions are
+# re-linearized, in degrees of crank rotation, and at most how long apart. Bending-torsional: the eccentrics and the
+# orbiting discs turn the load paths in the ground frame (every 12 degrees: 1.47 instead of 1.38 iterations per step
+# on seed002_rv; 3 degrees: slower). Torsional: the crank bearings' geometry drifts more slowly out of the matrix
+# taken at the start, but it does (1.21 iterations per step over 1 s of seed002_rv without a refresh; 1.08 with one
+# every 50 to 700 steps, whose cost, 12 force evaluations of the bearings and springs and an 11 x 11 inverse, is
+# then ~0.02 us per step).
+DEFAULT_REFRESH_DEG = {"torsional": 60.0, "bending_torsional": 6.0}
+MAX_REFRESH_PERIOD_S = {"torsional": 0.02, "bending_torsional": 2e-3}
 # Convergence tolerance of each step's Newton iteration: the estimated error left in any coordinate (rad or m).
 # What sets it is the clearance contacts, not the accuracy of smooth running (seed002_rv's TE against solve_ivp is
 # the same from 1e-11 to 1e-9): on rv40e_class's 8 s hysteresis program, a step left with a few 1e-10 rad of error
@@ -170,7 +178,7 @@ class Stepper:
     """
 
     def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
-                 tol_q: float | None = None, max_iter: int = 40, refresh_deg: float = DEFAULT_REFRESH_DEG):
+                 tol_q: float | None = None, max_iter: int = 40, refresh_deg: float | None = None):
         self.model = model
         self.h = float(h_s)
         self.q = np.array(q0, float)
@@ -185,14 +193,15 @@ class Stepper:
         self.fd_step = fd_steps(model)
         self.ref_tables = model.tables.closed()
         # The meshes and the rings stay out of S: their stiffness and damping enter as exact rank terms (see
-        # kernel.newmark_chunk). In bending-torsional fidelity the load paths (eccentrics, orbiting discs) turn with
-        # the cranks in the ground frame, so S and the rank directions are refreshed every refresh_deg of crank
-        # rotation (at most every 2 ms).
-        self.refresh_every = 0
-        if model.fidelity is Fidelity.BENDING_TORSIONAL:
-            w_crank = abs(self.v[model.dof("crank1.theta")])
-            period = min(2e-3, math.radians(refresh_deg) / w_crank) if w_crank > 0 else 2e-3
-            self.refresh_every = max(1, int(period / self.h))
+        # kernel.newmark_chunk). S and the rank directions are refreshed every refresh_deg of crank rotation, at the
+        # speed at the start (DEFAULT_REFRESH_DEG, MAX_REFRESH_PERIOD_S).
+        fid = model.fidelity.value
+        deg = DEFAULT_REFRESH_DEG[fid] if refresh_deg is None else refresh_deg
+        w_crank = abs(self.v[model.dof("crank1.theta")])
+        max_period = MAX_REFRESH_PERIOD_S[fid]
+        period = min(max_period, math.radians(deg) / w_crank) if w_crank > 0 else max_period
+        self.refresh_every = max(1, int(period / self.h))
+        self.refresh_state = np.zeros(1, dtype=np.int64)  # steps since the last refresh (kept across chunks)
         self.s_inv = self._iteration_matrix()
         f, _ = forces(model, self.q, self.v)
         self.a = np.zeros(model.n)
@@ -210,6 +219,7 @@ class Stepper:
         self.held = np.array(sorted(held_set), dtype=np.int64)
         self.free = np.array([i for i in range(self.model.n) if i not in held_set], dtype=np.int64)
         self.s_inv = self._iteration_matrix()
+        self.refresh_state[0] = 0
         self.a[self.held] = 0.0
 
     def _iteration_matrix(self) -> np.ndarray:
@@ -237,7 +247,7 @@ class Stepper:
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
-            self.max_iter, self.refresh_every, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp), record_every,
+            self.max_iter, self.refresh_every, self.refresh_state, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp), record_every,
             *rec, rec_u, self.ref_tables.brg_f, *self.model.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
@@ -270,7 +280,7 @@ class Simulator:
     def __init__(self, model: Model, resolve_hz: float | None = None,
                  points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
                  tol_q: float | None = None, f_max_hz: float | None = None,
-                 refresh_deg: float = DEFAULT_REFRESH_DEG):
+                 refresh_deg: float | None = None):
         self.model = model
         self.resolve_hz = resolve_hz
         self.points_per_period = points_per_period

@@ -155,12 +155,15 @@ MESH_HARM = 16
 D_SMOOTH = 2e-8  # m, contact onset smoothing where a clearance closes (1 nm let the contact-set iteration cycle)
 RING_HARM = 22
 ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hairer & Wanner use the unit roundoff)
-# Growth of the carried eta per step. RADAU5 carries eta ** 0.8, which lets an eta of 5e-5 (seed002_rv's measured
-# contraction) reach 2e-3 in two steps, so that nearly every other step re-measures it (1.59 iterations/step). Here
-# h is fixed and the iteration matrix changes slowly, so the measured theta stays put (same percentiles either way):
-# doubling per step re-measures it every few steps (1.31 iterations/step). Not growing it at all lets stale estimates
-# accept steps whose error then builds up (measured theta rose 500-fold).
-ETA_GROWTH = 2.0
+# Growth of the carried eta per step. RADAU5 carries eta ** 0.8, which lets a small eta reach 1e-3 within a few
+# steps, so that nearly every other step re-measures it (1.59 iterations/step on seed002_rv when its contraction was
+# 5e-5). Here h is fixed and the iteration matrix changes slowly, so the measured theta stays put. With the exact
+# rank and phase terms and the periodic refresh, theta is ~3e-7 on seed002_rv (torsional), and a growth of 1.25
+# re-measures it every ~30 steps: 1.03 iterations/step (x2: 1.08; x1.5: 1.05; x1.15: 1.02), rv40e_class 1.16 (1.33)
+# torsional and 1.23 (1.47) bending-torsional; TE within 2e-8 arcsec (torsional) and 1.1e-3 arcsec
+# (bending-torsional; x2: 4.7e-4, x1.15: 3.4e-3) of a run at tolerance 1e-13. Not growing it at all lets stale
+# estimates accept steps whose error then builds up (measured theta rose 500-fold).
+ETA_GROWTH = 1.25
 K_JUMP = 0.1  # relative change of a disc's pin stiffness between steps that counts as a contact change
 
 
@@ -739,14 +742,15 @@ def _solve_in_place(a, b):
 
 @njit(cache=True, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, spr_i,
+                  refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, spr_i,
                   spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
                   ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
-    is updated in place), with the bearings' clearances closed (ref_brg_f). Every `record_every`-th step end is
+    is updated in place), with the bearings' clearances closed (ref_brg_f); refresh_state[0] counts the steps since
+    the last one across calls, so that chunks shorter than refresh_every (a node's control periods) refresh too. Every `record_every`-th step end is
     written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake torque); the internal forces of
     recorded states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
@@ -795,7 +799,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             np.ascontiguousarray(s_inv.T), partner, np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)),
             np.zeros((nph, nr)), np.zeros(nph), pin_rows)
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
-                          max_iter, refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
+                          max_iter, refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                           ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
                           ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, mesh_i[:0], mesh_f[:0], ring_i[:0],
                           ring_f[:0])
@@ -803,7 +807,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                   refresh_every, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1,
+                   refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1,
                    f, r, x0, a1, trig, kcur, y, ut, w_t, p_mat, g, z, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev,
                    pin_w, s_inv_t, partner, ut_ft, vphi, vphi_ft, q_mat, yphi, pin_rows, spr_i, spr_f, pt_t,
                    pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
@@ -847,8 +851,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 ctrl[6] = integ  # anti-windup: integrate only while not saturated
         if load_mode == 1:
             u_load = -ctrl[9] * math.tanh(v[ldof] / ctrl[10])
-        if refresh_every > 0 and step % refresh_every == 0 and step > 0:
-            # rotating load paths (bending-torsional): re-linearize the iteration matrix and the mesh directions
+        if refresh_every > 0 and refresh_state[0] >= refresh_every:
+            # rotating load paths: re-linearize the iteration matrix and the rank directions
+            refresh_state[0] = 0
             _iteration_matrix_into(q, v, h, free, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, pin_w, spr_i,
                                    spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, no_ring_i,
                                    no_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
@@ -862,6 +867,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, trig, spr_i, spr_f, pt_t, pt_n,
                       pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
                       angle_dofs)
+        refresh_state[0] += 1
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
