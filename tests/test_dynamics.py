@@ -331,7 +331,7 @@ def test_phase_terms_complete_the_tangent_along_the_mesh_cycle(preset):
     assert without > 20 * with_phase
 
 
-@pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 2e-3, 0.5, -2.5])
+@pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 7.5e-3, 0.019, -0.021, 0.5, -2.5])
 def test_orbit_angle_of_a_disc_follows_its_centre(turn_rad):
     """The kernel's orbit angle (a short arctangent series next to the crank angle, atan2 beyond) turns by exactly the
     angle the disc centre is turned by about the housing centre, on both sides of the series' limit."""

@@ -306,9 +306,11 @@ class Simulator:
         v0 = m.rigid_velocity_at(q0, rpm_to_rad_s(case.input_rpm))
         return q0, v0, ext
 
-    def run_steady(self, case: SteadyCase, chunk_s: float = 0.05,
+    def run_steady(self, case: SteadyCase, chunk_s: float = 0.2,
                    progress: Callable[[float, float], None] | None = None) -> RunResult:
-        """Run a SteadyCase; `progress(t_sim, wall_s)` is called after each chunk."""
+        """Run a SteadyCase; `progress(t_sim, wall_s)` is called after each chunk. Offline runs take long chunks:
+        each kernel call costs ~60 us of argument passing and set-up (0.83 us/step in 50 ms chunks, 0.77 in 0.25 s
+        on seed002_rv torsional); the rig and the node keep their own block sizes."""
         m = self.model
         plan = self.plan(1.0 / case.output_rate_hz)
         q0, v0, ext0 = self.steady_initial_state(case)

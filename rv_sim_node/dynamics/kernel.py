@@ -185,8 +185,8 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     ux = dx / rho
     uy = dy / rho
     # orbit angle psi = atan2(dy, dx), unwrapped next to ref (the crank angle the disc follows): the angle of (dx, dy)
-    # from the direction of ref, which stays small, so that its arctangent is a short series (truncation below
-    # 1e-21 rad) where |t| < 1e-3, instead of an atan2 per disc and force evaluation
+    # from the direction of ref, which stays small, so that its arctangent is a short series where |t| < 0.02,
+    # instead of an atan2 per disc and force evaluation
     ref_dof = ring_i[n, 5]
     ref = _val(q, ref_dof) + phase
     if ref_dof >= 0:
@@ -197,10 +197,12 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
         sr = ring_f[n, 21]
     along = dx * cr + dy * sr
     across = dy * cr - dx * sr
-    if along > 0.0 and abs(across) < 1e-3 * along:
+    if along > 0.0 and abs(across) < 0.02 * along:
+        # the disc lags its crank by its eccentric bearings' deflection over e (~7.5e-3 rad at rated load on
+        # seed002_rv): the series reaches 0.02 rad, its truncation t^13 / 13 < 1e-23 rad there
         t = across / along
         t2 = t * t
-        wrap = t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 / 7.0)))
+        wrap = t * (1.0 - t2 * (1.0 / 3.0 - t2 * (0.2 - t2 * (1.0 / 7.0 - t2 * (1.0 / 9.0 - t2 / 11.0)))))
     else:
         wrap = math.atan2(across, along)
     psi = ref + wrap
