@@ -331,6 +331,24 @@ def test_phase_terms_complete_the_tangent_along_the_mesh_cycle(preset):
     assert without > 20 * with_phase
 
 
+def test_trig_by_small_turns_matches_libm():
+    """The stepping loop turns each angle DOF's known cos/sin through its small step instead of calling libm: within
+    1e-15 of cos/sin for steps up to the series' limit, at large angles too, and libm itself beyond it."""
+    from rv_sim_node.dynamics.kernel import TRIG_SERIES_MAX, fill_trig, fill_trig_near
+
+    rng = np.random.default_rng(7)
+    dofs = np.arange(6, dtype=np.int64)
+    for base_scale, step in ((1.0, 3e-3), (2000.0, 0.99 * TRIG_SERIES_MAX), (50.0, 3.0 * TRIG_SERIES_MAX)):
+        base = rng.uniform(-base_scale, base_scale, 6)
+        base_trig = np.zeros((6, 2))
+        fill_trig(base, base_trig, dofs)
+        q = base + rng.uniform(-step, step, 6)
+        near = np.zeros((6, 2))
+        fill_trig_near(q, near, base, base_trig, dofs)
+        assert np.max(np.abs(near[:, 0] - np.cos(q))) < 1e-15
+        assert np.max(np.abs(near[:, 1] - np.sin(q))) < 1e-15
+
+
 @pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 7.5e-3, 0.019, -0.021, 0.5, -2.5])
 def test_orbit_angle_of_a_disc_follows_its_centre(turn_rad):
     """The kernel's orbit angle (a short arctangent series next to the crank angle, atan2 beyond) turns by exactly the

@@ -61,6 +61,32 @@ def fill_trig(q, trig, angle_dofs):
         trig[d, 1] = math.sin(q[d])
 
 
+TRIG_SERIES_MAX = 0.01  # rad: below it, cos/sin of an angle step by their Taylor series (truncation below 3e-21)
+TRIG_ANCHOR_EVERY = 1024  # steps between exact (libm) cos/sin of the stepping loop's base angles
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_trig_near(q, trig, base_q, base_trig, angle_dofs):
+    """trig[d] = (cos, sin) of q[d] for the angle DOFs, by turning the known (cos, sin) of a nearby base angle
+    (base_trig[d] at base_q[d]) through the difference, whose cos and sin are series to degrees 6 and 7 (the angle
+    DOFs move by at most a few milliradians per step at rated speeds); libm beyond TRIG_SERIES_MAX. trig may be
+    base_trig itself (each DOF's base is read before it is written)."""
+    for k in range(angle_dofs.shape[0]):
+        d = angle_dofs[k]
+        dl = q[d] - base_q[d]
+        if abs(dl) < TRIG_SERIES_MAX:
+            d2 = dl * dl
+            cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+            sd = dl * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+            c0 = base_trig[d, 0]
+            s0 = base_trig[d, 1]
+            trig[d, 0] = c0 * cd - s0 * sd
+            trig[d, 1] = s0 * cd + c0 * sd
+        else:
+            trig[d, 0] = math.cos(q[d])
+            trig[d, 1] = math.sin(q[d])
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     """Position and velocity of body point p."""
@@ -250,17 +276,16 @@ def n_rank_rows(mesh_i, ring_i):
     return nr
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
-def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+def _element_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                     mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
+    """out[:] = generalized internal (elastic + damping + contact) forces at (q, v), trig[angle_dofs] holding the
+    cos/sin of q there; returns the potential energy.
 
     kcur[m, 0:2]: current stiffness and damping of rank row m (sun-planet meshes, then the rings along eps, then
     along rho), 0 out of contact; kcur[m, 2:4]: the coupling of a ring's eps and rho rows (see the module doc).
     mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
     trig (n, 2), kcur (rank rows, 4), pin_w (3, pins): work arrays (force_work).
     """
-    fill_trig(q, trig, angle_dofs)
     out[:] = 0.0
     energy = 0.0
     for n in range(spr_i.shape[0]):
@@ -528,7 +553,18 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
 
 # The same function inlined into the stepping loop (its one call site there): a call passing ~20 array arguments
 # costs about 0.1 us per torsional step. The other callers keep the called version, which keeps compile time down.
-_internal_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inline="always")(internal_forces.py_func)
+_element_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inline="always")(_element_forces)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                    mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
+    trig (n, 2), kcur (rank rows, 5), pin_w (3, pins): work arrays (force_work); see _element_forces."""
+    fill_trig(q, trig, angle_dofs)
+    return _element_forces_inline(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
+                                  brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
+                                  angle_dofs)
 
 
 def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -744,17 +780,17 @@ def _solve_in_place(a, b):
 
 @njit(cache=True, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, spr_i,
-                  spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                  ring_tab, angle_dofs):
+                  refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
+                  ref_brg_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
+                  ring_pins, ring_cs, ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
     is updated in place), with the bearings' clearances closed (ref_brg_f); refresh_state[0] counts the steps since
-    the last one across calls, so that chunks shorter than refresh_every (a node's control periods) refresh too. Every `record_every`-th step end is
-    written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake torque); the internal forces of
-    recorded states come from `forces_at` on demand.
+    the last one across calls, so that chunks shorter than refresh_every (a node's control periods) refresh too.
+    Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake
+    torque); the internal forces of recorded states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
 
     Each step's iteration stops by the test of Hairer & Wanner (Solving ODEs II, sec. IV.8, the simplified Newton
@@ -799,22 +835,22 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
             np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
             np.ascontiguousarray(s_inv.T), partner, np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)),
-            np.zeros((nph, nr)), np.zeros(nph), pin_rows)
-    return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q,
-                          max_iter, refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
-                          ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-                          ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, mesh_i[:0], mesh_f[:0], ring_i[:0],
-                          ring_f[:0])
+            np.zeros((nph, nr)), np.zeros(nph), pin_rows, q.copy(), np.zeros((n, 2)))
+    return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
+                          refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a,
+                          rec_u, ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                          mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, mesh_i[:0], mesh_f[:0],
+                          ring_i[:0], ring_f[:0])
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                   refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1,
-                   f, r, x0, a1, trig, kcur, y, ut, w_t, p_mat, g, z, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev,
-                   pin_w, s_inv_t, partner, ut_ft, vphi, vphi_ft, q_mat, yphi, pin_rows, spr_i, spr_f, pt_t,
-                   pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
-                   angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... pin_rows; s_inv_t: the transpose of s_inv)."""
+                   refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
+                   ref_brg_f, q1, v1, f, r, x0, a1, trig, kcur, y, ut, w_t, p_mat, g, z, a_old, v0, fp, fm, qq, vv,
+                   s_mat, kc, kprev, pin_w, s_inv_t, partner, ut_ft, vphi, vphi_ft, q_mat, yphi, pin_rows, base_q,
+                   base_trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
+                   ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... base_trig; s_inv_t: the transpose of s_inv)."""
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
@@ -836,6 +872,11 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     eta = 1.0
     prev_dq = 0.0
     to_record = record_every  # steps to the next recorded one (a countdown instead of a modulo per step)
+    # the cos/sin of the angle DOFs at the start of each step (base_trig at base_q, exact at the chunk's start): each
+    # force evaluation turns them through the few milliradians an iterate has moved (fill_trig_near), instead of
+    # 16 libm calls, a quarter of a torsional step; re-anchored exactly every TRIG_ANCHOR_EVERY steps (the turns'
+    # roundoff grows by ~1e-16 per step in between)
+    fill_trig(q, base_trig, angle_dofs)
     for step in range(n_steps):
         if drive_mode > 0:
             w_ref = ctrl_sp[step, 1]
@@ -891,8 +932,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             for k in range(nh):
                 q1[held[k]] = held_q[step, k]
                 v1[held[k]] = held_v[step, k]
-            _internal_forces_inline(q1, v1, False, f, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-                                    brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            fill_trig_near(q1, trig, base_q, base_trig, angle_dofs)
+            _element_forces_inline(q1, v1, False, f, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+                                   brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             if it == 0:
                 # a contact made or lost since the last step (a mesh or a disc's pins taking up or losing load,
                 # pins entering or leaving a disc's loaded set) makes the carried eta stale: re-measure the
@@ -1006,6 +1048,12 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             q[k] = q1[k]
             v[k] = v1[k]
             a[k] = a1[k]
+        if (step + 1) % TRIG_ANCHOR_EVERY == 0:
+            fill_trig(q, base_trig, angle_dofs)
+        else:
+            fill_trig_near(q, base_trig, base_q, base_trig, angle_dofs)
+        for k in range(angle_dofs.shape[0]):
+            base_q[angle_dofs[k]] = q[angle_dofs[k]]
         total_iter += it
         if it > worst:
             worst = it
