@@ -246,11 +246,14 @@ def test_table_pin_form_equals_full_pin_loop(seed002):
         assert e_tab == pytest.approx(e_loop, rel=1e-9)
 
 
-@pytest.mark.parametrize("preset, fidelity, bound", [("seed002_rv", "torsional", 1e-6),
-                                                     ("seed002_rv", "bending_torsional", 5e-4),
-                                                     ("rv40e_class", "bending_torsional", 5e-4),
-                                                     ("seed000_prvt", "bending_torsional", 5e-4)])
-def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, fidelity, bound):
+# bound: on |S0 + rank terms - differenced S| / max |S| (torsional exact; bending-torsional measured 1.4-2.5e-4, the
+# pins' normals turning); damping_margin: how much worse leaving the rows' damping out is (measured 2e5 torsional,
+# 190-1270 bending-torsional)
+@pytest.mark.parametrize("preset, fidelity, bound, damping_margin", [("seed002_rv", "torsional", 1e-6, 1e3),
+                                                                     ("seed002_rv", "bending_torsional", 5e-4, 100),
+                                                                     ("rv40e_class", "bending_torsional", 5e-4, 100),
+                                                                     ("seed000_prvt", "bending_torsional", 5e-4, 100)])
+def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, fidelity, bound, damping_margin):
     """S0 (no meshes, no rings) plus the rank terms U (h^2/4 K + h/2 C) U^T of every mesh and ring (a disc's 2 x 2
     block on grad(eps) and grad(rho) where its centre translates) equals the iteration matrix differenced over all
     elements: the Woodbury update is exact for the damping too, and in bending-torsional fidelity for the pins'
@@ -278,11 +281,7 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, f
     n_rho = int(np.count_nonzero(t.ring_i[:, 6] >= 0))
     assert n_rho == (len(t.ring_i) if fidelity == "bending_torsional" else 0)
 
-    def block(k_col, c_col):
-        d = np.diag(h * h / 4 * kc[:, k_col] + h / 2 * kc[:, c_col])
-        return d
-
-    d_full = block(0, 1)
+    d_full = np.diag(h * h / 4 * kc[:, 0] + h / 2 * kc[:, 1])
     for n, rr in enumerate(t.ring_i[:, 6]):
         if rr >= 0:
             row = len(t.mesh_i) + n
@@ -292,7 +291,7 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, f
     stiffness_only = s0 + u.T @ np.diag(h * h / 4 * kc[:, 0]) @ u
     scale = np.abs(full).max()
     assert np.max(np.abs(with_damping - full)) < bound * scale
-    assert np.max(np.abs(stiffness_only - full)) > 10 * np.max(np.abs(with_damping - full))
+    assert np.max(np.abs(stiffness_only - full)) > damping_margin * np.max(np.abs(with_damping - full))
 
 
 @pytest.mark.parametrize("preset", ["seed002_rv", "rv320e", "seed000_prvt"])

@@ -35,7 +35,7 @@ from rv_sim_node.dynamics.elements import (
     involute_contact_ratio,
     mesh_stiffness_series,
 )
-from rv_sim_node.dynamics.kernel import RING_HARM
+from rv_sim_node.dynamics.kernel import RING_HARM, n_rank_rows
 from rv_sim_node.kinematics import reduction_ratio, stage_teeth
 from rv_sim_node.params.reducer import CycloidStage, Reducer
 
@@ -74,7 +74,7 @@ class Tables:
     @property
     def n_rank(self) -> int:
         """Number of the kernel's rank rows (the meshes, the rings' eps, the rings' rho where their discs translate)."""
-        return self.mesh_i.shape[0] + self.ring_i.shape[0] + int(np.count_nonzero(self.ring_i[:, 6] >= 0))
+        return int(n_rank_rows(self.mesh_i, self.ring_i))
 
     def closed(self) -> "Tables":
         """The same tables with every clearance and backlash closed (the contact stiffness always present)."""

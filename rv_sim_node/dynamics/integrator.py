@@ -167,6 +167,8 @@ class SimulationDiverged(RuntimeError):
     """The state stopped being finite during a chunk (a non-finite input, or a model driven beyond what its contacts
     can carry). The kernel computes with IEEE semantics (a division by zero gives inf, not an exception), so this
     check after every chunk is where such a run stops."""
+
+
 NO_CONTROL = np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0])
 
 
@@ -247,8 +249,8 @@ class Stepper:
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
-            self.max_iter, self.refresh_every, self.refresh_state, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp), record_every,
-            *rec, rec_u, self.ref_tables.brg_f, *self.model.tables.as_tuple())
+            self.max_iter, self.refresh_every, self.refresh_state, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp),
+            record_every, *rec, rec_u, self.ref_tables.brg_f, *self.model.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
         self.stats["unconverged_steps"] += int(unconv)

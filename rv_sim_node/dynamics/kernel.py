@@ -245,6 +245,31 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _set_transposed_product(out, a_t, x):
+    """out = A x, given A's transpose a_t (len(x) x len(out)), as a sum of a_t's rows: a loop the compiler
+    vectorizes, adding up each out[j] in the same order as a row-times-vector loop would."""
+    for j in range(out.shape[0]):
+        out[j] = 0.0
+    for i in range(a_t.shape[0]):
+        xi = x[i]
+        for j in range(out.shape[0]):
+            out[j] += a_t[i, j] * xi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1):
+    """q1, v1 at the end of the step from the end acceleration a1 (Newmark average acceleration), every DOF, then
+    the held ones set back to their imposed motion (a loop over all DOFs compiles to plain vector code, one over the
+    free ones to gathers and index checks)."""
+    for d in range(q.shape[0]):
+        q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
+        v1[d] = v[d] + c2 * (a[d] + a1[d])
+    for k in range(held.shape[0]):
+        q1[held[k]] = held_q[step, k]
+        v1[held[k]] = held_v[step, k]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e, ph_r):
     """A ring's rank rows: its eps row (row), and where its disc centre translates, its rho row, with the coupling
     of the two (k_er, c_er) in columns 2 and 3 of both, and each row's force derivative along the ring's phase
@@ -282,9 +307,10 @@ def _element_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
     cos/sin of q there; returns the potential energy.
 
     kcur[m, 0:2]: current stiffness and damping of rank row m (sun-planet meshes, then the rings along eps, then
-    along rho), 0 out of contact; kcur[m, 2:4]: the coupling of a ring's eps and rho rows (see the module doc).
+    along rho), 0 out of contact; kcur[m, 2:4]: the coupling of a ring's eps and rho rows; kcur[m, 4]: the row's
+    force derivative along its element's phase (see the module doc).
     mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
-    trig (n, 2), kcur (rank rows, 4), pin_w (3, pins): work arrays (force_work).
+    trig (n, 2), kcur (rank rows, 5), pin_w (3, pins): work arrays (force_work).
     """
     out[:] = 0.0
     energy = 0.0
@@ -551,8 +577,9 @@ def _element_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
     return energy
 
 
-# The same function inlined into the stepping loop (its one call site there): a call passing ~20 array arguments
-# costs about 0.1 us per torsional step. The other callers keep the called version, which keeps compile time down.
+# The element forces inlined into internal_forces and into the stepping loop (its one call site there, which fills
+# trig itself: a call passing ~20 array arguments costs about 0.1 us per torsional step); the other callers call
+# internal_forces, which keeps compile time down.
 _element_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inline="always")(_element_forces)
 
 
@@ -720,27 +747,27 @@ def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, t
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     phase_vectors(q, v0, trig, vphi, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                   ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-    for m in range(nr):
-        for c in range(nf):
+    for c in range(nf):
+        for m in range(nr):
             ut_ft[c, m] = ut[m, free[c]]
+        for p in range(vphi.shape[0]):
+            vphi_ft[c, p] = vphi[p, free[c]]
+    for m in range(nr):
         for r in range(nf):
             acc = 0.0
             for c in range(nf):
-                acc += s_inv[r, c] * ut[m, free[c]]
+                acc += s_inv[r, c] * ut_ft[c, m]
             w_t[m, r] = acc
-    for a in range(nr):
-        for b in range(nr):
+    for b in range(nr):
+        for a in range(nr):
             acc = 0.0
             for r in range(nf):
-                acc += ut[a, free[r]] * w_t[b, r]
+                acc += ut_ft[r, a] * w_t[b, r]
             p_mat[a, b] = acc
-    for p in range(vphi.shape[0]):
-        for c in range(nf):
-            vphi_ft[c, p] = vphi[p, free[c]]
-        for b in range(nr):
+        for p in range(vphi.shape[0]):
             acc = 0.0
             for r in range(nf):
-                acc += vphi[p, free[r]] * w_t[b, r]
+                acc += vphi_ft[r, p] * w_t[b, r]
             q_mat[p, b] = acc
 
 
@@ -916,22 +943,12 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             a1[k] = 2.0 * a[k] - a_old[k]
             a_old[k] = a[k]
         for k in range(nh):
-            d = held[k]
-            q1[d] = held_q[step, k]
-            v1[d] = held_v[step, k]
-            a1[d] = held_a[step, k]
+            a1[held[k]] = held_a[step, k]
         it = 0
         theta_it = 0.0
         relax = 1.0
         while True:
-            # every DOF by the Newmark formulas, then the held ones set back to their imposed motion (a loop over all
-            # DOFs compiles to plain vector code, one over the free ones to gathers and index checks)
-            for d in range(n):
-                q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
-                v1[d] = v[d] + c2 * (a[d] + a1[d])
-            for k in range(nh):
-                q1[held[k]] = held_q[step, k]
-                v1[held[k]] = held_v[step, k]
+            _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1)
             fill_trig_near(q1, trig, base_q, base_trig, angle_dofs)
             _element_forces_inline(q1, v1, False, f, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
                                    brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
@@ -955,28 +972,13 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                     r[k] += u_drive
                 if d == ldof:
                     r[k] += u_load
-            # x0 = S^-1 r as a sum of S^-1's columns (rows of its transpose), which the compiler vectorizes: each
-            # x0[k] adds up the same products in the same order as a row-times-vector loop would
-            for k in range(nf):
-                x0[k] = 0.0
-            for m in range(nf):
-                rm = r[m]
-                for k in range(nf):
-                    x0[k] += s_inv_t[m, k] * rm
+            _set_transposed_product(x0, s_inv_t, r)  # x0 = S^-1 r
             # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
             # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
             # Each element's stiffness and damping act along the same directions, so the update is exact for both.
             nph = yphi.shape[0]
-            for mi in range(nr):
-                y[mi] = 0.0
-            for p_ in range(nph):
-                yphi[p_] = 0.0
-            for k in range(nf):
-                xk = x0[k]
-                for mi in range(nr):
-                    y[mi] += ut_ft[k, mi] * xk
-                for p_ in range(nph):
-                    yphi[p_] += vphi_ft[k, p_] * xk
+            _set_transposed_product(y, ut_ft, x0)  # y = U^T x0
+            _set_transposed_product(yphi, vphi_ft, x0)  # yphi = Vphi^T x0
             for mi in range(nr):
                 dm = c1 * kcur[mi, 0] + c2 * kcur[mi, 1]
                 zi = dm * y[mi]
@@ -1038,12 +1040,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             if it >= max_iter:
                 unconverged += 1
                 break
-        for d in range(n):
-            q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
-            v1[d] = v[d] + c2 * (a[d] + a1[d])
-        for k in range(nh):
-            q1[held[k]] = held_q[step, k]
-            v1[held[k]] = held_v[step, k]
+        _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1)
         for k in range(n):
             q[k] = q1[k]
             v[k] = v1[k]
