@@ -735,14 +735,17 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof,
-              pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all_t, v0, trig, spr_i, spr_f, pt_t,
+              pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
+              angle_dofs):
     """Rank directions (ut) at q, their free entries transposed (ut_ft: nf x rank), W^T = (S^-1 U)^T (w_t:
     rank x nf) and P = U^T W; the phase directions (vphi, vphi_ft transposed) and Q = Vphi^T W (q_mat) (v0 zeros,
-    trig: work arrays). The transposes let the stepping loop run its rank products as vector operations along the
-    free DOFs."""
+    trig: work arrays); and m_all_t (nf x n_all), the transpose of the stack of S^-1, U^T S^-1 and Vphi^T S^-1
+    (zero-padded), which gives the stepping loop S^-1 r, U^T S^-1 r and Vphi^T S^-1 r as one vector product along
+    the free DOFs."""
     nf = free.shape[0]
     nr = ut.shape[0]
+    nph = vphi.shape[0]
     rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     phase_vectors(q, v0, trig, vphi, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
@@ -769,6 +772,50 @@ def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, t
             for r in range(nf):
                 acc += vphi_ft[r, p] * w_t[b, r]
             q_mat[p, b] = acc
+    for k in range(nf):
+        for j in range(m_all_t.shape[1]):
+            m_all_t[k, j] = 0.0
+        for j in range(nf):
+            m_all_t[k, j] = s_inv[j, k]
+        for m in range(nr):
+            acc = 0.0
+            for c in range(nf):
+                acc += ut_ft[c, m] * s_inv[c, k]
+            m_all_t[k, nf + m] = acc
+        for p in range(nph):
+            acc = 0.0
+            for c in range(nf):
+                acc += vphi_ft[c, p] * s_inv[c, k]
+            m_all_t[k, nf + nr + p] = acc
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _solve_augmented(g):
+    """Solve the m x m system whose right-hand side is g's last column (m x (m + 1)), in place, by Gaussian
+    elimination with partial pivoting; the solution is left in that column. One array, so that the compiled loops
+    over a few rows carry no aliasing checks between the matrix and the right-hand side (the Woodbury system of
+    each Newton correction: 4 to 6 rows)."""
+    m = g.shape[0]
+    for col in range(m):
+        piv = col
+        for r in range(col + 1, m):
+            if abs(g[r, col]) > abs(g[piv, col]):
+                piv = r
+        if piv != col:
+            for c in range(col, m + 1):
+                t = g[col, c]
+                g[col, c] = g[piv, c]
+                g[piv, c] = t
+        inv_p = 1.0 / g[col, col]
+        for r in range(col + 1, m):
+            f = g[r, col] * inv_p
+            for c in range(col + 1, m + 1):
+                g[r, c] -= f * g[col, c]
+    for r in range(m - 1, -1, -1):
+        acc = g[r, m]
+        for j in range(r + 1, m):
+            acc -= g[r, j] * g[j, m]
+        g[r, m] = acc / g[r, r]
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -857,12 +904,14 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             pin_rows[mesh_i.shape[0] + k] = 1
             if ring_i[k, 6] >= 0:
                 pin_rows[ring_i[k, 6]] = 1
-    work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.empty(nf), np.empty(n), np.zeros((n, 2)),
-            np.zeros((nr, 5)), np.zeros(nr), np.zeros((nr, n)), np.zeros((nr, nf)), np.zeros((nr, nr)),
-            np.zeros((nr, nr)), np.zeros((nr, 1)), a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n),
-            np.empty(n), np.zeros((nf, nf)), np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])),
-            np.ascontiguousarray(s_inv.T), partner, np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)),
-            np.zeros((nph, nr)), np.zeros(nph), pin_rows, q.copy(), np.zeros((n, 2)))
+    # S^-1 r, U^T S^-1 r and Vphi^T S^-1 r in one product (m_all_t), its length padded to whole vectors of 8
+    n_all = 8 * ((nf + nr + nph + 7) // 8)
+    work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.zeros(n_all), np.empty(n), np.zeros((n, 2)),
+            np.zeros((nr, 5)), np.zeros((nr, n)), np.zeros((nr, nf)), np.zeros((nr, nr)), np.zeros((nr, nr + 1)),
+            a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros((nf, nf)),
+            np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])), np.zeros((nf, n_all)), partner,
+            np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)), np.zeros((nph, nr)), pin_rows, q.copy(),
+            np.zeros((n, 2)))
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                           refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a,
                           rec_u, ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
@@ -873,19 +922,21 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                    refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
-                   ref_brg_f, q1, v1, f, r, x0, a1, trig, kcur, y, ut, w_t, p_mat, g, z, a_old, v0, fp, fm, qq, vv,
-                   s_mat, kc, kprev, pin_w, s_inv_t, partner, ut_ft, vphi, vphi_ft, q_mat, yphi, pin_rows, base_q,
-                   base_trig, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
+                   ref_brg_f, q1, v1, f, r, allv, a1, trig, kcur, ut, w_t, p_mat, gz, a_old, v0, fp, fm, qq, vv, s_mat,
+                   kc, kprev, pin_w, m_all_t, partner, ut_ft, vphi, vphi_ft, q_mat, pin_rows, base_q, base_trig,
+                   spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
                    ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... base_trig; s_inv_t: the transpose of s_inv)."""
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... base_trig; allv = m_all_t^T r: S^-1 r, then
+    U^T S^-1 r, then Vphi^T S^-1 r; gz: the Woodbury system with its right-hand side as the last column)."""
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
     nr = kcur.shape[0]
     c1 = 0.25 * h * h
     c2 = 0.5 * h
-    _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, trig, spr_i, spr_f, pt_t, pt_n, pt_dof,
-              pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+    nph = vphi.shape[0]
+    _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all_t, v0, trig, spr_i, spr_f, pt_t, pt_n,
+              pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     total_iter = 0
     worst = 0
     unconverged = 0
@@ -899,10 +950,10 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     eta = 1.0
     prev_dq = 0.0
     to_record = record_every  # steps to the next recorded one (a countdown instead of a modulo per step)
-    # the cos/sin of the angle DOFs at the start of each step (base_trig at base_q, exact at the chunk's start): each
-    # force evaluation turns them through the few milliradians an iterate has moved (fill_trig_near), instead of
-    # 16 libm calls, a quarter of a torsional step; re-anchored exactly every TRIG_ANCHOR_EVERY steps (the turns'
-    # roundoff grows by ~1e-16 per step in between)
+    # the cos/sin of the angle DOFs near each step's start (base_trig at base_q: exact at the chunk's start, then the
+    # previous step's last iterate): each force evaluation turns them through the few milliradians an iterate has
+    # moved (fill_trig_near), instead of 16 libm calls, a quarter of a torsional step; re-anchored exactly every
+    # TRIG_ANCHOR_EVERY steps (the turns' roundoff grows by ~1e-16 per step in between)
     fill_trig(q, base_trig, angle_dofs)
     for step in range(n_steps):
         if drive_mode > 0:
@@ -931,12 +982,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 for c_ in range(nf):
                     s_inv[r_, c_] = 1.0 if r_ == c_ else 0.0
             _solve_in_place(s_mat, s_inv)
-            for r_ in range(nf):
-                for c_ in range(nf):
-                    s_inv_t[c_, r_] = s_inv[r_, c_]
-            _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, v0, trig, spr_i, spr_f, pt_t, pt_n,
-                      pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
-                      angle_dofs)
+            _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all_t, v0, trig, spr_i, spr_f,
+                      pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                      ring_tab, angle_dofs)
         refresh_state[0] += 1
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
@@ -972,35 +1020,31 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                     r[k] += u_drive
                 if d == ldof:
                     r[k] += u_load
-            _set_transposed_product(x0, s_inv_t, r)  # x0 = S^-1 r
+            # x0 = S^-1 r, y = U^T x0 and yphi = Vphi^T x0 in one product: allv = (x0, y, yphi)
+            _set_transposed_product(allv, m_all_t, r)
             # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
             # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
             # Each element's stiffness and damping act along the same directions, so the update is exact for both.
-            nph = yphi.shape[0]
-            _set_transposed_product(y, ut_ft, x0)  # y = U^T x0
-            _set_transposed_product(yphi, vphi_ft, x0)  # yphi = Vphi^T x0
             for mi in range(nr):
                 dm = c1 * kcur[mi, 0] + c2 * kcur[mi, 1]
-                zi = dm * y[mi]
-                for mj in range(nr):
-                    g[mi, mj] = dm * p_mat[mi, mj]
+                zi = dm * allv[nf + mi]
                 pm = partner[mi]
+                dx = 0.0
                 if pm >= 0:
                     dx = c1 * kcur[mi, 2] + c2 * kcur[mi, 3]
-                    zi += dx * y[pm]
-                    for mj in range(nr):
-                        g[mi, mj] += dx * p_mat[pm, mj]
+                    zi += dx * allv[nf + pm]
+                else:
+                    pm = mi
                 # the row's force changing along its element's phase (a mesh's stiffness along its cycle, the pins'
                 # lever arms along the pitch): a term U_mi d V_phase^T, whose phase direction is not a rank row
                 dph = c1 * kcur[mi, 4]
-                if dph != 0.0:
-                    ph = mi if mi < nph else partner[mi]
-                    zi += dph * yphi[ph]
-                    for mj in range(nr):
-                        g[mi, mj] += dph * q_mat[ph, mj]
-                z[mi, 0] = zi
-                g[mi, mi] += 1.0
-            _solve_in_place(g, z)
+                ph = mi if mi < nph else partner[mi]
+                zi += dph * allv[nf + nr + ph]
+                for mj in range(nr):
+                    gz[mi, mj] = dm * p_mat[mi, mj] + dx * p_mat[pm, mj] + dph * q_mat[ph, mj]
+                gz[mi, nr] = zi
+                gz[mi, mi] += 1.0
+            _solve_augmented(gz)
             # a contact set that flips between iterates (a disc crossing its pin clearance at a torque reversal)
             # makes a cycle that full corrections never leave: halve the corrections each time the iteration
             # stops contracting (down to 1/16), and double them again while it contracts well. Judged by the
@@ -1014,12 +1058,12 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 elif theta_full < 0.25:
                     relax = min(1.0, 2.0 * relax)
             for mi in range(nr):
-                zm = z[mi, 0]
+                zm = gz[mi, nr]
                 for k in range(nf):
-                    x0[k] -= w_t[mi, k] * zm
+                    allv[k] -= w_t[mi, k] * zm
             worst_dq = 0.0
             for k in range(nf):
-                acc = x0[k] * relax
+                acc = allv[k] * relax
                 a1[free[k]] += acc
                 dq = abs(acc) * c1
                 if dq > worst_dq:
@@ -1040,17 +1084,25 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             if it >= max_iter:
                 unconverged += 1
                 break
+        # the next step's trig base: the last iterate and the cos/sin its force evaluation used (it differs from
+        # the accepted state by the last correction, ~tol_q), or the accepted state itself, exact, every
+        # TRIG_ANCHOR_EVERY steps
+        anchor = (step + 1) % TRIG_ANCHOR_EVERY == 0
+        if not anchor:
+            for k in range(angle_dofs.shape[0]):
+                d = angle_dofs[k]
+                base_q[d] = q1[d]
+                base_trig[d, 0] = trig[d, 0]
+                base_trig[d, 1] = trig[d, 1]
         _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1)
         for k in range(n):
             q[k] = q1[k]
             v[k] = v1[k]
             a[k] = a1[k]
-        if (step + 1) % TRIG_ANCHOR_EVERY == 0:
+        if anchor:
             fill_trig(q, base_trig, angle_dofs)
-        else:
-            fill_trig_near(q, base_trig, base_q, base_trig, angle_dofs)
-        for k in range(angle_dofs.shape[0]):
-            base_q[angle_dofs[k]] = q[angle_dofs[k]]
+            for k in range(angle_dofs.shape[0]):
+                base_q[angle_dofs[k]] = q[angle_dofs[k]]
         total_iter += it
         if it > worst:
             worst = it
