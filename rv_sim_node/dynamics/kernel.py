@@ -61,30 +61,78 @@ def fill_trig(q, trig, angle_dofs):
         trig[d, 1] = math.sin(q[d])
 
 
-TRIG_SERIES_MAX = 0.01  # rad: below it, cos/sin of an angle step by their Taylor series (truncation below 3e-21)
-TRIG_ANCHOR_EVERY = 1024  # steps between exact (libm) cos/sin of the stepping loop's base angles
+# rad: below it, the cos/sin of an angle DOF's step are Taylor series to degrees 6 and 7 (truncation below 3e-21;
+# the angle DOFs move by a few milliradians per step at rated speeds)
+TRIG_SERIES_MAX = 0.01
+# rad: the same for a mesh phase's step, to degrees 14 and 15 (truncation below 2e-22): a mesh phase moves by ~0.1
+# rad per step (seed002_rv: 320 Hz mesh frequency, h = 50 us), so this covers three times the rated speed. The longer
+# series for the angle DOFs' small steps cost 3 % of a torsional step
+PHASE_SERIES_MAX = 0.3
+TRIG_ANCHOR_EVERY = 1024  # steps between exact (libm) cos/sin of the stepping loop's base angles and mesh phases
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _turned(c0, s0, dl):
+    """(cos, sin) of a + dl from (c0, s0) = (cos a, sin a), |dl| < TRIG_SERIES_MAX."""
+    d2 = dl * dl
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+    sd = dl * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _turned_far(c0, s0, dl):
+    """(cos, sin) of a + dl from (c0, s0) = (cos a, sin a), |dl| < PHASE_SERIES_MAX."""
+    d2 = dl * dl
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0 - d2 * (
+        1.0 / 3628800.0 - d2 * (1.0 / 479001600.0 - d2 * (1.0 / 87178291200.0)))))))
+    sd = dl * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0 - d2 * (1.0 / 362880.0 - d2 * (
+        1.0 / 39916800.0 - d2 * (1.0 / 6227020800.0 - d2 * (1.0 / 1307674368000.0))))))))
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def fill_trig_near(q, trig, base_q, base_trig, angle_dofs):
     """trig[d] = (cos, sin) of q[d] for the angle DOFs, by turning the known (cos, sin) of a nearby base angle
-    (base_trig[d] at base_q[d]) through the difference, whose cos and sin are series to degrees 6 and 7 (the angle
-    DOFs move by at most a few milliradians per step at rated speeds); libm beyond TRIG_SERIES_MAX. trig may be
+    (base_trig[d] at base_q[d]) through the difference (_turned); libm beyond TRIG_SERIES_MAX. trig may be
     base_trig itself (each DOF's base is read before it is written)."""
     for k in range(angle_dofs.shape[0]):
         d = angle_dofs[k]
         dl = q[d] - base_q[d]
         if abs(dl) < TRIG_SERIES_MAX:
-            d2 = dl * dl
-            cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
-            sd = dl * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
-            c0 = base_trig[d, 0]
-            s0 = base_trig[d, 1]
-            trig[d, 0] = c0 * cd - s0 * sd
-            trig[d, 1] = s0 * cd + c0 * sd
+            trig[d, 0], trig[d, 1] = _turned(base_trig[d, 0], base_trig[d, 1], dl)
         else:
             trig[d, 0] = math.cos(q[d])
             trig[d, 1] = math.sin(q[d])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _mesh_phase(q, n, mesh_i, mesh_f):
+    """Mesh n's phase (rad): z_mesh (theta_sun - theta_carrier) + phase."""
+    return mesh_f[n, 4] * (q[mesh_i[n, 0]] - q[mesh_i[n, 2]]) + mesh_f[n, 5]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, exact):
+    """mesh_cs[n] = (cos, sin) of mesh n's phase at q: turned from mesh_base[n] = (phase, cos, sin) of a nearby
+    state (_turned_far), or by libm where exact or beyond PHASE_SERIES_MAX."""
+    for n in range(mesh_i.shape[0]):
+        phi = _mesh_phase(q, n, mesh_i, mesh_f)
+        dl = phi - mesh_base[n, 0]
+        if not exact and abs(dl) < PHASE_SERIES_MAX:
+            mesh_cs[n, 0], mesh_cs[n, 1] = _turned_far(mesh_base[n, 1], mesh_base[n, 2], dl)
+        else:
+            mesh_cs[n, 0] = math.cos(phi)
+            mesh_cs[n, 1] = math.sin(phi)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _set_mesh_base(q, mesh_cs, mesh_base, mesh_i, mesh_f):
+    """mesh_base[n] = (phase, cos, sin) of mesh n at q, its cos/sin being mesh_cs[n] (filled at q)."""
+    for n in range(mesh_i.shape[0]):
+        mesh_base[n, 0] = _mesh_phase(q, n, mesh_i, mesh_f)
+        mesh_base[n, 1] = mesh_cs[n, 0]
+        mesh_base[n, 2] = mesh_cs[n, 1]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -133,14 +181,13 @@ def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
-    """Mesh stiffness k(phi) = k_mean + sum a_n cos(n phi) (seed 001's series) and its derivative dk/dphi."""
+def _mesh_k(k_mean, row, offset, nh, c1, s1, mean_only):
+    """Mesh stiffness k(phi) = k_mean + sum a_n cos(n phi) (seed 001's series) and its derivative dk/dphi, from
+    c1, s1 = cos(phi), sin(phi)."""
     k = k_mean
     dk = 0.0
     if not mean_only and nh > 0:
-        # cos((n+1) phi) by the Chebyshev recurrence (one cosine call for all harmonics), and sin((n+1) phi) =
-        # sin(phi) U_n(cos phi) by the second kind's
-        c1 = math.cos(phi)
+        # cos((n+1) phi) by the Chebyshev recurrence, and sin((n+1) phi) = sin(phi) U_n(cos phi) by the second kind's
         c_prev = 1.0
         c_cur = c1
         u_prev = 0.0
@@ -155,7 +202,7 @@ def _mesh_k(k_mean, row, offset, nh, phi, mean_only):
             u_next = 2.0 * c1 * u_cur - u_prev
             u_prev = u_cur
             u_cur = u_next
-        dk = -math.sin(phi) * dsum
+        dk = -s1 * dsum
     return k, dk
 
 
@@ -301,10 +348,11 @@ def n_rank_rows(mesh_i, ring_i):
     return nr
 
 
-def _element_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                    mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
+                    brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v), trig[angle_dofs] holding the
-    cos/sin of q there; returns the potential energy.
+    cos/sin of q there, and mesh_cs[n] those of mesh n's phase (the stepping loop's, fill_mesh_cs), or no rows: libm
+    here; returns the potential energy.
 
     kcur[m, 0:2]: current stiffness and damping of rank row m (sun-planet meshes, then the rings along eps, then
     along rho), 0 out of contact; kcur[m, 2:4]: the coupling of a ring's eps and rho rows; kcur[m, 4]: the row's
@@ -357,15 +405,25 @@ def _element_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
         rbs = mesh_f[n, 0]
         rbp = mesh_f[n, 1]
         tc = q[cc]
-        phi = mesh_f[n, 4] * (q[s] - tc) + mesh_f[n, 5]
-        k, dk = _mesh_k(mesh_f[n, 6], mesh_f[n], MESH_HARM, int(mesh_f[n, 11]), phi, mean_only)
+        nh = int(mesh_f[n, 11])
+        cph = 1.0
+        sph = 0.0
+        if not mean_only and (nh > 0 or mesh_f[n, 9] != 0.0):
+            if mesh_cs.shape[0] > 0:
+                cph = mesh_cs[n, 0]
+                sph = mesh_cs[n, 1]
+            else:
+                phi = _mesh_phase(q, n, mesh_i, mesh_f)
+                cph = math.cos(phi)
+                sph = math.sin(phi)
+        k, dk = _mesh_k(mesh_f[n, 6], mesh_f[n], MESH_HARM, nh, cph, sph, mean_only)
         c = mesh_f[n, 7]
         half_b = 0.5 * mesh_f[n, 8]
         exc = mesh_f[n, 10]
         dexc = 0.0  # d(exc)/dphi
         if not mean_only and mesh_f[n, 9] != 0.0:
-            exc += mesh_f[n, 9] * math.sin(phi)
-            dexc = mesh_f[n, 9] * math.cos(phi)
+            exc += mesh_f[n, 9] * sph
+            dexc = mesh_f[n, 9] * cph
         dr = rbs * (q[s] - tc) + rbp * (q[p] - tc) - exc
         dr_d = rbs * (v[s] - v[cc]) + rbp * (v[p] - v[cc])
         sx, sy, svx, svy = point_state(q, v, trig, mesh_i[n, 3], pt_t, pt_n, pt_dof, pt_rf)
@@ -533,7 +591,13 @@ def _element_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
             cmesh = ring_f[n, 14]
             half_b = 0.5 * ring_f[n, 15]
             phi = zd * (psi - ring_f[n, 0] - q[drot])
-            k, dk = _mesh_k(ring_f[n, 13], ring_f[n], RING_HARM, int(ring_f[n, 16]), phi, mean_only)
+            nh = int(ring_f[n, 16])
+            cph = 1.0
+            sph = 0.0
+            if not mean_only and nh > 0:
+                cph = math.cos(phi)
+                sph = math.sin(phi)
+            k, dk = _mesh_k(ring_f[n, 13], ring_f[n], RING_HARM, nh, cph, sph, mean_only)
             rad = (rho - e) * sa
             rad_d = rho_d * sa
             # each flank in contact deflects along +-rb grad(eps) + sa grad(rho): k_pos and k_neg make the 2 x 2
@@ -589,9 +653,9 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
     trig (n, 2), kcur (rank rows, 5), pin_w (3, pins): work arrays (force_work); see _element_forces."""
     fill_trig(q, trig, angle_dofs)
-    return _element_forces_inline(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
-                                  brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
-                                  angle_dofs)
+    return _element_forces_inline(q, v, mean_only, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
+                                  pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                                  ring_tab, angle_dofs)
 
 
 def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -911,7 +975,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros((nf, nf)),
             np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])), np.zeros((nf, n_all)), partner,
             np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)), np.zeros((nph, nr)), pin_rows, q.copy(),
-            np.zeros((n, 2)))
+            np.zeros((n, 2)), np.zeros((mesh_i.shape[0], 2)), np.zeros((mesh_i.shape[0], 3)))
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                           refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a,
                           rec_u, ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
@@ -924,9 +988,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                    refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                    ref_brg_f, q1, v1, f, r, allv, a1, trig, kcur, ut, w_t, p_mat, gz, a_old, v0, fp, fm, qq, vv, s_mat,
                    kc, kprev, pin_w, m_all_t, partner, ut_ft, vphi, vphi_ft, q_mat, pin_rows, base_q, base_trig,
-                   spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
-                   ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... base_trig; allv = m_all_t^T r: S^-1 r, then
+                   mesh_cs, mesh_base, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
+                   ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... mesh_base; allv = m_all_t^T r: S^-1 r, then
     U^T S^-1 r, then Vphi^T S^-1 r; gz: the Woodbury system with its right-hand side as the last column)."""
     n = q.shape[0]
     nf = free.shape[0]
@@ -953,8 +1017,11 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     # the cos/sin of the angle DOFs near each step's start (base_trig at base_q: exact at the chunk's start, then the
     # previous step's last iterate): each force evaluation turns them through the few milliradians an iterate has
     # moved (fill_trig_near), instead of 16 libm calls, a quarter of a torsional step; re-anchored exactly every
-    # TRIG_ANCHOR_EVERY steps (the turns' roundoff grows by ~1e-16 per step in between)
+    # TRIG_ANCHOR_EVERY steps (the turns' roundoff grows by ~1e-16 per step in between). The meshes' phases the same
+    # way (mesh_base: phase, cos, sin), instead of a cosine and a sine per mesh and evaluation (a tenth of a step)
     fill_trig(q, base_trig, angle_dofs)
+    fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, True)
+    _set_mesh_base(q, mesh_cs, mesh_base, mesh_i, mesh_f)
     for step in range(n_steps):
         if drive_mode > 0:
             w_ref = ctrl_sp[step, 1]
@@ -998,8 +1065,10 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         while True:
             _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1)
             fill_trig_near(q1, trig, base_q, base_trig, angle_dofs)
-            _element_forces_inline(q1, v1, False, f, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
-                                   brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            fill_mesh_cs(q1, mesh_cs, mesh_base, mesh_i, mesh_f, False)
+            _element_forces_inline(q1, v1, False, f, trig, mesh_cs, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof,
+                                   pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
+                                   angle_dofs)
             if it == 0:
                 # a contact made or lost since the last step (a mesh or a disc's pins taking up or losing load,
                 # pins entering or leaving a disc's loaded set) makes the carried eta stale: re-measure the
@@ -1094,6 +1163,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 base_q[d] = q1[d]
                 base_trig[d, 0] = trig[d, 0]
                 base_trig[d, 1] = trig[d, 1]
+            _set_mesh_base(q1, mesh_cs, mesh_base, mesh_i, mesh_f)
         _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1)
         for k in range(n):
             q[k] = q1[k]
@@ -1103,6 +1173,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             fill_trig(q, base_trig, angle_dofs)
             for k in range(angle_dofs.shape[0]):
                 base_q[angle_dofs[k]] = q[angle_dofs[k]]
+            fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, True)
+            _set_mesh_base(q, mesh_cs, mesh_base, mesh_i, mesh_f)
         total_iter += it
         if it > worst:
             worst = it
