@@ -155,6 +155,25 @@ def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
         st.advance(20, still, lambda t: np.tile(bad, (len(t), 1)))
 
 
+def test_constant_external_force_as_one_row(seed002):
+    """A constant load may be passed as one row for the whole chunk (no per-step copy): the same states, bit for
+    bit, as one row per step; any other shape is refused with the shape expected."""
+    model = build_model(seed002)
+    q0, v0, ext0 = Simulator(model).steady_initial_state(SteadyCase(1215.0, 412.0, 1e-3))
+    held = [model.drive] + model.held
+    runs = []
+    for ext_fn in (lambda t: np.tile(ext0, (len(t), 1)), lambda t: ext0[None, :]):
+        st = Stepper(model, 5e-5, q0, v0, held)
+        still = (lambda t: (np.tile(q0[st.held], (len(t), 1)), np.zeros((len(t), len(st.held))),
+                            np.zeros((len(t), len(st.held)))))
+        runs.append(st.advance(40, still, ext_fn))
+        assert not np.array_equal(st.q, q0)
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b)
+    with pytest.raises(ValueError, match=r"external forces: shape \(2, \d+\), expected \(40 or 1, \d+\)"):
+        st.advance(40, still, lambda t: np.tile(ext0, (2, 1)))
+
+
 def test_clearance_model_converges_in_bending_torsional_fidelity():
     """rv40e_class (pin clearance) in bending-torsional fidelity at rated load: the loaded pin set changes all along
     the run, and the 2 x 2 rank blocks follow it, so no step reaches the iteration limit (it was 292 of 5000 steps

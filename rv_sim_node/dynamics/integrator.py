@@ -176,7 +176,7 @@ class Stepper:
     """State (q, v, a, t) of a model advanced in chunks by the compiled kernel.
 
     held: DOFs whose motion is imposed each step by `held_fn(t_end_of_steps) -> (q, v, a)` arrays of shape
-    (n_steps, len(held)); ext_fn(t) -> (n_steps, n) external generalized forces.
+    (n_steps, len(held)); ext_fn(t) -> (n_steps, n) external generalized forces, or (1, n): constant.
     """
 
     def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
@@ -235,17 +235,21 @@ class Stepper:
                 record_every: int = 1, ctrl: np.ndarray | None = None, ctrl_sp: np.ndarray | None = None
                 ) -> tuple[np.ndarray, ...]:
         """Advance n_steps; returns (t, q, v, a, u) of every record_every-th step (u: drive motor torque and
-        load brake torque). ctrl / ctrl_sp: the rig's controllers (see kernel.newmark_chunk); none by default."""
+        load brake torque). ext_fn(t_end) gives one row of external forces per step, or one row for all (a
+        constant load: no per-step copy). ctrl / ctrl_sp: the rig's controllers (see kernel.newmark_chunk); none by
+        default."""
         t_end = self.t + self.h * np.arange(1, n_steps + 1)
         hq, hv, ha = held_fn(t_end)
-        ext = np.ascontiguousarray(ext_fn(t_end))
+        ext = np.ascontiguousarray(ext_fn(t_end), dtype=float)
+        if ext.ndim != 2 or ext.shape[0] not in (1, n_steps) or ext.shape[1] != self.model.n:
+            raise ValueError(f"external forces: shape {ext.shape}, expected ({n_steps} or 1, {self.model.n})")
         n_rec = n_steps // record_every
         rec = [np.empty((n_rec, self.model.n)) for _ in range(3)]
         rec_u = np.empty((n_rec, 2))
         if ctrl is None:
             ctrl = NO_CONTROL.copy()
         if ctrl_sp is None:
-            ctrl_sp = np.zeros((n_steps, 2))
+            ctrl_sp = np.zeros((1, 2))
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
@@ -330,7 +334,7 @@ class Simulator:
             return hq, np.broadcast_to(v_held, hq.shape).copy(), np.zeros_like(hq)
 
         def ext_fn(t: np.ndarray) -> np.ndarray:
-            return np.broadcast_to(ext0, (len(t), m.n)).copy()
+            return ext0[None, :]  # constant: one row for the whole chunk
 
         record_every = max(1, round((1.0 / case.output_rate_hz) / plan.h_s))
         steps_per_chunk = record_every * max(1, round(chunk_s * case.output_rate_hz))

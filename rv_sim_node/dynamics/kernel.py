@@ -924,7 +924,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
-    generalized forces (N or Nm) at the step's end. refresh_every > 0: re-linearize S every that many steps (s_inv
+    generalized forces (N or Nm) at the step's end, or one row: constant over the chunk (as ctrl_sp may be). refresh_every > 0: re-linearize S every that many steps (s_inv
     is updated in place), with the bearings' clearances closed (ref_brg_f); refresh_state[0] counts the steps since
     the last one across calls, so that chunks shorter than refresh_every (a node's control periods) refresh too.
     Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake
@@ -1024,9 +1024,10 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     _set_mesh_base(q, mesh_cs, mesh_base, mesh_i, mesh_f)
     for step in range(n_steps):
         if drive_mode > 0:
-            w_ref = ctrl_sp[step, 1]
+            sp_row = step if ctrl_sp.shape[0] > 1 else 0
+            w_ref = ctrl_sp[sp_row, 1]
             if drive_mode == 2:
-                w_ref += ctrl[4] * (ctrl_sp[step, 0] - q[ddof])
+                w_ref += ctrl[4] * (ctrl_sp[sp_row, 0] - q[ddof])
             err = w_ref - v[ddof]
             integ = ctrl[6] + ctrl[3] * err * h
             u_drive = ctrl[2] * err + integ
@@ -1053,6 +1054,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                       pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
                       ring_tab, angle_dofs)
         refresh_state[0] += 1
+        ext_row = step if ext.shape[0] > 1 else 0
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
             a1[k] = 2.0 * a[k] - a_old[k]
@@ -1084,7 +1086,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                     kprev[mi] = k_new
             for k in range(nf):
                 d = free[k]
-                r[k] = f[d] + ext[step, d] - mass[d] * a1[d]
+                r[k] = f[d] + ext[ext_row, d] - mass[d] * a1[d]
                 if d == ddof:
                     r[k] += u_drive
                 if d == ldof:
