@@ -641,10 +641,20 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
     return energy
 
 
-# The element forces inlined into internal_forces and into the stepping loop (its one call site there, which fills
+# The element forces inlined into forces_at_trig and into the stepping loop (its one call site there, which fills
 # trig itself: a call passing ~20 array arguments costs about 0.1 us per torsional step); the other callers call
-# internal_forces, which keeps compile time down.
+# forces_at_trig or internal_forces, which keeps compile time down.
 _element_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inline="always")(_element_forces)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def forces_at_trig(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                   mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """internal_forces with trig[angle_dofs] already holding the cos/sin of q there (the iteration matrix's
+    difference columns, each of which moves one DOF)."""
+    return _element_forces_inline(q, v, mean_only, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
+                                  pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                                  ring_tab, angle_dofs)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -653,9 +663,17 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
     trig (n, 2), kcur (rank rows, 5), pin_w (3, pins): work arrays (force_work); see _element_forces."""
     fill_trig(q, trig, angle_dofs)
-    return _element_forces_inline(q, v, mean_only, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
-                                  pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                                  ring_tab, angle_dofs)
+    return forces_at_trig(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+                          brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _set_trig_of(q, trig, j, angle_dofs):
+    """trig[j] = (cos, sin) of q[j] if j is an angle DOF."""
+    for k in range(angle_dofs.shape[0]):
+        if angle_dofs[k] == j:
+            trig[j, 0] = math.cos(q[j])
+            trig[j, 1] = math.sin(q[j])
 
 
 def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -753,31 +771,37 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm,
     a_j (dq = h^2/4 da, dv = h/2 da): by one central difference (central: two force evaluations per column where K
     and C apart would take four), or by one forward difference from the forces at (q, v) (one per column: the
     in-loop refresh, whose matrix is a few degrees of crank rotation stale by the next refresh anyway; a relative
-    error of about the FD step, 1e-9, against the 1e-3-1e-2 contraction rates the staleness gives)."""
+    error of about the FD step, 1e-9, against the 1e-3-1e-2 contraction rates the staleness gives).
+    The cos/sin of the angle DOFs are taken once at q; a column updates only its own DOF's (libm for all of them per
+    evaluation was a fifth of a bending-torsional refresh)."""
     nf = free.shape[0]
     for k in range(q.shape[0]):
         qq[k] = q[k]
         vv[k] = v[k]
+    fill_trig(q, trig, angle_dofs)
     if not central:
-        internal_forces(q, v, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+        forces_at_trig(q, v, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                       mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     for c in range(nf):
         j = free[c]
         d = fd_step[j]
         dv = 2.0 * d / h  # the velocity change that goes with dq = d in one step
         qq[j] = q[j] + d
         vv[j] = v[j] + dv
-        internal_forces(qq, vv, True, fp, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+        _set_trig_of(qq, trig, j, angle_dofs)
+        forces_at_trig(qq, vv, True, fp, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                       mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         span = d
         if central:
             qq[j] = q[j] - d
             vv[j] = v[j] - dv
-            internal_forces(qq, vv, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            _set_trig_of(qq, trig, j, angle_dofs)
+            forces_at_trig(qq, vv, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                           mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             span = 2.0 * d
         qq[j] = q[j]
         vv[j] = v[j]
+        _set_trig_of(qq, trig, j, angle_dofs)
         for r in range(nf):
             s_mat[r, c] = -0.25 * h * h * (fp[free[r]] - fm[free[r]]) / span
         s_mat[c, c] += mass[j]
