@@ -860,21 +860,19 @@ def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all
             for r in range(nf):
                 acc += vphi_ft[r, p] * w_t[b, r]
             q_mat[p, b] = acc
+    # (the sums over c run in the same order as a column-at-a-time dot product, with rows instead of strided
+    # columns in the innermost loops)
     for k in range(nf):
         for j in range(m_all_t.shape[1]):
             m_all_t[k, j] = 0.0
         for j in range(nf):
             m_all_t[k, j] = s_inv[j, k]
-        for m in range(nr):
-            acc = 0.0
-            for c in range(nf):
-                acc += ut_ft[c, m] * s_inv[c, k]
-            m_all_t[k, nf + m] = acc
-        for p in range(nph):
-            acc = 0.0
-            for c in range(nf):
-                acc += vphi_ft[c, p] * s_inv[c, k]
-            m_all_t[k, nf + nr + p] = acc
+        for c in range(nf):
+            sck = s_inv[c, k]
+            for m in range(nr):
+                m_all_t[k, nf + m] += ut_ft[c, m] * sck
+            for p in range(nph):
+                m_all_t[k, nf + nr + p] += vphi_ft[c, p] * sck
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -932,12 +930,16 @@ def _solve_in_place(a, b):
                 a[r, c] -= f * a[col, c]
             for c in range(k):
                 b[r, c] -= f * b[col, c]
+    # back substitution a row of b at a time (contiguous, so the loops over its columns vectorize; each entry is
+    # reduced over j in the same order as a column-at-a-time loop would)
     for r in range(m - 1, -1, -1):
+        for j in range(r + 1, m):
+            arj = a[r, j]
+            for c in range(k):
+                b[r, c] -= arj * b[j, c]
+        d_rr = a[r, r]
         for c in range(k):
-            acc = b[r, c]
-            for j in range(r + 1, m):
-                acc -= a[r, j] * b[j, c]
-            b[r, c] = acc / a[r, r]
+            b[r, c] = b[r, c] / d_rr
 
 
 @njit(cache=True, error_model="numpy")
