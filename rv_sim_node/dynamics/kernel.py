@@ -292,15 +292,33 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _add_transposed_product(out, a_t, x, sign):
+    """out[:m] += sign * A x, m = a_t.shape[1], given A's transpose a_t (len(x) x m), as a sum of a_t's rows: a loop
+    the compiler vectorizes, adding up each out[j] in the same order as a row-times-vector loop would (sign = +-1
+    makes it exact: a + (-b) is a - b). Four rows per pass, so that each out[j] goes through memory once per four
+    additions instead of each (the store-to-load latency of that chain bounds the product: 11 x 24, 48 -> 39 ns;
+    23 x 40, 131 -> 101 ns)."""
+    m = a_t.shape[1]
+    n4 = a_t.shape[0] - a_t.shape[0] % 4
+    for i in range(0, n4, 4):
+        x0 = sign * x[i]
+        x1 = sign * x[i + 1]
+        x2 = sign * x[i + 2]
+        x3 = sign * x[i + 3]
+        for j in range(m):
+            out[j] = out[j] + a_t[i, j] * x0 + a_t[i + 1, j] * x1 + a_t[i + 2, j] * x2 + a_t[i + 3, j] * x3
+    for i in range(n4, a_t.shape[0]):
+        xi = sign * x[i]
+        for j in range(m):
+            out[j] += a_t[i, j] * xi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _set_transposed_product(out, a_t, x):
-    """out = A x, given A's transpose a_t (len(x) x len(out)), as a sum of a_t's rows: a loop the compiler
-    vectorizes, adding up each out[j] in the same order as a row-times-vector loop would."""
+    """out = A x, given A's transpose a_t (len(x) x len(out)); see _add_transposed_product."""
     for j in range(out.shape[0]):
         out[j] = 0.0
-    for i in range(a_t.shape[0]):
-        xi = x[i]
-        for j in range(out.shape[0]):
-            out[j] += a_t[i, j] * xi
+    _add_transposed_product(out, a_t, x, 1.0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -893,6 +911,7 @@ def _solve_augmented(g):
                 g[col, c] = g[piv, c]
                 g[piv, c] = t
         inv_p = 1.0 / g[col, col]
+        g[col, col] = inv_p  # kept for the back substitution: no division in its serial chain
         for r in range(col + 1, m):
             f = g[r, col] * inv_p
             for c in range(col + 1, m + 1):
@@ -901,7 +920,7 @@ def _solve_augmented(g):
         acc = g[r, m]
         for j in range(r + 1, m):
             acc -= g[r, j] * g[j, m]
-        g[r, m] = acc / g[r, r]
+        g[r, m] = acc * g[r, r]
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -1154,10 +1173,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                     relax = max(0.0625, 0.5 * relax)
                 elif theta_full < 0.25:
                     relax = min(1.0, 2.0 * relax)
-            for mi in range(nr):
-                zm = gz[mi, nr]
-                for k in range(nf):
-                    allv[k] -= w_t[mi, k] * zm
+            _add_transposed_product(allv, w_t, gz[:, nr], -1.0)  # x0 -= W z
             worst_dq = 0.0
             for k in range(nf):
                 acc = allv[k] * relax
