@@ -255,8 +255,9 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     rvx = dvx - hvx
     rvy = dvy - hvy
     rho = math.sqrt(dx * dx + dy * dy)
-    ux = dx / rho
-    uy = dy / rho
+    inv_rho = 1.0 / rho  # one division for the six quotients below
+    ux = dx * inv_rho
+    uy = dy * inv_rho
     # orbit angle psi = atan2(dy, dx), unwrapped next to ref (the crank angle the disc follows): the angle of (dx, dy)
     # from the direction of ref, which stays small, so that its arctangent is a short series where |t| < 0.02,
     # instead of an atan2 per disc and force evaluation
@@ -279,15 +280,15 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     else:
         wrap = math.atan2(across, along)
     psi = ref + wrap
-    psi_d = (dx * rvy - dy * rvx) / (rho * rho)
-    rho_d = (dx * rvx + dy * rvy) / rho
+    psi_d = (dx * rvy - dy * rvx) * (inv_rho * inv_rho)
+    rho_d = (dx * rvx + dy * rvy) * inv_rho
     th = _val(q, hrot)
     th_d = _val(v, hrot)
     gr = dz / zd
     eps = (q[drot] - th) + gr * (psi - phase - th)
     eps_d = (v[drot] - th_d) + gr * (psi_d - th_d)
-    gpx = -uy / rho * gr
-    gpy = ux / rho * gr
+    gpx = -uy * inv_rho * gr
+    gpy = ux * inv_rho * gr
     return ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi
 
 
