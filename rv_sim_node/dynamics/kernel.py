@@ -297,7 +297,7 @@ def _add_transposed_product(out, a_t, x, sign):
     """out[:m] += sign * A x, m = a_t.shape[1], given A's transpose a_t (len(x) x m), as a sum of a_t's rows: a loop
     the compiler vectorizes, adding up each out[j] in the same order as a row-times-vector loop would (sign = +-1
     makes it exact: a + (-b) is a - b). Four rows per pass, so that each out[j] goes through memory once per four
-    additions instead of each (the store-to-load latency of that chain bounds the product: 11 x 24, 48 -> 39 ns;
+    additions instead of each (the store-to-load latency of that chain bounds the product: 11 x 24, 48 -> 34 ns;
     23 x 40, 131 -> 101 ns)."""
     m = a_t.shape[1]
     n4 = a_t.shape[0] - a_t.shape[0] % 4
