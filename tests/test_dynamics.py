@@ -372,7 +372,7 @@ def test_mesh_phase_trig_by_turns_matches_libm(preset):
     """The stepping loop turns each mesh phase's known cos/sin through the phase's step (~0.1 rad per step) instead of
     calling libm: within 2e-15 of cos/sin of the phase up to the series' limit, after a thousand revolutions too,
     and libm itself beyond the limit or where asked for exact values."""
-    from rv_sim_node.dynamics.kernel import PHASE_SERIES_MAX, _set_mesh_base, fill_mesh_cs
+    from rv_sim_node.dynamics.kernel import PHASE_SERIES_MAX, fill_mesh_cs
 
     t = build_model(load_reducer(preset), "torsional").tables
     nm = t.mesh_i.shape[0]
@@ -381,17 +381,18 @@ def test_mesh_phase_trig_by_turns_matches_libm(preset):
     rng = np.random.default_rng(11)
     for revs, step in ((0.0, 0.05), (1000.0, 0.99 * PHASE_SERIES_MAX), (3.0, 2.0 * PHASE_SERIES_MAX)):
         base_q = rng.uniform(-1.0, 1.0, t.mesh_i.max() + 1) + 2.0 * np.pi * revs
-        cs, base = np.zeros((nm, 2)), np.zeros((nm, 3))
-        fill_mesh_cs(base_q, cs, base, t.mesh_i, t.mesh_f, True)
-        _set_mesh_base(base_q, cs, base, t.mesh_i, t.mesh_f)
+        cs = np.zeros((nm, 3))
+        fill_mesh_cs(base_q, cs, np.zeros((nm, 3)), t.mesh_i, t.mesh_f, True)
+        base = cs.copy()  # (cos, sin, phase) at base_q, as the stepping loop keeps it
         q = base_q.copy()
         q[sun[0]] += step / z[0]
         phi = z * (q[sun] - q[carrier]) + phase0
-        assert np.all(np.abs(phi - base[:, 0]) > 0.9 * min(step, PHASE_SERIES_MAX))
+        assert np.all(np.abs(phi - base[:, 2]) > 0.9 * min(step, PHASE_SERIES_MAX))
         for exact in (False, True):
             fill_mesh_cs(q, cs, base, t.mesh_i, t.mesh_f, exact)
             assert np.max(np.abs(cs[:, 0] - np.cos(phi))) < 2e-15
             assert np.max(np.abs(cs[:, 1] - np.sin(phi))) < 2e-15
+            assert np.array_equal(cs[:, 2], phi)
 
 
 @pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 7.5e-3, 0.019, -0.021, 0.5, -2.5])

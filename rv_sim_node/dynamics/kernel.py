@@ -114,25 +114,39 @@ def _mesh_phase(q, n, mesh_i, mesh_f):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, exact):
-    """mesh_cs[n] = (cos, sin) of mesh n's phase at q: turned from mesh_base[n] = (phase, cos, sin) of a nearby
-    state (_turned_far), or by libm where exact or beyond PHASE_SERIES_MAX."""
+    """mesh_cs[n] = (cos, sin, phase) of mesh n's phase at q: turned from mesh_base[n], the same of a nearby state
+    (_turned_far), or by libm where exact or beyond PHASE_SERIES_MAX."""
     for n in range(mesh_i.shape[0]):
         phi = _mesh_phase(q, n, mesh_i, mesh_f)
-        dl = phi - mesh_base[n, 0]
+        dl = phi - mesh_base[n, 2]
         if not exact and abs(dl) < PHASE_SERIES_MAX:
-            mesh_cs[n, 0], mesh_cs[n, 1] = _turned_far(mesh_base[n, 1], mesh_base[n, 2], dl)
+            mesh_cs[n, 0], mesh_cs[n, 1] = _turned_far(mesh_base[n, 0], mesh_base[n, 1], dl)
         else:
             mesh_cs[n, 0] = math.cos(phi)
             mesh_cs[n, 1] = math.sin(phi)
+        mesh_cs[n, 2] = phi
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _set_mesh_base(q, mesh_cs, mesh_base, mesh_i, mesh_f):
-    """mesh_base[n] = (phase, cos, sin) of mesh n at q, its cos/sin being mesh_cs[n] (filled at q)."""
-    for n in range(mesh_i.shape[0]):
-        mesh_base[n, 0] = _mesh_phase(q, n, mesh_i, mesh_f)
-        mesh_base[n, 1] = mesh_cs[n, 0]
-        mesh_base[n, 2] = mesh_cs[n, 1]
+def _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs):
+    """The stepping loop's trig base at q: base_q and base_trig of the angle DOFs, mesh_base of the meshes' phases,
+    from the cos/sin filled at q (trig, mesh_cs)."""
+    for k in range(angle_dofs.shape[0]):
+        d = angle_dofs[k]
+        base_q[d] = q[d]
+        base_trig[d, 0] = trig[d, 0]
+        base_trig[d, 1] = trig[d, 1]
+    for n in range(mesh_cs.shape[0]):
+        for c in range(3):
+            mesh_base[n, c] = mesh_cs[n, c]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs, mesh_i, mesh_f):
+    """_set_trig_base at q with libm's cos/sin there (filled into the work arrays trig and mesh_cs)."""
+    fill_trig(q, trig, angle_dofs)
+    fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, True)
+    _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -370,8 +384,8 @@ def n_rank_rows(mesh_i, ring_i):
 def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
                     brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v), trig[angle_dofs] holding the
-    cos/sin of q there, and mesh_cs[n] those of mesh n's phase (the stepping loop's, fill_mesh_cs), or no rows: libm
-    here; returns the potential energy.
+    cos/sin of q there, and mesh_cs[n, :2] those of mesh n's phase (the stepping loop's, fill_mesh_cs), or no rows:
+    libm here; returns the potential energy.
 
     kcur[m, 0:2]: current stiffness and damping of rank row m (sun-planet meshes, then the rings along eps, then
     along rho), 0 out of contact; kcur[m, 2:4]: the coupling of a ring's eps and rho rows; kcur[m, 4]: the row's
@@ -895,6 +909,25 @@ def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _pivot_row(a, col):
+    """The row (col or below) whose entry in column col is largest in magnitude (partial pivoting)."""
+    piv = col
+    for r in range(col + 1, a.shape[0]):
+        if abs(a[r, col]) > abs(a[piv, col]):
+            piv = r
+    return piv
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _swap_rows(a, i, j, c0):
+    """Swap rows i and j of a from column c0 on."""
+    for c in range(c0, a.shape[1]):
+        t = a[i, c]
+        a[i, c] = a[j, c]
+        a[j, c] = t
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _solve_augmented(g):
     """Solve the m x m system whose right-hand side is g's last column (m x (m + 1)), in place, by Gaussian
     elimination with partial pivoting; the solution is left in that column. One array, so that the compiled loops
@@ -902,15 +935,9 @@ def _solve_augmented(g):
     each Newton correction: 4 to 6 rows)."""
     m = g.shape[0]
     for col in range(m):
-        piv = col
-        for r in range(col + 1, m):
-            if abs(g[r, col]) > abs(g[piv, col]):
-                piv = r
+        piv = _pivot_row(g, col)
         if piv != col:
-            for c in range(col, m + 1):
-                t = g[col, c]
-                g[col, c] = g[piv, c]
-                g[piv, c] = t
+            _swap_rows(g, col, piv, col)
         inv_p = 1.0 / g[col, col]
         g[col, col] = inv_p  # kept for the back substitution: no division in its serial chain
         for r in range(col + 1, m):
@@ -931,19 +958,10 @@ def _solve_in_place(a, b):
     m = a.shape[0]
     k = b.shape[1]
     for col in range(m):
-        piv = col
-        for r in range(col + 1, m):
-            if abs(a[r, col]) > abs(a[piv, col]):
-                piv = r
+        piv = _pivot_row(a, col)
         if piv != col:
-            for c in range(m):
-                t = a[col, c]
-                a[col, c] = a[piv, c]
-                a[piv, c] = t
-            for c in range(k):
-                t = b[col, c]
-                b[col, c] = b[piv, c]
-                b[piv, c] = t
+            _swap_rows(a, col, piv, 0)
+            _swap_rows(b, col, piv, 0)
         for r in range(col + 1, m):
             f = a[r, col] / a[col, col]
             for c in range(col, m):
@@ -970,9 +988,10 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
-    generalized forces (N or Nm) at the step's end, or one row: constant over the chunk (as ctrl_sp may be). refresh_every > 0: re-linearize S every that many steps (s_inv
-    is updated in place), with the bearings' clearances closed (ref_brg_f); refresh_state[0] counts the steps since
-    the last one across calls, so that chunks shorter than refresh_every (a node's control periods) refresh too.
+    generalized forces (N or Nm) at the step's end, or one row: constant over the chunk (as ctrl_sp may be).
+    refresh_every > 0: re-linearize S every that many steps (s_inv is updated in place), with the bearings'
+    clearances closed (ref_brg_f); refresh_state[0] counts the steps since the last one across calls, so that chunks
+    shorter than refresh_every (a node's control periods) refresh too.
     Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake
     torque); the internal forces of recorded states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
@@ -1021,7 +1040,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros((nf, nf)),
             np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])), np.zeros((nf, n_all)), partner,
             np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)), np.zeros((nph, nr)), pin_rows, q.copy(),
-            np.zeros((n, 2)), np.zeros((mesh_i.shape[0], 2)), np.zeros((mesh_i.shape[0], 3)))
+            np.zeros((n, 2)), np.zeros((mesh_i.shape[0], 3)), np.zeros((mesh_i.shape[0], 3)))
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                           refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a,
                           rec_u, ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
@@ -1064,10 +1083,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     # previous step's last iterate): each force evaluation turns them through the few milliradians an iterate has
     # moved (fill_trig_near), instead of 16 libm calls, a quarter of a torsional step; re-anchored exactly every
     # TRIG_ANCHOR_EVERY steps (the turns' roundoff grows by ~1e-16 per step in between). The meshes' phases the same
-    # way (mesh_base: phase, cos, sin), instead of a cosine and a sine per mesh and evaluation (a tenth of a step)
-    fill_trig(q, base_trig, angle_dofs)
-    fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, True)
-    _set_mesh_base(q, mesh_cs, mesh_base, mesh_i, mesh_f)
+    # way (mesh_base: cos, sin, phase), instead of a cosine and a sine per mesh and evaluation (a tenth of a step)
+    _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs, mesh_i, mesh_f)
     for step in range(n_steps):
         if drive_mode > 0:
             sp_row = step if ctrl_sp.shape[0] > 1 else 0
@@ -1203,23 +1220,14 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         # TRIG_ANCHOR_EVERY steps
         anchor = (step + 1) % TRIG_ANCHOR_EVERY == 0
         if not anchor:
-            for k in range(angle_dofs.shape[0]):
-                d = angle_dofs[k]
-                base_q[d] = q1[d]
-                base_trig[d, 0] = trig[d, 0]
-                base_trig[d, 1] = trig[d, 1]
-            _set_mesh_base(q1, mesh_cs, mesh_base, mesh_i, mesh_f)
+            _set_trig_base(q1, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs)
         _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1)
         for k in range(n):
             q[k] = q1[k]
             v[k] = v1[k]
             a[k] = a1[k]
         if anchor:
-            fill_trig(q, base_trig, angle_dofs)
-            for k in range(angle_dofs.shape[0]):
-                base_q[angle_dofs[k]] = q[angle_dofs[k]]
-            fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, True)
-            _set_mesh_base(q, mesh_cs, mesh_base, mesh_i, mesh_f)
+            _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs, mesh_i, mesh_f)
         total_iter += it
         if it > worst:
             worst = it
