@@ -420,3 +420,34 @@ def test_orbit_angle_of_a_disc_follows_its_centre(turn_rad):
     turned[model.dof("disc1.x")] += (c - 1.0) * dx - s * dy
     turned[model.dof("disc1.y")] += s * dx + (c - 1.0) * dy
     assert psi(turned) - psi(q) == pytest.approx(turn_rad, abs=1e-13)
+
+
+@pytest.mark.parametrize("preset", ["seed002_rv", "rv40e_class", "seed000_prvt"])
+def test_disc_on_its_orbit_takes_the_orbit_dof(preset):
+    """In torsional fidelity a disc centre is e u(q[psi] + phase) about a fixed housing centre: the kernel takes its
+    distance and orbit angle from that DOF (ring_i[:, 7]) instead of a square root and an arctangent; the pose and
+    the forces equal the general path's to roundoff, over a turn of the crank and with the disc off its crank."""
+    import dataclasses
+
+    from rv_sim_node.dynamics.kernel import _ring_pose, fill_trig, force_work, internal_forces
+
+    model = build_model(load_reducer(preset), "torsional")
+    t = model.tables
+    assert np.array_equal(t.ring_i[:, 7], [model.dof(f"disc{k + 1}.psi") for k in range(len(t.ring_i))])
+    general = dataclasses.replace(t, ring_i=t.ring_i.copy())
+    general.ring_i[:, 7] = -1
+    rng = np.random.default_rng(3)
+    trig = np.zeros((model.n, 2))
+    pts = (t.pt_t, t.pt_n, t.pt_dof, t.pt_rf)
+    for turn in np.linspace(0.0, 2.0 * np.pi, 7):
+        q = model.rigid_configuration(turn) + rng.normal(0.0, 2e-3, model.n)
+        v = rng.normal(0.0, 5.0, model.n)
+        fill_trig(q, trig, t.angle_dofs)
+        for n in range(len(t.ring_i)):
+            fast = np.array(_ring_pose(q, v, trig, n, t.ring_i, t.ring_f, *pts))
+            slow = np.array(_ring_pose(q, v, trig, n, general.ring_i, general.ring_f, *pts))
+            np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12 * np.max(np.abs(slow)))
+        f_fast, f_slow = np.zeros(model.n), np.zeros(model.n)
+        internal_forces(q, v, False, f_fast, *force_work(model.n, t.n_rank, t.ring_cs), *t.as_tuple())
+        internal_forces(q, v, False, f_slow, *force_work(model.n, t.n_rank, t.ring_cs), *general.as_tuple())
+        np.testing.assert_allclose(f_fast, f_slow, rtol=1e-9, atol=1e-9 * np.max(np.abs(f_slow)))

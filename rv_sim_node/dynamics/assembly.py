@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rv_sim_node.dynamics.elements import (
-    MAX_OFFSETS,
     NO_DOF,
     Bearing,
     GearMesh,
@@ -35,7 +34,7 @@ from rv_sim_node.dynamics.elements import (
     involute_contact_ratio,
     mesh_stiffness_series,
 )
-from rv_sim_node.dynamics.kernel import RING_HARM, n_rank_rows
+from rv_sim_node.dynamics.kernel import MAX_OFFSETS, RING_HARM, n_rank_rows
 from rv_sim_node.kinematics import reduction_ratio, stage_teeth
 from rv_sim_node.params.reducer import CycloidStage, Reducer
 
@@ -402,6 +401,20 @@ def _pack_points(points: list[Point]) -> tuple[np.ndarray, ...]:
     return pt_t, pt_n, pt_dof, pt_rf
 
 
+def _orbit_dof(ring: Ring) -> int:
+    """The DOF whose angle is the ring's orbit angle, where its disc centre is e u(q[dof] + phase) about a housing
+    centre that does not move (torsional fidelity); NO_DOF otherwise (the kernel then finds the orbit angle from the
+    two centres' positions)."""
+    d, h = ring.disc_centre, ring.housing_centre
+    fixed_housing = h.tx == NO_DOF and h.ty == NO_DOF and not h.offsets
+    if not fixed_housing or d.tx != NO_DOF or d.ty != NO_DOF or len(d.offsets) != 1:
+        return NO_DOF
+    dof, r, phi = d.offsets[0]
+    if dof == NO_DOF or r != ring.eccentricity_m or phi != ring.phase_rad:
+        return NO_DOF
+    return dof
+
+
 def pack(model: Model) -> Tables:
     """Element lists -> flat arrays for the kernel. Layouts are documented in kernel.py."""
     points: list[Point] = []
@@ -434,7 +447,7 @@ def pack(model: Model) -> Tables:
                             math.sin(m.loa_angle_reverse_rad))
         mesh_f[n, 16:16 + len(m.harmonics)] = m.harmonics
     nh_ring = max([len(r.harmonics) for r in model.rings] + [0])
-    ring_i = np.zeros((max(len(model.rings), 1), 7), dtype=np.int64)
+    ring_i = np.zeros((max(len(model.rings), 1), 8), dtype=np.int64)
     rho_row = len(model.meshes) + len(model.rings)
     ring_f = np.zeros((max(len(model.rings), 1), RING_HARM + nh_ring))
     zmax = max([r.z_ring for r in model.rings] + [1])
@@ -444,13 +457,13 @@ def pack(model: Model) -> Tables:
     for n, r in enumerate(model.rings):
         translates = r.disc_centre.tx != NO_DOF or r.disc_centre.ty != NO_DOF
         ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref,
-                     rho_row if translates else -1)
+                     rho_row if translates else -1, _orbit_dof(r))
         rho_row += 1 if translates else 0
         ring_f[n, :20] = (r.phase_rad, r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m, r.pin_radius_m,
                           r.pin_k_scale_n_m, r.pin_clearance_m, r.exponent, r.pin_damping_ratio,
                           2.0 * r.pin_damping_ratio * math.sqrt(r.pin_k_scale_n_m * r.pin_mass_eq_kg), r.r_base_m,
                           r.pressure_angle_rad, r.k_mean_n_m, r.c_ns_m, r.backlash_m, len(r.harmonics), CONTACT_REF_M,
-                          0.0, 0.0)
+                          1.0 / r.eccentricity_m, 0.0)
         ring_f[n, 20:22] = (math.cos(r.phase_rad), math.sin(r.phase_rad))
         ring_f[n, RING_HARM:RING_HARM + len(r.harmonics)] = r.harmonics
         if r.kind == 0:

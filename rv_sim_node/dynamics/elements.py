@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MAX_OFFSETS = 4
 NO_DOF = -1
 
 

@@ -8,10 +8,12 @@ Table layouts (built by assembly.pack):
 - mesh_i[n] = (sun, planet, carrier, sun point, planet point);
   mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm,
   cos loa, sin loa, cos loa_rev, sin loa_rev, harm...).
-- ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref, rho rank row or -1);
+- ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref, rho rank row or -1, orbit DOF
+  or -1: the DOF whose angle is the orbit's where the disc point is e u(q[dof] + phase) about a fixed housing centre);
   ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta,
   c_pin = 2 zeta sqrt(k_scale m_eq),
-  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, -, reduced form (below), cos phase, sin phase, harm...);
+  r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, 1 / e, reduced form (below), cos phase, sin phase,
+  harm...);
   ring_pins[n, i] = radial pin error; ring_cs[n, :, i] = (cos, sin) of pin i's angle in the housing frame;
   ring_f[n, 19] = 1 when the exact reduced pin form applies, with ring_tab[n, :, side] = sum of l_i^2 over the pins
   loaded by eps >= 0 (side 0) or eps < 0 (side 1), sampled over one pin pitch of orbit angle.
@@ -44,16 +46,20 @@ import math
 import numpy as np
 from numba import njit
 
+# The only floating-point liberty the kernel takes: contraction of a * b + c into one fused multiply-add (rounded
+# once, so never less accurate). No reassociation, and NaN and inf keep their IEEE meaning (Stepper.advance's
+# divergence check relies on them). seed002_rv: torsional 0.55 -> 0.52-0.53 us/step, bending-torsional 1.59 -> 1.47.
+FASTMATH = {"contract"}
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _val(x, i):
     return x[i] if i >= 0 else 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def fill_trig(q, trig, angle_dofs):
     for k in range(angle_dofs.shape[0]):
         d = angle_dofs[k]
@@ -68,10 +74,11 @@ TRIG_SERIES_MAX = 0.01
 # rad per step (seed002_rv: 320 Hz mesh frequency, h = 50 us), so this covers three times the rated speed. The longer
 # series for the angle DOFs' small steps cost 3 % of a torsional step
 PHASE_SERIES_MAX = 0.3
+MAX_OFFSETS = 4  # offsets per body point (pt_dof's columns); point_state_arms unrolls this many
 TRIG_ANCHOR_EVERY = 1024  # steps between exact (libm) cos/sin of the stepping loop's base angles and mesh phases
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _turned(c0, s0, dl):
     """(cos, sin) of a + dl from (c0, s0) = (cos a, sin a), |dl| < TRIG_SERIES_MAX."""
     d2 = dl * dl
@@ -80,7 +87,7 @@ def _turned(c0, s0, dl):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _turned_far(c0, s0, dl):
     """(cos, sin) of a + dl from (c0, s0) = (cos a, sin a), |dl| < PHASE_SERIES_MAX."""
     d2 = dl * dl
@@ -91,7 +98,7 @@ def _turned_far(c0, s0, dl):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def fill_trig_near(q, trig, base_q, base_trig, angle_dofs):
     """trig[d] = (cos, sin) of q[d] for the angle DOFs, by turning the known (cos, sin) of a nearby base angle
     (base_trig[d] at base_q[d]) through the difference (_turned); libm beyond TRIG_SERIES_MAX. trig may be
@@ -106,13 +113,13 @@ def fill_trig_near(q, trig, base_q, base_trig, angle_dofs):
             trig[d, 1] = math.sin(q[d])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _mesh_phase(q, n, mesh_i, mesh_f):
     """Mesh n's phase (rad): z_mesh (theta_sun - theta_carrier) + phase."""
     return mesh_f[n, 4] * (q[mesh_i[n, 0]] - q[mesh_i[n, 2]]) + mesh_f[n, 5]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, exact):
     """mesh_cs[n] = (cos, sin, phase) of mesh n's phase at q: turned from mesh_base[n], the same of a nearby state
     (_turned_far), or by libm where exact or beyond PHASE_SERIES_MAX."""
@@ -127,7 +134,7 @@ def fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, exact):
         mesh_cs[n, 2] = phi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs):
     """The stepping loop's trig base at q: base_q and base_trig of the angle DOFs, mesh_base of the meshes' phases,
     from the cos/sin filled at q (trig, mesh_cs)."""
@@ -141,7 +148,7 @@ def _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs):
             mesh_base[n, c] = mesh_cs[n, c]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs, mesh_i, mesh_f):
     """_set_trig_base at q with libm's cos/sin there (filled into the work arrays trig and mesh_cs)."""
     fill_trig(q, trig, angle_dofs)
@@ -149,7 +156,7 @@ def _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_d
     _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     """Position and velocity of body point p."""
     px = _val(q, pt_t[p, 0])
@@ -176,7 +183,7 @@ def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     return px, py, vx, vy
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
     """Add the generalized forces of force (fx, fy) acting at body point p (the transposed point Jacobian)."""
     if pt_t[p, 0] >= 0:
@@ -194,7 +201,63 @@ def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
             out[dof] += r * (-s * fx + c * fy)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _offset_arm(v, trig, p, o, pt_n, pt_dof, pt_rf):
+    """Offset o of body point p: its arm (r cos, r sin) at the current angles and its DOF's speed (0 for a fixed
+    offset; (0, 0, 0) past the point's offsets)."""
+    if o >= pt_n[p]:
+        return 0.0, 0.0, 0.0
+    dof = pt_dof[p, o]
+    r = pt_rf[p, o, 0]
+    cf = pt_rf[p, o, 2]
+    sf = pt_rf[p, o, 3]
+    if dof < 0:
+        return r * cf, r * sf, 0.0
+    return (r * (trig[dof, 0] * cf - trig[dof, 1] * sf), r * (trig[dof, 1] * cf + trig[dof, 0] * sf), v[dof])
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def point_state_arms(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
+    """point_state, and the arms of the point's MAX_OFFSETS (4) offsets as one tuple (ax0, ay0, ..., ax3, ay3),
+    so that point_force_arms applies a force at the point without turning them again (a fifth of a bearing's
+    time)."""
+    px = _val(q, pt_t[p, 0])
+    py = _val(q, pt_t[p, 1])
+    vx = _val(v, pt_t[p, 0])
+    vy = _val(v, pt_t[p, 1])
+    x0, y0, w0 = _offset_arm(v, trig, p, 0, pt_n, pt_dof, pt_rf)
+    x1, y1, w1 = _offset_arm(v, trig, p, 1, pt_n, pt_dof, pt_rf)
+    x2, y2, w2 = _offset_arm(v, trig, p, 2, pt_n, pt_dof, pt_rf)
+    x3, y3, w3 = _offset_arm(v, trig, p, 3, pt_n, pt_dof, pt_rf)
+    px += x0 + x1 + x2 + x3
+    py += y0 + y1 + y2 + y3
+    vx -= y0 * w0 + y1 * w1 + y2 * w2 + y3 * w3
+    vy += x0 * w0 + x1 * w1 + x2 * w2 + x3 * w3
+    return px, py, vx, vy, (x0, y0, x1, y1, x2, y2, x3, y3)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _arm_force(out, p, o, pt_n, pt_dof, ax, ay, fx, fy):
+    if o < pt_n[p]:
+        dof = pt_dof[p, o]
+        if dof >= 0:
+            out[dof] += ax * fy - ay * fx
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def point_force_arms(out, p, fx, fy, pt_t, pt_n, pt_dof, arms):
+    """point_force with the point's arms from point_state_arms."""
+    if pt_t[p, 0] >= 0:
+        out[pt_t[p, 0]] += fx
+    if pt_t[p, 1] >= 0:
+        out[pt_t[p, 1]] += fy
+    _arm_force(out, p, 0, pt_n, pt_dof, arms[0], arms[1], fx, fy)
+    _arm_force(out, p, 1, pt_n, pt_dof, arms[2], arms[3], fx, fy)
+    _arm_force(out, p, 2, pt_n, pt_dof, arms[4], arms[5], fx, fy)
+    _arm_force(out, p, 3, pt_n, pt_dof, arms[6], arms[7], fx, fy)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _mesh_k(k_mean, row, offset, nh, c1, s1, mean_only):
     """Mesh stiffness k(phi) = k_mean + sum a_n cos(n phi) (seed 001's series) and its derivative dk/dphi, from
     c1, s1 = cos(phi), sin(phi)."""
@@ -220,7 +283,7 @@ def _mesh_k(k_mean, row, offset, nh, c1, s1, mean_only):
     return k, dk
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad), and its
     slope."""
@@ -254,7 +317,7 @@ ETA_GROWTH = 1.25
 K_JUMP = 0.1  # relative change of a disc's pin stiffness between steps that counts as a contact change
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     """Disc pose relative to the ring: (ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi)."""
     drot = ring_i[n, 1]
@@ -262,6 +325,15 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     phase = ring_f[n, 0]
     zd = ring_f[n, 2]
     dz = ring_f[n, 3] - zd
+    orbit = ring_i[n, 7]
+    if orbit >= 0:
+        # the disc centre on its orbit (torsional fidelity): at e u(q[orbit] + phase) from the fixed housing centre,
+        # so that its distance is e and its orbit angle that DOF's, without a square root or an arctangent (the
+        # general path below gives the same to roundoff; tested)
+        ux = trig[orbit, 0] * ring_f[n, 20] - trig[orbit, 1] * ring_f[n, 21]
+        uy = trig[orbit, 1] * ring_f[n, 20] + trig[orbit, 0] * ring_f[n, 21]
+        return _disc_twist(q, v, ux, uy, ring_f[n, 1], 0.0, ring_f[n, 18], q[orbit] + phase, v[orbit], drot, hrot,
+                           phase, zd, dz)
     ddx, ddy, dvx, dvy = point_state(q, v, trig, ring_i[n, 2], pt_t, pt_n, pt_dof, pt_rf)
     hx, hy, hvx, hvy = point_state(q, v, trig, ring_i[n, 4], pt_t, pt_n, pt_dof, pt_rf)
     dx = ddx - hx
@@ -296,6 +368,14 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     psi = ref + wrap
     psi_d = (dx * rvy - dy * rvx) * (inv_rho * inv_rho)
     rho_d = (dx * rvx + dy * rvy) * inv_rho
+    return _disc_twist(q, v, ux, uy, rho, rho_d, inv_rho, psi, psi_d, drot, hrot, phase, zd, dz)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _disc_twist(q, v, ux, uy, rho, rho_d, inv_rho, psi, psi_d, drot, hrot, phase, zd, dz):
+    """_ring_pose's result from the disc centre's direction (ux, uy) from the housing centre, its distance rho
+    (inv_rho = 1 / rho) and orbit angle psi, and their rates: adds the twist eps of the disc against the ring and
+    eps's gradient along the disc centre's position (gpx, gpy)."""
     th = _val(q, hrot)
     th_d = _val(v, hrot)
     gr = dz / zd
@@ -306,7 +386,7 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     return ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _add_transposed_product(out, a_t, x, sign):
     """out[:m] += sign * A x, m = a_t.shape[1], given A's transpose a_t (len(x) x m), as a sum of a_t's rows: a loop
     the compiler vectorizes, adding up each out[j] in the same order as a row-times-vector loop would (sign = +-1
@@ -328,7 +408,7 @@ def _add_transposed_product(out, a_t, x, sign):
             out[j] += a_t[i, j] * xi
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _set_transposed_product(out, a_t, x):
     """out = A x, given A's transpose a_t (len(x) x len(out)); see _add_transposed_product."""
     for j in range(out.shape[0]):
@@ -336,7 +416,7 @@ def _set_transposed_product(out, a_t, x):
     _add_transposed_product(out, a_t, x, 1.0)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1):
     """q1, v1 at the end of the step from the end acceleration a1 (Newmark average acceleration), every DOF, then
     the held ones set back to their imposed motion (a loop over all DOFs compiles to plain vector code, one over the
@@ -349,7 +429,20 @@ def _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1):
         v1[held[k]] = held_v[step, k]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _newmark_accept(q, v, a, a1, h, c1, c2, held, held_q, held_v, step):
+    """The step's end: q, v, a set in place to _newmark_state's q1, v1 and a1 (one pass instead of that and a
+    copy)."""
+    for d in range(q.shape[0]):
+        q[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
+        v[d] = v[d] + c2 * (a[d] + a1[d])
+        a[d] = a1[d]
+    for k in range(held.shape[0]):
+        q[held[k]] = held_q[step, k]
+        v[held[k]] = held_v[step, k]
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e, ph_r):
     """A ring's rank rows: its eps row (row), and where its disc centre translates, its rho row, with the coupling
     of the two (k_er, c_er) in columns 2 and 3 of both, and each row's force derivative along the ring's phase
@@ -370,7 +463,7 @@ def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e,
         kcur[row, 3] = 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def n_rank_rows(mesh_i, ring_i):
     """The kernel's rank rows: one per mesh, one per ring (its eps direction), one more per ring whose disc centre
     translates (its rho direction, ring_i[n, 6])."""
@@ -409,8 +502,8 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
     for n in range(brg_i.shape[0]):
         pa = brg_i[n, 0]
         pb = brg_i[n, 1]
-        ax, ay, avx, avy = point_state(q, v, trig, pa, pt_t, pt_n, pt_dof, pt_rf)
-        bx, by, bvx, bvy = point_state(q, v, trig, pb, pt_t, pt_n, pt_dof, pt_rf)
+        ax, ay, avx, avy, arms_a = point_state_arms(q, v, trig, pa, pt_t, pt_n, pt_dof, pt_rf)
+        bx, by, bvx, bvy, arms_b = point_state_arms(q, v, trig, pb, pt_t, pt_n, pt_dof, pt_rf)
         dx = ax - bx
         dy = ay - by
         k = brg_f[n, 0]
@@ -428,8 +521,8 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
             fx = k * pen * dx / dist + c * (avx - bvx)
             fy = k * pen * dy / dist + c * (avy - bvy)
             energy += 0.5 * k * pen * pen
-        point_force(out, trig, pa, -fx, -fy, pt_t, pt_n, pt_dof, pt_rf)
-        point_force(out, trig, pb, fx, fy, pt_t, pt_n, pt_dof, pt_rf)
+        point_force_arms(out, pa, -fx, -fy, pt_t, pt_n, pt_dof, arms_a)
+        point_force_arms(out, pb, fx, fy, pt_t, pt_n, pt_dof, arms_b)
     nm = mesh_i.shape[0]
     for n in range(nm):
         s = mesh_i[n, 0]
@@ -669,18 +762,22 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
         out[drot] -= tq
         if hrot >= 0:
             out[hrot] += tq * (1.0 + gr)
-        point_force(out, trig, ring_i[n, 2], -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
-        point_force(out, trig, ring_i[n, 4], gx, gy, pt_t, pt_n, pt_dof, pt_rf)
+        orbit = ring_i[n, 7]
+        if orbit >= 0:
+            out[orbit] += e * (uy * gx - ux * gy)  # point_force of (-gx, -gy) at e u(q[orbit] + phase)
+        else:
+            point_force(out, trig, ring_i[n, 2], -gx, -gy, pt_t, pt_n, pt_dof, pt_rf)
+            point_force(out, trig, ring_i[n, 4], gx, gy, pt_t, pt_n, pt_dof, pt_rf)
     return energy
 
 
 # The element forces inlined into forces_at_trig and into the stepping loop (its one call site there, which fills
 # trig itself: a call passing ~20 array arguments costs about 0.1 us per torsional step); the other callers call
 # forces_at_trig or internal_forces, which keeps compile time down.
-_element_forces_inline = njit(cache=True, error_model="numpy", _nrt=False, inline="always")(_element_forces)
+_element_forces_inline = njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False, inline="always")(_element_forces)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def forces_at_trig(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                    mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """internal_forces with trig[angle_dofs] already holding the cos/sin of q there (the iteration matrix's
@@ -690,7 +787,7 @@ def forces_at_trig(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, 
                                   ring_tab, angle_dofs)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                     mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v); returns the potential energy.
@@ -700,7 +797,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
                           brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _set_trig_of(q, trig, j, angle_dofs):
     """trig[j] = (cos, sin) of q[j] if j is an angle DOF."""
     for k in range(angle_dofs.shape[0]):
@@ -715,7 +812,7 @@ def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray
     return np.zeros((n_dof, 2)), np.zeros((max(n_rank, 1), 5)), np.zeros((3, ring_cs.shape[2]))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
               ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out_rows[k] = internal forces at (q_rows[k], v_rows[k]) for every recorded state k (entries at held DOFs are
@@ -730,7 +827,7 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
                         angle_dofs)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                  ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """ut[m, :] = the direction of rank row m w.r.t. q: a mesh's (loaded-flank) deformation gradient; a ring's
@@ -766,7 +863,7 @@ def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i
             point_force(ut[rr], trig, ring_i[n, 4], -ux, -uy, pt_t, pt_n, pt_dof, pt_rf)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def phase_vectors(q, v0, trig, vphi, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
                   ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """vphi[p, :] = gradient w.r.t. q of the phase along which element p's stiffness varies: a mesh's mesh phase
@@ -795,7 +892,7 @@ def phase_vectors(q, v0, trig, vphi, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, br
             vphi[row, ring_i[n, 3]] -= 1.0  # the reduced form's table is over psi - theta_housing
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm, qq, vv, trig, kc, pw, spr_i, spr_f,
                            pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
                            ring_tab, angle_dofs):
@@ -840,7 +937,7 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm,
         s_mat[c, c] += mass[j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                      mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """inv(M + h/2 C + h^2/4 K) on the free DOFs (see _iteration_matrix_into)."""
@@ -855,7 +952,7 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     return np.linalg.inv(s_mat)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all_t, v0, trig, spr_i, spr_f, pt_t,
               pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
               angle_dofs):
@@ -908,7 +1005,7 @@ def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all
                 m_all_t[k, nf + nr + p] += vphi_ft[c, p] * sck
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _pivot_row(a, col):
     """The row (col or below) whose entry in column col is largest in magnitude (partial pivoting)."""
     piv = col
@@ -918,7 +1015,7 @@ def _pivot_row(a, col):
     return piv
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _swap_rows(a, i, j, c0):
     """Swap rows i and j of a from column c0 on."""
     for c in range(c0, a.shape[1]):
@@ -927,7 +1024,7 @@ def _swap_rows(a, i, j, c0):
         a[j, c] = t
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _solve_augmented(g):
     """Solve the m x m system whose right-hand side is g's last column (m x (m + 1)), in place, by Gaussian
     elimination with partial pivoting; the solution is left in that column. One array, so that the compiled loops
@@ -951,7 +1048,7 @@ def _solve_augmented(g):
         g[r, m] = acc * g[r, r]
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _solve_in_place(a, b):
     """Solve a x = b for the columns of b (m x k) in place: Gaussian elimination with partial pivoting, a few tens
     of rows at most; a is overwritten, x is returned in b (b = the identity gives the inverse)."""
@@ -980,7 +1077,7 @@ def _solve_in_place(a, b):
             b[r, c] = b[r, c] / d_rr
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                   refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                   ref_brg_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
@@ -1048,7 +1145,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                           ring_i[:0], ring_f[:0])
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                    refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
                    ref_brg_f, q1, v1, f, r, allv, a1, trig, kcur, ut, w_t, p_mat, gz, a_old, v0, fp, fm, qq, vv, s_mat,
@@ -1076,6 +1173,13 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     ldof = int(ctrl[8])
     u_drive = 0.0
     u_load = 0.0
+    k_drive = -1  # the drive's and the load's rows among the free DOFs (-1: held, or no such DOF)
+    k_load = -1
+    for k in range(nf):
+        if free[k] == ddof:
+            k_drive = k
+        if free[k] == ldof:
+            k_load = k
     eta = 1.0
     prev_dq = 0.0
     to_record = record_every  # steps to the next recorded one (a countdown instead of a modulo per step)
@@ -1150,10 +1254,10 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             for k in range(nf):
                 d = free[k]
                 r[k] = f[d] + ext[ext_row, d] - mass[d] * a1[d]
-                if d == ddof:
-                    r[k] += u_drive
-                if d == ldof:
-                    r[k] += u_load
+            if k_drive >= 0:
+                r[k_drive] += u_drive
+            if k_load >= 0:
+                r[k_load] += u_load
             # x0 = S^-1 r, y = U^T x0 and yphi = Vphi^T x0 in one product: allv = (x0, y, yphi)
             _set_transposed_product(allv, m_all_t, r)
             # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
@@ -1221,11 +1325,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         anchor = (step + 1) % TRIG_ANCHOR_EVERY == 0
         if not anchor:
             _set_trig_base(q1, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs)
-        _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1)
-        for k in range(n):
-            q[k] = q1[k]
-            v[k] = v1[k]
-            a[k] = a1[k]
+        _newmark_accept(q, v, a, a1, h, c1, c2, held, held_q, held_v, step)
         if anchor:
             _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs, mesh_i, mesh_f)
         total_iter += it
