@@ -774,7 +774,8 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
 # The element forces inlined into forces_at_trig and into the stepping loop (its one call site there, which fills
 # trig itself: a call passing ~20 array arguments costs about 0.1 us per torsional step); the other callers call
 # forces_at_trig or internal_forces, which keeps compile time down.
-_element_forces_inline = njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False, inline="always")(_element_forces)
+_element_forces_inline = njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False,
+                              inline="always")(_element_forces)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
