@@ -289,8 +289,8 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, f
     no_rank = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0], ring_i=t.ring_i[:0],
                                   ring_f=t.ring_f[:0])
     fd = fd_steps(model)
-    s0 = np.linalg.inv(iteration_matrix(q0, v0, h, free, model.mass, fd, *no_rank.as_tuple()))
-    full = np.linalg.inv(iteration_matrix(q0, v0, h, free, model.mass, fd, *t.as_tuple()))
+    s0 = iteration_matrix(q0, v0, h, free, model.mass, fd, *no_rank.as_tuple())[0]
+    full = iteration_matrix(q0, v0, h, free, model.mass, fd, *t.as_tuple())[0]
     nr = t.n_rank
     trig, kc, pin_w = force_work(model.n, nr, t.ring_cs)
     ut = np.zeros((nr, model.n))
@@ -393,6 +393,61 @@ def test_mesh_phase_trig_by_turns_matches_libm(preset):
             assert np.max(np.abs(cs[:, 0] - np.cos(phi))) < 2e-15
             assert np.max(np.abs(cs[:, 1] - np.sin(phi))) < 2e-15
             assert np.array_equal(cs[:, 2], phi)
+
+
+@pytest.mark.parametrize("preset", ["seed002_rv", "rv40e_class"])
+def test_spin_update_is_the_inverse_with_the_cranks_rows_and_columns_replaced(preset):
+    """Bending-torsional: S (no meshes, no rings) after the cranks turn 3 degrees differs from S before almost only
+    in the cranks' rows and columns; the spin update's S^-1, from the old inverse and the new crank columns, is the
+    inverse of the old S with those columns and (by symmetry) rows replaced, and close to the new S^-1."""
+    from rv_sim_node.dynamics.kernel import _spin_update, iteration_matrix
+    from rv_sim_node.dynamics.linearize import fd_steps
+
+    red = load_reducer(preset)
+    model = build_model(red, "bending_torsional")
+    q0, v0, _ = Simulator(model).steady_initial_state(SteadyCase(1215.0, red.rated.torque_nm, 1e-3))
+    crank = model.dof("crank1.theta")
+    q1 = q0 + model.rigid_velocity * math.radians(3.0) / model.rigid_velocity[crank]
+    h = 2e-5
+    free = np.array([i for i in range(model.n) if i not in set([model.drive] + model.held)], dtype=np.int64)
+    spin = np.array([list(free).index(model.dof(f"crank{j + 1}.theta")) for j in range(2)], dtype=np.int64)
+    t = model.tables.closed()
+    no_rank = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0], ring_i=t.ring_i[:0],
+                                  ring_f=t.ring_f[:0])
+    fd = fd_steps(model)
+    s0, s0_inv = iteration_matrix(q0, v0, h, free, model.mass, fd, *no_rank.as_tuple())
+    s1, s1_inv = iteration_matrix(q1, v0, h, free, model.mass, fd, *no_rank.as_tuple())
+    nf, m = len(free), len(spin)
+    s_inv = np.zeros((nf, nf))
+    _spin_update(spin, s1.copy(), np.ascontiguousarray(s0[:, spin].T), s0_inv, s_inv, np.zeros((m, nf)),
+                 np.zeros((2 * m, nf)), np.zeros((2 * m, nf)), np.zeros((2 * m, 2 * m)))
+    replaced = s0.copy()
+    replaced[:, spin] = s1[:, spin]
+    others = np.setdiff1d(np.arange(nf), spin)
+    for j in spin:
+        replaced[j, others] = s0[j, others] + (s1[others, j] - s0[others, j])
+    expected = np.linalg.inv(replaced)
+    scale = np.max(np.abs(expected))
+    assert np.max(np.abs(s_inv - expected)) < 1e-10 * scale
+    # the premise: what the cranks' turn changes outside their rows and columns is small
+    stale = np.max(np.abs(s0_inv - s1_inv))
+    assert np.max(np.abs(s_inv - s1_inv)) < 0.05 * stale
+
+
+def test_bending_torsional_spin_updates_cut_iterations_not_accuracy():
+    """seed002_rv bending-torsional over 30 ms: with the default spin updates (every 3 degrees, a full refresh every
+    60) the run takes fewer Newton iterations than with all of S refreshed every 6 degrees (the scheme before them),
+    and its TE is the same to within the Newton tolerance's effect (~1e-3 arcsec; the step's own error is 1e-2)."""
+    red = load_reducer("seed002_rv")
+    model = build_model(red, "bending_torsional")
+    case = SteadyCase(1215.0, red.rated.torque_nm, 0.03)
+    with_spin = Simulator(model).run_steady(case)
+    full_only = Simulator(model, refresh_deg=6.0, spin_refresh_deg=0.0).run_steady(case)
+    it_with = with_spin.stats["iterations"] / with_spin.stats["steps"]
+    it_full = full_only.stats["iterations"] / full_only.stats["steps"]
+    assert it_with < it_full - 0.1
+    assert with_spin.stats["unconverged_steps"] == 0
+    assert np.max(np.abs(with_spin.te_rad - full_only.te_rad)) * 206264.8 < 5e-3
 
 
 @pytest.mark.parametrize("turn_rad", [0.0, 3e-5, 9e-4, 7.5e-3, 0.019, -0.021, 0.5, -2.5])

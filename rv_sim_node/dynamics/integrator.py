@@ -29,14 +29,22 @@ from rv_sim_node.dynamics.modal import modal_analysis
 DEFAULT_RESOLVE_HZ = {"torsional": 2000.0, "bending_torsional": 5000.0}
 DEFAULT_POINTS_PER_PERIOD = 10.0
 # How often the iteration matrix (without the meshes and the discs' contacts) and the rank directions are
-# re-linearized, in degrees of crank rotation, and at most how long apart. Bending-torsional: the eccentrics and the
-# orbiting discs turn the load paths in the ground frame (every 12 degrees: 1.47 instead of 1.38 iterations per step
-# on seed002_rv; 3 degrees: slower). Torsional: the crank bearings' geometry drifts more slowly out of the matrix
-# taken at the start, but it does (1.21 iterations per step over 1 s of seed002_rv without a refresh; 1.08 with one
-# every 50 to 700 steps, whose cost, 12 force evaluations of the bearings and springs and an 11 x 11 inverse, is
-# then ~0.02 us per step).
-DEFAULT_REFRESH_DEG = {"torsional": 60.0, "bending_torsional": 6.0}
-MAX_REFRESH_PERIOD_S = {"torsional": 0.02, "bending_torsional": 2e-3}
+# re-linearized, in degrees of crank rotation, and at most how long apart. Torsional: the crank bearings' geometry
+# drifts slowly out of the matrix taken at the start, but it does (1.21 iterations per step over 1 s of seed002_rv
+# without a refresh; 1.03 with one every 60 degrees, whose cost is then ~0.01 us per step).
+DEFAULT_REFRESH_DEG = {"torsional": 60.0, "bending_torsional": 60.0}
+MAX_REFRESH_PERIOD_S = {"torsional": 0.02, "bending_torsional": 0.02}
+# Bending-torsional: the eccentrics turn the crank bearings' load paths in the ground frame, so that S goes stale
+# within degrees of crank rotation (seed002_rv: 1.43 iterations per step with only the full refresh above, 1.31
+# refreshing all of S every 6 degrees). What turns fast is confined to the cranks' rows and columns: every
+# SPIN_REFRESH_DEG, only those are re-linearized and S^-1 follows from the last full refresh's by a rank-2-per-crank
+# update (kernel._spin_update: 2 force evaluations of the bearings and springs and ~1 us of algebra, where the full
+# refresh takes 24 evaluations and a 24 x 24 inverse). Every 3 degrees (42 steps): 1.10 iterations per step,
+# 1.17 us per step instead of 1.42 (2 degrees: 1.08, 1.22 us; 4: 1.12, 1.17 us; 5: 1.19). At most
+# MAX_SPIN_PERIOD_S apart (a rig that starts at rest). None: no spin updates (torsional: 10 degrees cost 15 % and
+# saved no iterations).
+DEFAULT_SPIN_REFRESH_DEG = {"torsional": None, "bending_torsional": 3.0}
+MAX_SPIN_PERIOD_S = 1e-3
 # Convergence tolerance of each step's Newton iteration: the estimated error left in any coordinate (rad or m).
 # What sets it is the clearance contacts, not the accuracy of smooth running (seed002_rv's TE against solve_ivp is
 # the same from 1e-11 to 1e-9): on rv40e_class's 8 s hysteresis program, a step left with a few 1e-10 rad of error
@@ -180,7 +188,8 @@ class Stepper:
     """
 
     def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
-                 tol_q: float | None = None, max_iter: int = 40, refresh_deg: float | None = None):
+                 tol_q: float | None = None, max_iter: int = 40, refresh_deg: float | None = None,
+                 spin_refresh_deg: float | None = None):
         self.model = model
         self.h = float(h_s)
         self.q = np.array(q0, float)
@@ -195,7 +204,8 @@ class Stepper:
         self.fd_step = fd_steps(model)
         self.ref_tables = model.tables.closed()
         # The meshes and the rings stay out of S: their stiffness and damping enter as exact rank terms (see
-        # kernel.newmark_chunk). S and the rank directions are refreshed every refresh_deg of crank rotation, at the
+        # kernel.newmark_chunk). S and the rank directions are refreshed every refresh_deg of crank rotation (with
+        # spin updates every spin_refresh_deg in between: DEFAULT_SPIN_REFRESH_DEG), at the
         # speed at the start (DEFAULT_REFRESH_DEG, MAX_REFRESH_PERIOD_S).
         fid = model.fidelity.value
         deg = DEFAULT_REFRESH_DEG[fid] if refresh_deg is None else refresh_deg
@@ -203,8 +213,15 @@ class Stepper:
         max_period = MAX_REFRESH_PERIOD_S[fid]
         period = min(max_period, math.radians(deg) / w_crank) if w_crank > 0 else max_period
         self.refresh_every = max(1, int(period / self.h))
-        self.refresh_state = np.zeros(1, dtype=np.int64)  # steps since the last refresh (kept across chunks)
-        self.s_inv = self._iteration_matrix()
+        spin_deg = DEFAULT_SPIN_REFRESH_DEG[fid] if spin_refresh_deg is None else spin_refresh_deg
+        self.spin_every = 0  # steps between spin updates (0: none)
+        if spin_deg is not None and spin_deg > 0.0:
+            spin_period = min(MAX_SPIN_PERIOD_S, math.radians(spin_deg) / w_crank) if w_crank > 0 else \
+                MAX_SPIN_PERIOD_S
+            spin_every = max(1, int(spin_period / self.h))
+            self.spin_every = spin_every if spin_every < self.refresh_every else 0
+        self.refresh_state = np.zeros(2, dtype=np.int64)  # steps since the last refresh, spin update (across chunks)
+        self._set_iteration_matrix()
         f, _ = forces(model, self.q, self.v)
         self.a = np.zeros(model.n)
         self.a[self.free] = f[self.free] / model.mass[self.free]
@@ -220,16 +237,23 @@ class Stepper:
             return
         self.held = np.array(sorted(held_set), dtype=np.int64)
         self.free = np.array([i for i in range(self.model.n) if i not in held_set], dtype=np.int64)
-        self.s_inv = self._iteration_matrix()
-        self.refresh_state[0] = 0
+        self._set_iteration_matrix()
+        self.refresh_state[:] = 0
         self.a[self.held] = 0.0
 
-    def _iteration_matrix(self) -> np.ndarray:
-        """S^-1 without the meshes and the rings (see kernel.newmark_chunk), bearing clearances closed."""
+    def _set_iteration_matrix(self) -> None:
+        """S^-1 without the meshes and the rings (see kernel.newmark_chunk), bearing clearances closed, with the
+        base of the spin updates: a copy of it and S's columns at the cranks (`spin`: their positions in free)."""
         t = self.ref_tables
         tabs = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0], ring_i=t.ring_i[:0],
                                    ring_f=t.ring_f[:0])
-        return iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step, *tabs.as_tuple())
+        s_mat, self.s_inv = iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step,
+                                             *tabs.as_tuple())
+        free = self.free.tolist()
+        cranks = [self.model.dof(n) for n in self.model.dof_names if n.startswith("crank") and n.endswith(".theta")]
+        self.spin = np.array([free.index(d) for d in cranks if d in free], dtype=np.int64)
+        self.s_inv_base = self.s_inv.copy()
+        self.spin_base = np.ascontiguousarray(s_mat[:, self.spin].T)
 
     def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],
                 record_every: int = 1, ctrl: np.ndarray | None = None, ctrl_sp: np.ndarray | None = None
@@ -253,7 +277,8 @@ class Stepper:
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
-            self.max_iter, self.refresh_every, self.refresh_state, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp),
+            self.max_iter, self.refresh_every, self.refresh_state, self.spin, self.spin_every, self.s_inv_base,
+            self.spin_base, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp),
             record_every, *rec, rec_u, self.ref_tables.brg_f, *self.model.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
@@ -286,7 +311,7 @@ class Simulator:
     def __init__(self, model: Model, resolve_hz: float | None = None,
                  points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
                  tol_q: float | None = None, f_max_hz: float | None = None,
-                 refresh_deg: float | None = None):
+                 refresh_deg: float | None = None, spin_refresh_deg: float | None = None):
         self.model = model
         self.resolve_hz = resolve_hz
         self.points_per_period = points_per_period
@@ -294,6 +319,7 @@ class Simulator:
         self.tol_q = tol_q
         self._f_max = f_max_hz
         self.refresh_deg = refresh_deg
+        self.spin_refresh_deg = spin_refresh_deg
 
     def plan(self, output_period_s: float) -> StepPlan:
         if self.h_s is not None:
@@ -321,7 +347,8 @@ class Simulator:
         plan = self.plan(1.0 / case.output_rate_hz)
         q0, v0, ext0 = self.steady_initial_state(case)
         held = [m.drive] + m.held
-        stepper = Stepper(m, plan.h_s, q0, v0, held, tol_q=self.tol_q, refresh_deg=self.refresh_deg)
+        stepper = Stepper(m, plan.h_s, q0, v0, held, tol_q=self.tol_q, refresh_deg=self.refresh_deg,
+                          spin_refresh_deg=self.spin_refresh_deg)
         stepper.set_initial_acceleration(ext0)
         omega = rpm_to_rad_s(case.input_rpm)
         held_idx = stepper.held

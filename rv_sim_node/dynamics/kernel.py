@@ -417,6 +417,19 @@ def _set_transposed_product(out, a_t, x):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _set_sparse_product(out, a_t, x):
+    """out = A x as _set_transposed_product, for a sparse x (a rank or phase direction: a few DOFs each): a row of
+    a_t at a time, skipping x's zeros."""
+    for j in range(out.shape[0]):
+        out[j] = 0.0
+    for i in range(a_t.shape[0]):
+        xi = x[i]
+        if xi != 0.0:
+            for j in range(out.shape[0]):
+                out[j] += a_t[i, j] * xi
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1):
     """q1, v1 at the end of the step from the end acceleration a1 (Newmark average acceleration), every DOF, then
     the held ones set back to their imposed motion (a loop over all DOFs compiles to plain vector code, one over the
@@ -894,15 +907,16 @@ def phase_vectors(q, v0, trig, vphi, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, br
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm, qq, vv, trig, kc, pw, spr_i, spr_f,
-                           pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                           ring_tab, angle_dofs):
-    """s_mat = M + h/2 C + h^2/4 K on the free DOFs at (q, v) with mean mesh stiffness (fp, fm, qq, vv, trig, kc, pw:
-    work arrays). Column j is minus the derivative of the element forces along the Newmark direction of a change of
-    a_j (dq = h^2/4 da, dv = h/2 da): by one central difference (central: two force evaluations per column where K
-    and C apart would take four), or by one forward difference from the forces at (q, v) (one per column: the
-    in-loop refresh, whose matrix is a few degrees of crank rotation stale by the next refresh anyway; a relative
-    error of about the FD step, 1e-9, against the 1e-3-1e-2 contraction rates the staleness gives).
+def _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, central, s_mat, fp, fm, qq, vv, trig, kc, pw, spr_i,
+                           spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
+                           ring_cs, ring_tab, angle_dofs):
+    """s_mat = M + h/2 C + h^2/4 K on the free DOFs at (q, v) with mean mesh stiffness, its columns c in cols
+    (positions in free; the others are left as they are) (fp, fm, qq, vv, trig, kc, pw: work arrays). Column j is
+    minus the derivative of the element forces along the Newmark direction of a change of a_j (dq = h^2/4 da,
+    dv = h/2 da): by one central difference (central: two force evaluations per column where K and C apart would
+    take four), or by one forward difference from the forces at (q, v) (one per column: the in-loop refresh and spin
+    update, whose matrix is a few degrees of crank rotation stale by the next anyway; a relative error of about the
+    FD step, 1e-9, against the 1e-3-1e-2 contraction rates the staleness gives).
     The cos/sin of the angle DOFs are taken once at q; a column updates only its own DOF's (libm for all of them per
     evaluation was a fifth of a bending-torsional refresh)."""
     nf = free.shape[0]
@@ -913,7 +927,7 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm,
     if not central:
         forces_at_trig(q, v, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-    for c in range(nf):
+    for c in cols:
         j = free[c]
         d = fd_step[j]
         dv = 2.0 * d / h  # the velocity change that goes with dq = d in one step
@@ -941,27 +955,90 @@ def _iteration_matrix_into(q, v, h, free, mass, fd_step, central, s_mat, fp, fm,
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                      mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """inv(M + h/2 C + h^2/4 K) on the free DOFs (see _iteration_matrix_into)."""
+    """S = M + h/2 C + h^2/4 K on the free DOFs (see _iteration_matrix_into), and its inverse."""
     n = q.shape[0]
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
-    _iteration_matrix_into(q, v, h, free, mass, fd_step, True, s_mat, np.empty(n), np.empty(n), np.empty(n),
+    _iteration_matrix_into(q, v, h, free, np.arange(nf), mass, fd_step, True, s_mat, np.empty(n), np.empty(n),
+                           np.empty(n),
                            np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 5)),
                            np.zeros((3, ring_cs.shape[2])), spr_i,
                            spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
                            ring_cs, ring_tab, angle_dofs)
-    return np.linalg.inv(s_mat)
+    return s_mat, np.linalg.inv(s_mat)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
-def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all_t, v0, trig, spr_i, spr_f, pt_t,
+def _spin_update(spin, s_mat, spin_base, s_inv_base, s_inv, a_t, bu, vtb, g):
+    """s_inv = the inverse of S0 (the last full refresh's matrix, s_inv_base its inverse, spin_base its columns at
+    the spin DOFs, transposed) with its columns at the spin DOFs (positions `spin` in free: the cranks) replaced by
+    s_mat's there and its rows there by their transposes (S is symmetric but for the damping forces' dependence on
+    the geometry, ~1e-4 of it): S0 + U V^T with U = [A, E], V = [E, A0], A the columns' changes, A0 the same with
+    their entries at the spin DOFs zeroed, E the unit columns there; by Woodbury from S0^-1 (rank 2 per crank)
+    instead of a new inverse (a_t: m x nf, bu, vtb: 2m x nf, g: 2m x 2m work arrays)."""
+    nf = s_inv.shape[0]
+    m = spin.shape[0]
+    for j in range(m):
+        for r in range(nf):
+            a_t[j, r] = s_mat[r, spin[j]] - spin_base[j, r]
+    # bu = (S0^-1 U)^T: S0^-1 a_j, then S0^-1's columns at the spin DOFs
+    for j in range(m):
+        for r in range(nf):
+            bu[j, r] = 0.0
+            bu[m + j, r] = s_inv_base[r, spin[j]]
+        for c in range(nf):  # a sum of S0^-1's columns, over the entries of a_j (a few DOFs) that are not zero
+            acj = a_t[j, c]
+            if acj != 0.0:
+                for r in range(nf):
+                    bu[j, r] += s_inv_base[r, c] * acj
+    # vtb = V^T S0^-1: S0^-1's rows at the spin DOFs, then A0^T S0^-1 (a sum of S0^-1's rows)
+    for j in range(m):
+        for c in range(nf):
+            vtb[j, c] = s_inv_base[spin[j], c]
+            vtb[m + j, c] = 0.0
+        for r in range(nf):
+            is_spin = False
+            for i in range(m):
+                if spin[i] == r:
+                    is_spin = True
+            arj = a_t[j, r]
+            if not is_spin and arj != 0.0:
+                for c in range(nf):
+                    vtb[m + j, c] += arj * s_inv_base[r, c]
+    # g = I + V^T S0^-1 U, from the columns of S0^-1 U (bu's rows): V's columns are e_spin[i] and a0_i
+    for i in range(2 * m):
+        for k in range(2 * m):
+            if i < m:
+                acc = bu[k, spin[i]]
+            else:
+                acc = 0.0
+                for r in range(nf):
+                    acc += a_t[i - m, r] * bu[k, r]
+                for i2 in range(m):
+                    acc -= a_t[i - m, spin[i2]] * bu[k, spin[i2]]
+            g[i, k] = acc + (1.0 if i == k else 0.0)
+    _solve_in_place(g, vtb)  # vtb = (I + V^T S0^-1 U)^-1 V^T S0^-1
+    for r in range(nf):
+        for c in range(nf):
+            s_inv[r, c] = s_inv_base[r, c]
+        for k in range(2 * m):
+            bkr = bu[k, r]
+            for c in range(nf):
+                s_inv[r, c] -= bkr * vtb[k, c]
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _woodbury(q, free, s_inv, w_t, p_t, ut, ut_ft, vphi, vphi_ft, q_t, m_all_t, v0, trig, spr_i, spr_f, pt_t,
               pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
               angle_dofs):
     """Rank directions (ut) at q, their free entries transposed (ut_ft: nf x rank), W^T = (S^-1 U)^T (w_t:
-    rank x nf) and P = U^T W; the phase directions (vphi, vphi_ft transposed) and Q = Vphi^T W (q_mat) (v0 zeros,
-    trig: work arrays); and m_all_t (nf x n_all), the transpose of the stack of S^-1, U^T S^-1 and Vphi^T S^-1
-    (zero-padded), which gives the stepping loop S^-1 r, U^T S^-1 r and Vphi^T S^-1 r as one vector product along
-    the free DOFs."""
+    rank x nf) and P^T = (U^T W)^T (p_t); the phase directions (vphi, vphi_ft transposed) and Q^T = (Vphi^T W)^T
+    (q_t: rank x phases) (v0 zeros, trig: work arrays); and m_all_t (nf x n_all), the transpose of the stack of S^-1,
+    U^T S^-1 and Vphi^T S^-1 (zero-padded), which gives the stepping loop S^-1 r, U^T S^-1 r and Vphi^T S^-1 r as
+    one vector product along the free DOFs.
+    Every product is a sum of contiguous rows (_set_transposed_product, _set_sparse_product for the sparse
+    directions, skipping their zeros), which the compiler vectorizes: as dot products, each a serial chain of nf
+    additions, this took 5.4 us on seed002_rv bending-torsional; now 2.3 us."""
     nf = free.shape[0]
     nr = ut.shape[0]
     nph = vphi.shape[0]
@@ -972,38 +1049,28 @@ def _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all
     for c in range(nf):
         for m in range(nr):
             ut_ft[c, m] = ut[m, free[c]]
-        for p in range(vphi.shape[0]):
+        for p in range(nph):
             vphi_ft[c, p] = vphi[p, free[c]]
-    for m in range(nr):
-        for r in range(nf):
-            acc = 0.0
-            for c in range(nf):
-                acc += s_inv[r, c] * ut_ft[c, m]
-            w_t[m, r] = acc
-    for b in range(nr):
-        for a in range(nr):
-            acc = 0.0
-            for r in range(nf):
-                acc += ut_ft[r, a] * w_t[b, r]
-            p_mat[a, b] = acc
-        for p in range(vphi.shape[0]):
-            acc = 0.0
-            for r in range(nf):
-                acc += vphi_ft[r, p] * w_t[b, r]
-            q_mat[p, b] = acc
-    # (the sums over c run in the same order as a column-at-a-time dot product, with rows instead of strided
-    # columns in the innermost loops)
     for k in range(nf):
-        for j in range(m_all_t.shape[1]):
-            m_all_t[k, j] = 0.0
         for j in range(nf):
             m_all_t[k, j] = s_inv[j, k]
-        for c in range(nf):
-            sck = s_inv[c, k]
-            for m in range(nr):
-                m_all_t[k, nf + m] += ut_ft[c, m] * sck
-            for p in range(nph):
-                m_all_t[k, nf + nr + p] += vphi_ft[c, p] * sck
+        for j in range(nf, m_all_t.shape[1]):
+            m_all_t[k, j] = 0.0
+    # U^T S^-1 and Vphi^T S^-1, a row at a time through w_t[0] (sums of S^-1's rows), into m_all_t's columns
+    for m in range(nr + nph):
+        if m < nr:
+            _set_sparse_product(w_t[0], s_inv, ut_ft[:, m])
+        else:
+            _set_sparse_product(w_t[0], s_inv, vphi_ft[:, m - nr])
+        for k in range(nf):
+            m_all_t[k, nf + m] = w_t[0, k]
+    # W^T = U^T S^-T: sums of the rows of S^-T (m_all_t's first nf columns)
+    for m in range(nr):
+        _set_sparse_product(w_t[m], m_all_t[:, :nf], ut_ft[:, m])
+    # P^T = W^T U and Q^T = W^T Vphi, a row (one of W's columns) at a time
+    for b in range(nr):
+        _set_transposed_product(p_t[b], ut_ft, w_t[b])
+        _set_transposed_product(q_t[b], vphi_ft, w_t[b])
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
@@ -1080,16 +1147,20 @@ def _solve_in_place(a, b):
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                  refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
-                  ref_brg_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f,
-                  ring_pins, ring_cs, ring_tab, angle_dofs):
+                  refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
+                  record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
+                  brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """Advance (q, v, a) in place by n_steps of size h.
 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end, or one row: constant over the chunk (as ctrl_sp may be).
     refresh_every > 0: re-linearize S every that many steps (s_inv is updated in place), with the bearings'
-    clearances closed (ref_brg_f); refresh_state[0] counts the steps since the last one across calls, so that chunks
-    shorter than refresh_every (a node's control periods) refresh too.
+    clearances closed (ref_brg_f); s_inv_base keeps that inverse and spin_base (len(spin) x nf) the matrix's columns
+    at the spin DOFs (the cranks, positions `spin` in free). spin_every > 0: in between, every that many steps,
+    only those columns (and by symmetry the rows) are re-linearized, and s_inv follows by a rank-2-per-crank update
+    of s_inv_base (_spin_update): the cranks' eccentrics are what turns fast. refresh_state[0] and [1] count the
+    steps since the last of each across calls, so that chunks shorter than the intervals (a node's control periods)
+    refresh too.
     Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake
     torque); the internal forces of recorded states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
@@ -1112,7 +1183,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     whatever the contact state (gap, one flank, the other, any set of pins), which is one rank row in torsional
     fidelity, where the disc centre stays on its orbit (grad(rho) = 0). The update leaves out only the turning of
     the pins' normals over a step (geometric stiffness, ~1e-4 of the pins'). In bending-torsional fidelity the
-    directions turn with the cranks: they are recomputed with S every refresh_every steps.
+    directions turn with the cranks: they are recomputed with S at every refresh and spin update.
     """
     n = q.shape[0]
     nf = free.shape[0]
@@ -1137,23 +1208,26 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
             np.zeros((nr, 5)), np.zeros((nr, n)), np.zeros((nr, nf)), np.zeros((nr, nr)), np.zeros((nr, nr + 1)),
             a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros((nf, nf)),
             np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])), np.zeros((nf, n_all)), partner,
-            np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)), np.zeros((nph, nr)), pin_rows, q.copy(),
-            np.zeros((n, 2)), np.zeros((mesh_i.shape[0], 3)), np.zeros((mesh_i.shape[0], 3)))
+            np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)), np.zeros((nr, nph)), pin_rows, q.copy(),
+            np.zeros((n, 2)), np.zeros((mesh_i.shape[0], 3)), np.zeros((mesh_i.shape[0], 3)), np.arange(nf),
+            np.zeros((spin.shape[0], nf)), np.zeros((2 * spin.shape[0], nf)), np.zeros((2 * spin.shape[0], nf)),
+            np.zeros((2 * spin.shape[0], 2 * spin.shape[0])))
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                          refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a,
-                          rec_u, ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                          mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, mesh_i[:0], mesh_f[:0],
-                          ring_i[:0], ring_f[:0])
+                          refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
+                          record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof,
+                          pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs,
+                          mesh_i[:0], mesh_f[:0], ring_i[:0], ring_f[:0])
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
-                   refresh_every, refresh_state, fd_step, ctrl, ctrl_sp, record_every, rec_q, rec_v, rec_a, rec_u,
-                   ref_brg_f, q1, v1, f, r, allv, a1, trig, kcur, ut, w_t, p_mat, gz, a_old, v0, fp, fm, qq, vv, s_mat,
-                   kc, kprev, pin_w, m_all_t, partner, ut_ft, vphi, vphi_ft, q_mat, pin_rows, base_q, base_trig,
-                   mesh_cs, mesh_base, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i,
-                   ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... mesh_base; allv = m_all_t^T r: S^-1 r, then
+                   refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
+                   record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1, f, r, allv, a1, trig, kcur, ut, w_t,
+                   p_t, gz, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, pin_w, m_all_t, partner, ut_ft, vphi, vphi_ft,
+                   q_t, pin_rows, base_q, base_trig, mesh_cs, mesh_base, all_cols, spin_a_t, spin_bu, spin_vtb, spin_g,
+                   spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
+                   ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (q1 ... spin_g; allv = m_all_t^T r: S^-1 r, then
     U^T S^-1 r, then Vphi^T S^-1 r; gz: the Woodbury system with its right-hand side as the last column)."""
     n = q.shape[0]
     nf = free.shape[0]
@@ -1162,7 +1236,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     c1 = 0.25 * h * h
     c2 = 0.5 * h
     nph = vphi.shape[0]
-    _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all_t, v0, trig, spr_i, spr_f, pt_t, pt_n,
+    _woodbury(q, free, s_inv, w_t, p_t, ut, ut_ft, vphi, vphi_ft, q_t, m_all_t, v0, trig, spr_i, spr_f, pt_t, pt_n,
               pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     total_iter = 0
     worst = 0
@@ -1208,20 +1282,36 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 ctrl[6] = integ  # anti-windup: integrate only while not saturated
         if load_mode == 1:
             u_load = -ctrl[9] * math.tanh(v[ldof] / ctrl[10])
-        if refresh_every > 0 and refresh_state[0] >= refresh_every:
-            # rotating load paths: re-linearize the iteration matrix and the rank directions
-            refresh_state[0] = 0
-            _iteration_matrix_into(q, v, h, free, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, pin_w, spr_i,
-                                   spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f, no_ring_i,
-                                   no_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
-            for r_ in range(nf):
-                for c_ in range(nf):
-                    s_inv[r_, c_] = 1.0 if r_ == c_ else 0.0
-            _solve_in_place(s_mat, s_inv)
-            _woodbury(q, free, s_inv, w_t, p_mat, ut, ut_ft, vphi, vphi_ft, q_mat, m_all_t, v0, trig, spr_i, spr_f,
+        full = refresh_every > 0 and refresh_state[0] >= refresh_every
+        if full or (spin_every > 0 and refresh_state[1] >= spin_every):
+            # rotating load paths: re-linearize the iteration matrix (all of it, or the cranks' columns and rows)
+            # and the rank directions
+            refresh_state[1] = 0
+            cols = spin
+            if full:
+                refresh_state[0] = 0
+                cols = all_cols
+            _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, pin_w,
+                                   spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f,
+                                   no_ring_i, no_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+            if full:
+                for j_ in range(spin.shape[0]):
+                    for r_ in range(nf):
+                        spin_base[j_, r_] = s_mat[r_, spin[j_]]
+                for r_ in range(nf):
+                    for c_ in range(nf):
+                        s_inv[r_, c_] = 1.0 if r_ == c_ else 0.0
+                _solve_in_place(s_mat, s_inv)
+                for r_ in range(nf):
+                    for c_ in range(nf):
+                        s_inv_base[r_, c_] = s_inv[r_, c_]
+            else:
+                _spin_update(spin, s_mat, spin_base, s_inv_base, s_inv, spin_a_t, spin_bu, spin_vtb, spin_g)
+            _woodbury(q, free, s_inv, w_t, p_t, ut, ut_ft, vphi, vphi_ft, q_t, m_all_t, v0, trig, spr_i, spr_f,
                       pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
                       ring_tab, angle_dofs)
         refresh_state[0] += 1
+        refresh_state[1] += 1
         ext_row = step if ext.shape[0] > 1 else 0
         # predictor: linear extrapolation of the acceleration (plain a_n on a chunk's first step)
         for k in range(n):
@@ -1280,7 +1370,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 ph = mi if mi < nph else partner[mi]
                 zi += dph * allv[nf + nr + ph]
                 for mj in range(nr):
-                    gz[mi, mj] = dm * p_mat[mi, mj] + dx * p_mat[pm, mj] + dph * q_mat[ph, mj]
+                    gz[mi, mj] = dm * p_t[mj, mi] + dx * p_t[mj, pm] + dph * q_t[mj, ph]
                 gz[mi, nr] = zi
                 gz[mi, mi] += 1.0
             _solve_augmented(gz)
