@@ -42,6 +42,7 @@ Q = Vphi^T W).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -1145,6 +1146,15 @@ def _solve_in_place(a, b):
             b[r, c] = b[r, c] / d_rr
 
 
+# The stepping loop's work arrays, allocated by newmark_chunk and handed to _newmark_steps by name, as one argument
+# (38 positional arrays before, which had to be listed in the same order in both places; this is bit-identical and
+# as fast).
+StepWork = namedtuple("StepWork", ["q1", "v1", "f", "r", "allv", "a1", "trig", "kcur", "ut", "w_t", "p_t", "gz",
+                                   "a_old", "v0", "fp", "fm", "qq", "vv", "s_mat", "kc", "kprev", "pin_w", "m_all_t",
+                                   "partner", "ut_ft", "vphi", "vphi_ft", "q_t", "pin_rows", "base_q", "base_trig",
+                                   "mesh_cs", "mesh_base", "all_cols", "spin_a_t", "spin_bu", "spin_vtb", "spin_g"])
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                   refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
@@ -1204,17 +1214,49 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
                 pin_rows[ring_i[k, 6]] = 1
     # S^-1 r, U^T S^-1 r and Vphi^T S^-1 r in one product (m_all_t), its length padded to whole vectors of 8
     n_all = 8 * ((nf + nr + nph + 7) // 8)
-    work = (np.empty(n), np.empty(n), np.empty(n), np.empty(nf), np.zeros(n_all), np.empty(n), np.zeros((n, 2)),
-            np.zeros((nr, 5)), np.zeros((nr, n)), np.zeros((nr, nf)), np.zeros((nr, nr)), np.zeros((nr, nr + 1)),
-            a.copy(), np.zeros(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.zeros((nf, nf)),
-            np.zeros((nr, 5)), np.zeros(nr), np.zeros((3, ring_cs.shape[2])), np.zeros((nf, n_all)), partner,
-            np.zeros((nf, nr)), np.zeros((nph, n)), np.zeros((nf, nph)), np.zeros((nr, nph)), pin_rows, q.copy(),
-            np.zeros((n, 2)), np.zeros((mesh_i.shape[0], 3)), np.zeros((mesh_i.shape[0], 3)), np.arange(nf),
-            np.zeros((spin.shape[0], nf)), np.zeros((2 * spin.shape[0], nf)), np.zeros((2 * spin.shape[0], nf)),
-            np.zeros((2 * spin.shape[0], 2 * spin.shape[0])))
+    work = StepWork(
+        q1=np.empty(n),
+        v1=np.empty(n),
+        f=np.empty(n),
+        r=np.empty(nf),
+        allv=np.zeros(n_all),
+        a1=np.empty(n),
+        trig=np.zeros((n, 2)),
+        kcur=np.zeros((nr, 5)),
+        ut=np.zeros((nr, n)),
+        w_t=np.zeros((nr, nf)),
+        p_t=np.zeros((nr, nr)),
+        gz=np.zeros((nr, nr + 1)),
+        a_old=a.copy(),
+        v0=np.zeros(n),
+        fp=np.empty(n),
+        fm=np.empty(n),
+        qq=np.empty(n),
+        vv=np.empty(n),
+        s_mat=np.zeros((nf, nf)),
+        kc=np.zeros((nr, 5)),
+        kprev=np.zeros(nr),
+        pin_w=np.zeros((3, ring_cs.shape[2])),
+        m_all_t=np.zeros((nf, n_all)),
+        partner=partner,
+        ut_ft=np.zeros((nf, nr)),
+        vphi=np.zeros((nph, n)),
+        vphi_ft=np.zeros((nf, nph)),
+        q_t=np.zeros((nr, nph)),
+        pin_rows=pin_rows,
+        base_q=q.copy(),
+        base_trig=np.zeros((n, 2)),
+        mesh_cs=np.zeros((mesh_i.shape[0], 3)),
+        mesh_base=np.zeros((mesh_i.shape[0], 3)),
+        all_cols=np.arange(nf),
+        spin_a_t=np.zeros((spin.shape[0], nf)),
+        spin_bu=np.zeros((2 * spin.shape[0], nf)),
+        spin_vtb=np.zeros((2 * spin.shape[0], nf)),
+        spin_g=np.zeros((2 * spin.shape[0], 2 * spin.shape[0])),
+    )
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                           refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
-                          record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, *work, spr_i, spr_f, pt_t, pt_n, pt_dof,
+                          record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, work, spr_i, spr_f, pt_t, pt_n, pt_dof,
                           pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs,
                           mesh_i[:0], mesh_f[:0], ring_i[:0], ring_f[:0])
 
@@ -1222,13 +1264,49 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                    refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
-                   record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, q1, v1, f, r, allv, a1, trig, kcur, ut, w_t,
-                   p_t, gz, a_old, v0, fp, fm, qq, vv, s_mat, kc, kprev, pin_w, m_all_t, partner, ut_ft, vphi, vphi_ft,
-                   q_t, pin_rows, base_q, base_trig, mesh_cs, mesh_base, all_cols, spin_a_t, spin_bu, spin_vtb, spin_g,
-                   spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
-                   ring_cs, ring_tab, angle_dofs, no_mesh_i, no_mesh_f, no_ring_i, no_ring_f):
-    """The stepping loop of newmark_chunk, on its work arrays (q1 ... spin_g; allv = m_all_t^T r: S^-1 r, then
+                   record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, work, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
+                   brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, no_mesh_i,
+                   no_mesh_f, no_ring_i, no_ring_f):
+    """The stepping loop of newmark_chunk, on its work arrays (work: StepWork; allv = m_all_t^T r: S^-1 r, then
     U^T S^-1 r, then Vphi^T S^-1 r; gz: the Woodbury system with its right-hand side as the last column)."""
+    q1 = work.q1
+    v1 = work.v1
+    f = work.f
+    r = work.r
+    allv = work.allv
+    a1 = work.a1
+    trig = work.trig
+    kcur = work.kcur
+    ut = work.ut
+    w_t = work.w_t
+    p_t = work.p_t
+    gz = work.gz
+    a_old = work.a_old
+    v0 = work.v0
+    fp = work.fp
+    fm = work.fm
+    qq = work.qq
+    vv = work.vv
+    s_mat = work.s_mat
+    kc = work.kc
+    kprev = work.kprev
+    pin_w = work.pin_w
+    m_all_t = work.m_all_t
+    partner = work.partner
+    ut_ft = work.ut_ft
+    vphi = work.vphi
+    vphi_ft = work.vphi_ft
+    q_t = work.q_t
+    pin_rows = work.pin_rows
+    base_q = work.base_q
+    base_trig = work.base_trig
+    mesh_cs = work.mesh_cs
+    mesh_base = work.mesh_base
+    all_cols = work.all_cols
+    spin_a_t = work.spin_a_t
+    spin_bu = work.spin_bu
+    spin_vtb = work.spin_vtb
+    spin_g = work.spin_g
     n = q.shape[0]
     nf = free.shape[0]
     nh = held.shape[0]
