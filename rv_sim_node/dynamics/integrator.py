@@ -35,8 +35,8 @@ DEFAULT_POINTS_PER_PERIOD = 10.0
 DEFAULT_REFRESH_DEG = {"torsional": 60.0, "bending_torsional": 60.0}
 MAX_REFRESH_PERIOD_S = {"torsional": 0.02, "bending_torsional": 0.02}
 # Bending-torsional: the eccentrics turn the crank bearings' load paths in the ground frame, so that S goes stale
-# within degrees of crank rotation (seed002_rv: 1.43 iterations per step with only the full refresh above, 1.31
-# refreshing all of S every 6 degrees). What turns fast is confined to the cranks' rows and columns: every
+# within degrees of crank rotation (seed002_rv: 1.31 iterations per step refreshing all of S every 6 degrees, 1.43
+# every 7 (2 ms), 5.7 over the first 30 ms with only the 60-degree refresh above). What turns fast is confined to the cranks' rows and columns: every
 # SPIN_REFRESH_DEG, only those are re-linearized and S^-1 follows from the last full refresh's by a rank-2-per-crank
 # update (kernel._spin_update: 2 force evaluations of the bearings and springs and ~1 us of algebra, where the full
 # refresh takes 24 evaluations and a 24 x 24 inverse). Every 3 degrees (42 steps): 1.10 iterations per step,
