@@ -482,8 +482,6 @@ def test_disc_on_its_orbit_takes_the_orbit_dof(preset):
     """In torsional fidelity a disc centre is e u(q[psi] + phase) about a fixed housing centre: the kernel takes its
     distance and orbit angle from that DOF (ring_i[:, 7]) instead of a square root and an arctangent; the pose and
     the forces equal the general path's to roundoff, over a turn of the crank and with the disc off its crank."""
-    import dataclasses
-
     from rv_sim_node.dynamics.kernel import _ring_pose, fill_trig, force_work, internal_forces
 
     model = build_model(load_reducer(preset), "torsional")

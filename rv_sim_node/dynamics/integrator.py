@@ -36,11 +36,11 @@ DEFAULT_REFRESH_DEG = {"torsional": 60.0, "bending_torsional": 60.0}
 MAX_REFRESH_PERIOD_S = {"torsional": 0.02, "bending_torsional": 0.02}
 # Bending-torsional: the eccentrics turn the crank bearings' load paths in the ground frame, so that S goes stale
 # within degrees of crank rotation (seed002_rv: 1.31 iterations per step refreshing all of S every 6 degrees, 1.43
-# every 7 (2 ms), 5.7 over the first 30 ms with only the 60-degree refresh above). What turns fast is confined to the cranks' rows and columns: every
-# SPIN_REFRESH_DEG, only those are re-linearized and S^-1 follows from the last full refresh's by a rank-2-per-crank
-# update (kernel._spin_update: 2 force evaluations of the bearings and springs and ~1 us of algebra, where the full
-# refresh takes 24 evaluations and a 24 x 24 inverse). Every 3 degrees (42 steps): 1.10 iterations per step,
-# 1.17 us per step instead of 1.42 (2 degrees: 1.08, 1.22 us; 4: 1.12, 1.17 us; 5: 1.19). At most
+# every 7 (2 ms), 5.7 over the first 30 ms with only the 60-degree refresh above). What turns fast is confined to the
+# cranks' rows and columns: every SPIN_REFRESH_DEG, only those are re-linearized and S^-1 follows from the last full
+# refresh's by a rank-2-per-crank update (kernel._spin_update: 2 force evaluations of the bearings and springs and ~1
+# us of algebra, where the full refresh takes 24 evaluations and a 24 x 24 inverse). Every 3 degrees (42 steps): 1.10
+# iterations per step, 1.17 us per step instead of 1.42 (2 degrees: 1.08, 1.22 us; 4: 1.12, 1.17 us; 5: 1.19). At most
 # MAX_SPIN_PERIOD_S apart (a rig that starts at rest). None: no spin updates (torsional: 10 degrees cost 15 % and
 # saved no iterations).
 DEFAULT_SPIN_REFRESH_DEG = {"torsional": None, "bending_torsional": 3.0}
@@ -210,15 +210,17 @@ class Stepper:
         fid = model.fidelity.value
         deg = DEFAULT_REFRESH_DEG[fid] if refresh_deg is None else refresh_deg
         w_crank = abs(self.v[model.dof("crank1.theta")])
-        max_period = MAX_REFRESH_PERIOD_S[fid]
-        period = min(max_period, math.radians(deg) / w_crank) if w_crank > 0 else max_period
-        self.refresh_every = max(1, int(period / self.h))
+
+        def steps_per(deg_: float, max_period_s: float) -> int:
+            """Steps for the cranks to turn deg_ at w_crank, at most max_period_s (a rig that starts at rest)."""
+            period = min(max_period_s, math.radians(deg_) / w_crank) if w_crank > 0 else max_period_s
+            return max(1, int(period / self.h))
+
+        self.refresh_every = steps_per(deg, MAX_REFRESH_PERIOD_S[fid])
         spin_deg = DEFAULT_SPIN_REFRESH_DEG[fid] if spin_refresh_deg is None else spin_refresh_deg
         self.spin_every = 0  # steps between spin updates (0: none)
         if spin_deg is not None and spin_deg > 0.0:
-            spin_period = min(MAX_SPIN_PERIOD_S, math.radians(spin_deg) / w_crank) if w_crank > 0 else \
-                MAX_SPIN_PERIOD_S
-            spin_every = max(1, int(spin_period / self.h))
+            spin_every = steps_per(spin_deg, MAX_SPIN_PERIOD_S)
             self.spin_every = spin_every if spin_every < self.refresh_every else 0
         self.refresh_state = np.zeros(2, dtype=np.int64)  # steps since the last refresh, spin update (across chunks)
         self._set_iteration_matrix()

@@ -431,13 +431,19 @@ def _set_sparse_product(out, a_t, x):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _newmark_qv(q, v, a, a1, h, c1, c2):
+    """Newmark average acceleration: the end of a step's (q, v) from its start's (q, v, a) and its end acceleration
+    a1 (c1 = h^2/4, c2 = h/2)."""
+    return q + h * v + c1 * (a + a1), v + c2 * (a + a1)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1):
     """q1, v1 at the end of the step from the end acceleration a1 (Newmark average acceleration), every DOF, then
     the held ones set back to their imposed motion (a loop over all DOFs compiles to plain vector code, one over the
     free ones to gathers and index checks)."""
     for d in range(q.shape[0]):
-        q1[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
-        v1[d] = v[d] + c2 * (a[d] + a1[d])
+        q1[d], v1[d] = _newmark_qv(q[d], v[d], a[d], a1[d], h, c1, c2)
     for k in range(held.shape[0]):
         q1[held[k]] = held_q[step, k]
         v1[held[k]] = held_v[step, k]
@@ -448,8 +454,7 @@ def _newmark_accept(q, v, a, a1, h, c1, c2, held, held_q, held_v, step):
     """The step's end: q, v, a set in place to _newmark_state's q1, v1 and a1 (one pass instead of that and a
     copy)."""
     for d in range(q.shape[0]):
-        q[d] = q[d] + h * v[d] + c1 * (a[d] + a1[d])
-        v[d] = v[d] + c2 * (a[d] + a1[d])
+        q[d], v[d] = _newmark_qv(q[d], v[d], a[d], a1[d], h, c1, c2)
         a[d] = a1[d]
     for k in range(held.shape[0]):
         q[held[k]] = held_q[step, k]
@@ -961,11 +966,9 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
     _iteration_matrix_into(q, v, h, free, np.arange(nf), mass, fd_step, True, s_mat, np.empty(n), np.empty(n),
-                           np.empty(n),
-                           np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 5)),
-                           np.zeros((3, ring_cs.shape[2])), spr_i,
-                           spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
-                           ring_cs, ring_tab, angle_dofs)
+                           np.empty(n), np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 5)),
+                           np.zeros((3, ring_cs.shape[2])), spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                           mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     return s_mat, np.linalg.inv(s_mat)
 
 
@@ -976,7 +979,7 @@ def _spin_update(spin, s_mat, spin_base, s_inv_base, s_inv, a_t, bu, vtb, g):
     s_mat's there and its rows there by their transposes (S is symmetric but for the damping forces' dependence on
     the geometry, ~1e-4 of it): S0 + U V^T with U = [A, E], V = [E, A0], A the columns' changes, A0 the same with
     their entries at the spin DOFs zeroed, E the unit columns there; by Woodbury from S0^-1 (rank 2 per crank)
-    instead of a new inverse (a_t: m x nf, bu, vtb: 2m x nf, g: 2m x 2m work arrays)."""
+    instead of a new inverse (a_t: m x nf, bu, vtb: 2m x nf, g: 2m x 2m work arrays; a_t is left holding A0)."""
     nf = s_inv.shape[0]
     m = spin.shape[0]
     for j in range(m):
@@ -992,18 +995,18 @@ def _spin_update(spin, s_mat, spin_base, s_inv_base, s_inv, a_t, bu, vtb, g):
             if acj != 0.0:
                 for r in range(nf):
                     bu[j, r] += s_inv_base[r, c] * acj
+    # from here on a_t holds A0: A with its entries at the spin DOFs zeroed
+    for j in range(m):
+        for i in range(m):
+            a_t[j, spin[i]] = 0.0
     # vtb = V^T S0^-1: S0^-1's rows at the spin DOFs, then A0^T S0^-1 (a sum of S0^-1's rows)
     for j in range(m):
         for c in range(nf):
             vtb[j, c] = s_inv_base[spin[j], c]
             vtb[m + j, c] = 0.0
         for r in range(nf):
-            is_spin = False
-            for i in range(m):
-                if spin[i] == r:
-                    is_spin = True
             arj = a_t[j, r]
-            if not is_spin and arj != 0.0:
+            if arj != 0.0:
                 for c in range(nf):
                     vtb[m + j, c] += arj * s_inv_base[r, c]
     # g = I + V^T S0^-1 U, from the columns of S0^-1 U (bu's rows): V's columns are e_spin[i] and a0_i
@@ -1015,8 +1018,6 @@ def _spin_update(spin, s_mat, spin_base, s_inv_base, s_inv, a_t, bu, vtb, g):
                 acc = 0.0
                 for r in range(nf):
                     acc += a_t[i - m, r] * bu[k, r]
-                for i2 in range(m):
-                    acc -= a_t[i - m, spin[i2]] * bu[k, spin[i2]]
             g[i, k] = acc + (1.0 if i == k else 0.0)
     _solve_in_place(g, vtb)  # vtb = (I + V^T S0^-1 U)^-1 V^T S0^-1
     for r in range(nf):
