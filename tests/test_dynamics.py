@@ -265,6 +265,71 @@ def test_table_pin_form_equals_full_pin_loop(seed002):
         assert e_tab == pytest.approx(e_loop, rel=1e-9)
 
 
+def test_pin_geometry_table_interpolates_the_pin_normals():
+    """The table's cubic Hermite interpolation gives each slot's normal (from the pitch point to the pin, in the disc
+    centre's frame) at any orbit angle within a pitch to roundoff."""
+    from rv_sim_node.dynamics.assembly import PIN_TABLE_POINTS, pin_geometry_table
+
+    ecc, z_disc, z_ring, r_pins = 1.3e-3, 39, 40, 64e-3  # seed002_rv
+    tab = pin_geometry_table(ecc, z_disc, z_ring, r_pins)
+    assert tab.shape == (PIN_TABLE_POINTS + 1, 4 * z_ring)
+    pitch = 2.0 * np.pi / z_ring
+    rpitch = ecc * z_ring / (z_ring - z_disc)
+    x = np.random.default_rng(3).uniform(0.0, 1.0, 500)  # fraction of a pitch
+    xi = x * PIN_TABLE_POINTS
+    j = np.minimum(xi.astype(int), PIN_TABLE_POINTS - 1)
+    w = (xi - j)[:, None]
+    h = ((1 + 2 * w) * (1 - w) ** 2, w * (1 - w) ** 2, w * w * (3 - 2 * w), -w * w * (1 - w))
+    z = z_ring
+    un = h[0] * tab[j, :z] + h[1] * tab[j, 2 * z:3 * z] + h[2] * tab[j + 1, :z] + h[3] * tab[j + 1, 2 * z:3 * z]
+    cr = (h[0] * tab[j, z:2 * z] + h[1] * tab[j, 3 * z:] + h[2] * tab[j + 1, z:2 * z]
+          + h[3] * tab[j + 1, 3 * z:])
+    alpha = (np.arange(z_ring)[None, :] - x[:, None]) * pitch
+    wx, wy = r_pins * np.cos(alpha) - rpitch, r_pins * np.sin(alpha)
+    assert np.max(np.abs(un - wx / np.hypot(wx, wy))) < 5e-15
+    assert np.max(np.abs(cr - wy / np.hypot(wx, wy))) < 5e-15
+
+
+def _forces_and_rank_stiffness(model, tables, q, v):
+    from rv_sim_node.dynamics.kernel import force_work, internal_forces
+
+    out = np.zeros(model.n)
+    work = force_work(model.n, tables.n_rank, tables.ring_cs)
+    energy = internal_forces(q, v, False, out, *work, *tables.as_tuple())
+    return out, energy, work[1].copy()
+
+
+@pytest.mark.parametrize("preset, exponent", [("seed002_rv", None), ("seed002_rv", 1.5), ("rv40e_class", None),
+                                              ("rv320e", None)])
+def test_pin_geometry_table_equals_full_pin_loop(preset, exponent):
+    """A translating disc's pins by their geometry table give the forces, the energy and the rank rows' stiffness
+    and damping of the loop that takes every pin's normal from its square root: linear pins by their normals'
+    moments (seed002_rv, rv320e), Hertz pins (exponent 1.5) and pins with clearance (rv40e_class) by the loop over
+    the tabulated normals."""
+    import copy
+
+    red = load_reducer(preset)
+    if exponent is not None:
+        red = dataclasses.replace(red, second_stage=dataclasses.replace(red.second_stage, contact_exponent=exponent))
+    model = build_model(red, "bending_torsional")
+    assert np.all(model.tables.ring_f[:, 22] == 1.0) and np.all(model.tables.ring_f[:, 19] == 0.0)
+    full = copy.deepcopy(model.tables)
+    full.ring_f[:, 22] = 0.0
+    q0, _, _ = Simulator(model).steady_initial_state(SteadyCase(1215, red.rated.torque_nm, 0.1))
+    rng = np.random.default_rng(11)
+    loaded = 0
+    for _ in range(20):
+        q = model.rigid_configuration(rng.uniform(0, 60)) + (q0 - model.q_nominal) * rng.uniform(-1.5, 1.5)
+        v = model.rigid_velocity * 120.0 + rng.normal(0.0, 1e-3, model.n)
+        f_tab, e_tab, k_tab = _forces_and_rank_stiffness(model, model.tables, q, v)
+        f_loop, e_loop, k_loop = _forces_and_rank_stiffness(model, full, q, v)
+        assert np.max(np.abs(f_tab - f_loop)) <= 1e-13 * np.max(np.abs(f_loop))
+        assert e_tab == pytest.approx(e_loop, rel=1e-13)
+        np.testing.assert_allclose(k_tab, k_loop, rtol=1e-12, atol=1e-12 * np.max(np.abs(k_loop)))
+        loaded += int(np.any(k_loop[len(model.meshes):, 0] > 0.0))
+    assert loaded >= 10  # the pins carried load in most of the samples
+
+
 # bound: on |S0 + rank terms - differenced S| / max |S| (torsional exact; bending-torsional measured 1.4-2.5e-4, the
 # pins' normals turning); damping_margin: how much worse leaving the rows' damping out is (measured 2e5 torsional,
 # 190-1270 bending-torsional)

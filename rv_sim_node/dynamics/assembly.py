@@ -384,6 +384,31 @@ def pin_lever_table(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: flo
     return out
 
 
+def pin_geometry_table(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: float,
+                       points: int = PIN_TABLE_POINTS) -> np.ndarray:
+    """The pins' normals over one pin pitch of orbit angle, for equal pins without errors (kernel.py's layout).
+
+    Row j, slot s: the pin at angle alpha = (s - j / points) pitch from the disc centre's direction u, seen from the
+    pitch point at r_p' = e z_p/dz on u (seed 001's cycloid geometry, the full pin loop's): its unit normal n in u's
+    frame, (un, cr) = (u . n, u x n), then the slopes of both per row (d/dj = -(pitch / points) d/dalpha), so that
+    the kernel interpolates them by cubic Hermite polynomials (within 1e-15 of the normals at 2048 rows on seed002_rv,
+    tested). Columns: un for every slot, then cr, d un/dj, d cr/dj.
+    """
+    pitch = 2.0 * np.pi / z_ring
+    j = np.arange(points + 1)[:, None]
+    alpha = (np.arange(z_ring)[None, :] - j / points) * pitch
+    rpitch = ecc * z_ring / (z_ring - z_disc)
+    wx = pin_circle_radius * np.cos(alpha) - rpitch
+    wy = pin_circle_radius * np.sin(alpha)
+    wl = np.hypot(wx, wy)
+    nx, ny = wx / wl, wy / wl
+    # dn/dalpha = (dw - n (n . dw)) / |w|, dw = dw/dalpha
+    dwx, dwy = -pin_circle_radius * np.sin(alpha), pin_circle_radius * np.cos(alpha)
+    along = nx * dwx + ny * dwy
+    per_row = -pitch / points
+    return np.concatenate([nx, ny, per_row * (dwx - nx * along) / wl, per_row * (dwy - ny * along) / wl], axis=1)
+
+
 def _pack_points(points: list[Point]) -> tuple[np.ndarray, ...]:
     n = max(len(points), 1)
     pt_t = np.full((n, 2), NO_DOF, dtype=np.int64)
@@ -453,9 +478,16 @@ def pack(model: Model) -> Tables:
     zmax = max([r.z_ring for r in model.rings] + [1])
     ring_pins = np.zeros((max(len(model.rings), 1), zmax))
     ring_cs = np.zeros((max(len(model.rings), 1), 2, zmax))
-    ring_tab = np.zeros((max(len(model.rings), 1), PIN_TABLE_POINTS + 1, 2))
+    def translates_(r: Ring) -> bool:
+        return r.disc_centre.tx != NO_DOF or r.disc_centre.ty != NO_DOF
+
+    def equal_pins(r: Ring) -> bool:
+        return r.kind == 0 and not np.any(r.pin_errors_m)
+
+    geometry = any(translates_(r) and equal_pins(r) for r in model.rings)
+    ring_tab = np.zeros((max(len(model.rings), 1), PIN_TABLE_POINTS + 1, 4 * zmax if geometry else 2))
     for n, r in enumerate(model.rings):
-        translates = r.disc_centre.tx != NO_DOF or r.disc_centre.ty != NO_DOF
+        translates = translates_(r)
         ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref,
                      rho_row if translates else -1, _orbit_dof(r))
         rho_row += 1 if translates else 0
@@ -471,9 +503,13 @@ def pack(model: Model) -> Tables:
             ang = 2.0 * np.pi * np.arange(r.z_ring) / r.z_ring
             ring_cs[n, 0, :r.z_ring] = np.cos(ang)
             ring_cs[n, 1, :r.z_ring] = np.sin(ang)
-            if not translates and r.pin_clearance_m == 0.0 and r.exponent == 1.0 and not np.any(r.pin_errors_m):
+            if not translates and r.pin_clearance_m == 0.0 and r.exponent == 1.0 and equal_pins(r):
                 ring_f[n, 19] = 1.0
-                ring_tab[n] = pin_lever_table(r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m)
+                ring_tab[n, :, :2] = pin_lever_table(r.eccentricity_m, r.z_disc, r.z_ring, r.pin_circle_radius_m)
+            elif translates and equal_pins(r):
+                ring_f[n, 22] = 1.0
+                ring_tab[n, :, :4 * r.z_ring] = pin_geometry_table(r.eccentricity_m, r.z_disc, r.z_ring,
+                                                                   r.pin_circle_radius_m)
     pt_t, pt_n, pt_dof, pt_rf = _pack_points(points)
     angles = {int(d) for d in pt_dof.ravel() if d >= 0}
     angles |= {m.carrier for m in model.meshes} | {r.housing_rot for r in model.rings if r.housing_rot >= 0}

@@ -13,10 +13,14 @@ Table layouts (built by assembly.pack):
   ring_f[n] = (phase, e, z_disc, z_ring, R_pin_circle, r_pin, k_scale, clearance, exponent, zeta,
   c_pin = 2 zeta sqrt(k_scale m_eq),
   r_base, alpha_w, k_mean, c_mesh, backlash, n_harm, d_ref, 1 / e, reduced form (below), cos phase, sin phase,
-  harm...);
+  pin geometry table (below), harm...);
   ring_pins[n, i] = radial pin error; ring_cs[n, :, i] = (cos, sin) of pin i's angle in the housing frame;
   ring_f[n, 19] = 1 when the exact reduced pin form applies, with ring_tab[n, :, side] = sum of l_i^2 over the pins
-  loaded by eps >= 0 (side 0) or eps < 0 (side 1), sampled over one pin pitch of orbit angle.
+  loaded by eps >= 0 (side 0) or eps < 0 (side 1), sampled over one pin pitch of orbit angle;
+  ring_f[n, 22] = 1 when the pin geometry table applies instead (a translating disc, equal pins without errors), with
+  ring_tab[n, j, :4 z_ring] = (un, cr, d un/dj, d cr/dj) of the pin in each slot s at row j: the normal n from the
+  pitch point to the pin at angle (s - j / rows) pitch from the disc centre's direction u, in u's frame
+  (un = u . n, cr = u x n), and its slopes per row, for cubic Hermite interpolation along the row.
 - angle_dofs: the DOFs whose cos/sin the elements need (computed once per force evaluation into trig[dof]).
 
 A DOF index of -1 means "not a DOF of this fidelity" (value 0, force discarded).
@@ -51,6 +55,10 @@ from numba import njit
 # once, so never less accurate). No reassociation, and NaN and inf keep their IEEE meaning (Stepper.advance's
 # divergence check relies on them). seed002_rv: torsional 0.55 -> 0.52-0.53 us/step, bending-torsional 1.59 -> 1.47.
 FASTMATH = {"contract"}
+# One exception, _pin_moments: its sums over a disc's pins may also be reassociated, so that the compiler vectorizes
+# them (partial sums, added at the end). They change by roundoff, and are the same in every run; NaN and inf keep
+# their meaning there too. 40 pins in ~60 ns (the square-root loop's two passes: ~130 ns).
+PIN_SUM_FASTMATH = {"contract", "reassoc"}
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI
 
@@ -302,9 +310,52 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     return lo * (1.0 - fr) + hi * fr, (hi - lo) * nt * z_ring * INV_TWO_PI
 
 
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _pin_slot_weights(ring_tab, rel_angle, z_ring):
+    """Row j of the pin geometry table below rel_angle (rad: the orbit angle relative to the pins, within its pin
+    pitch) and the cubic Hermite weights of rows j and j + 1 (values h00, slopes h10; h01, h11)."""
+    nt = ring_tab.shape[1] - 1
+    x = rel_angle * (z_ring * INV_TWO_PI)
+    x -= math.floor(x)
+    xi = x * nt
+    j = int(xi)
+    if j >= nt:
+        j = nt - 1
+    w = xi - j
+    w1 = 1.0 - w
+    return j, (1.0 + 2.0 * w) * w1 * w1, w * w1 * w1, w * w * (3.0 - 2.0 * w), -w * w * w1
+
+
+@njit(cache=True, fastmath=PIN_SUM_FASTMATH, error_model="numpy", _nrt=False)
+def _pin_moments(ring_tab, n, j, h00, h10, h01, h11, nz, rr, b1, d2x, d2y):
+    """Second moments of the pin normals (un, cr) = (u . n_i, u x n_i) over the loaded pins of ring n, its geometry
+    table's rows j, j + 1 weighted by h..: (sum un^2, sum un cr, sum cr^2) over the pins whose deflection
+    rr un + b1 cr and force d2x un + d2y cr are both positive, and sum of the squared deflection over the pins whose
+    deflection is (the energy's). A loop without branches that the compiler vectorizes, sums included
+    (PIN_SUM_FASTMATH)."""
+    s_uu = 0.0
+    s_uc = 0.0
+    s_cc = 0.0
+    s_e = 0.0
+    for i in range(nz):
+        un = (h00 * ring_tab[n, j, i] + h10 * ring_tab[n, j, 2 * nz + i]
+              + h01 * ring_tab[n, j + 1, i] + h11 * ring_tab[n, j + 1, 2 * nz + i])
+        cr = (h00 * ring_tab[n, j, nz + i] + h10 * ring_tab[n, j, 3 * nz + i]
+              + h01 * ring_tab[n, j + 1, nz + i] + h11 * ring_tab[n, j + 1, 3 * nz + i])
+        dlt = rr * un + b1 * cr
+        f = d2x * un + d2y * cr
+        m1 = 1.0 if dlt > 0.0 else 0.0
+        m = 1.0 if (dlt > 0.0) & (f > 0.0) else 0.0
+        s_uu += m * un * un
+        s_uc += m * un * cr
+        s_cc += m * cr * cr
+        s_e += m1 * dlt * dlt
+    return s_uu, s_uc, s_cc, s_e
+
+
 MESH_HARM = 16
 D_SMOOTH = 2e-8  # m, contact onset smoothing where a clearance closes (1 nm let the contact-set iteration cycle)
-RING_HARM = 22
+RING_HARM = 23
 ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hairer & Wanner use the unit roundoff)
 # Growth of the carried eta per step. RADAU5 carries eta ** 0.8, which lets a small eta reach 1e-3 within a few
 # steps, so that nearly every other step re-measures it (1.59 iterations/step on seed002_rv when its contraction was
@@ -676,11 +727,45 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
             else:
                 cth = 1.0
                 sth = 0.0
+            nz = int(zr)
+            loop = True  # the loaded pins' forces by the scalar pass below
+            if ring_f[n, 22] > 0.0:
+                # equal pins without errors: their normals from the table over one pin pitch (pin_geometry_table),
+                # no square root or division per pin
+                j, h00, h10, h01, h11 = _pin_slot_weights(ring_tab, psi - _val(q, hrot), zr)
+                if expo == 1.0 and clr <= 0.0:
+                    # linear pins without clearance: a pin's deflection and force are linear in its normal, so the
+                    # sums over the loaded pins are the normals' second moments there (_pin_moments)
+                    loop = False
+                    rr = rho - e
+                    b1 = arm * eps
+                    d2x = kp * rr + cpin * rho_d
+                    d2y = kp * b1 + cpin * arm * eps_d
+                    s_uu, s_uc, s_cc, s_e = _pin_moments(ring_tab, n, j, h00, h10, h01, h11, nz, rr, b1, d2x, d2y)
+                    ksum = kp * arm * arm * s_cc
+                    csum = cpin * arm * arm * s_cc
+                    k_er = kp * arm * s_uc
+                    c_er = cpin * arm * s_uc
+                    k_rr = kp * s_uu
+                    c_rr = cpin * s_uu
+                    f_un = d2x * s_uu + d2y * s_uc  # sum of f un over the loaded pins
+                    tq = arm * (d2x * s_uc + d2y * s_cc)  # sum of f lever
+                    gx = f_un * ux + tq * gpx
+                    gy = f_un * uy + tq * gpy
+                    energy += 0.5 * kp * s_e
+                else:
+                    for i in range(nz):
+                        un = (h00 * ring_tab[n, j, i] + h10 * ring_tab[n, j, 2 * nz + i]
+                              + h01 * ring_tab[n, j + 1, i] + h11 * ring_tab[n, j + 1, 2 * nz + i])
+                        lever = arm * (h00 * ring_tab[n, j, nz + i] + h10 * ring_tab[n, j, 3 * nz + i]
+                                       + h01 * ring_tab[n, j + 1, nz + i] + h11 * ring_tab[n, j + 1, 3 * nz + i])
+                        pin_w[0, i] = (rho - e) * un + lever * eps - clr
+                        pin_w[1, i] = lever
+                        pin_w[2, i] = un
             # every pin's deflection, lever arm and radial share, in a loop without branches that the compiler
             # vectorizes (its square roots and divisions run several pins to an instruction); the forces of the
             # loaded pins follow in a second, scalar pass, in the same order
-            nz = int(zr)
-            for i in range(nz):
+            for i in range(nz if ring_f[n, 22] == 0.0 else 0):
                 cb = cth * ring_cs[n, 0, i] - sth * ring_cs[n, 1, i]
                 sb = sth * ring_cs[n, 0, i] + cth * ring_cs[n, 1, i]
                 perr = ring_pins[n, i]
@@ -694,7 +779,7 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
                 pin_w[0, i] = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
                 pin_w[1, i] = lever
                 pin_w[2, i] = un
-            for i in range(nz):
+            for i in range(nz if loop else 0):
                 dlt = pin_w[0, i]
                 if dlt <= 0.0:
                     continue
