@@ -1161,35 +1161,35 @@ def _woodbury(q, free, s_inv, w_t, p_t, ut, ut_ft, vphi, vphi_ft, q_t, m_all_t, 
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _pivot_row(a, col):
-    """The row (col or below) whose entry in column col is largest in magnitude (partial pivoting)."""
+def _pivot_row(a, col, m):
+    """The row (col or below, of the first m) whose entry in column col is largest in magnitude (partial
+    pivoting)."""
     piv = col
-    for r in range(col + 1, a.shape[0]):
+    for r in range(col + 1, m):
         if abs(a[r, col]) > abs(a[piv, col]):
             piv = r
     return piv
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _swap_rows(a, i, j, c0):
-    """Swap rows i and j of a from column c0 on."""
-    for c in range(c0, a.shape[1]):
+def _swap_rows(a, i, j, c0, c1):
+    """Swap rows i and j of a in columns c0 to c1 - 1."""
+    for c in range(c0, c1):
         t = a[i, c]
         a[i, c] = a[j, c]
         a[j, c] = t
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _solve_augmented(g):
-    """Solve the m x m system whose right-hand side is g's last column (m x (m + 1)), in place, by Gaussian
+def _solve_augmented(g, m):
+    """Solve the m x m system whose right-hand side is column m of g (m x (m + 1)), in place, by Gaussian
     elimination with partial pivoting; the solution is left in that column. One array, so that the compiled loops
     over a few rows carry no aliasing checks between the matrix and the right-hand side (the Woodbury system of
-    each Newton correction: 4 to 6 rows)."""
-    m = g.shape[0]
+    each Newton correction: 4 to 7 rows). Inlined where m is a constant, the loops are unrolled (_woodbury_solve)."""
     for col in range(m):
-        piv = _pivot_row(g, col)
+        piv = _pivot_row(g, col, m)
         if piv != col:
-            _swap_rows(g, col, piv, col)
+            _swap_rows(g, col, piv, col, m + 1)
         inv_p = 1.0 / g[col, col]
         g[col, col] = inv_p  # kept for the back substitution: no division in its serial chain
         for r in range(col + 1, m):
@@ -1210,10 +1210,10 @@ def _solve_in_place(a, b):
     m = a.shape[0]
     k = b.shape[1]
     for col in range(m):
-        piv = _pivot_row(a, col)
+        piv = _pivot_row(a, col, m)
         if piv != col:
-            _swap_rows(a, col, piv, 0)
-            _swap_rows(b, col, piv, 0)
+            _swap_rows(a, col, piv, 0, m)
+            _swap_rows(b, col, piv, 0, k)
         for r in range(col + 1, m):
             f = a[r, col] / a[col, col]
             for c in range(col, m):
@@ -1239,6 +1239,37 @@ StepWork = namedtuple("StepWork", ["q1", "v1", "f", "r", "allv", "a1", "trig", "
                                    "a_old", "v0", "fp", "fm", "qq", "vv", "s_mat", "kc", "kprev", "pin_w", "m_all_t",
                                    "partner", "ut_ft", "vphi", "vphi_ft", "q_t", "pin_rows", "base_q", "base_trig",
                                    "mesh_cs", "mesh_base", "all_cols", "spin_a_t", "spin_bu", "spin_vtb", "spin_g"])
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
+    """z = (I + D P)^-1 D U^T x0 (with the phase terms) into gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the
+    rank rows' current stiffness and damping (kcur). Inlined with nr a constant (the number of rank rows: 4 to 7 for
+    the presets), the compiler unrolls its loops: a 6-row system built and solved in ~92 instead of ~161 ns (alone);
+    seed002_rv's steps ~8 % faster torsional (4 rows), ~4 % bending-torsional (6 rows), outputs bit-identical."""
+    # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
+    # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
+    # Each element's stiffness and damping act along the same directions, so the update is exact for both.
+    for mi in range(nr):
+        dm = c1 * kcur[mi, 0] + c2 * kcur[mi, 1]
+        zi = dm * allv[nf + mi]
+        pm = partner[mi]
+        dx = 0.0
+        if pm >= 0:
+            dx = c1 * kcur[mi, 2] + c2 * kcur[mi, 3]
+            zi += dx * allv[nf + pm]
+        else:
+            pm = mi
+        # the row's force changing along its element's phase (a mesh's stiffness along its cycle, the pins'
+        # lever arms along the pitch): a term U_mi d V_phase^T, whose phase direction is not a rank row
+        dph = c1 * kcur[mi, 4]
+        ph = mi if mi < nph else partner[mi]
+        zi += dph * allv[nf + nr + ph]
+        for mj in range(nr):
+            gz[mi, mj] = dm * p_t[mj, mi] + dx * p_t[mj, pm] + dph * q_t[mj, ph]
+        gz[mi, nr] = zi
+        gz[mi, mi] += 1.0
+    _solve_augmented(gz, nr)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -1515,29 +1546,17 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 r[k_load] += u_load
             # x0 = S^-1 r, y = U^T x0 and yphi = Vphi^T x0 in one product: allv = (x0, y, yphi)
             _set_transposed_product(allv, m_all_t, r)
-            # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
-            # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
-            # Each element's stiffness and damping act along the same directions, so the update is exact for both.
-            for mi in range(nr):
-                dm = c1 * kcur[mi, 0] + c2 * kcur[mi, 1]
-                zi = dm * allv[nf + mi]
-                pm = partner[mi]
-                dx = 0.0
-                if pm >= 0:
-                    dx = c1 * kcur[mi, 2] + c2 * kcur[mi, 3]
-                    zi += dx * allv[nf + pm]
-                else:
-                    pm = mi
-                # the row's force changing along its element's phase (a mesh's stiffness along its cycle, the pins'
-                # lever arms along the pitch): a term U_mi d V_phase^T, whose phase direction is not a rank row
-                dph = c1 * kcur[mi, 4]
-                ph = mi if mi < nph else partner[mi]
-                zi += dph * allv[nf + nr + ph]
-                for mj in range(nr):
-                    gz[mi, mj] = dm * p_t[mj, mi] + dx * p_t[mj, pm] + dph * q_t[mj, ph]
-                gz[mi, nr] = zi
-                gz[mi, mi] += 1.0
-            _solve_augmented(gz)
+            # the Woodbury system and its solution z (gz[:, nr]), unrolled for the presets' numbers of rank rows
+            if nr == 6:
+                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 6, nph)
+            elif nr == 4:
+                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 4, nph)
+            elif nr == 7:
+                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 7, nph)
+            elif nr == 5:
+                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 5, nph)
+            else:
+                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph)
             # a contact set that flips between iterates (a disc crossing its pin clearance at a torque reversal)
             # makes a cycle that full corrections never leave: halve the corrections each time the iteration
             # stops contracting (down to 1/16), and double them again while it contracts well. Judged by the
