@@ -391,7 +391,7 @@ def pin_geometry_table(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: 
     Row j, slot s: the pin at angle alpha = (s - j / points) pitch from the disc centre's direction u, seen from the
     pitch point at r_p' = e z_p/dz on u (seed 001's cycloid geometry, the full pin loop's): its unit normal n in u's
     frame, (un, cr) = (u . n, u x n), then the slopes of both per row (d/dj = -(pitch / points) d/dalpha), so that
-    the kernel interpolates them by cubic Hermite polynomials (within 1e-15 of the normals at 2048 rows on seed002_rv,
+    the kernel interpolates them by cubic Hermite polynomials (within 5e-15 of the normals at 2048 rows on seed002_rv,
     tested). Columns: un for every slot, then cr, d un/dj, d cr/dj.
     """
     pitch = 2.0 * np.pi / z_ring

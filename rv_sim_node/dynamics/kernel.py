@@ -293,9 +293,9 @@ def _mesh_k(k_mean, row, offset, nh, c1, s1, mean_only):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _pin_table(ring_tab, n, rel_angle, z_ring, side):
-    """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad), and its
-    slope."""
+def _pitch_row(ring_tab, rel_angle, z_ring):
+    """The row i of a table over one pin pitch (ring_tab's rows) below orbit angle rel_angle (rad), the fraction fr
+    of the way to row i + 1, and the number of row intervals nt."""
     nt = ring_tab.shape[1] - 1
     x = rel_angle * (z_ring * INV_TWO_PI)  # in pin pitches (multiplications: two divisions here cost ~7 % of a step)
     x -= math.floor(x)
@@ -303,7 +303,14 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     i = int(xi)
     if i >= nt:
         i = nt - 1
-    fr = xi - i
+    return i, xi - i, nt
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _pin_table(ring_tab, n, rel_angle, z_ring, side):
+    """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad), and its
+    slope."""
+    i, fr, nt = _pitch_row(ring_tab, rel_angle, z_ring)
     lo = ring_tab[n, i, side]
     hi = ring_tab[n, i + 1, side]
     # the value and its slope along the orbit angle (per rad)
@@ -314,16 +321,19 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
 def _pin_slot_weights(ring_tab, rel_angle, z_ring):
     """Row j of the pin geometry table below rel_angle (rad: the orbit angle relative to the pins, within its pin
     pitch) and the cubic Hermite weights of rows j and j + 1 (values h00, slopes h10; h01, h11)."""
-    nt = ring_tab.shape[1] - 1
-    x = rel_angle * (z_ring * INV_TWO_PI)
-    x -= math.floor(x)
-    xi = x * nt
-    j = int(xi)
-    if j >= nt:
-        j = nt - 1
-    w = xi - j
+    j, w, _ = _pitch_row(ring_tab, rel_angle, z_ring)
     w1 = 1.0 - w
     return j, (1.0 + 2.0 * w) * w1 * w1, w * w1 * w1, w * w * (3.0 - 2.0 * w), -w * w * w1
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _pin_normal(ring_tab, n, j, i, nz, h00, h10, h01, h11):
+    """(un, cr) of slot i from ring n's pin geometry table, rows j and j + 1 (Hermite weights h..)."""
+    un = (h00 * ring_tab[n, j, i] + h10 * ring_tab[n, j, 2 * nz + i]
+          + h01 * ring_tab[n, j + 1, i] + h11 * ring_tab[n, j + 1, 2 * nz + i])
+    cr = (h00 * ring_tab[n, j, nz + i] + h10 * ring_tab[n, j, 3 * nz + i]
+          + h01 * ring_tab[n, j + 1, nz + i] + h11 * ring_tab[n, j + 1, 3 * nz + i])
+    return un, cr
 
 
 @njit(cache=True, fastmath=PIN_SUM_FASTMATH, error_model="numpy", _nrt=False)
@@ -338,10 +348,7 @@ def _pin_moments(ring_tab, n, j, h00, h10, h01, h11, nz, rr, b1, d2x, d2y):
     s_cc = 0.0
     s_e = 0.0
     for i in range(nz):
-        un = (h00 * ring_tab[n, j, i] + h10 * ring_tab[n, j, 2 * nz + i]
-              + h01 * ring_tab[n, j + 1, i] + h11 * ring_tab[n, j + 1, 2 * nz + i])
-        cr = (h00 * ring_tab[n, j, nz + i] + h10 * ring_tab[n, j, 3 * nz + i]
-              + h01 * ring_tab[n, j + 1, nz + i] + h11 * ring_tab[n, j + 1, 3 * nz + i])
+        un, cr = _pin_normal(ring_tab, n, j, i, nz, h00, h10, h01, h11)
         dlt = rr * un + b1 * cr
         f = d2x * un + d2y * cr
         m1 = 1.0 if dlt > 0.0 else 0.0
@@ -755,10 +762,8 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
                     energy += 0.5 * kp * s_e
                 else:
                     for i in range(nz):
-                        un = (h00 * ring_tab[n, j, i] + h10 * ring_tab[n, j, 2 * nz + i]
-                              + h01 * ring_tab[n, j + 1, i] + h11 * ring_tab[n, j + 1, 2 * nz + i])
-                        lever = arm * (h00 * ring_tab[n, j, nz + i] + h10 * ring_tab[n, j, 3 * nz + i]
-                                       + h01 * ring_tab[n, j + 1, nz + i] + h11 * ring_tab[n, j + 1, 3 * nz + i])
+                        un, cr = _pin_normal(ring_tab, n, j, i, nz, h00, h10, h01, h11)
+                        lever = arm * cr
                         pin_w[0, i] = (rho - e) * un + lever * eps - clr
                         pin_w[1, i] = lever
                         pin_w[2, i] = un
