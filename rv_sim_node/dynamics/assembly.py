@@ -478,16 +478,17 @@ def pack(model: Model) -> Tables:
     zmax = max([r.z_ring for r in model.rings] + [1])
     ring_pins = np.zeros((max(len(model.rings), 1), zmax))
     ring_cs = np.zeros((max(len(model.rings), 1), 2, zmax))
-    def translates_(r: Ring) -> bool:
+
+    def disc_translates(r: Ring) -> bool:
         return r.disc_centre.tx != NO_DOF or r.disc_centre.ty != NO_DOF
 
     def equal_pins(r: Ring) -> bool:
         return r.kind == 0 and not np.any(r.pin_errors_m)
 
-    geometry = any(translates_(r) and equal_pins(r) for r in model.rings)
+    geometry = any(disc_translates(r) and equal_pins(r) for r in model.rings)
     ring_tab = np.zeros((max(len(model.rings), 1), PIN_TABLE_POINTS + 1, 4 * zmax if geometry else 2))
     for n, r in enumerate(model.rings):
-        translates = translates_(r)
+        translates = disc_translates(r)
         ring_i[n] = (r.kind, r.disc_rot, pid(r.disc_centre), r.housing_rot, pid(r.housing_centre), r.unwrap_ref,
                      rho_row if translates else -1, _orbit_dof(r))
         rho_row += 1 if translates else 0

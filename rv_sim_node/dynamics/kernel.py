@@ -725,15 +725,7 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
             k_rr = 0.0
             c_rr = 0.0
             rpitch = e * zr / (zr - zd)
-            px = rpitch * ux
-            py = rpitch * uy
             arm = rpitch - rho
-            if hrot >= 0:
-                cth = trig[hrot, 0]
-                sth = trig[hrot, 1]
-            else:
-                cth = 1.0
-                sth = 0.0
             nz = int(zr)
             loop = True  # the loaded pins' forces by the scalar pass below
             if ring_f[n, 22] > 0.0:
@@ -767,23 +759,32 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
                         pin_w[0, i] = (rho - e) * un + lever * eps - clr
                         pin_w[1, i] = lever
                         pin_w[2, i] = un
-            # every pin's deflection, lever arm and radial share, in a loop without branches that the compiler
-            # vectorizes (its square roots and divisions run several pins to an instruction); the forces of the
-            # loaded pins follow in a second, scalar pass, in the same order
-            for i in range(nz if ring_f[n, 22] == 0.0 else 0):
-                cb = cth * ring_cs[n, 0, i] - sth * ring_cs[n, 1, i]
-                sb = sth * ring_cs[n, 0, i] + cth * ring_cs[n, 1, i]
-                perr = ring_pins[n, i]
-                wx = (rp + perr) * cb - px
-                wy = (rp + perr) * sb - py
-                inv_wl = 1.0 / math.sqrt(wx * wx + wy * wy)
-                nx = wx * inv_wl
-                ny = wy * inv_wl
-                lever = arm * (ux * ny - uy * nx)
-                un = ux * nx + uy * ny
-                pin_w[0, i] = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
-                pin_w[1, i] = lever
-                pin_w[2, i] = un
+            else:
+                # every pin's deflection, lever arm and radial share, in a loop without branches that the compiler
+                # vectorizes (its square roots and divisions run several pins to an instruction); the forces of the
+                # loaded pins follow in a second, scalar pass, in the same order
+                px = rpitch * ux
+                py = rpitch * uy
+                if hrot >= 0:
+                    cth = trig[hrot, 0]
+                    sth = trig[hrot, 1]
+                else:
+                    cth = 1.0
+                    sth = 0.0
+                for i in range(nz):
+                    cb = cth * ring_cs[n, 0, i] - sth * ring_cs[n, 1, i]
+                    sb = sth * ring_cs[n, 0, i] + cth * ring_cs[n, 1, i]
+                    perr = ring_pins[n, i]
+                    wx = (rp + perr) * cb - px
+                    wy = (rp + perr) * sb - py
+                    inv_wl = 1.0 / math.sqrt(wx * wx + wy * wy)
+                    nx = wx * inv_wl
+                    ny = wy * inv_wl
+                    lever = arm * (ux * ny - uy * nx)
+                    un = ux * nx + uy * ny
+                    pin_w[0, i] = (rho - e) * un + lever * eps - perr * (cb * nx + sb * ny) - clr
+                    pin_w[1, i] = lever
+                    pin_w[2, i] = un
             for i in range(nz if loop else 0):
                 dlt = pin_w[0, i]
                 if dlt <= 0.0:
