@@ -363,21 +363,30 @@ def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL)
 PIN_TABLE_POINTS = 2048
 
 
+def _pin_normals(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: float, points: int):
+    """The pins' unit normals over one pin pitch of orbit angle (seed 001's cycloid geometry, the full pin loop's):
+    row j, slot s is the pin at angle alpha = (s - j / points) pitch from the disc centre's direction u, seen from the
+    pitch point at r_p' = e z_p/dz on u; returns (alpha, w = pin - pitch point in u's frame, |w|, n = w / |w|,
+    r_p'), arrays of (points + 1, z_ring)."""
+    pitch = 2.0 * np.pi / z_ring
+    j = np.arange(points + 1)[:, None]
+    alpha = (np.arange(z_ring)[None, :] - j / points) * pitch
+    rpitch = ecc * z_ring / (z_ring - z_disc)
+    wx = pin_circle_radius * np.cos(alpha) - rpitch
+    wy = pin_circle_radius * np.sin(alpha)
+    wl = np.hypot(wx, wy)
+    return alpha, wl, wx / wl, wy / wl, rpitch
+
+
 def pin_lever_table(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: float,
                     points: int = PIN_TABLE_POINTS) -> np.ndarray:
     """Sum of squared pin lever arms on each loaded side, over one pin pitch of orbit angle (disc on its orbit).
 
     Lever arm of pin i about the disc centre: l_i = (r_p' - e) (u x n_i), with the pitch point at r_p' = e z_p/dz on
-    the line of centres u and n_i the unit normal from the pitch point to pin i (seed 001's cycloid geometry).
+    the line of centres u and n_i the unit normal from the pitch point to pin i (_pin_normals).
     """
-    x = np.linspace(0.0, 2.0 * np.pi / z_ring, points + 1)
-    beta = 2.0 * np.pi * np.arange(z_ring) / z_ring
-    rpitch = ecc * z_ring / (z_ring - z_disc)
-    ux, uy = np.cos(x)[:, None], np.sin(x)[:, None]
-    wx = pin_circle_radius * np.cos(beta)[None, :] - rpitch * ux
-    wy = pin_circle_radius * np.sin(beta)[None, :] - rpitch * uy
-    wl = np.hypot(wx, wy)
-    lever = (rpitch - ecc) * (ux * wy - uy * wx) / wl
+    _, _, _, cr, rpitch = _pin_normals(ecc, z_disc, z_ring, pin_circle_radius, points)
+    lever = (rpitch - ecc) * cr
     out = np.empty((points + 1, 2))
     out[:, 0] = np.sum(np.where(lever > 0.0, lever ** 2, 0.0), axis=1)
     out[:, 1] = np.sum(np.where(lever < 0.0, lever ** 2, 0.0), axis=1)
@@ -388,24 +397,16 @@ def pin_geometry_table(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: 
                        points: int = PIN_TABLE_POINTS) -> np.ndarray:
     """The pins' normals over one pin pitch of orbit angle, for equal pins without errors (kernel.py's layout).
 
-    Row j, slot s: the pin at angle alpha = (s - j / points) pitch from the disc centre's direction u, seen from the
-    pitch point at r_p' = e z_p/dz on u (seed 001's cycloid geometry, the full pin loop's): its unit normal n in u's
-    frame, (un, cr) = (u . n, u x n), then the slopes of both per row (d/dj = -(pitch / points) d/dalpha), so that
-    the kernel interpolates them by cubic Hermite polynomials (within 5e-15 of the normals at 2048 rows on seed002_rv,
-    tested). Columns: un for every slot, then cr, d un/dj, d cr/dj.
+    Row j, slot s (_pin_normals): the unit normal n of the pin at angle (s - j / points) pitch from the disc centre's
+    direction u, in u's frame, (un, cr) = (u . n, u x n), then the slopes of both per row (d/dj = -(pitch / points)
+    d/dalpha), so that the kernel interpolates them by cubic Hermite polynomials (within 5e-15 of the normals at 2048
+    rows on seed002_rv, tested). Columns: un for every slot, then cr, d un/dj, d cr/dj.
     """
-    pitch = 2.0 * np.pi / z_ring
-    j = np.arange(points + 1)[:, None]
-    alpha = (np.arange(z_ring)[None, :] - j / points) * pitch
-    rpitch = ecc * z_ring / (z_ring - z_disc)
-    wx = pin_circle_radius * np.cos(alpha) - rpitch
-    wy = pin_circle_radius * np.sin(alpha)
-    wl = np.hypot(wx, wy)
-    nx, ny = wx / wl, wy / wl
+    alpha, wl, nx, ny, _ = _pin_normals(ecc, z_disc, z_ring, pin_circle_radius, points)
     # dn/dalpha = (dw - n (n . dw)) / |w|, dw = dw/dalpha
     dwx, dwy = -pin_circle_radius * np.sin(alpha), pin_circle_radius * np.cos(alpha)
     along = nx * dwx + ny * dwy
-    per_row = -pitch / points
+    per_row = -(2.0 * np.pi / z_ring) / points
     return np.concatenate([nx, ny, per_row * (dwx - nx * along) / wl, per_row * (dwy - ny * along) / wl], axis=1)
 
 
