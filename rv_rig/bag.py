@@ -65,7 +65,8 @@ class _Topic:
     msgtype: str
     qos: list[dict]
     count: int = 0
-    channel_id: int = -1
+    channel_id: int = -1  # in the current file; -1: not registered there yet
+    deferred: bool = False  # registered in the first file at its first message (when its offers are known)
 
 
 @dataclass
@@ -96,6 +97,10 @@ class Rosbag2Writer:
         self.chunk_size = chunk_size
         self.store = get_typestore(Stores.ROS2_JAZZY)
         self.topics: dict[str, _Topic] = {}
+        # the order the first file registered its channels in: every later file registers them in this order, and
+        # metadata.yaml lists the topics in it, so that a topic's place in metadata.yaml is its channel id in every
+        # file (rosbags' reader matches them by that)
+        self._order: list[str] = []
         self.files: list[_File] = []
         self._fh = None
         self._w = None
@@ -105,11 +110,28 @@ class Rosbag2Writer:
         self._open_file()
         self._write_metadata()
 
-    def add_topic(self, name: str, msgtype: str, qos: dict | None = None) -> None:
-        self.topics[name] = _Topic(name, msgtype, qos_yaml(qos or {}))
-        self._register(self.topics[name])
+    def add_topic(self, name: str, msgtype: str, qos: dict | None = None, deferred: bool = False) -> None:
+        """A topic and the QoS its publisher offered (qos_yaml's dict). deferred: its channel is registered in the
+        first file at the topic's first message (or at the file's close, if it has none), so that set_offered_qos can
+        still change what the channel records (a recorder learns its publishers' offers by discovery, after it
+        subscribed); later files register every channel at their start."""
+        self.topics[name] = _Topic(name, msgtype, qos_yaml(qos or {}), deferred=deferred)
+        if not deferred:
+            self._register(self.topics[name])
+
+    def set_offered_qos(self, name: str, offers: list[dict]) -> bool:
+        """The QoS each of the topic's publishers offered (qos_yaml's dicts), for its channels and metadata.yaml;
+        False, and nothing changes, once the topic's channel is written: readers match a channel to its topic in
+        metadata.yaml by these offers too (rosbags does), so both must stay the same (as ros2 bag record, which
+        writes the offers it saw when it subscribed)."""
+        if name in self._order:
+            return False
+        self.topics[name].qos = [e for q in offers for e in qos_yaml(q)]
+        return True
 
     def _register(self, t: _Topic) -> None:
+        if t.name not in self._order:
+            self._order.append(t.name)
         if t.msgtype not in self._schemas:
             text, _ = self.store.generate_msgdef(t.msgtype, ros_version=2)
             self._schemas[t.msgtype] = self._w.register_schema(t.msgtype, "ros2msg", text.encode())
@@ -127,7 +149,9 @@ class Rosbag2Writer:
         self._w.add_metadata("rv_rig_context", {k: json.dumps(v, default=str) for k, v in self.context.items()})
         self._schemas = {}
         for t in self.topics.values():
-            self._register(t)
+            t.channel_id = -1
+        for name in list(self._order):
+            self._register(self.topics[name])
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
         if self.closed:
@@ -142,6 +166,8 @@ class Rosbag2Writer:
             self.close()
             raise DiskFloorReached(f"free space below {self.min_free / 2 ** 20:.0f} MiB: bag {self.dir} closed")
         t = self.topics[topic]
+        if t.channel_id < 0:
+            self._register(t)
         self._w.add_message(t.channel_id, log_time=t_ns, data=data, publish_time=t_ns, sequence=t.count)
         t.count += 1
         if not f.count:
@@ -150,6 +176,9 @@ class Rosbag2Writer:
         f.count += 1
 
     def _close_file(self) -> None:
+        for t in self.topics.values():  # every topic has its channel in every file, with or without messages
+            if t.channel_id < 0:
+                self._register(t)
         self._w.finish()
         self._fh.close()
 
@@ -161,7 +190,9 @@ class Rosbag2Writer:
         self._write_metadata()
 
     def _write_metadata(self) -> None:
-        write_metadata(self.dir, self.files, self.topics, self.custom_data)
+        ordered = {n: self.topics[n] for n in self._order}
+        ordered.update({n: t for n, t in self.topics.items() if n not in ordered})  # still unregistered: last
+        write_metadata(self.dir, self.files, ordered, self.custom_data)
 
 
 def write_metadata(bag_dir: Path, files: list, topics: dict, custom_data: dict | None = None) -> None:

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rv_rig.qos import QOS_MODES
+
 
 class _Throttle:
     """Progress lines at most every `every_s` seconds of wall time (and always the last one)."""
@@ -349,7 +351,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         old, new = r.split(":=", 1)
         remap[old] = new
     return replay(args.bag, args.rate, args.loop, args.start_offset, args.topics, remap, args.clock,
-                  args.wait_for_subscribers)
+                  args.wait_for_subscribers, qos_mode=args.qos, qos_overrides=args.qos_overrides)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -537,6 +539,12 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--topics", nargs="+", default=None, help="only these topics")
     sp.add_argument("--remap", nargs="+", default=None, help="OLD:=NEW topic remappings")
     sp.add_argument("--clock", action="store_true", help="publish /clock from the bag's time")
+    sp.add_argument("--qos", choices=QOS_MODES, default="recorded",
+                    help="recorded: each topic with the QoS its publishers offered when it was recorded, where they "
+                         "agreed (else the contract's); contract: the interface contract's (default: recorded)")
+    sp.add_argument("--qos-overrides", default=None, metavar="FILE",
+                    help="YAML of per-topic QoS, as ros2 bag play's --qos-profile-overrides-path: {topic: {history, "
+                         "depth, reliability, durability}}, topics named as in the bag")
     sp.add_argument("--wait-for-subscribers", type=int, default=0, help="wait (30 s at most) for this many "
                     "subscribers on every topic before the first message")
     sp = add("analyze", cmd_analyze, "all figures of a recorded run: a rosbag2 bag (MCAP or sqlite3) carrying the "

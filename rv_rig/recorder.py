@@ -1,6 +1,8 @@
 """The recorder node: the contract's topics, serialized CDR as received, into a rosbag2 MCAP bag (rv_rig.bag):
-offered QoS in the channels, the run's context as MCAP metadata, zstd chunks, split by size / duration, stopping
-cleanly above a free-space floor, sequence gaps counted per block topic. Closes the bag on SIGINT/SIGTERM; after a
+the QoS each topic's publishers offered (found by discovery, as ros2 bag record does; a best-effort publisher is
+followed by a best-effort subscription, which a reliable one would not match) in the channels and metadata.yaml,
+the run's context as MCAP metadata, zstd chunks, split by size / duration, stopping cleanly above a free-space
+floor, sequence gaps counted per block topic. Closes the bag on SIGINT/SIGTERM; after a
 SIGKILL, `rv-rig bag recover DIR` rebuilds it.
 
     python -m rv_rig.recorder --ros-args -p output:=bags/run -p namespace:=/rv
@@ -10,12 +12,16 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 from rclpy.node import Node
 
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
+from rv_rig.qos import from_rclpy
+
+OFFER_POLL_S = 0.5  # s between looks at each topic's publishers and their offered QoS
 
 
 def contract_topics(ns: str) -> list[tuple[str, str, object]]:
@@ -64,17 +70,50 @@ class RecorderNode(Node):
         from sensor_msgs.msg import PointCloud2
 
         self._pc2 = PointCloud2
+        self.subs: dict[str, tuple] = {}  # topic: (subscription, type, QoS)
+        self.offers: dict[str, dict[bytes, dict]] = {}  # topic: {publisher gid: its offered QoS}
         for name, rtype, qos in contract_topics(g("namespace")):
-            self.writer.add_topic(name, rtype, {"history": qos.history.value, "depth": qos.depth,
-                                                "reliability": qos.reliability.value,
-                                                "durability": qos.durability.value})
-            self.create_subscription(message_class(rtype), name, lambda data, n=name: self._write(n, data), qos,
-                                     raw=True)
+            # until its publishers are discovered, a topic's offered QoS is taken to be the contract's
+            self.writer.add_topic(name, rtype, asdict(from_rclpy(qos)), deferred=True)
+            self._subscribe(name, rtype, qos)
+        self.create_timer(OFFER_POLL_S, self._follow_offers)
         self.get_logger().info(f"recording {len(self.writer.topics)} topics to {out}")
+
+    def _subscribe(self, name: str, rtype: str, qos) -> None:
+        sub = self.create_subscription(message_class(rtype), name, lambda data, n=name: self._write(n, data), qos,
+                                       raw=True)
+        self.subs[name] = (sub, rtype, qos)
+
+    def _update_offers(self, name: str) -> None:
+        """Record the QoS the topic's publishers offer (metadata.yaml's offered_qos_profiles, as ros2 bag record
+        does), and follow a best-effort publisher: a reliable subscription would not match it and record nothing."""
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        infos = self.get_publishers_info_by_topic(name)
+        known = self.offers.setdefault(name, {})
+        new = {bytes(i.endpoint_gid): asdict(from_rclpy(i.qos_profile)) for i in infos}
+        if new.keys() - known.keys():
+            known.update(new)
+            self.writer.set_offered_qos(name, list(known.values()))  # until its first message only
+        sub, rtype, qos = self.subs[name]
+        if qos.reliability == ReliabilityPolicy.RELIABLE and any(
+                i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
+            self.destroy_subscription(sub)
+            self._subscribe(name, rtype, QoSProfile(history=qos.history, depth=qos.depth,
+                                                    reliability=ReliabilityPolicy.BEST_EFFORT,
+                                                    durability=DurabilityPolicy.VOLATILE))
+            self.get_logger().warning(f"{name}: a publisher offers best effort, so it is recorded best effort "
+                                      "(the contract asks for reliable: samples can be lost)")
+
+    def _follow_offers(self) -> None:
+        for name in self.subs:
+            self._update_offers(name)
 
     def _write(self, name: str, data: bytes) -> None:
         from rv_rig.bag import DiskFloorReached
 
+        if name not in self.offers:
+            self._update_offers(name)  # a message before the first poll: its channel records the offers
         try:
             self.writer.write(name, self.get_clock().now().nanoseconds, data)
         except DiskFloorReached as exc:

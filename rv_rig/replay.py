@@ -1,4 +1,5 @@
-"""`rv-rig replay BAG`: publish a bag's messages with their original timing and the contract's QoS.
+"""`rv-rig replay BAG`: publish a bag's messages with their original timing, each topic with the QoS its publishers
+offered when it was recorded (or the contract's: rv_rig.qos; --qos contract, --qos-overrides FILE).
 
 Options: --rate (time scale), --loop, --start-offset (s into the bag), --topics (only these), --remap OLD:=NEW,
 --clock (publish /clock from the bag's time so that use_sim_time consumers follow). Pause/resume: SIGUSR1 toggles
@@ -14,6 +15,7 @@ import time
 from pathlib import Path
 
 from rv_msgs_py.contract import qos_clock, qos_display
+from rv_rig.qos import QosOverrideError, from_rclpy, plan_qos, to_rclpy
 
 
 def _qos_for(topic: str):
@@ -29,7 +31,8 @@ def _qos_for(topic: str):
 
 def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: float = 0.0,
            topics: list[str] | None = None, remap: dict[str, str] | None = None, clock: bool = False,
-           wait_for_subscribers: int = 0, quiet: bool = False) -> int:
+           wait_for_subscribers: int = 0, quiet: bool = False, qos_mode: str = "recorded",
+           qos_overrides: str | None = None) -> int:
     import rclpy
     from rosbags.highlevel import AnyReader
     from rosgraph_msgs.msg import Clock
@@ -54,12 +57,32 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
               file=sys.stderr)
         reader.close()
         return 2
+    # every topic of the bag (an override file may name topics this replay leaves out: --topics), with the offers of
+    # all its connections (a split bag's files each have one)
+    offers: dict[str, list] = {}
+    for c in reader.connections:
+        offers.setdefault(c.topic, []).extend(getattr(c.ext, "offered_qos_profiles", None) or [])
+    contract = {t: from_rclpy(_qos_for(remap.get(t, t))) for t in offers}
+    try:
+        choices = plan_qos(offers, contract, qos_mode, qos_overrides)
+    except QosOverrideError as exc:
+        print(f"rv-rig replay: {exc}", file=sys.stderr)
+        reader.close()
+        return 2
+    if not quiet:
+        for t in sorted({c.topic for c in conns}):
+            ch = choices[t]
+            why = f" ({ch.note})" if ch.note else ""
+            print(f"rv-rig replay: {t}: {ch.source} QoS, {ch.profile.describe()}{why}", file=sys.stderr)
     rclpy.init()
     node = rclpy.create_node("rv_replay")
     pubs = {}
+    by_topic = {}
     for c in conns:
-        name = remap.get(c.topic, c.topic)
-        pubs[c.id] = node.create_publisher(message_class(c.msgtype), name, _qos_for(name))
+        if c.topic not in by_topic:
+            by_topic[c.topic] = node.create_publisher(message_class(c.msgtype), remap.get(c.topic, c.topic),
+                                                      to_rclpy(choices[c.topic].profile))
+        pubs[c.id] = by_topic[c.topic]
     pub_clock = node.create_publisher(Clock, "/clock", qos_clock()) if clock else None
     paused = {"on": False}
     def toggle(*_):
