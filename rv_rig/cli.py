@@ -374,7 +374,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_bag(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
     from rv_rig.bag import recover
+    from rv_rig.qos import QosProfile, profile_from_offer
 
     if args.action == "recover":
         try:
@@ -392,12 +395,19 @@ def cmd_bag(args: argparse.Namespace) -> int:
 
         with AnyReader([Path(args.dir)]) as reader:
             info = {"duration_s": (reader.end_time - reader.start_time) * 1e-9, "messages": reader.message_count,
-                    "topics": {c.topic: {"type": c.msgtype, "messages": c.msgcount} for c in reader.connections}}
+                    "topics": {c.topic: {"type": c.msgtype, "messages": c.msgcount, "offered_qos": [
+                        asdict(profile_from_offer(q)) for q in getattr(c.ext, "offered_qos_profiles", None) or []]}
+                               for c in reader.connections}}
     except Exception as exc:  # noqa: BLE001 - one clear line
         print(f"rv-rig bag info: {BagError(f'{args.dir}: not a readable rosbag2 bag ({exc})')}", file=sys.stderr)
         return 2
+
+    def offered(v: dict) -> str:
+        descr = sorted({QosProfile(**q).describe() for q in v["offered_qos"]})
+        return f"; offered {' | '.join(descr)}" if descr else "; no offered QoS recorded"
+
     _emit(args, info, f"{args.dir}: {info['messages']} messages, {info['duration_s']:.3f} s\n" + "\n".join(
-        f"  {t}: {v['messages']} x {v['type']}" for t, v in sorted(info["topics"].items())))
+        f"  {t}: {v['messages']} x {v['type']}{offered(v)}" for t, v in sorted(info["topics"].items())))
     return 0
 
 

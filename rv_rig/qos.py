@@ -44,7 +44,8 @@ class QosProfile:
     durability: int
 
     def describe(self) -> str:
-        names = {pol: {v: k for k, v in table.items()}[getattr(self, pol)] for pol, table in POLICIES.items()}
+        names = {pol: {v: k for k, v in table.items()}.get(getattr(self, pol), f"unknown {pol}")
+                 for pol, table in POLICIES.items()}  # unknown: e.g. a history that discovery does not carry
         hist = f"keep_last {self.depth}" if self.history == HISTORY["keep_last"] else names["history"]
         return f"{names['reliability']}, {names['durability']}, {hist}"
 

@@ -2,6 +2,7 @@
 fallback, override files and their errors; then over real DDS (localhost only), the QoS the replay's publishers
 offer."""
 
+import re
 import subprocess
 import sys
 import time
@@ -22,6 +23,8 @@ def test_agreeing_recorded_offers_are_followed():
     assert ch.source == "recorded" and ch.note == ""
     assert ch.profile == QosProfile(1, 7, 2, 2)  # the first offer's history and depth
     assert ch.profile.describe() == "best_effort, volatile, keep_last 7"
+    # an offer found by discovery: DDS does not carry the history (rmw's unknown, 3) or the depth
+    assert QosProfile(3, 0, 1, 2).describe() == "reliable, volatile, unknown history"
 
 
 def test_disagreeing_or_missing_offers_fall_back_to_the_contract():
@@ -263,6 +266,12 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
         ch = choose_qos("/rv/blocks/torque", conns["/rv/blocks/torque"].ext.offered_qos_profiles, BLOCKS)
     assert ch.source == "recorded" and ch.profile.reliability == RELIABILITY["best_effort"]
     assert ch.profile.depth == BLOCKS.depth  # discovery does not carry the depth: the contract's
+    info = subprocess.run([sys.executable, "-m", "rv_rig.cli", "bag", "info", str(tmp_path / "bag")], env=ros_env,
+                          capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0, info.stderr
+    assert re.search(r"/rv/blocks/torque: \d+ x sensor_msgs/msg/PointCloud2; offered best_effort, volatile, "
+                     r"unknown history\n", info.stdout), info.stdout
+    assert "/rv/cmd/load_torque: 0 x std_msgs/msg/Float64; offered reliable, volatile, keep_last 10" in info.stdout
 
 
 def test_plan_builds_overrides_on_the_recorded_choice(tmp_path):
