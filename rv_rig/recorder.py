@@ -73,8 +73,9 @@ class RecorderNode(Node):
         self.subs: dict[str, tuple] = {}  # topic: (subscription, type, QoS)
         self.offers: dict[str, dict[bytes, dict]] = {}  # topic: {publisher gid: its offered QoS}
         for name, rtype, qos in contract_topics(g("namespace")):
-            # until its publishers are discovered, a topic's offered QoS is taken to be the contract's
-            self.writer.add_topic(name, rtype, asdict(from_rclpy(qos)), deferred=True)
+            # no offers until its publishers are discovered (a topic nobody published records none, as the replay
+            # then says; it falls back to the contract's QoS)
+            self.writer.add_topic(name, rtype, None, deferred=True)
             self._subscribe(name, rtype, qos)
         self.create_timer(OFFER_POLL_S, self._follow_offers)
         self.get_logger().info(f"recording {len(self.writer.topics)} topics to {out}")

@@ -271,7 +271,7 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
     assert info.returncode == 0, info.stderr
     assert re.search(r"/rv/blocks/torque: \d+ x sensor_msgs/msg/PointCloud2; offered best_effort, volatile, "
                      r"unknown history\n", info.stdout), info.stdout
-    assert "/rv/cmd/load_torque: 0 x std_msgs/msg/Float64; offered reliable, volatile, keep_last 10" in info.stdout
+    assert "/rv/cmd/load_torque: 0 x std_msgs/msg/Float64; no offered QoS recorded" in info.stdout  # no publisher
 
 
 def test_plan_builds_overrides_on_the_recorded_choice(tmp_path):
