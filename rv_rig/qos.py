@@ -6,8 +6,9 @@ Plain Python (no rclpy): a profile is a `QosProfile` of the four policies that d
 subscriber match and how much they queue, as the rmw enum values rosbag2 writes into metadata.yaml. The replay turns
 it into an rclpy QoSProfile (`to_rclpy`).
 
-The rule for a recorded topic follows the recorded offers, like `ros2 bag play`: if every publisher of the topic
-offered the same reliability and durability, the replay offers them too, with the first offer's history and depth
+The rule for a recorded topic follows the recorded offers (ros2 bag play likewise tries to preserve the policies a
+topic's publishers offered, as rosbag2's QoS tutorial says): if every publisher of the topic offered the same
+reliability and durability, the replay offers them too, with the first offer's history and depth
 (the contract's where that offer's history is the system default or unknown, or it kept the last 0); publishers that
 disagreed, or a bag that recorded no offer, give the contract's profile, and the reason is reported.
 """
@@ -70,7 +71,7 @@ def profile_from_offer(offer) -> QosProfile:
 
 
 def from_rclpy(qos) -> QosProfile:
-    """An rclpy QoSProfile (the contract's) as a QosProfile."""
+    """An rclpy QoSProfile (the contract's, or one a discovered publisher offers) as a QosProfile."""
     return QosProfile(int(qos.history.value), int(qos.depth), int(qos.reliability.value), int(qos.durability.value))
 
 
