@@ -66,7 +66,6 @@ class _Topic:
     qos: list[dict]
     count: int = 0
     channel_id: int = -1  # in the current file; -1: not registered there yet
-    deferred: bool = False  # registered in the first file at its first message (when its offers are known)
 
 
 @dataclass
@@ -115,7 +114,7 @@ class Rosbag2Writer:
         first file at the topic's first message (or at the file's close, if it has none), so that set_offered_qos can
         still change what the channel records (a recorder learns its publishers' offers by discovery, after it
         subscribed); later files register every channel at their start."""
-        self.topics[name] = _Topic(name, msgtype, qos_yaml(qos or {}), deferred=deferred)
+        self.topics[name] = _Topic(name, msgtype, qos_yaml(qos or {}))
         if not deferred:
             self._register(self.topics[name])
 

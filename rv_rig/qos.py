@@ -25,6 +25,10 @@ HISTORY = {"system_default": 0, "keep_last": 1, "keep_all": 2}
 RELIABILITY = {"system_default": 0, "reliable": 1, "best_effort": 2, "best_available": 4}
 DURABILITY = {"system_default": 0, "transient_local": 1, "volatile": 2, "best_available": 4}
 POLICIES = {"history": HISTORY, "reliability": RELIABILITY, "durability": DURABILITY}
+# what a replay can offer as recorded (not the system default, best available or discovery's unknown)
+DEFINITE_HISTORY = (HISTORY["keep_last"], HISTORY["keep_all"])
+DEFINITE_RELIABILITY = (RELIABILITY["reliable"], RELIABILITY["best_effort"])
+DEFINITE_DURABILITY = (DURABILITY["transient_local"], DURABILITY["volatile"])
 MAX_DEPTH = 100000
 QOS_MODES = ("recorded", "contract")
 
@@ -92,9 +96,9 @@ def recorded_profile(offers: list, contract: QosProfile) -> tuple[QosProfile | N
     if any((p.reliability, p.durability) != (first.reliability, first.durability) for p in profiles[1:]):
         return None, (f"its {len(profiles)} recorded publishers offered different QoS ("
                       + "; ".join(sorted({p.describe() for p in profiles})) + ")")
-    if first.reliability not in (1, 2) or first.durability not in (1, 2):
+    if first.reliability not in DEFINITE_RELIABILITY or first.durability not in DEFINITE_DURABILITY:
         return None, f"the recorded offer ({first.describe()}) names no definite reliability and durability"
-    if first.history not in (1, 2) or (first.history == 1 and first.depth < 1):
+    if first.history not in DEFINITE_HISTORY or (first.history == HISTORY["keep_last"] and first.depth < 1):
         first = QosProfile(contract.history, contract.depth, first.reliability, first.durability)
     return first, ""
 
@@ -110,10 +114,10 @@ def choose_qos(topic: str, offers: list, contract: QosProfile, mode: str = "reco
     return QosChoice(prof, "recorded") if prof is not None else QosChoice(contract, "contract", why)
 
 
-def _policy(topic: str, field: str, value, table: dict[str, int]) -> int:
+def _policy(source: str, topic: str, field: str, value, table: dict[str, int]) -> int:
     if isinstance(value, str) and value.lower() in table:
         return table[value.lower()]
-    raise QosOverrideError(f"QoS overrides: {topic}: {field} = {value!r}, allowed: {', '.join(table)}")
+    raise QosOverrideError(f"{source}: {topic}: {field} = {value!r}, allowed: {', '.join(table)}")
 
 
 def parse_qos_overrides(data, defaults: dict[str, QosProfile], source: str = "QoS overrides") \
@@ -131,12 +135,12 @@ def parse_qos_overrides(data, defaults: dict[str, QosProfile], source: str = "Qo
                                    f"(its topics: {', '.join(sorted(defaults))})")
         if not isinstance(pols, dict):
             raise QosOverrideError(f"{source}: {topic}: expected a mapping of policies, got {pols!r}")
-        unknown = sorted(set(pols) - {"history", "depth", "reliability", "durability"})
+        unknown = sorted(set(pols) - set(POLICIES) - {"depth"})
         if unknown:
             raise QosOverrideError(f"{source}: {topic}: unsupported policies {', '.join(unknown)} "
                                    "(allowed: history, depth, reliability, durability)")
         base = defaults[topic]
-        vals = {pol: _policy(topic, pol, pols[pol], POLICIES[pol]) if pol in pols else getattr(base, pol)
+        vals = {pol: _policy(source, topic, pol, pols[pol], POLICIES[pol]) if pol in pols else getattr(base, pol)
                 for pol in POLICIES}
         depth = pols.get("depth", base.depth)
         if isinstance(depth, bool) or not isinstance(depth, int) or not 1 <= depth <= MAX_DEPTH:

@@ -366,8 +366,8 @@ PIN_TABLE_POINTS = 2048
 def _pin_normals(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: float, points: int):
     """The pins' unit normals over one pin pitch of orbit angle (seed 001's cycloid geometry, the full pin loop's):
     row j, slot s is the pin at angle alpha = (s - j / points) pitch from the disc centre's direction u, seen from the
-    pitch point at r_p' = e z_p/dz on u; returns (alpha, w = pin - pitch point in u's frame, |w|, n = w / |w|,
-    r_p'), arrays of (points + 1, z_ring)."""
+    pitch point at r_p' = e z_p/dz on u; returns (alpha, |w|, n_x, n_y, r_p'): w = pin - pitch point and its unit
+    normal n = w / |w| in u's frame (n_x = u . n, n_y = u x n), arrays of (points + 1, z_ring), and r_p'."""
     pitch = 2.0 * np.pi / z_ring
     j = np.arange(points + 1)[:, None]
     alpha = (np.arange(z_ring)[None, :] - j / points) * pitch
