@@ -133,11 +133,17 @@ def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
     live = run_rig(ros_env, tmp_path, "seed002_run", "realtime", record=True)
     bag = live["bag"]
     summary = tmp_path / "replay_analysis.json"
-    analysis = start("rv_analysis.node", ros_env, summary_file=str(summary))
+    # the replay and its analysis node on a domain of their own (still localhost only): on the live run's domain,
+    # endpoints of its nodes that have not yet left the graph can satisfy --wait-for-subscribers, so that the replay
+    # starts before this analysis node subscribed (the likely cause of one CI failure: the analysis node got 0
+    # encoder and torque blocks and the last 13 of 80 accelerometer ones, from a bag that holds all of them)
+    replay_env = dict(ros_env, ROS_DOMAIN_ID=str(201 + int(ros_env["ROS_DOMAIN_ID"]) % 30))
+    assert replay_env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    analysis = start("rv_analysis.node", replay_env, summary_file=str(summary))
     try:
         rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", str(bag), "--topics",
                               "/rv/blocks/encoders", "/rv/blocks/torque", "/rv/blocks/accel",
-                              "--wait-for-subscribers", "1"], env=ros_env, capture_output=True, text=True,
+                              "--wait-for-subscribers", "1"], env=replay_env, capture_output=True, text=True,
                              timeout=120)
         assert rep.returncode == 0, rep.stderr
         time.sleep(1.0)
