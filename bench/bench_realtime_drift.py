@@ -28,12 +28,15 @@ def main() -> None:
                              env=ros_env(), capture_output=True, text=True, timeout=args.seconds * 2 + 120)
     line = next((x for x in (out.stdout + out.stderr).splitlines() if "done at" in x), "")
     print(line)
-    m = re.search(r"drift ([-\d.]+) ms .*final lag ([-\d.]+) ms, max lag ([-\d.]+) ms", line)
+    m = re.search(r"(\d+) overruns, drift ([-\d.]+) ms \(median lag ([-\d.]+) ms.*final lag ([-\d.]+) ms, "
+                  r"max lag ([-\d.]+) ms", line)
     if m:
-        print(f"realtime pacing over {args.seconds:g} s: drift {float(m.group(1)):.3f} ms (median schedule lag of the "
-              f"last 5000 control periods minus the first 5000), final lag {float(m.group(2)):.3f} ms, worst "
-              f"{float(m.group(3)):.3f} ms (target: drift under 1 ms after 10 min)")
-
+        print(f"realtime pacing over {args.seconds:g} s: drift {float(m.group(2)):.3f} ms (median schedule lag of the "
+              f"last 5000 control periods minus the first 5000; target under 1 ms after 10 min); median lag "
+              f"{float(m.group(3)):.3f} ms, final {float(m.group(4)):.3f} ms, worst {float(m.group(5)):.3f} ms; "
+              f"{m.group(1)} control periods computed more than a block late")
+    else:
+        print(f"no summary line from the sim node (exit {out.returncode}):\n{(out.stdout + out.stderr)[-2000:]}")
 
 if __name__ == "__main__":
     main()

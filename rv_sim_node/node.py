@@ -1,11 +1,16 @@
 """rv_sim_node: the virtual rig on a ROS 2 graph (console script `rv_sim_node`).
 
-A thin shell: declares the parameters, builds the Rig (plain Python), and on a timer advances it block by block,
-publishing the contract's topics. Commands and services go straight to the Rig.
+A thin shell: declares the parameters, builds the Rig (plain Python), and on a timer advances it one control period
+(default 1 ms) at a time. Each period's display samples (joint_states, flange torques, imu) go out at once, so that a
+controller closing a loop on them sees them within the period; the full-rate sample blocks go out every block_s.
+Commands and services go to the Rig between periods: a command acts from the first period that starts after
+its arrival.
 
-Pacing `realtime`: block k is published when the wall clock reaches t0 + k * block_s (an absolute schedule, so no
-drift accumulates); a block computed later than one block period after its deadline counts as an overrun. Pacing
-`fast`: as fast as it goes, with /clock published after each block for use_sim_time consumers.
+Pacing `realtime`: period k is computed when the wall clock reaches t0 + k * control_period_s (an absolute
+schedule, so no drift accumulates). The timer calls once per period on its own steady schedule and skips the calls it
+missed, so a call that finds several periods due computes them all (up to a block's worth); a period computed later
+than one block after its deadline counts as an overrun. Pacing `fast`: as fast as it goes, with /clock published
+after each block for use_sim_time consumers.
 """
 
 from __future__ import annotations
@@ -122,17 +127,17 @@ class SimNode(Node):
         self.create_service(Trigger, topic(self.ns, TOPICS["srv_reset"]), self._srv_reset)
         self.overruns = 0
         self.max_lag_s = 0.0
-        self.pending_cmds: list[float] = []
+        self.pending_cmds: list[tuple[float, str, object]] = []  # (arrival ROS time s, command, value)
         self.lag_first: list[float] = []  # schedule lag of the first and the last LAG_SAMPLES control periods:
         self.lag_last: deque[float] = deque(maxlen=LAG_SAMPLES)  # their medians' difference is the drift
-        self.cmd_offsets_s: list[float] = []  # (stamp time of the first step using a command) - its arrival
+        self.cmd_offsets_s: list[float] = []  # stamp time of the first step using a command - its arrival, s
         self.blocks_published = 0
         self.done = False
         self.failure = ""  # why the program stopped early (a diverged simulation), empty while it has not
         self.wall0: float | None = None
         self.sim0 = 0.0
-        period = self.chunk_s / 4.0 if self.pacing == "realtime" else 0.0
-        self.timer = self.create_timer(period, self._tick)
+        self.catch_up_periods = max(1, round(self.block_s / self.chunk_s))
+        self.timer = self.create_timer(self.chunk_s if self.pacing == "realtime" else 0.0, self._tick)
         self.create_timer(1.0, self._diagnostics)
         self.get_logger().info(
             f"rv_sim_node: {self.reducer.name}, program {self.program.name if self.program else '(commands)'}, "
@@ -155,18 +160,35 @@ class SimNode(Node):
             accelerometer=dataclasses.replace(s.accelerometer, rate_hz=self.rates[2]))
         self.rig = Rig(self.reducer, self.program, config=dataclasses.replace(cfg, sensors=s),
                        fidelity=self.fidelity)
-        self.time_offset_s = 0.0
+        self.time_offset_s = 0.0  # stamp time - sim time, s (realtime pacing; 0: not started)
+        self.schedule_offset_s = 0.0  # ROS time - sim time on the current schedule, s
+        self.last_encoder_sample = None  # for the display velocity across control periods
         self.end_s = self.duration_s or (self.rig.program_duration_s() if self.program else math.inf)
 
     # commands and services
     def _cmd(self, name: str, value) -> None:
-        try:
-            self.rig.command(**{name: value})
-        except ValueError as exc:
-            self.get_logger().warn(f"command ignored: {exc}")
-            return
-        # a command takes effect at the next step of the next block: keep its arrival time to measure that
-        self.pending_cmds.append(self.get_clock().now().nanoseconds * 1e-9)
+        # held until the first control period that starts after its arrival (on the stamps' time base), as a real
+        # rig's controller samples its setpoints at a period boundary: a command never acts before it arrived
+        self.pending_cmds.append((self.get_clock().now().nanoseconds * 1e-9, name, value))
+
+    def _apply_commands(self) -> None:
+        """Apply the commands that arrived by the start of the period about to be computed (all of them before the
+        schedule starts and in fast pacing); each one's offset (stamp of its first step - arrival) is kept."""
+        scheduled = self.pacing == "realtime" and self.wall0 is not None
+        start_s = self.schedule_offset_s + self.rig.t  # ROS time at which the coming period starts
+        keep = []
+        for arrival_s, name, value in self.pending_cmds:
+            if scheduled and arrival_s > start_s:
+                keep.append((arrival_s, name, value))
+                continue
+            try:
+                self.rig.command(**{name: value})
+            except ValueError as exc:
+                self.get_logger().warn(f"command ignored: {exc}")
+                continue
+            if scheduled:
+                self.cmd_offsets_s.append(start_s + self.rig.h - arrival_s)
+        self.pending_cmds = keep
 
     def _srv_start(self, req, resp):
         self.running, self.wall0 = True, None
@@ -191,20 +213,33 @@ class SimNode(Node):
         if self.wait_for and not self._subscribers_ready():
             return
         if self.wall0 is None:
-            # the first period also warms the kernel: the schedule starts once it is out
+            # this call's place on the timer's own schedule (the timer is steady: calls are late, never early)
+            to_next_ns = self.timer.time_until_next_call() if self.pacing == "realtime" else None
+            late_s = self.chunk_s - to_next_ns * 1e-9 if to_next_ns is not None else 0.0
+            scheduled = time.monotonic() - min(max(late_s, 0.0), self.chunk_s)
+            # the first period also warms the kernel: the schedule starts once it is out, on a timer call, so that
+            # every later call finds its period due (one call per period: 4 per period cost the executor 4 wakes)
+            self._apply_commands()
             if not self._advance():
                 return
-            self.wall0, self.sim0 = time.monotonic() - self.chunk_s, self.rig.t - self.chunk_s
-            # in realtime pacing the stamps are ROS time on that schedule (as a real rig's driver would stamp)
-            if self.pacing == "realtime" and self.time_offset_s == 0.0:
-                self.time_offset_s = self.get_clock().now().nanoseconds * 1e-9 - self.rig.t
-        # one control period per tick; the executor serves commands between periods
-        due = self.wall0 + (self.rig.t + self.chunk_s - self.sim0)
-        if self.rig.t < self.end_s - 1e-9 and (self.pacing == "fast" or time.monotonic() >= due):
+            next_due = scheduled + math.ceil((time.monotonic() - scheduled) / self.chunk_s) * self.chunk_s
+            self.wall0, self.sim0 = next_due - 2.0 * self.chunk_s, self.rig.t - self.chunk_s
+            # in realtime pacing the stamps are ROS time on that schedule (as a real rig's driver would stamp): sim
+            # time t is the ROS time at which the period ending at t is due. The stamps keep the first start's
+            # offset (after a stop they go on from where they stopped); commands are timed on the current schedule
+            if self.pacing == "realtime":
+                ros_minus_monotonic_s = self.get_clock().now().nanoseconds * 1e-9 - time.monotonic()
+                self.schedule_offset_s = ros_minus_monotonic_s + self.wall0 - self.sim0
+                if self.time_offset_s == 0.0:
+                    self.time_offset_s = self.schedule_offset_s
+        # the periods that are due (more than one after a late call, up to a block's worth: the timer skips the calls
+        # it missed, so a late sim catches up here); the executor serves commands between calls
+        for _ in range(self.catch_up_periods):
+            due = self.wall0 + (self.rig.t + self.chunk_s - self.sim0)
+            if self.rig.t >= self.end_s - 1e-9 or (self.pacing == "realtime" and time.monotonic() < due):
+                break
             if self.pending_cmds:
-                effect = self.time_offset_s + self.rig.t + self.rig.h
-                self.cmd_offsets_s += [effect - t for t in self.pending_cmds]
-                self.pending_cmds.clear()
+                self._apply_commands()
             if not self._advance():
                 return
             if self.pacing == "realtime":
@@ -215,20 +250,21 @@ class SimNode(Node):
                 if len(self.lag_first) < LAG_SAMPLES:
                     self.lag_first.append(lag)
                 self.lag_last.append(lag)
+            else:
+                break  # fast pacing: one period per call, so that commands and services are served between them
         if self.rig.t >= self.end_s - 1e-9 and not self.done:
             self._collect([], flush=True)
             self.done = True
             lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0)) if self.wall0 is not None else 0.0
-            offs = sorted(abs(x) for x in self.cmd_offsets_s)
-            worst_cmd = offs[-1] if offs else 0.0
-            p99_cmd = offs[min(len(offs) - 1, int(0.99 * len(offs)))] if offs else 0.0
-            p50_cmd = offs[len(offs) // 2] if offs else 0.0
-            drift = (float(np.median(self.lag_last)) - float(np.median(self.lag_first))) if self.lag_first else 0.0
-            self.get_logger().info(f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, "
-                                   f"{self.overruns} overruns, drift {drift * 1e3:.3f} ms (median lag, last vs first "
-                                   f"{LAG_SAMPLES} periods), final lag {lag * 1e3:.3f} ms, max lag "
-                                   f"{self.max_lag_s * 1e3:.3f} ms, {len(self.cmd_offsets_s)} commands applied within "
-                                   f"{worst_cmd * 1e3:.3f} ms of arrival, p50 {p50_cmd * 1e3:.3f} ms, p99 {p99_cmd * 1e3:.3f} ms)")
+            offs = np.array(self.cmd_offsets_s) * 1e3
+            o_min, o_p50, o_p99, o_max = np.percentile(offs, [0, 50, 99, 100]) if len(offs) else (0.0,) * 4
+            lag_med = float(np.median(self.lag_last)) if self.lag_last else 0.0
+            drift = (lag_med - float(np.median(self.lag_first))) if self.lag_first else 0.0
+            self.get_logger().info(
+                f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, {self.overruns} overruns, drift "
+                f"{drift * 1e3:.3f} ms (median lag {lag_med * 1e3:.3f} ms, last vs first {LAG_SAMPLES} periods), "
+                f"final lag {lag * 1e3:.3f} ms, max lag {self.max_lag_s * 1e3:.3f} ms, {len(offs)} commands applied "
+                f"{o_min:.3f}-{o_max:.3f} ms after arrival, p50 {o_p50:.3f} ms, p99 {o_p99:.3f} ms)")
             self._diagnostics()
             if self.exit_when_done:
                 # reliable topics: a writer destroyed before its readers acknowledged drops what is in flight
@@ -266,9 +302,13 @@ class SimNode(Node):
         return False
 
     def _collect(self, blocks, flush: bool = False) -> None:
-        """Gather the control periods' sensor samples into blocks of block_s (one message per stream per block)."""
+        """Publish a control period's display samples at once (a controller closing a loop on joint_states sees them
+        within the period), and gather its sensor samples into blocks of block_s (one message per stream per
+        block)."""
         from rv_msgs_py.blocks import concatenate
 
+        if blocks:
+            self._publish_display({b.stream: b for b in blocks})
         for b in blocks:
             self.pending_blocks.setdefault(b.stream, []).append(b)
         enc = self.pending_blocks.get("encoders", [])
@@ -276,31 +316,40 @@ class SimNode(Node):
         if self.pending_blocks and (flush or have >= self.block_s - 1e-9):
             out = [concatenate(v) for v in self.pending_blocks.values() if v]
             self.pending_blocks = {}
-            self._publish(out)
+            self._publish_blocks(out)
 
-    def _publish(self, blocks) -> None:
-        if self.time_offset_s:
-            blocks = [dataclasses.replace(b, t0_s=b.t0_s + self.time_offset_s) for b in blocks]
-        by = {b.stream: b for b in blocks}
+    def _publish_blocks(self, blocks) -> None:
         for b in blocks:
+            b = dataclasses.replace(b, t0_s=b.t0_s + self.time_offset_s) if self.time_offset_s else b
             self.pub_blocks[b.stream].publish(codec.block_to_pointcloud2(b))
             self.blocks_published += 1
-        enc, tq, acc = by.get("encoders"), by.get("torque"), by.get("accel")
-        if enc is not None and tq is not None:
-            for k in range((-enc.seq0) % self.display_every, enc.n, self.display_every):
-                t = enc.t0_s + k * enc.period_s
-                kk = max(k - 1, 0)
-                vel = (enc.data[k] - enc.data[kk]) / enc.period_s if k else [math.nan, math.nan]
-                ki = min(k, tq.n - 1)
-                self.pub_js.publish(codec.joint_state(t, enc.data[k], vel, tq.data[ki]))
-                self.pub_tin.publish(codec.wrench(t, tq.data[ki, 0], "rv_input_flange"))
-                self.pub_tout.publish(codec.wrench(t, tq.data[ki, 1], "rv_output_flange"))
-        if acc is not None and acc.n:
-            self.pub_imu.publish(codec.imu(acc.t0_s + (acc.n - 1) * acc.period_s, acc.data[-1]))
         if self.pub_clock is not None:
             c = Clock()
             codec.set_stamp(c.clock, self.rig.t)
             self.pub_clock.publish(c)
+
+    def _publish_display(self, by: dict) -> None:
+        """joint_states, the flange torques and the housing accelerometer (imu) at the display rate."""
+        enc, tq, acc = by.get("encoders"), by.get("torque"), by.get("accel")
+        if enc is None or tq is None or not enc.n:
+            return
+        t_off = self.time_offset_s
+        for k in range((-enc.seq0) % self.display_every, enc.n, self.display_every):
+            t = enc.t0_s + k * enc.period_s
+            if k:
+                vel = (enc.data[k] - enc.data[k - 1]) / enc.period_s
+            elif self.last_encoder_sample is not None:
+                vel = (enc.data[0] - self.last_encoder_sample) / enc.period_s
+            else:
+                vel = [math.nan, math.nan]
+            ki = min(k, tq.n - 1)
+            self.pub_js.publish(codec.joint_state(t_off + t, enc.data[k], vel, tq.data[ki]))
+            self.pub_tin.publish(codec.wrench(t_off + t, tq.data[ki, 0], "rv_input_flange"))
+            self.pub_tout.publish(codec.wrench(t_off + t, tq.data[ki, 1], "rv_output_flange"))
+            if acc is not None and acc.n:
+                ka = min(max(round((t - acc.t0_s) / acc.period_s), 0), acc.n - 1)  # the sample nearest t
+                self.pub_imu.publish(codec.imu(t_off + acc.t0_s + ka * acc.period_s, acc.data[ka]))
+        self.last_encoder_sample = enc.data[-1]
 
     def _diagnostics(self) -> None:
         arr = DiagnosticArray()
@@ -316,7 +365,7 @@ class SimNode(Node):
                      ("pacing", self.pacing), ("program_step", seg),
                      ("unconverged_steps", str(self.rig.stepper.stats["unconverged_steps"])),
                      ("commands_applied", str(len(self.cmd_offsets_s))),
-                     ("command_offset_max_s", f"{max((abs(x) for x in self.cmd_offsets_s), default=0.0):.6f}")):
+                     ("command_offset_max_s", f"{max(self.cmd_offsets_s, default=0.0):.6f}")):
             st.values.append(KeyValue(key=k, value=v))
         arr.status.append(st)
         self.pub_diag.publish(arr)

@@ -60,3 +60,74 @@ def run_rig(env: dict, tmp: Path, program: str, pacing: str = "realtime", record
     data["outputs"] = outs
     data["bag"] = tmp / f"bag_{pacing}"
     return data
+
+
+def run_position_loop(env: dict, duration_s: float = 8.0, step_at_s: float = 1.0, setpoint_rad: float = 0.02,
+                      **sim_params) -> dict:
+    """Hardware in the loop: an external output-position controller (input speed = kp * i * error, clipped to
+    +-60 rad/s) closes a loop through a sim node in realtime pacing over DDS, one command per joint_states message
+    (1 kHz display rate). The output setpoint steps from 0 to setpoint_rad step_at_s after the first message.
+
+    Returns the controller's log (wall time since the first message s, setpoint rad, output angle rad), the latency of
+    each joint_states message (arrival ROS time - its stamp, s), the command-to-effect latency (first command of the
+    step -> input speed seen in joint_states, s), and the sim's output and its command figures (count, worst, p50,
+    p99 of the offset from a command's arrival to the stamp of the first step using it, s)."""
+    import math
+    import re
+
+    import numpy as np
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from rv_msgs_py.codec import stamp_to_s
+    from rv_msgs_py.contract import qos_commands, qos_display
+
+    sim = start("rv_sim_node.node", env, program="", pacing="realtime", duration_s=duration_s, exit_when_done=True,
+                display_rate_hz=1000.0, wait_for_subscribers=0, **sim_params)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("rv_test_position_controller", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    pub = node.create_publisher(Float64, "/rv/cmd/input_speed", qos_commands())
+    ratio, kp = 81.0, 20.0
+    log, js_latency = [], []
+    state = {"t0": None, "first_cmd_wall": None, "effect_wall": None}
+
+    def on_js(msg: JointState) -> None:
+        now = time.monotonic()
+        js_latency.append(node.get_clock().now().nanoseconds * 1e-9 - stamp_to_s(msg.header.stamp))
+        if state["t0"] is None:
+            state["t0"] = now
+        t = now - state["t0"]
+        setpoint = 0.0 if t < step_at_s else setpoint_rad
+        w = float(np.clip(kp * ratio * (setpoint - msg.position[1]), -60.0, 60.0))
+        if setpoint and state["first_cmd_wall"] is None and abs(w) > 1.0:
+            state["first_cmd_wall"] = now
+        if state["first_cmd_wall"] and state["effect_wall"] is None and math.isfinite(msg.velocity[0]) \
+                and abs(msg.velocity[0]) > 0.5:
+            state["effect_wall"] = now
+        pub.publish(Float64(data=w))
+        log.append((t, setpoint, msg.position[1]))
+
+    node.create_subscription(JointState, "/rv/joint_states", on_js, qos_display())
+    t_end = time.monotonic() + duration_s + 30.0
+    try:
+        while sim.poll() is None and time.monotonic() < t_end:
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        out = stop(sim)
+    m = re.search(r"(\d+) commands applied ([\d.]+)-([\d.]+) ms after arrival, p50 ([\d.]+) ms, p99 ([\d.]+) ms",
+                  out)
+    effect = (state["effect_wall"] - state["first_cmd_wall"]
+              if state["effect_wall"] is not None and state["first_cmd_wall"] is not None else None)
+    return {"log": np.array(log).reshape(-1, 3), "js_latency_s": np.array(js_latency), "command_to_effect_s": effect,
+            "sim_output": out, "sim_returncode": sim.returncode,
+            "commands_applied": int(m.group(1)) if m else None,
+            "command_offset_s": {k: float(m.group(i)) * 1e-3
+                                 for k, i in (("min", 2), ("max", 3), ("p50", 4), ("p99", 5))} if m else None}

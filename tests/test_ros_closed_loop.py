@@ -1,75 +1,40 @@
 """Hardware in the loop: an external position controller closes a loop through the sim over DDS."""
 
-import math
-import re
 import time
 
 import numpy as np
 import pytest
 
-from rosproc import start, stop
+from rosproc import run_position_loop, start, stop
 
 pytest.importorskip("rclpy")
 
 
 def test_external_controller_holds_output_setpoint_and_latency(ros_env):
-    import rclpy
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64
-
-    from rv_msgs_py.contract import qos_commands, qos_display
-
-    # default 1 ms control period (10 ms blocks): a command takes effect within one 1 kHz control period
-    sim = start("rv_sim_node.node", ros_env, program="", pacing="realtime", duration_s=8.0, exit_when_done=True,
-                display_rate_hz=1000.0, wait_for_subscribers=0)
-    rclpy.init()
-    node = rclpy.create_node("rv_test_position_controller")
-    pub = node.create_publisher(Float64, "/rv/cmd/input_speed", qos_commands())
-    ratio, kp = 81.0, 20.0  # output position loop: input speed = kp * i * error (1/s)
-    log = []
-    state = {"t0": None, "step_at": None, "first_cmd_wall": None, "effect_wall": None}
-
-    def on_js(msg: JointState):
-        now = time.monotonic()
-        if state["t0"] is None:
-            state["t0"] = now
-        t = now - state["t0"]
-        setpoint = 0.0 if t < 1.0 else 0.02  # rad at the output
-        err = setpoint - msg.position[1]
-        w = float(np.clip(kp * ratio * err, -60.0, 60.0))
-        if setpoint and state["first_cmd_wall"] is None and abs(w) > 1.0:
-            state["first_cmd_wall"] = now
-        if state["first_cmd_wall"] and state["effect_wall"] is None and math.isfinite(msg.velocity[0]) \
-                and abs(msg.velocity[0]) > 0.5:
-            state["effect_wall"] = now
-        pub.publish(Float64(data=w))
-        log.append((t, setpoint, msg.position[1]))
-
-    node.create_subscription(JointState, "/rv/joint_states", on_js, qos_display())
-    t_end = time.monotonic() + 30
-    while sim.poll() is None and time.monotonic() < t_end:
-        rclpy.spin_once(node, timeout_sec=0.01)
-    node.destroy_node()
-    rclpy.try_shutdown()
-    out = stop(sim)
-    assert log, out
-    arr = np.array(log)
+    # default 1 ms control period (10 ms blocks): commands act from the next 1 kHz control period, and joint_states
+    # go out with the period that sampled them. Latency figures depend on the machine's load: bench/bench_hil.py
+    # measures them (against a per-block baseline); here they are printed, and the structure is asserted
+    period_s = 0.001
+    res = run_position_loop(ros_env, duration_s=8.0, control_period_s=period_s)
+    out, arr = res["sim_output"], res["log"]
+    assert len(arr), out
     late = arr[arr[:, 0] > arr[-1, 0] - 1.0]
     assert np.all(np.abs(late[:, 2] - 0.02) < 0.02 * 0.02 + 2e-5), late[-5:]  # settled within 2 % (+ twist)
-    m = re.search(r"(\d+) commands applied within ([\d.]+) ms of arrival", out)
-    assert m and int(m.group(1)) > 1000, out[-2000:]
-    p50_ms = float(re.search(r"p50 ([\d.]+) ms", out).group(1))
-    p99_ms = float(re.search(r"p99 ([\d.]+) ms\)", out).group(1))
-    print(f"\n{m.group(1)} commands applied by the sim within {float(m.group(2)):.3f} ms of arrival (p50 "
-          f"{p50_ms:.3f} ms, p99 {p99_ms:.3f} ms, stamp time base)")
-    # a command waits for the next 1 kHz control period (p50 0.67-0.73 ms on an idle machine); a neighbour's load on
-    # this 2-core VM once pushed the median to 1.33 ms. Two periods still tell per-period application from per-block
-    # (10 ms blocks: a median of ~5 ms); the tail is the schedule lag of a loaded machine
-    assert p50_ms <= 2.0
-    latency = state["effect_wall"] - state["first_cmd_wall"]
-    print(f"\ncommand-to-effect latency (command published -> input speed seen in joint_states): "
-          f"{latency * 1e3:.1f} ms")
-    assert latency < 0.1
+    assert res["commands_applied"] is not None and res["commands_applied"] > 1000, out[-2000:]
+    assert res["command_to_effect_s"] is not None, out[-2000:]  # the step's first command was seen to act
+    off, js = res["command_offset_s"], res["js_latency_s"]
+    print(f"\n{res['commands_applied']} commands applied by the sim {off['min'] * 1e3:.3f}-{off['max'] * 1e3:.3f} ms "
+          f"after arrival (p50 {off['p50'] * 1e3:.3f} ms, p99 {off['p99'] * 1e3:.3f} ms, stamp time base); "
+          f"joint_states latency p50 {np.median(js) * 1e3:.3f} ms, p99 {np.percentile(js, 99) * 1e3:.3f} ms; "
+          f"command-to-effect {res['command_to_effect_s'] * 1e3:.1f} ms")
+    # a command acts from the first control period that starts after its arrival: never before it (a causal rig),
+    # never more than a period (+ its first step, 50 us) after it, whatever the load
+    h_s = 50e-6
+    assert h_s - 1e-6 <= off["min"] and off["max"] <= period_s + h_s + 1e-6, off
+    # a joint state is stamped with its sample's time on the schedule and published once its period is computed:
+    # never before its stamp
+    assert np.all(js > 0.0), js.min()
+    assert res["command_to_effect_s"] < 0.1  # 2.2-2.8 ms in the bench on an idle machine (per block: 20 ms)
 
 
 def test_start_stop_reset_and_tare_services(ros_env):
@@ -127,3 +92,55 @@ def test_start_stop_reset_and_tare_services(ros_env):
         rclpy.try_shutdown()
         stop(sim)
         stop(analysis)
+
+
+def test_commands_act_after_a_stop_and_restart(ros_env):
+    """Stamps go on from where a stop left them, but commands are timed on the restarted schedule: a command sent
+    after a 2 s pause acts within a few periods (held until the sim's stamps caught up with it, it would wait 2 s)."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+    from std_srvs.srv import Trigger
+
+    from rv_msgs_py.contract import qos_commands, qos_display
+
+    sim = start("rv_sim_node.node", ros_env, program="", pacing="realtime", display_rate_hz=1000.0)
+    rclpy.init()
+    node = rclpy.create_node("rv_test_restart")
+    pub = node.create_publisher(Float64, "/rv/cmd/input_speed", qos_commands())
+    seen: list[tuple[float, float]] = []  # (arrival monotonic s, input speed rad/s)
+    node.create_subscription(JointState, "/rv/joint_states",
+                             lambda m: seen.append((time.monotonic(), m.velocity[0])), qos_display())
+
+    def call(name):
+        cli = node.create_client(Trigger, f"/rv/{name}")
+        assert cli.wait_for_service(timeout_sec=30.0)
+        fut = cli.call_async(Trigger.Request())
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
+        assert fut.result() is not None and fut.result().success
+
+    def spin_until(pred, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not pred():
+            rclpy.spin_once(node, timeout_sec=0.01)
+
+    try:
+        spin_until(lambda: len(seen) > 200, 60.0)
+        assert len(seen) > 200, stop(sim)[-2000:]
+        call("sim/stop")
+        spin_until(lambda: False, 2.0)
+        call("sim/start")
+        spin_until(lambda: False, 0.3)
+        sent = time.monotonic()
+        for _ in range(5):
+            pub.publish(Float64(data=10.0))
+            spin_until(lambda: False, 0.01)
+        spin_until(lambda: any(t > sent and abs(w - 10.0) < 0.5 for t, w in seen), 1.5)
+        acted = [t for t, w in seen if t > sent and abs(w - 10.0) < 0.5]
+        assert acted, [w for t, w in seen if t > sent][-10:]
+        print(f"\ncommand after a 2 s stop: input speed reached in {(acted[0] - sent) * 1e3:.1f} ms")
+        assert acted[0] - sent < 0.5
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop(sim)
