@@ -128,6 +128,10 @@ class Rosbag2Writer:
         self.topics[name].qos = [e for q in offers for e in qos_yaml(q)]
         return True
 
+    def is_written(self, name: str) -> bool:
+        """Whether the topic's channel is registered (its offers are then fixed)."""
+        return name in self._order
+
     def _register(self, t: _Topic) -> None:
         if t.name not in self._order:
             self._order.append(t.name)
@@ -169,8 +173,7 @@ class Rosbag2Writer:
             self._register(t)
         self._w.add_message(t.channel_id, log_time=t_ns, data=data, publish_time=t_ns, sequence=t.count)
         t.count += 1
-        if not f.count:
-            f.start_ns = t_ns
+        f.start_ns = min(f.start_ns, t_ns) if f.count else t_ns  # a recorder may write held messages late
         f.end_ns = max(f.end_ns, t_ns)
         f.count += 1
 

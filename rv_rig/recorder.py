@@ -5,6 +5,11 @@ the run's context as MCAP metadata, zstd chunks, split by size / duration, stopp
 floor, sequence gaps counted per block topic. Closes the bag on SIGINT/SIGTERM; after a
 SIGKILL, `rv-rig bag recover DIR` rebuilds it.
 
+A topic's first messages can arrive before discovery reports the publisher that sent them (seen under load for
+every block topic). They are held, not written, until its publishers are discovered (polled every OFFER_POLL_S) or
+for at most `offer_grace_s` (then written with no offers, and a warning): a channel's offers cannot change once it is
+written, and without them a replay falls back to the contract's QoS.
+
     python -m rv_rig.recorder --ros-args -p output:=bags/run -p namespace:=/rv
 """
 
@@ -12,6 +17,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -56,6 +62,7 @@ class RecorderNode(Node):
         self.declare_parameter("split_duration_s", 0.0)
         self.declare_parameter("min_free_mb", 200.0)
         self.declare_parameter("context_file", "", )
+        self.declare_parameter("offer_grace_s", 2.0)
         from rv_rig.bag import Rosbag2Writer
 
         g = lambda n: self.get_parameter(n).value  # noqa: E731
@@ -65,6 +72,11 @@ class RecorderNode(Node):
                                     split_duration_s=float(g("split_duration_s")),
                                     min_free_bytes=int(g("min_free_mb") * 2 ** 20))
         self.path = out
+        self.offer_grace_s = float(g("offer_grace_s"))
+        if not 0.0 <= self.offer_grace_s <= 60.0:
+            raise ValueError(f"parameter offer_grace_s = {self.offer_grace_s}: must be in [0, 60] s")
+        self.held: dict[str, list[tuple[int, bytes]]] = {}  # topic: its messages while its publishers are unknown
+        self.held_since: dict[str, float] = {}  # topic: monotonic time of its first held message, s
         self.next_seq: dict[str, int] = {}
         self.lost: dict[str, int] = {}
         from sensor_msgs.msg import PointCloud2
@@ -109,17 +121,38 @@ class RecorderNode(Node):
     def _follow_offers(self) -> None:
         for name in self.subs:
             self._update_offers(name)
+        for name in list(self.held):
+            waited_s = time.monotonic() - self.held_since[name]
+            if self.offers.get(name) or waited_s >= self.offer_grace_s:
+                if not self.offers.get(name):
+                    self.get_logger().warning(f"{name}: no publisher discovered {waited_s:.1f} s after its first "
+                                              "message: recorded with no offered QoS")
+                self._flush_held(name)
 
-    def _write(self, name: str, data: bytes) -> None:
+    def _flush_held(self, name: str) -> None:
+        for t_ns, data in self.held.pop(name, []):
+            self._write_now(name, t_ns, data)
+        self.held_since.pop(name, None)
+
+    def _write_now(self, name: str, t_ns: int, data: bytes) -> None:
         from rv_rig.bag import DiskFloorReached
 
-        if name not in self.offers:
-            self._update_offers(name)  # a message before the first poll: its channel records the offers
         try:
-            self.writer.write(name, self.get_clock().now().nanoseconds, data)
+            self.writer.write(name, t_ns, data)
         except DiskFloorReached as exc:
             self.get_logger().error(str(exc))
             raise SystemExit(3) from None
+
+    def _write(self, name: str, data: bytes) -> None:
+        t_ns = self.get_clock().now().nanoseconds
+        if name not in self.offers:
+            self._update_offers(name)  # a message before the first poll: its channel records the offers
+        if name in self.held or (not self.offers.get(name) and self.offer_grace_s > 0.0
+                                 and not self.writer.is_written(name)):
+            self.held.setdefault(name, []).append((t_ns, data))  # until its publishers are discovered
+            self.held_since.setdefault(name, time.monotonic())
+        else:
+            self._write_now(name, t_ns, data)
         if "/blocks/" in name:
             from rclpy.serialization import deserialize_message
 
@@ -134,6 +167,8 @@ class RecorderNode(Node):
                 self.next_seq[name] = max(exp or 0, seq0 + msg.width)
 
     def close(self) -> None:
+        for name in list(self.held):  # publishers still unknown: the messages are kept, with no offers
+            self._flush_held(name)
         self.writer.custom_data["rv_rig.samples_lost_upstream"] = json.dumps(
             {t: self.lost.get(t, 0) for t in self.next_seq})
         self.writer.close()

@@ -285,3 +285,79 @@ def test_plan_builds_overrides_on_the_recorded_choice(tmp_path):
     assert plan["/a"].source == "override" and plan["/a"].profile == QosProfile(1, 7, 2, 1)  # recorded + override
     assert plan["/b"].source == "contract" and "different QoS" in plan["/b"].note
     assert plan_qos({"/a": [BEST_EFFORT_7]}, {"/a": BLOCKS}, mode="contract")["/a"].profile == BLOCKS
+
+
+def test_recorder_holds_first_messages_until_their_publisher_is_discovered(ros_env, tmp_path):
+    """Under load a topic's first messages can arrive before discovery reports their publisher (then the channel,
+    written at once, would record no offers for good). The recorder holds them until the publisher is discovered,
+    or for offer_grace_s, then writes them all, in order. Discovery is made to lag here by hiding the publishers
+    from the recorder's graph queries: encoders for the first 20 blocks, torque for the whole run."""
+    pytest.importorskip("rclpy")
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.highlevel import AnyReader
+
+    from rv_msgs_py.blocks import SampleBlock
+    from rv_msgs_py.codec import block_to_pointcloud2
+    from rv_rig.recorder import OFFER_POLL_S, RecorderNode
+    from sensor_msgs.msg import PointCloud2
+
+    bag = tmp_path / "bag"
+    rclpy.init(args=["--ros-args", "-p", f"output:={bag}", "-p", "min_free_mb:=1.0", "-p", "offer_grace_s:=1.5"])
+    rec = RecorderNode()
+    hidden = {"/rv/blocks/encoders", "/rv/blocks/torque"}
+    real_query = rec.get_publishers_info_by_topic
+    rec.get_publishers_info_by_topic = lambda name: [] if name in hidden else real_query(name)
+    node = rclpy.create_node("rig_like")
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    pubs = {s: node.create_publisher(PointCloud2, f"/rv/blocks/{s}", qos) for s in ("encoders", "torque")}
+    ex = SingleThreadedExecutor()
+    ex.add_node(rec)
+    ex.add_node(node)
+
+    def spin(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+
+    def publish(k):
+        for s, p in pubs.items():
+            p.publish(block_to_pointcloud2(SampleBlock(s, k * 0.01, 1e-4, k * 100, ("a_rad",), ("rad",),
+                                                       np.full((100, 1), float(k)))))
+
+    try:
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not all(p.get_subscription_count() for p in pubs.values()):
+            spin(0.05)
+        for k in range(20):
+            publish(k)
+            spin(0.01)
+        spin(0.2)
+        assert len(rec.held["/rv/blocks/encoders"]) == 20 and not rec.writer.is_written("/rv/blocks/encoders")
+        hidden.discard("/rv/blocks/encoders")  # its publisher is discovered now
+        spin(OFFER_POLL_S + 0.3)
+        assert "/rv/blocks/encoders" not in rec.held and rec.writer.is_written("/rv/blocks/encoders")
+        for k in range(20, 30):
+            publish(k)
+            spin(0.01)
+        spin(1.5)  # past the grace period: torque is written without offers
+        assert "/rv/blocks/torque" not in rec.held
+    finally:
+        rec.close()
+        ex.shutdown()
+        node.destroy_node()
+        rec.destroy_node()
+        rclpy.try_shutdown()
+    with AnyReader([bag]) as r:
+        conns = {c.topic: c for c in r.connections}
+        got = {t: [] for t in conns}
+        for c, t_ns, raw in r.messages():
+            got[c.topic].append((t_ns, r.deserialize(raw, c.msgtype).header.stamp.nanosec))
+    offers = {t: [(q.reliability.value, q.durability.value) for q in conns[t].ext.offered_qos_profiles] for t in conns}
+    assert offers["/rv/blocks/encoders"] == [(1, 2)]  # reliable, volatile: what its publisher offered
+    assert offers["/rv/blocks/torque"] == []  # never discovered
+    for t in ("/rv/blocks/encoders", "/rv/blocks/torque"):
+        stamps = [s for _, s in got[t]]
+        assert stamps == sorted(stamps) and len(stamps) == 30, (t, stamps)  # every block, in order
+        assert [x for x, _ in got[t]] == sorted(x for x, _ in got[t])  # receive times kept
