@@ -90,7 +90,8 @@ class SimNode(Node):
             raise ValueError(f"parameter fidelity = {g('fidelity')!r}: must be torsional or bending_torsional")
         self.block_s = float(g("block_s"))
         self.chunk_s = min(float(g("control_period_s")), self.block_s)
-        self.pending_blocks: dict[str, list] = {}
+        self.pending_blocks: dict[str, list] = {}  # stream: its control periods' blocks since the last block
+        self.pending_s = 0.0
         self.reducer = load_reducer(g("preset"))
         self.program = load_program(g("program")) if g("program") else None
         self.fidelity = g("fidelity")
@@ -201,6 +202,7 @@ class SimNode(Node):
         return resp
 
     def _srv_reset(self, req, resp):
+        self._collect([], flush=True)  # the old run's last, partial block goes out first
         self._new_rig()
         self.done, self.wall0, self.failure = False, None, ""
         resp.success, resp.message = True, "program reset to t = 0"
@@ -311,11 +313,11 @@ class SimNode(Node):
             self._publish_display({b.stream: b for b in blocks})
         for b in blocks:
             self.pending_blocks.setdefault(b.stream, []).append(b)
-        enc = self.pending_blocks.get("encoders", [])
-        have = sum(b.n for b in enc) * (enc[0].period_s if enc else 0.0)
-        if self.pending_blocks and (flush or have >= self.block_s - 1e-9):
+            if b.stream == "encoders":
+                self.pending_s += b.n * b.period_s  # the block's length so far, on the encoders' clock
+        if self.pending_blocks and (flush or self.pending_s >= self.block_s - 1e-9):
             out = [concatenate(v) for v in self.pending_blocks.values() if v]
-            self.pending_blocks = {}
+            self.pending_blocks, self.pending_s = {}, 0.0
             self._publish_blocks(out)
 
     def _publish_blocks(self, blocks) -> None:

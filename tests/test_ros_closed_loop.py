@@ -40,9 +40,10 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
 def test_start_stop_reset_and_tare_services(ros_env):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
     from std_srvs.srv import Trigger
 
-    from rv_msgs_py.contract import qos_figures
+    from rv_msgs_py.contract import qos_blocks, qos_figures
 
     sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", autostart=False)
     analysis = start("rv_analysis.node", ros_env)
@@ -56,6 +57,9 @@ def test_start_stop_reset_and_tare_services(ros_env):
                 status.update({kv.key: kv.value for kv in st.values}, message=st.message)
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
+    encoder_samples = []
+    node.create_subscription(PointCloud2, "/rv/blocks/encoders", lambda m: encoder_samples.append(m.width),
+                             qos_blocks())
 
     def call(name):
         cli = node.create_client(Trigger, f"/rv/{name}")
@@ -86,6 +90,8 @@ def test_start_stop_reset_and_tare_services(ros_env):
         assert "reset" in call("sim/reset")
         spin(1.2)
         assert float(status["sim_time_s"]) == 0.0
+        # every sample of the stopped run went out, its last partial block at the reset (samples 0 .. t * 10 kHz)
+        assert sum(encoder_samples) == round(t_stopped * 1e4) + 1, (sum(encoder_samples), t_stopped)
         assert "tare cleared" in call("analysis/tare")
     finally:
         node.destroy_node()

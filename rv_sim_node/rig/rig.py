@@ -231,6 +231,8 @@ class Rig:
                     self.seg_index += 1
                     self._begin_segment()
         # the sensors need t, q, v, a of every step (not the controller outputs, parts[4])
+        if len(parts) == 1:  # a control period inside one program step (the usual case)
+            return self._sense(*parts[0][:4])
         t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
         return self._sense(t, q, v, a)
 
