@@ -38,6 +38,21 @@ def wait(proc: subprocess.Popen, timeout: float) -> str:
     return out or ""
 
 
+def call_trigger(node, service: str) -> str:
+    """Call a std_srvs/Trigger service from node (waits up to 30 s for it, 10 s for the answer); asserts success and
+    returns the answer's message."""
+    import rclpy
+    from std_srvs.srv import Trigger
+
+    cli = node.create_client(Trigger, service)
+    assert cli.wait_for_service(timeout_sec=30.0), f"no service {service}"
+    fut = cli.call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
+    assert fut.result() is not None and fut.result().success, (service, fut.result())
+    node.destroy_client(cli)
+    return fut.result().message
+
+
 def run_rig(env: dict, tmp: Path, program: str, pacing: str = "realtime", record: bool = True, extra_sim=None,
             timeout: float = 180.0, analysis_params=None) -> dict:
     """Recorder + analysis + sim (waits for both, exits when done). Returns the analysis summary and outputs."""

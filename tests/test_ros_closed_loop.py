@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from rosproc import run_position_loop, start, stop
+from rosproc import call_trigger, run_position_loop, start, stop
 
 pytest.importorskip("rclpy")
 
@@ -41,7 +41,6 @@ def test_start_stop_reset_and_tare_services(ros_env):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import PointCloud2
-    from std_srvs.srv import Trigger
 
     from rv_msgs_py.contract import qos_blocks, qos_figures
 
@@ -61,13 +60,7 @@ def test_start_stop_reset_and_tare_services(ros_env):
     node.create_subscription(PointCloud2, "/rv/blocks/encoders", lambda m: encoder_samples.append(m.width),
                              qos_blocks())
 
-    def call(name):
-        cli = node.create_client(Trigger, f"/rv/{name}")
-        assert cli.wait_for_service(timeout_sec=30.0)
-        fut = cli.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
-        assert fut.result() is not None and fut.result().success
-        return fut.result().message
+    call = lambda name: call_trigger(node, f"/rv/{name}")  # noqa: E731
 
     def spin(seconds):
         end = time.monotonic() + seconds
@@ -106,7 +99,6 @@ def test_commands_act_after_a_stop_and_restart(ros_env):
     import rclpy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
-    from std_srvs.srv import Trigger
 
     from rv_msgs_py.contract import qos_commands, qos_display
 
@@ -118,12 +110,7 @@ def test_commands_act_after_a_stop_and_restart(ros_env):
     node.create_subscription(JointState, "/rv/joint_states",
                              lambda m: seen.append((time.monotonic(), m.velocity[0])), qos_display())
 
-    def call(name):
-        cli = node.create_client(Trigger, f"/rv/{name}")
-        assert cli.wait_for_service(timeout_sec=30.0)
-        fut = cli.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
-        assert fut.result() is not None and fut.result().success
+    call = lambda name: call_trigger(node, f"/rv/{name}")  # noqa: E731
 
     def spin_until(pred, seconds):
         end = time.monotonic() + seconds
