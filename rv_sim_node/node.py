@@ -164,11 +164,12 @@ class SimNode(Node):
         self.time_offset_s = 0.0  # stamp time - sim time, s (realtime pacing; 0: not started)
         self.schedule_offset_s = 0.0  # ROS time - sim time on the current schedule, s
         self.last_encoder_sample = None  # for the display velocity across control periods
+        self.warmup_display: dict = {}  # the first period's display samples, until the schedule gives their stamps
         self.end_s = self.duration_s or (self.rig.program_duration_s() if self.program else math.inf)
 
     # commands and services
     def _cmd(self, name: str, value) -> None:
-        # held until the first control period that starts after its arrival (on the stamps' time base), as a real
+        # held until the first control period that starts after its arrival (on the current schedule), as a real
         # rig's controller samples its setpoints at a period boundary: a command never acts before it arrived
         self.pending_cmds.append((self.get_clock().now().nanoseconds * 1e-9, name, value))
 
@@ -234,6 +235,9 @@ class SimNode(Node):
                 self.schedule_offset_s = ros_minus_monotonic_s + self.wall0 - self.sim0
                 if self.time_offset_s == 0.0:
                     self.time_offset_s = self.schedule_offset_s
+                if self.warmup_display:
+                    self._publish_display(self.warmup_display)
+                    self.warmup_display = {}
         # the periods that are due (more than one after a late call, up to a block's worth: the timer skips the calls
         # it missed, so a late sim catches up here); the executor serves commands between calls
         for _ in range(self.catch_up_periods):
@@ -309,7 +313,9 @@ class SimNode(Node):
         block)."""
         from rv_msgs_py.blocks import concatenate
 
-        if blocks:
+        if blocks and self.pacing == "realtime" and self.time_offset_s == 0.0:
+            self.warmup_display = {b.stream: b for b in blocks}  # stamped once the schedule starts (_tick)
+        elif blocks:
             self._publish_display({b.stream: b for b in blocks})
         for b in blocks:
             self.pending_blocks.setdefault(b.stream, []).append(b)

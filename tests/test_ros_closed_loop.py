@@ -31,9 +31,9 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     # never more than a period (+ its first step, 50 us) after it, whatever the load
     h_s = 50e-6
     assert h_s - 1e-6 <= off["min"] and off["max"] <= period_s + h_s + 1e-6, off
-    # a joint state is stamped with its sample's time on the schedule and published once its period is computed:
-    # never before its stamp
-    assert np.all(js > 0.0), js.min()
+    # a joint state is stamped with its sample's time on the schedule (ROS time) and published once its period is
+    # computed: never before its stamp, and not long after it (the first one too: a stamp of sim time would be 1970)
+    assert np.all(js > 0.0) and np.all(js < 5.0), (js.min(), js.max())
     assert res["command_to_effect_s"] < 0.1  # 2.2-2.8 ms in the bench on an idle machine (per block: 20 ms)
 
 
