@@ -78,5 +78,6 @@ def main() -> None:
               f"{span('joint_states_latency_p50_ms')} ms; command-to-effect {eff_text}; overruns "
               f"{min(x['overruns'] or 0 for x in r)}-{max(x['overruns'] or 0 for x in r)} ({len(r)} runs)")
 
+
 if __name__ == "__main__":
     main()

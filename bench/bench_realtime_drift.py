@@ -38,5 +38,6 @@ def main() -> None:
     else:
         print(f"no summary line from the sim node (exit {out.returncode}):\n{(out.stdout + out.stderr)[-2000:]}")
 
+
 if __name__ == "__main__":
     main()

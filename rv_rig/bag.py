@@ -123,7 +123,7 @@ class Rosbag2Writer:
         False, and nothing changes, once the topic's channel is written: readers match a channel to its topic in
         metadata.yaml by these offers too (rosbags does), so both must stay the same (as ros2 bag record, which
         writes the offers it saw when it subscribed)."""
-        if name in self._order:
+        if self.is_written(name):
             return False
         self.topics[name].qos = [e for q in offers for e in qos_yaml(q)]
         return True

@@ -131,7 +131,7 @@ class SimNode(Node):
         self.pending_cmds: list[tuple[float, str, object]] = []  # (arrival ROS time s, command, value)
         self.lag_first: list[float] = []  # schedule lag of the first and the last LAG_SAMPLES control periods:
         self.lag_last: deque[float] = deque(maxlen=LAG_SAMPLES)  # their medians' difference is the drift
-        self.cmd_offsets_s: list[float] = []  # stamp time of the first step using a command - its arrival, s
+        self.cmd_offsets_s: list[float] = []  # schedule (ROS) time of a command's first step - its arrival, s
         self.blocks_published = 0
         self.done = False
         self.failure = ""  # why the program stopped early (a diverged simulation), empty while it has not
@@ -175,7 +175,8 @@ class SimNode(Node):
 
     def _apply_commands(self) -> None:
         """Apply the commands that arrived by the start of the period about to be computed (all of them before the
-        schedule starts and in fast pacing); each one's offset (stamp of its first step - arrival) is kept."""
+        schedule starts and in fast pacing); each one's offset (its first step's time on the schedule, ROS time -
+        its arrival) is kept."""
         scheduled = self.pacing == "realtime" and self.wall0 is not None
         start_s = self.schedule_offset_s + self.rig.t  # ROS time at which the coming period starts
         keep = []
@@ -219,13 +220,13 @@ class SimNode(Node):
             # this call's place on the timer's own schedule (the timer is steady: calls are late, never early)
             to_next_ns = self.timer.time_until_next_call() if self.pacing == "realtime" else None
             late_s = self.chunk_s - to_next_ns * 1e-9 if to_next_ns is not None else 0.0
-            scheduled = time.monotonic() - min(max(late_s, 0.0), self.chunk_s)
+            call_due = time.monotonic() - min(max(late_s, 0.0), self.chunk_s)  # monotonic s
             # the first period also warms the kernel: the schedule starts once it is out, on a timer call, so that
             # every later call finds its period due (one call per period: 4 per period cost the executor 4 wakes)
             self._apply_commands()
             if not self._advance():
                 return
-            next_due = scheduled + math.ceil((time.monotonic() - scheduled) / self.chunk_s) * self.chunk_s
+            next_due = call_due + math.ceil((time.monotonic() - call_due) / self.chunk_s) * self.chunk_s
             self.wall0, self.sim0 = next_due - 2.0 * self.chunk_s, self.rig.t - self.chunk_s
             # in realtime pacing the stamps are ROS time on that schedule (as a real rig's driver would stamp): sim
             # time t is the ROS time at which the period ending at t is due. The stamps keep the first start's

@@ -85,8 +85,8 @@ def run_position_loop(env: dict, duration_s: float = 8.0, step_at_s: float = 1.0
 
     Returns the controller's log (wall time since the first message s, setpoint rad, output angle rad), the latency of
     each joint_states message (arrival ROS time - its stamp, s), the command-to-effect latency (first command of the
-    step -> input speed seen in joint_states, s), and the sim's output and its command figures (count, worst, p50,
-    p99 of the offset from a command's arrival to the stamp of the first step using it, s)."""
+    step -> input speed seen in joint_states, s), and the sim's output and its command figures (count; min, max, p50
+    and p99 of the offset from a command's arrival to its first step's time on the schedule, s)."""
     import math
     import re
 

@@ -24,7 +24,7 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     assert res["command_to_effect_s"] is not None, out[-2000:]  # the step's first command was seen to act
     off, js = res["command_offset_s"], res["js_latency_s"]
     print(f"\n{res['commands_applied']} commands applied by the sim {off['min'] * 1e3:.3f}-{off['max'] * 1e3:.3f} ms "
-          f"after arrival (p50 {off['p50'] * 1e3:.3f} ms, p99 {off['p99'] * 1e3:.3f} ms, stamp time base); "
+          f"after arrival (p50 {off['p50'] * 1e3:.3f} ms, p99 {off['p99'] * 1e3:.3f} ms, schedule time base); "
           f"joint_states latency p50 {np.median(js) * 1e3:.3f} ms, p99 {np.percentile(js, 99) * 1e3:.3f} ms; "
           f"command-to-effect {res['command_to_effect_s'] * 1e3:.1f} ms")
     # a command acts from the first control period that starts after its arrival: never before it (a causal rig),
