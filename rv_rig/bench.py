@@ -23,41 +23,48 @@ FIRST_STEP_SCRIPT = (
     "print(time.perf_counter()-t0)")
 
 
-REPEATS = 3  # each speed is the best of this many runs: the machine is a shared VM whose neighbours come and go
+REPEATS = 5  # each speed is the best of this many runs: the machine is a shared VM whose neighbours come and go
 
 
 def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_ivp: float = 0.05,
-               repeats: int = REPEATS) -> dict:
+               repeats: int = REPEATS, first_step_runs: int = 3) -> dict:
+    """The kernel and the solve_ivp baseline run in alternation, `repeats` rounds of one run each, so that both
+    sides sample the same stretches of the host's load: the speedup is the best kernel run over the best baseline
+    run, and each round's ratio (kernel over the baseline run next to it) is reported too, with their median."""
     from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
     from rv_sim_node.dynamics.reference import solve_steady_reference
     from rv_sim_node.params import load_reducer
 
     red = load_reducer("seed002_rv")
-    out: dict = {"preset": "seed002_rv", "input_rpm": 1215.0, "load_nm": red.rated.torque_nm, "fidelities": {}}
+    load_nm = red.rated.torque_nm
+    out: dict = {"preset": "seed002_rv", "input_rpm": 1215.0, "load_nm": load_nm, "fidelities": {}}
     for fid, dur in (("torsional", sim_s_torsional), ("bending_torsional", sim_s_bending)):
         model = build_model(red, fid)
         sim = Simulator(model)
-        sim.run_steady(SteadyCase(1215.0, red.rated.torque_nm, 2e-3))  # compile / warm the cache
-        runs = [sim.run_steady(SteadyCase(1215.0, red.rated.torque_nm, dur)) for _ in range(repeats)]
-        res = max(runs, key=lambda r: r.stats["realtime_factor"])
-        rtf = res.stats["realtime_factor"]
-        entry = {"sim_s": dur, "wall_s": res.stats["wall_s"], "sim_s_per_wall_s": rtf, "h_s": res.plan.h_s,
-                 "all_runs_sim_s_per_wall_s": [r.stats["realtime_factor"] for r in runs], "repeats": repeats,
-                 "iterations_per_step": res.stats["iterations"] / res.stats["steps"]}
-        t_eval = res.t_s[res.t_s <= sim_s_ivp]
-        # the baseline gets the same best-of-N as the kernel, so that a neighbour's load on one run favours neither
-        refs = [solve_steady_reference(model, SteadyCase(1215.0, red.rated.torque_nm, sim_s_ivp), t_eval, rtol=1e-6)
-                for _ in range(repeats)]
-        ref = min(refs, key=lambda r: r.wall_s)
-        ivp_rtf = t_eval[-1] / ref.wall_s
-        entry.update({"solve_ivp_sim_s": float(t_eval[-1]), "solve_ivp_wall_s": ref.wall_s,
-                      "all_solve_ivp_sim_s_per_wall_s": [t_eval[-1] / r.wall_s for r in refs],
-                      "solve_ivp_sim_s_per_wall_s": ivp_rtf, "speedup_over_solve_ivp": rtf / ivp_rtf,
-                      "max_te_difference_arcsec": float(np.max(np.abs(
-                          ref.te_rad(model) - res.te_rad[: len(t_eval)])) * 206264.806)})
-        out["fidelities"][fid] = entry
+        warm = sim.run_steady(SteadyCase(1215.0, load_nm, max(2e-3, sim_s_ivp)))  # compile / warm the cache
+        t_eval = warm.t_s[warm.t_s <= sim_s_ivp]
+        ivp_case = SteadyCase(1215.0, load_nm, sim_s_ivp)
+        runs, refs = [], []
+        for _ in range(repeats):
+            runs.append(sim.run_steady(SteadyCase(1215.0, load_nm, dur)))
+            refs.append(solve_steady_reference(model, ivp_case, t_eval, rtol=1e-6))
+        rtfs = [r.stats["realtime_factor"] for r in runs]
+        ivp_rtfs = [t_eval[-1] / r.wall_s for r in refs]
+        res = runs[int(np.argmax(rtfs))]
+        ref = refs[int(np.argmax(ivp_rtfs))]
+        paired = [k / b for k, b in zip(rtfs, ivp_rtfs)]
+        out["fidelities"][fid] = {
+            "sim_s": dur, "wall_s": res.stats["wall_s"], "sim_s_per_wall_s": max(rtfs), "h_s": res.plan.h_s,
+            "all_runs_sim_s_per_wall_s": rtfs, "repeats": repeats,
+            "iterations_per_step": res.stats["iterations"] / res.stats["steps"],
+            "solve_ivp_sim_s": float(t_eval[-1]), "solve_ivp_wall_s": ref.wall_s,
+            "all_solve_ivp_sim_s_per_wall_s": ivp_rtfs, "solve_ivp_sim_s_per_wall_s": max(ivp_rtfs),
+            "speedup_over_solve_ivp": max(rtfs) / max(ivp_rtfs), "paired_speedups": paired,
+            "median_paired_speedup": float(np.median(paired)),
+            "max_te_difference_arcsec": float(np.max(np.abs(
+                ref.te_rad(model) - res.te_rad[: len(t_eval)])) * 206264.806)}
     walls = []
-    for _ in range(3):
+    for _ in range(first_step_runs):
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", FIRST_STEP_SCRIPT], check=True, capture_output=True)
         walls.append(time.perf_counter() - t0)
@@ -107,7 +114,9 @@ def format_core(r: dict) -> str:
                      f"h = {e['h_s'] * 1e6:.1f} us, "
                      f"{e['iterations_per_step']:.2f} iterations/step); solve_ivp LSODA rtol 1e-6 "
                      f"{e['solve_ivp_sim_s_per_wall_s']:.3f} x (best of {e['repeats']}); "
-                     f"speedup {e['speedup_over_solve_ivp']:.1f} x; "
+                     f"speedup {e['speedup_over_solve_ivp']:.1f} x (paired rounds: median "
+                     f"{e['median_paired_speedup']:.0f} x, {min(e['paired_speedups']):.0f}-"
+                     f"{max(e['paired_speedups']):.0f}); "
                      f"TE difference {e['max_te_difference_arcsec']:.4f} arcsec")
     lines.append(f"  process start to first step (warm cache): {r['process_start_to_first_step_s']:.2f} s")
     t = r["targets"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -24,6 +25,13 @@ class _Throttle:
             self.last = wall_s
             return True
         return False
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
 
 
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
@@ -109,8 +117,10 @@ def _simulate_program(args: argparse.Namespace) -> int:
 
 def cmd_kinematics(args: argparse.Namespace) -> int:
     from rv_sim_node.kinematics import characteristic_frequencies
-    from rv_sim_node.params import load_reducer
+    from rv_sim_node.params import ParameterError, Problem, load_reducer
 
+    if not math.isfinite(args.input_rpm):
+        raise ParameterError("the command line", [Problem("--input-rpm", args.input_rpm, "must be a finite number")])
     cf = characteristic_frequencies(load_reducer(args.preset), args.input_rpm)
     hz, orders = cf.frequencies_hz(), cf.orders()
     lines = [f"{args.preset}: i = 1 + (z_planet/z_sun) * z_pin/(z_pin - z_cycloid) = {cf.ratio:.6g}, "
@@ -417,12 +427,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.what == "core":
         res = bench_core()
         _emit(args, res, format_core(res))
-    elif args.what == "rig":
+    else:
         res = bench_rig()
         _emit(args, res, format_rig(res))
-    else:
-        print(f"rv-rig bench: unknown benchmark {args.what!r} (available: core, rig)", file=sys.stderr)
-        return 2
     return 0
 
 
@@ -490,7 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("preset")
     sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
     sp.add_argument("--load-nm", type=float, default=None, help="static load for the contact state (default rated)")
-    sp.add_argument("--count", type=int, default=12, help="how many modes to print")
+    sp.add_argument("--count", type=_positive_int, default=12, help="how many modes to print")
     add("programs", cmd_programs, "list the shipped test programs")
     sp = add("run", cmd_run, "the main job: sim node + analysis node + recorder over ROS 2 (private domain, localhost "
                              "only), live figures, MCAP bag under bags/")
@@ -569,7 +576,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--plots", default=None, help="directory for PNG plots")
     sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp; rig: the whole "
                                  "rig with its sensors)")
-    sp.add_argument("what", nargs="?", default="core")
+    sp.add_argument("what", nargs="?", default="core", choices=["core", "rig"])
     add("validate", cmd_validate, "reproduce the seeds' studies and print model and paper side by side")
     return p
 
@@ -577,12 +584,21 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from rv_sim_node.params import ParameterError
 
+    from rv_sim_node.dynamics import SimulationDiverged
+    from rv_sim_node.dynamics.linearize import StaticSolveError
+
     args = build_parser().parse_args(argv)
     try:
         return args.fn(args)
     except ParameterError as exc:
         print(f"rv-rig: {exc}", file=sys.stderr)
         return 2
+    except StaticSolveError as exc:
+        print(f"rv-rig {args.command}: {exc}; is the load within what the reducer can carry?", file=sys.stderr)
+        return 1
+    except SimulationDiverged as exc:
+        print(f"rv-rig {args.command}: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -11,9 +11,10 @@ from rv_msgs_py.definitions import twist_rad
 from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.assembly import Model, pack
 from rv_sim_node.dynamics.elements import Spring, mesh_stiffness_series
-from rv_sim_node.dynamics.integrator import TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, SimulationDiverged, Stepper
+from rv_sim_node.dynamics.integrator import (TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, SimulationDiverged, Stepper,
+                                             plan_step)
 from rv_sim_node.dynamics.linearize import forces, static_equilibrium, tangent
-from rv_sim_node.params import list_presets, load_reducer
+from rv_sim_node.params import ParameterError, list_presets, load_reducer
 
 FIDELITIES = ["torsional", "bending_torsional"]
 
@@ -153,6 +154,40 @@ def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
     bad[model.load] = np.nan
     with pytest.raises(SimulationDiverged, match=r"non-finite between t = 0\.001000 s and 0\.002000 s.*load"):
         st.advance(20, still, lambda t: np.tile(bad, (len(t), 1)))
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"duration_s": 0.0}, "duration_s"), ({"duration_s": -1.0}, "duration_s"), ({"duration_s": math.nan}, "duration_s"),
+    ({"output_rate_hz": 0.0}, "output_rate_hz"), ({"output_rate_hz": 2e6}, "output_rate_hz"),
+    ({"input_rpm": math.inf}, "input_rpm"), ({"load_nm": math.nan}, "load_nm"),
+])
+def test_steady_case_refuses_bad_values_naming_the_field(kwargs, field):
+    values = {"input_rpm": 1215.0, "load_nm": 412.0, "duration_s": 0.1} | kwargs
+    with pytest.raises(ParameterError) as exc:
+        SteadyCase(**values)
+    assert len(exc.value.problems) == 1 and exc.value.problems[0].field == field
+    assert SteadyCase(-1215.0, -412.0, 0.1).input_rpm == -1215.0  # either direction is a valid case
+
+
+@pytest.mark.parametrize("kwargs", [{"resolve_hz": -5.0}, {"resolve_hz": math.nan}, {"points_per_period": 1.0},
+                                    {"h_s": 0.0}, {"tol_q": -1e-9}, {"refresh_deg": 0.0}, {"spin_refresh_deg": -1.0}])
+def test_simulator_and_step_plan_refuse_bad_settings(seed002, kwargs):
+    model = build_model(seed002)
+    (name, value), = kwargs.items()
+    with pytest.raises(ParameterError, match=rf"(?s)simulator settings.*{name}"):
+        Simulator(model, **kwargs)
+    if name in ("resolve_hz", "points_per_period"):
+        with pytest.raises(ParameterError, match=rf"(?s)step plan.*{name}"):
+            plan_step(model, 1e-4, **kwargs)
+    with pytest.raises(ParameterError, match="output_period_s"):
+        plan_step(model, 0.0)
+
+
+def test_a_run_shorter_than_one_output_sample_is_refused(seed002):
+    sim = Simulator(build_model(seed002))
+    with pytest.raises(ParameterError, match="shorter than one output sample period"):
+        sim.run_steady(SteadyCase(1215.0, 412.0, 5e-5, output_rate_hz=10000.0))
+    assert len(sim.run_steady(SteadyCase(1215.0, 412.0, 1e-4, output_rate_hz=10000.0)).t_s) == 1
 
 
 def test_constant_external_force_as_one_row(seed002):

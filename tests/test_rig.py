@@ -62,6 +62,17 @@ def test_blocks_carry_contiguous_sequence_numbers():
             last[b.stream] = b.seq0 + b.n - 1
 
 
+@pytest.mark.parametrize("kwargs, field", [
+    ({"block_s": 0.0}, "block_s"), ({"block_s": math.nan}, "block_s"),
+    ({"duration_s": -0.1}, "duration_s"), ({"duration_s": math.inf}, "duration_s"),
+])
+def test_rig_run_refuses_bad_block_or_duration(kwargs, field):
+    rig = Rig(load_reducer("seed002_rv"), load_program("seed002_run"))
+    with pytest.raises(ParameterError, match=rf"(?s)rig run.*{field}"):
+        next(rig.blocks(**kwargs))
+    assert rig.t == 0.0  # nothing was simulated
+
+
 def test_same_seed_bit_identical_other_seed_differs(seed002_run):
     again = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=3).collect(duration_s=0.1)
     other = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=4).collect(duration_s=0.1)

@@ -23,6 +23,8 @@ from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import forces_at, iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
+from rv_sim_node.params import ParameterError, Problem
+from rv_sim_node.params.schema import check_fields, spec
 
 # Highest frequency the step resolves, per fidelity: the torsional model carries TE, torque and stiffness content
 # (mesh harmonics up to ~2 kHz at rated speeds); the bending-torsional model also drives the housing accelerometer.
@@ -57,6 +59,32 @@ TOL_Q_WITH_CLEARANCES = 5e-11
 TOL_Q_SMOOTH = 5e-10
 
 
+# The integrator's settings: what each must be (None, where allowed, takes the default)
+SETTING_RULES: dict[str, tuple[Callable[[float], bool], str]] = {
+    "resolve_hz": (lambda x: x > 0.0, "> 0 Hz (or none: the fidelity's default)"),
+    "points_per_period": (lambda x: x >= 2.0, ">= 2"),
+    "h_s": (lambda x: x > 0.0, "> 0 s (or none: from the eigenfrequencies)"),
+    "tol_q": (lambda x: x > 0.0, "> 0 rad or m (or none: the default)"),
+    "f_max_hz": (lambda x: x > 0.0, "> 0 Hz (or none: from the modes)"),
+    "refresh_deg": (lambda x: x > 0.0, "> 0 deg (or none: the default)"),
+    "spin_refresh_deg": (lambda x: x >= 0.0, ">= 0 deg (or none: the default; 0: no spin updates)"),
+    "output_period_s": (lambda x: x > 0.0, "> 0 s"),
+}
+
+
+def settings_problems(**values: float | None) -> list[Problem]:
+    """A Problem for each of the integrator settings given (SETTING_RULES) that is not None and is not a finite
+    number meeting its rule."""
+    problems = []
+    for name, value in values.items():
+        ok, rule = SETTING_RULES[name]
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not ok(value):
+            problems.append(Problem(name, value, f"must be a finite number {rule}"))
+    return problems
+
+
 def default_tol_q(model: Model) -> float:
     """The Newton tolerance for `model` (rad or m): TOL_Q_SMOOTH when no contact can open or close, else
     TOL_Q_WITH_CLEARANCES."""
@@ -76,6 +104,10 @@ class StepPlan:
 def plan_step(model: Model, output_period_s: float, resolve_hz: float | None = None,
               points_per_period: float = DEFAULT_POINTS_PER_PERIOD, f_max_hz: float | None = None) -> StepPlan:
     """Choose h from the highest eigenfrequency (at rated load), aligned to the output period."""
+    problems = settings_problems(resolve_hz=resolve_hz, points_per_period=points_per_period, f_max_hz=f_max_hz,
+                                 output_period_s=output_period_s)
+    if problems:
+        raise ParameterError("step plan", problems)
     if f_max_hz is None:
         f_max_hz = max(modal_analysis(model).frequencies_hz())
     if resolve_hz is None:
@@ -299,12 +331,16 @@ class Stepper:
 
 @dataclass(frozen=True)
 class SteadyCase:
-    """A constant-speed, constant-load run: the input turns at input_rpm (imposed), the load brakes with load_nm."""
+    """A constant-speed, constant-load run: the input turns at input_rpm (imposed), the load brakes with load_nm.
+    Checked on construction: a non-finite or out-of-range value raises ParameterError naming the field."""
 
-    input_rpm: float
-    load_nm: float
-    duration_s: float
-    output_rate_hz: float = 10000.0
+    input_rpm: float = spec(doc="imposed input speed, rpm (negative: the other way)")
+    load_nm: float = spec(doc="braking load at the output, N.m (positive brakes)")
+    duration_s: float = spec(lo=0.0, lo_open=True, doc="simulated time, s")
+    output_rate_hz: float = spec(10000.0, lo=0.0, hi=1e6, lo_open=True, doc="recorded samples per second")
+
+    def __post_init__(self) -> None:
+        check_fields(self, "steady case")
 
 
 class Simulator:
@@ -314,6 +350,10 @@ class Simulator:
                  points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
                  tol_q: float | None = None, f_max_hz: float | None = None,
                  refresh_deg: float | None = None, spin_refresh_deg: float | None = None):
+        problems = settings_problems(resolve_hz=resolve_hz, points_per_period=points_per_period, h_s=h_s, tol_q=tol_q,
+                                     f_max_hz=f_max_hz, refresh_deg=refresh_deg, spin_refresh_deg=spin_refresh_deg)
+        if problems:
+            raise ParameterError("simulator settings", problems)
         self.model = model
         self.resolve_hz = resolve_hz
         self.points_per_period = points_per_period
@@ -368,6 +408,10 @@ class Simulator:
         record_every = max(1, round((1.0 / case.output_rate_hz) / plan.h_s))
         steps_per_chunk = record_every * max(1, round(chunk_s * case.output_rate_hz))
         n_total = round(case.duration_s / plan.h_s)
+        if n_total < record_every:
+            raise ParameterError("steady case", [Problem("duration_s", case.duration_s, (
+                f"shorter than one output sample period ({1.0 / case.output_rate_hz:.6g} s at output_rate_hz = "
+                f"{case.output_rate_hz:g})"))])
         parts = []
         wall0 = time.perf_counter()
         done = 0

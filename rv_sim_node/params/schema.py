@@ -14,7 +14,7 @@ import typing
 from dataclasses import MISSING, field
 from typing import Any, Literal, get_args, get_origin
 
-from rv_sim_node.params.errors import Problem
+from rv_sim_node.params.errors import ParameterError, Problem
 
 # SI suffix -> {edge suffix: factor to SI}
 EDGE_UNITS: dict[str, dict[str, float]] = {
@@ -46,7 +46,7 @@ def _range_text(meta: dict) -> str:
     return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
 
 
-def _check_range(path: str, value: float, meta: dict, problems: list[Problem]) -> None:
+def _check_range(path: str, value: float, meta: dict, problems: list[Problem], units: str = " (SI units)") -> None:
     lo, hi = meta.get("lo"), meta.get("hi")
     bad = False
     if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
@@ -54,7 +54,24 @@ def _check_range(path: str, value: float, meta: dict, problems: list[Problem]) -
     if hi is not None and (value > hi or (meta.get("hi_open") and value == hi)):
         bad = True
     if bad:
-        problems.append(Problem(path, value, f"out of range, allowed {_range_text(meta)} (SI units)"))
+        problems.append(Problem(path, value, f"out of range, allowed {_range_text(meta)}{units}"))
+
+
+def check_fields(obj: Any, source: str) -> None:
+    """Check the numeric fields of a dataclass built in code (a command line's or a caller's values, not a file's)
+    against their specs: finite, and in range. Raises ParameterError naming every bad field; fields carry their unit
+    in their name (``duration_s``, ``input_rpm``), and the ranges are in that unit."""
+    problems: list[Problem] = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if not math.isfinite(value):
+            problems.append(Problem(f.name, value, "must be a finite number"))
+            continue
+        _check_range(f.name, float(value), dict(f.metadata), problems, units="")
+    if problems:
+        raise ParameterError(source, problems)
 
 
 def _find_key(name: str, data: dict) -> tuple[str | None, float]:

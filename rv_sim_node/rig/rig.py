@@ -20,6 +20,7 @@ from rv_msgs_py.blocks import SampleBlock, concatenate
 from rv_sim_node.dynamics.assembly import Fidelity, build_model
 from rv_sim_node.dynamics.integrator import NO_CONTROL, Stepper, plan_step
 from rv_sim_node.dynamics.modal import modal_analysis
+from rv_sim_node.params.errors import ParameterError, Problem
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.rig.config import RigConfig, default_rig_config
 from rv_sim_node.rig.program import Program, Segment, segments
@@ -260,6 +261,11 @@ class Rig:
 
     def blocks(self, block_s: float = 0.01, duration_s: float | None = None) -> Iterator[list[SampleBlock]]:
         """Yield each block interval's sensor blocks until the program ends (or for duration_s)."""
+        problems = [Problem(name, value, f"must be a finite number > 0 s{tail}") for name, value, tail in (
+            ("block_s", block_s, ""), ("duration_s", duration_s, " (or none: to the program's end)"))
+            if value is not None and not (math.isfinite(value) and value > 0.0)]
+        if problems:
+            raise ParameterError("rig run", problems)
         end = duration_s if duration_s is not None else self.program_duration_s()
         while self.t < end - 0.5 * self.h:
             yield self.advance(min(block_s, end - self.t))

@@ -1,0 +1,134 @@
+"""The `rv-rig` command line, run in-process through `rv_rig.cli.main(argv)`: every subcommand answers `--help`, the
+reports carry the figures the issue asks for, and bad input ends in one clear line and an exit status, never a
+traceback. The rclpy-using subcommands (run, play) are exercised by the ROS integration tests."""
+
+import json
+
+import numpy as np
+import pytest
+
+from rv_rig.cli import build_parser, main
+
+
+def _subcommands() -> list[str]:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    return sorted(sub.choices)
+
+
+def _json(capsys) -> dict:
+    return json.loads(capsys.readouterr().out)
+
+
+def test_the_issue_s_subcommands_are_all_there():
+    assert {"presets", "kinematics", "modes", "simulate", "bench", "validate"} <= set(_subcommands())
+
+
+@pytest.mark.parametrize("command", _subcommands())
+def test_every_subcommand_has_help(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: rv-rig " + command)
+    assert "--json" in out
+
+
+def test_presets_json_lists_the_four_presets_with_their_sources(capsys):
+    assert main(["presets", "--json"]) == 0
+    presets = {p["name"]: p for p in _json(capsys)["presets"]}
+    assert set(presets) == {"seed000_prvt", "seed002_rv", "rv320e", "rv40e_class"}
+    for p in presets.values():
+        assert p["source"].strip() and isinstance(p["assumed"], list)
+    assert presets["seed002_rv"]["ratio"] == 81.0
+    assert presets["seed002_rv"]["rated_torque_nm"] == 412.0
+
+
+def test_kinematics_json_is_seed002_table_4_exactly(capsys):
+    assert main(["kinematics", "seed002_rv", "--input-rpm", "1215", "--json"]) == 0
+    d = _json(capsys)
+    assert d["ratio"] == 81.0
+    assert d["frequencies_hz"] == {"input_shaft_hz": 20.25, "output_hz": 0.25, "crank_rotation_hz": 10.0,
+                                   "first_stage_mesh_hz": 320.0, "second_stage_mesh_hz": 390.0,
+                                   "pin_pass_hz": 400.0}
+    assert d["orders"]["pin_pass_hz"] == 1600.0
+
+
+def test_kinematics_text_report_names_the_ratio(capsys):
+    assert main(["kinematics", "seed002_rv"]) == 0
+    out = capsys.readouterr().out
+    assert "81" in out and "400" in out
+
+
+def test_modes_json_ascending_positive_with_energy_shares(capsys):
+    assert main(["modes", "seed002_rv", "--json", "--count", "3"]) == 0
+    d = _json(capsys)
+    f = [m["frequency_hz"] for m in d["modes"]]
+    assert len(f) == 3 and f == sorted(f) and f[0] > 0
+    for m in d["modes"]:
+        assert sum(m["kinetic_share"].values()) == pytest.approx(1.0, abs=1e-9)
+        assert sum(m["strain_share"].values()) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
+    out = tmp_path / "run.npz"
+    rc = main(["simulate", "seed002_rv", "--duration", "0.01", "--output-rate", "10000", "--out", str(out),
+               "--quiet", "--json"])
+    assert rc == 0
+    summary = _json(capsys)
+    assert summary["samples"] == 100 and summary["unconverged_steps"] == 0
+    with np.load(out) as z:
+        assert len(z["t_s"]) == 100
+        assert np.all(np.isfinite(z["te_rad"]))
+    # rated load on seed002_rv's static rigidity twists the output by a fraction of an arcmin to a few arcmin
+    assert 0.01 < summary["mean_twist_arcmin"] < 10.0
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["kinematics", "no_such_preset"], ["no_such_preset"]),
+    (["kinematics", "seed002_rv", "--input-rpm", "nan"], ["--input-rpm", "nan"]),
+    (["modes", "seed002_rv", "--count", "0"], ["--count", "0"]),
+    (["simulate", "seed002_rv", "--duration", "0", "--out", "x.npz"], ["duration_s", "0"]),
+    (["simulate", "seed002_rv", "--duration", "-1", "--out", "x.npz"], ["duration_s", "-1"]),
+    (["simulate", "seed002_rv", "--duration", "1e-6", "--out", "x.npz"], ["duration", "sample"]),
+    (["simulate", "seed002_rv", "--output-rate", "0", "--out", "x.npz"], ["output_rate_hz", "0"]),
+    (["simulate", "seed002_rv", "--input-rpm", "inf", "--out", "x.npz"], ["input_rpm", "inf"]),
+    (["simulate", "seed002_rv", "--resolve-hz", "-5", "--out", "x.npz"], ["resolve_hz", "-5"]),
+    (["simulate", "seed002_rv", "--program", "seed002_run", "--duration", "0", "--out", "x.npz"], ["duration", "0"]),
+    (["bench", "nothing"], ["nothing"]),
+])
+def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse's own rejections
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "Traceback" not in err
+    for w in words:
+        assert w in err, (w, err)
+    assert not (tmp_path / "x.npz").exists()
+
+
+def test_a_load_beyond_the_reducer_is_a_clear_failure(tmp_path, capsys):
+    rc = main(["modes", "seed002_rv", "--load-nm", "1e9", "--count", "1"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "Traceback" not in err and "load" in err
+
+
+def test_bench_core_reports_paired_rounds_and_the_accuracy(monkeypatch):
+    from rv_rig.bench import bench_core, format_core
+    r = bench_core(sim_s_torsional=0.01, sim_s_bending=0.004, sim_s_ivp=0.002, repeats=2, first_step_runs=1)
+    assert set(r["fidelities"]) == {"torsional", "bending_torsional"}
+    for e in r["fidelities"].values():
+        assert len(e["all_runs_sim_s_per_wall_s"]) == len(e["paired_speedups"]) == 2
+        assert e["sim_s_per_wall_s"] == max(e["all_runs_sim_s_per_wall_s"]) > 0
+        assert e["speedup_over_solve_ivp"] == pytest.approx(
+            e["sim_s_per_wall_s"] / max(e["all_solve_ivp_sim_s_per_wall_s"]))
+        assert min(e["paired_speedups"]) <= e["median_paired_speedup"] <= max(e["paired_speedups"])
+        assert e["max_te_difference_arcsec"] < 0.05
+    assert r["process_start_to_first_step_s"] > 0
+    text = format_core(r)
+    assert "paired rounds" in text and "torsional" in text
