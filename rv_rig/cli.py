@@ -67,6 +67,12 @@ def cmd_programs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _preparing(args: argparse.Namespace) -> None:
+    if not args.quiet:
+        from rv_sim_node.dynamics.integrator import kernel_cache_note
+        print(f"rv-rig simulate: preparing the model; {kernel_cache_note()}", file=sys.stderr, flush=True)
+
+
 def _simulate_program(args: argparse.Namespace) -> int:
     from rv_msgs_py.blocks import save_blocks_npz
     from rv_sim_node.params import load_reducer
@@ -83,6 +89,7 @@ def _simulate_program(args: argparse.Namespace) -> int:
     from rv_sim_node.rig.config import load_rig_config
 
     cfg = load_rig_config(args.rig_config, red) if args.rig_config else None
+    _preparing(args)
     rig = Rig(red, prog, config=cfg, fidelity=args.fidelity, resolve_hz=args.resolve_hz, seed=args.seed)
     total = rig.program_duration_s() if args.duration is None else args.duration
 
@@ -162,6 +169,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     load = red.rated.torque_nm if args.load_nm is None else args.load_nm
     model = build_model(red, args.fidelity)
     case = SteadyCase(args.input_rpm, load, args.duration, args.output_rate)
+    _preparing(args)
 
     throttle = _Throttle()
 

@@ -38,6 +38,7 @@ from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY
                                  MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock, qos_commands,
                                  qos_display, qos_figures, topic)
 from rv_sim_node.dynamics import SimulationDiverged
+from rv_sim_node.dynamics.integrator import kernel_cache_note
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 
@@ -104,7 +105,10 @@ class SimNode(Node):
         self.wait_started = time.monotonic()
         self.rates = (float(g("encoder_rate_hz")), float(g("torque_rate_hz")), float(g("accel_rate_hz")))
         self.display_every = max(1, round(self.rates[0] / float(g("display_rate_hz"))))
+        prepare_t0 = time.monotonic()
+        self.get_logger().info(f"preparing the model ({self.reducer.name}, {self.fidelity}): {kernel_cache_note()}")
         self._new_rig()
+        prepare_s = time.monotonic() - prepare_t0
         self.running = bool(g("autostart"))
         qb, qd = qos_blocks(), qos_display()
         self.pub_blocks = {s: self.create_publisher(PointCloud2, block_topic(self.ns, s), qb) for s in BLOCK_STREAMS}
@@ -143,7 +147,7 @@ class SimNode(Node):
         self.get_logger().info(
             f"rv_sim_node: {self.reducer.name}, program {self.program.name if self.program else '(commands)'}, "
             f"{self.fidelity}, pacing {self.pacing}, step {self.rig.h * 1e6:.1f} us, blocks of {self.block_s * 1e3:g} ms "
-            f"under {self.ns}")
+            f"under {self.ns}; model ready in {prepare_s:.1f} s")
 
     def _new_rig(self) -> None:
         import dataclasses

@@ -72,10 +72,13 @@ def test_modes_json_ascending_positive_with_energy_shares(capsys):
 
 def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     out = tmp_path / "run.npz"
-    rc = main(["simulate", "seed002_rv", "--duration", "0.01", "--output-rate", "10000", "--out", str(out),
-               "--quiet", "--json"])
+    rc = main(["simulate", "seed002_rv", "--duration", "0.01", "--output-rate", "10000", "--out", str(out), "--json"])
     assert rc == 0
-    summary = _json(capsys)
+    captured = capsys.readouterr()
+    # progress on stderr: what a cold kernel cache costs and where it lives, then the simulated time
+    assert "preparing the model" in captured.err and "numba" in captured.err
+    assert "0.010 / 0.01 s" in captured.err
+    summary = json.loads(captured.out)
     assert summary["samples"] == 100 and summary["unconverged_steps"] == 0
     with np.load(out) as z:
         assert len(z["t_s"]) == 100

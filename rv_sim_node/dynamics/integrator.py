@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -83,6 +84,13 @@ def settings_problems(**values: float | None) -> list[Problem]:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not ok(value):
             problems.append(Problem(name, value, f"must be a finite number {rule}"))
     return problems
+
+
+def kernel_cache_note() -> str:
+    """For a process about to build its first model: what a cold kernel cache costs, and where the cache lives."""
+    where = os.environ.get("NUMBA_CACHE_DIR") or "numba's default cache directory"
+    return (f"the first run after an install or an upgrade compiles the dynamics kernel (1-3 min); later runs load "
+            f"it from {where}")
 
 
 def default_tol_q(model: Model) -> float:
