@@ -62,8 +62,8 @@ def main() -> None:
                   f"{row['command_offset_p50_ms']:.2f} ms p99 {row['command_offset_p99_ms']:.2f} ms; joint_states "
                   f"latency p50 {row['joint_states_latency_p50_ms']:.2f} ms p99 "
                   f"{row['joint_states_latency_p99_ms']:.2f} ms ({row['joint_states_received']} received); "
-                  f"command-to-effect {'n/a' if eff is None else f'{eff:.1f} ms'}; {row['overruns']} overruns, "
-                  f"max lag {row['max_lag_ms']} ms", file=sys.stderr, flush=True)
+                  f"command-to-effect (median of its steps) {'n/a' if eff is None else f'{eff:.1f} ms'}; "
+                  f"{row['overruns']} overruns, max lag {row['max_lag_ms']} ms", file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps({"rows": rows, "seconds": args.seconds, "ros_domain_id": env["ROS_DOMAIN_ID"]}, indent=2))
         return

@@ -108,6 +108,7 @@ class SimNode(Node):
         prepare_t0 = time.monotonic()
         self.get_logger().info(f"preparing the model ({self.reducer.name}, {self.fidelity}): {kernel_cache_note()}")
         self._new_rig()
+        self.rig.warm_up(self.chunk_s)  # so that the first period, and the schedule's start, do not wait for it
         prepare_s = time.monotonic() - prepare_t0
         self.running = bool(g("autostart"))
         qb, qd = qos_blocks(), qos_display()

@@ -77,16 +77,19 @@ def run_rig(env: dict, tmp: Path, program: str, pacing: str = "realtime", record
     return data
 
 
-def run_position_loop(env: dict, duration_s: float = 8.0, step_at_s: float = 1.0, setpoint_rad: float = 0.02,
-                      **sim_params) -> dict:
+def run_position_loop(env: dict, duration_s: float = 8.0, steps_at_s: tuple[float, ...] = (1.0, 3.0, 5.0),
+                      setpoint_rad: float = 0.02, **sim_params) -> dict:
     """Hardware in the loop: an external output-position controller (input speed = kp * i * error, clipped to
     +-60 rad/s) closes a loop through a sim node in realtime pacing over DDS, one command per joint_states message
-    (1 kHz display rate). The output setpoint steps from 0 to setpoint_rad step_at_s after the first message.
+    (1 kHz display rate). The output setpoint steps between 0 and setpoint_rad at each of steps_at_s after the first
+    message (0 -> setpoint_rad at the first, back at the second, ...; an odd count ends at setpoint_rad).
 
     Returns the controller's log (wall time since the first message s, setpoint rad, output angle rad), the latency of
-    each joint_states message (arrival ROS time - its stamp, s), the command-to-effect latency (first command of the
-    step -> input speed seen in joint_states, s), and the sim's output and its command figures (count; min, max, p50
-    and p99 of the offset from a command's arrival to its first step's time on the schedule, s)."""
+    each joint_states message (arrival ROS time - its stamp, s), the command-to-effect latency of each step (its first
+    command -> the input speed seen in joint_states, s; `command_to_effect_all_s`) and their median
+    (`command_to_effect_s`: one host stall on one step does not decide it), and the sim's output and its command
+    figures (count; min, max, p50 and p99 of the offset from a command's arrival to its first step's time on the
+    schedule, s)."""
     import math
     import re
 
@@ -109,7 +112,8 @@ def run_position_loop(env: dict, duration_s: float = 8.0, step_at_s: float = 1.0
     pub = node.create_publisher(Float64, "/rv/cmd/input_speed", qos_commands())
     ratio, kp = 81.0, 20.0
     log, js_latency = [], []
-    state = {"t0": None, "first_cmd_wall": None, "effect_wall": None}
+    state = {"t0": None, "step": -1, "first_cmd_wall": None}
+    effects: list[float] = []  # s, one per step whose effect was seen
 
     def on_js(msg: JointState) -> None:
         now = time.monotonic()
@@ -117,13 +121,15 @@ def run_position_loop(env: dict, duration_s: float = 8.0, step_at_s: float = 1.0
         if state["t0"] is None:
             state["t0"] = now
         t = now - state["t0"]
-        setpoint = 0.0 if t < step_at_s else setpoint_rad
+        passed = sum(t >= s_ for s_ in steps_at_s)
+        setpoint = setpoint_rad if passed % 2 else 0.0
         w = float(np.clip(kp * ratio * (setpoint - msg.position[1]), -60.0, 60.0))
-        if setpoint and state["first_cmd_wall"] is None and abs(w) > 1.0:
-            state["first_cmd_wall"] = now
-        if state["first_cmd_wall"] and state["effect_wall"] is None and math.isfinite(msg.velocity[0]) \
-                and abs(msg.velocity[0]) > 0.5:
-            state["effect_wall"] = now
+        if passed and state["step"] < passed and abs(w) > 1.0:  # this step's first command
+            state["step"], state["first_cmd_wall"] = passed, now
+        if state["first_cmd_wall"] is not None and math.isfinite(msg.velocity[0]) \
+                and abs(msg.velocity[0]) > 0.5 and np.sign(msg.velocity[0]) == np.sign(w):
+            effects.append(now - state["first_cmd_wall"])
+            state["first_cmd_wall"] = None
         pub.publish(Float64(data=w))
         log.append((t, setpoint, msg.position[1]))
 
@@ -139,9 +145,8 @@ def run_position_loop(env: dict, duration_s: float = 8.0, step_at_s: float = 1.0
         out = stop(sim)
     m = re.search(r"(\d+) commands applied ([\d.]+)-([\d.]+) ms after arrival, p50 ([\d.]+) ms, p99 ([\d.]+) ms",
                   out)
-    effect = (state["effect_wall"] - state["first_cmd_wall"]
-              if state["effect_wall"] is not None and state["first_cmd_wall"] is not None else None)
-    return {"log": np.array(log).reshape(-1, 3), "js_latency_s": np.array(js_latency), "command_to_effect_s": effect,
+    return {"log": np.array(log).reshape(-1, 3), "js_latency_s": np.array(js_latency),
+            "command_to_effect_s": float(np.median(effects)) if effects else None, "command_to_effect_all_s": effects,
             "sim_output": out, "sim_returncode": sim.returncode,
             "commands_applied": int(m.group(1)) if m else None,
             "command_offset_s": {k: float(m.group(i)) * 1e-3

@@ -73,6 +73,16 @@ def test_rig_run_refuses_bad_block_or_duration(kwargs, field):
     assert rig.t == 0.0  # nothing was simulated
 
 
+def test_warm_up_leaves_the_rig_as_it_was():
+    red, prog = load_reducer("seed002_rv"), load_program("seed002_run")
+    warmed, fresh = Rig(red, prog, seed=5), Rig(red, prog, seed=5)
+    assert warmed.warm_up(2e-3) >= 0.0
+    assert warmed.t == 0.0
+    for a, b in zip(warmed.advance(5e-3), fresh.advance(5e-3)):
+        assert a.stream == b.stream and a.seq0 == b.seq0 == 0
+        assert np.array_equal(a.data, b.data)
+
+
 def test_same_seed_bit_identical_other_seed_differs(seed002_run):
     again = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=3).collect(duration_s=0.1)
     other = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=4).collect(duration_s=0.1)

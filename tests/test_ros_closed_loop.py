@@ -21,12 +21,13 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     late = arr[arr[:, 0] > arr[-1, 0] - 1.0]
     assert np.all(np.abs(late[:, 2] - 0.02) < 0.02 * 0.02 + 2e-5), late[-5:]  # settled within 2 % (+ twist)
     assert res["commands_applied"] is not None and res["commands_applied"] > 1000, out[-2000:]
-    assert res["command_to_effect_s"] is not None, out[-2000:]  # the step's first command was seen to act
+    assert len(res["command_to_effect_all_s"]) == 3, out[-2000:]  # each step's first command was seen to act
     off, js = res["command_offset_s"], res["js_latency_s"]
     print(f"\n{res['commands_applied']} commands applied by the sim {off['min'] * 1e3:.3f}-{off['max'] * 1e3:.3f} ms "
           f"after arrival (p50 {off['p50'] * 1e3:.3f} ms, p99 {off['p99'] * 1e3:.3f} ms, schedule time base); "
           f"joint_states latency p50 {np.median(js) * 1e3:.3f} ms, p99 {np.percentile(js, 99) * 1e3:.3f} ms; "
-          f"command-to-effect {res['command_to_effect_s'] * 1e3:.1f} ms")
+          f"command-to-effect median {res['command_to_effect_s'] * 1e3:.1f} ms of 3 steps "
+          f"({', '.join(f'{x * 1e3:.1f}' for x in res['command_to_effect_all_s'])} ms)")
     # a command acts from the first control period that starts after its arrival: never before it (a causal rig),
     # never more than a period (+ its first step, 50 us) after it, whatever the load
     h_s = 50e-6
@@ -34,7 +35,9 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     # a joint state is stamped with its sample's time on the schedule (ROS time) and published once its period is
     # computed: never before its stamp, and not long after it (the first one too: a stamp of sim time would be 1970)
     assert np.all(js > 0.0) and np.all(js < 5.0), (js.min(), js.max())
-    assert res["command_to_effect_s"] < 0.1  # 2.2-2.8 ms in the bench on an idle machine (per block: 20 ms)
+    # 2.2-2.8 ms in the bench on an idle machine (per block: 20 ms); the median of the 3 steps, so that one host
+    # stall (187 ms once in a full-suite run here) does not decide it
+    assert res["command_to_effect_s"] < 0.1
 
 
 def test_start_stop_reset_and_tare_services(ros_env):

@@ -9,6 +9,7 @@ Streams (all SI):
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -138,6 +139,14 @@ class Rig:
     @property
     def program_done(self) -> bool:
         return self.seg_index >= len(self.segments)
+
+    def warm_up(self, duration_s: float = 1e-3) -> float:
+        """Compile, or load from the cache, the kernel code this rig's stepping runs, by advancing a throwaway copy
+        for duration_s; this rig's state, noise streams and program position stay as they were. Returns the wall
+        time it took, s (about a minute and a half on a cold cache, milliseconds on a warm one)."""
+        t0 = time.perf_counter()
+        copy.deepcopy(self).advance(duration_s)
+        return time.perf_counter() - t0
 
     def program_duration_s(self) -> float:
         return sum(s.duration_s for s in self.segments)
