@@ -15,7 +15,8 @@ from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result
 from rv_analysis.signals import (Aligned, AngleTare, Stream, StreamReport, align, assemble, no_load_tare,
                                  unwrap_stream)
-from rv_analysis.stiffness import DynamicStiffnessResult, HysteresisResult, dynamic_stiffness, hysteresis_figures
+from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, dynamic_stiffness,
+                                   hysteresis_figures)
 from rv_analysis.te import TEResult, transmission_error
 from rv_analysis.vibration import VibrationResult, vibration_figures
 from rv_msgs_py.blocks import SampleBlock
@@ -119,7 +120,9 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
             _te_longest_run(al.t_s, th_in, th_out, ok, info.ratio, chars)
         if TQ in streams:
             t_out = al[f"{TQ}.{OUT_TQ}"]
-            rep.stiffness = dynamic_stiffness(t_out, th_in, th_out, info.ratio, al.t_s)
+            rated = info.rated_torque_nm
+            floor_nm = LOW_LOAD_FRACTION * rated if math.isfinite(rated) and rated > 0.0 else 0.0
+            rep.stiffness = dynamic_stiffness(t_out, th_in, th_out, info.ratio, al.t_s, min_torque_nm=floor_nm)
             if f"{TQ}.{IN_TQ}" in al.columns:
                 rep.efficiency = efficiency_figures(al.t_s[ok], th_in[ok], th_out[ok], al[f"{TQ}.{IN_TQ}"][ok],
                                                     t_out[ok])

@@ -12,6 +12,11 @@ from rv_analysis.results import Result, invalid
 from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, twist_rad
 from rv_msgs_py.units import RAD_PER_ARCMIN
 
+# Dynamic stiffness is taken only where |output torque| >= this fraction of the rated torque: below it the twist is a
+# few encoder counts inside the lost motion (rv40e_class: 0.45 arcmin at +-3 % rated), and seed 000's eq. (8) gives
+# spikes, not a stiffness (seed002_run's unloaded first 0.1 s gave a p-p of 18,666 N.m/arcmin in every window).
+LOW_LOAD_FRACTION = 0.1
+
 
 def huber_slope(x: np.ndarray, y: np.ndarray, iterations: int = 20) -> float:
     """Robust slope of y on x: iteratively reweighted least squares with Huber weights (c = 1.345 sigma_MAD)."""
@@ -48,16 +53,22 @@ class DynamicStiffnessResult(Result):
 
 def dynamic_stiffness(torque_out_nm: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, ratio: float,
                       t_s: np.ndarray | None = None, min_twist_rad: float = 1e-7,
-                      min_relative_twist_span: float = 0.2) -> DynamicStiffnessResult:
-    """Seed 000 eq. (8) sample by sample; NaN samples (or near-zero twist) are left out and reported."""
+                      min_relative_twist_span: float = 0.2, min_torque_nm: float = 0.0) -> DynamicStiffnessResult:
+    """Seed 000 eq. (8) sample by sample; NaN samples, near-zero twist and samples whose |torque| is below
+    min_torque_nm (N.m) are left out and reported. Near no load, K is a small torque over a twist of a few encoder
+    counts inside the lost motion: it spikes to thousands of N.m/arcmin and says nothing of the stiffness (the
+    analysis takes LOW_LOAD_FRACTION of the rated torque as the floor)."""
     t = np.asarray(t_s, float) if t_s is not None else np.arange(len(torque_out_nm), dtype=float)
     tq = np.asarray(torque_out_nm, float)
     tw = twist_rad(theta_in_rad, theta_out_rad, ratio)
-    ok = np.isfinite(tq) & np.isfinite(tw) & (np.abs(tw) > min_twist_rad)
+    finite = np.isfinite(tq) & np.isfinite(tw)
+    loaded = np.abs(np.where(finite, tq, 0.0)) >= min_torque_nm
+    ok = finite & loaded & (np.abs(tw) > min_twist_rad)
     units = {"mean_nm_per_arcmin": "N.m/arcmin", "peak_to_peak_nm_per_arcmin": "N.m/arcmin",
              "slope_nm_per_arcmin": "N.m/arcmin", "mean_twist_arcmin": "arcmin"}
     if len(t) == 0 or np.sum(ok) < 3:
-        return invalid(DynamicStiffnessResult, "fewer than 3 valid samples with non-zero twist",
+        why = f" and |torque| >= {min_torque_nm:g} N.m" if min_torque_nm > 0.0 else ""
+        return invalid(DynamicStiffnessResult, f"fewer than 3 valid samples with non-zero twist{why}",
                        t[0] if len(t) else math.nan, t[-1] if len(t) else math.nan, samples=int(np.sum(ok)),
                        units=units)
     k = dynamic_torsional_stiffness_nm_per_rad(tq[ok], np.asarray(theta_in_rad)[ok], np.asarray(theta_out_rad)[ok],
@@ -68,9 +79,12 @@ def dynamic_stiffness(torque_out_nm: np.ndarray, theta_in_rad: np.ndarray, theta
     if span < min_relative_twist_span * np.mean(np.abs(tw[ok])):
         slope = math.nan  # the load hardly varies: a slope of torque on twist is not defined by the data
         notes.append(f"twist spans {span / np.mean(np.abs(tw[ok])):.1%} of its mean: no torque/twist slope")
-    n_nan = int(np.sum(~(np.isfinite(tq) & np.isfinite(tw))))
-    n_zero = int(np.sum(~ok)) - n_nan
+    n_nan = int(np.sum(~finite))
+    n_low = int(np.sum(finite & ~loaded))
+    n_zero = int(np.sum(~ok)) - n_nan - n_low
     reason = "; ".join(x for x in (f"{n_nan} NaN sample(s) left out" if n_nan else "",
+                                   f"{n_low} low-load sample(s) left out (|torque| < {min_torque_nm:g} N.m)"
+                                   if n_low else "",
                                    f"{n_zero} zero-twist sample(s) left out (K undefined)" if n_zero else "",
                                    *notes) if x)
     return DynamicStiffnessResult(t_start_s=float(t[0]), t_end_s=float(t[-1]), valid=n_nan == 0, reason=reason,

@@ -77,7 +77,7 @@ def run_rig(env: dict, tmp: Path, program: str, pacing: str = "realtime", record
     return data
 
 
-def run_position_loop(env: dict, duration_s: float = 8.0, steps_at_s: tuple[float, ...] = (1.0, 3.0, 5.0),
+def run_position_loop(env: dict, duration_s: float = 8.0, steps_at_s: tuple[float, ...] = (1.0, 2.0, 3.0),
                       setpoint_rad: float = 0.02, **sim_params) -> dict:
     """Hardware in the loop: an external output-position controller (input speed = kp * i * error, clipped to
     +-60 rad/s) closes a loop through a sim node in realtime pacing over DDS, one command per joint_states message

@@ -32,6 +32,31 @@ def test_linear_spring_plus_noise_gives_k_within_half_percent():
     assert r.mean_nm_per_arcmin == pytest.approx(k_true, rel=0.005)
 
 
+def test_unloaded_samples_are_left_out_of_the_dynamic_stiffness():
+    """A run that starts unloaded (seed002_run's first 0.1 s): the torque reading is sensor noise and the twist
+    encoder noise, unrelated, and eq. (8) spikes; below the torque floor those samples are left out, and said so."""
+    rng = np.random.default_rng(2)
+    k_true, lost_motion_arcmin = 110.0, 0.2
+    t = np.arange(20000) / 1e4
+    unloaded = t < 0.5
+    torque = np.where(unloaded, rng.normal(0.0, 2.0, t.size), 412.0)
+    twist = np.where(unloaded, 0.0, 412.0 / k_true + lost_motion_arcmin) * RAD_PER_ARCMIN
+    twist += rng.normal(0, 0.002 * RAD_PER_ARCMIN, t.size)
+    theta_in = 100.0 * t
+    theta_out = theta_in / RATIO - twist
+    raw = dynamic_stiffness(torque, theta_in, theta_out, RATIO, t)
+    floored = dynamic_stiffness(torque, theta_in, theta_out, RATIO, t, min_torque_nm=41.2)
+    assert raw.peak_to_peak_nm_per_arcmin > 1000.0  # what the floor is for
+    assert floored.valid and floored.samples == 15000
+    assert "5000 low-load sample(s) left out" in floored.reason
+    k_loaded = 412.0 / (412.0 / k_true + lost_motion_arcmin)
+    assert floored.mean_nm_per_arcmin == pytest.approx(k_loaded, rel=1e-3)
+    assert floored.peak_to_peak_nm_per_arcmin < 1.0
+    none_loaded = dynamic_stiffness(torque[:5000], theta_in[:5000], theta_out[:5000], RATIO, t[:5000],
+                                    min_torque_nm=41.2)
+    assert not none_loaded.valid and "|torque| >= 41.2" in none_loaded.reason
+
+
 def _loop(k: float, lm: float, width: float, rated: float = 412.0, n: int = 40000):
     """Torque cycle 0 -> +rated -> 0 -> -rated -> 0; twist = T/k + sign-smooth lost motion + hysteresis width."""
     x = np.arange(n) / n

@@ -3,6 +3,7 @@ reports carry the figures the issue asks for, and bad input ends in one clear li
 traceback. The rclpy-using subcommands (run, play) are exercised by the ROS integration tests."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -76,7 +77,7 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     assert rc == 0
     captured = capsys.readouterr()
     # progress on stderr: what a cold kernel cache costs and where it lives, then the simulated time
-    assert "preparing the model" in captured.err and "numba" in captured.err
+    assert "preparing the model" in captured.err and os.environ["NUMBA_CACHE_DIR"] in captured.err
     assert "0.010 / 0.01 s" in captured.err
     summary = json.loads(captured.out)
     assert summary["samples"] == 100 and summary["unconverged_steps"] == 0

@@ -19,7 +19,11 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
     out, arr = res["sim_output"], res["log"]
     assert len(arr), out
     late = arr[arr[:, 0] > arr[-1, 0] - 1.0]
-    assert np.all(np.abs(late[:, 2] - 0.02) < 0.02 * 0.02 + 2e-5), late[-5:]  # settled within 2 % (+ twist)
+    # settled within 2 % (+ twist) over the last second; the longest wait between two joint states says whether a
+    # stall of the host broke the loop (the output runs on at the last commanded speed while no feedback comes)
+    gaps = np.diff(arr[:, 0])
+    assert np.all(np.abs(late[:, 2] - 0.02) < 0.02 * 0.02 + 2e-5), (
+        late[-5:], f"longest joint_states gap {gaps.max() * 1e3:.1f} ms at t = {arr[np.argmax(gaps), 0]:.3f} s")
     assert res["commands_applied"] is not None and res["commands_applied"] > 1000, out[-2000:]
     assert len(res["command_to_effect_all_s"]) == 3, out[-2000:]  # each step's first command was seen to act
     off, js = res["command_offset_s"], res["js_latency_s"]
