@@ -43,6 +43,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     from rv_sim_node.kinematics import reduction_ratio, stage_teeth
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import load_program
+    from rv_sim_node.rig.program import segments
 
     red = load_reducer(preset)
     prog = load_program(program)
@@ -84,7 +85,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         for name in ("recorder", "analysis"):
             if procs[name].poll() is not None:
                 raise RuntimeError(f"the {name} exited at start (code {procs[name].returncode}): see its messages above")
-        code = _watch(procs, namespace, env, red.rated.torque_nm, prog, log)
+        code = _watch(procs, namespace, env, segments(prog, red.rated.torque_nm, reduction_ratio(red)), log)
     except RuntimeError as exc:
         print(f"rv-rig run: {exc}", file=log)
         for p in procs.values():
@@ -104,14 +105,16 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     return _summary(bag, summary_file, code, json_out)
 
 
-def _watch(procs, namespace, env, rated, prog, log) -> int:
-    """Print a live table from <ns>/figures until the sim node exits (rclpy in this process too, same domain)."""
+def _watch(procs, namespace, env, segs, log) -> int:
+    """Print a live table from <ns>/figures until the sim node exits (rclpy in this process too, same domain); each
+    row names the program step its window ends in (segs: the program's segments)."""
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
 
     from rv_msgs_py.codec import diagnostics_to_figures
     from rv_msgs_py.contract import TOPICS, qos_figures, topic
+    from rv_sim_node.rig.program import step_at
 
     rclpy.init()
     node = rclpy.create_node("rv_rig_run")
@@ -166,7 +169,9 @@ def _watch(procs, namespace, env, rated, prog, log) -> int:
                         return float(d.get(k, "nan"))
                     except ValueError:
                         return float("nan")
-                print(f"{num(st, 't_end_s') - t_origin(st):10.3f} {s.get('program_step', '')[:28]:28s} "
+                t_prog = num(st, 't_end_s') - t_origin(st)  # the window's end, s from the program's start
+                step = step_at(segs, t_prog) if t_prog == t_prog else None
+                print(f"{t_prog:10.3f} {step.describe() if step else '':28.28s} "
                       f"{num(st, 'mean_nm_per_arcmin'):9.2f} {num(st, 'peak_to_peak_nm_per_arcmin'):8.3f} "
                       f"{num(te, 'peak_to_peak_arcsec'):9.3f} {num(vib, 'rms_g'):9.4f} "
                       f"{vib.get('iso_zone', '').strip(chr(39)):>3} {s.get('overruns', ''):>8}", file=log)

@@ -34,6 +34,17 @@ def test_bad_program_names_the_step(steps, fragment):
     assert fragment in str(exc.value)
 
 
+@pytest.mark.parametrize("t_s, kind", [(0.0, "ramp_speed"), (0.05, "ramp_speed"), (0.1, "ramp_load"),
+                                       (0.15, "ramp_load"), (0.31, "hold"), (0.8, "hold"), (0.81, None)])
+def test_step_at_follows_the_program_s_durations(t_s, kind):
+    from rv_sim_node.params import load_reducer
+    from rv_sim_node.rig.program import segments, step_at
+
+    segs = segments(load_program("seed002_run"), load_reducer("seed002_rv").rated.torque_nm, 81.0)
+    step = step_at(segs, t_s)
+    assert (step.kind if step else None) == kind
+
+
 def test_unknown_program():
     with pytest.raises(ParameterError, match="unknown program"):
         load_program("warp_drive")

@@ -271,6 +271,16 @@ def segments(program: Program, rated_torque_nm: float, ratio: float) -> list[Seg
     return out
 
 
+def step_at(segs: list[Segment], t_s: float) -> Step | None:
+    """The step that program time t_s (s from the program's start) falls in; None past the program's end."""
+    end = 0.0
+    for seg in segs:
+        end += seg.duration_s
+        if t_s < end - 1e-9 * max(1.0, end):
+            return seg.step
+    return segs[-1].step if segs and abs(t_s - end) <= 1e-9 * max(1.0, end) else None
+
+
 def _move(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarray], np.ndarray]:
     """Trapezoidal-speed move of `delta` over `total` seconds with ramps of ramp_t (position profile)."""
     w = delta / (total - ramp_t)
