@@ -16,6 +16,33 @@ class BagError(ValueError):
     """The source is not a readable rosbag2 bag, or holds none of the contract's block topics."""
 
 
+CONTEXT_RECORD = "rv_rig_context"  # the MCAP metadata record in which rv-rig's recorder keeps the run's context
+
+
+def run_context(path: str | Path) -> dict:
+    """The run's context (preset, program, seed, ...) from the bag's MCAP metadata records, values JSON-decoded;
+    {} when the bag has none (a real rig's recorder, a sqlite3 bag) or they cannot be read: the context is optional,
+    the streams are what a bag must have."""
+    import json
+
+    from mcap.reader import make_reader
+
+    p = Path(path)
+    files = sorted(p.glob("*.mcap")) if p.is_dir() else [p] if p.suffix == ".mcap" else []
+    context: dict = {}
+    for f in files:
+        try:
+            with open(f, "rb") as fh:
+                for record in make_reader(fh).iter_metadata():
+                    if record.name == CONTEXT_RECORD:
+                        context.update({k: json.loads(v) for k, v in record.metadata.items()})
+        except Exception:  # noqa: BLE001 - a damaged file's context is left out; its streams report the damage
+            continue
+        if context:
+            break
+    return context
+
+
 def blocks_from_bag(path: str | Path, namespace: str = DEFAULT_NAMESPACE) -> dict[str, list[SampleBlock]]:
     """{stream: blocks} for every contract block topic in the bag; BagError with a clear message otherwise."""
     from rosbags.highlevel import AnyReader, AnyReaderError

@@ -264,7 +264,7 @@ class SourceError(ValueError):
 def _load_source(source: str, mapping: str | None, preset: str | None, ratio: float | None,
                  rated: float | None):
     """(streams, ReducerInfo, time of the first sample) from a bag, a simulate file or a CSV with its mapping."""
-    from rv_analysis.bagreader import BagError, blocks_from_bag
+    from rv_analysis.bagreader import BagError, blocks_from_bag, run_context
     from rv_analysis.csvsource import MappingError, load_mapping, read_csv
     from rv_analysis.figures import ReducerInfo
     from rv_msgs_py.blocks import load_blocks_npz
@@ -280,6 +280,8 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
             meta = {k: m[k] for k in ("ratio", "rated_torque_nm") if k in m}
         elif src.is_dir() or src.suffix in (".mcap", ".db3"):
             streams = blocks_from_bag(src)
+            recorded = run_context(src).get("preset")
+            meta = {"preset": recorded, "preset_from_bag": True} if isinstance(recorded, str) else {}
         else:
             streams, meta = load_blocks_npz(source)
     except (BagError, MappingError) as exc:
@@ -287,13 +289,22 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     except (OSError, ValueError, KeyError, EOFError) as exc:
         raise SourceError(f"cannot read {source}: {exc}") from None
     if preset:
-        meta = dict(meta, preset=preset)
-    teeth = None
+        meta = dict(meta, preset=preset, preset_from_bag=False)
+    teeth, red = None, None
     if meta.get("preset"):
-        from rv_sim_node.kinematics import reduction_ratio, stage_teeth
-        from rv_sim_node.params import load_reducer
+        from rv_sim_node.params import ParameterError, load_reducer
 
-        red = load_reducer(meta["preset"])
+        try:
+            red = load_reducer(meta["preset"])
+        except ParameterError:
+            if not meta.get("preset_from_bag"):
+                raise
+            if ratio is None or rated is None:  # else the user's figures stand in for the missing preset
+                raise SourceError(f"{source} was recorded with preset {meta['preset']!r}, which is not available "
+                                  "here: give --preset (or --ratio and --rated-torque-nm)") from None
+    if red is not None:
+        from rv_sim_node.kinematics import reduction_ratio, stage_teeth
+
         t = stage_teeth(red)
         teeth = (t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
         meta.setdefault("ratio", reduction_ratio(red))
@@ -575,7 +586,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("analyze", cmd_analyze, "all figures of a recorded run: a rosbag2 bag (MCAP or sqlite3) carrying the "
                                      "contract's block topics, or a file written by rv-rig simulate --program")
     sp.add_argument("source", help="bag directory / .mcap / .db3, run file (.npz), or a rig's CSV (with --mapping)")
-    sp.add_argument("--preset", default=None, help="the reducer (ratio, rating, teeth for peak labels)")
+    sp.add_argument("--preset", default=None, help="the reducer (ratio, rating, teeth for peak labels; default: "
+                                                   "the preset in the source's recorded context, if any)")
     sp.add_argument("--mapping", default=None, help="mapping YAML for a CSV source")
     sp.add_argument("--t-start", type=float, default=0.0, help="start of the window, s from the first sample")
     sp.add_argument("--t-end", type=float, default=None, help="end of the window, s from the first sample")

@@ -192,3 +192,33 @@ def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind):
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     assert "Traceback" not in p.stderr and p.stderr.startswith("rv-rig analyze:")
+
+
+def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig_blocks, capsys):
+    """rv-rig's recorder keeps the run's context (preset, program, ...) in the MCAP metadata: `analyze` needs no
+    --preset for such a bag; a preset this install lacks is named, and --ratio/--rated-torque-nm stand in for it."""
+    import json
+
+    from rv_analysis.bagreader import run_context
+    from rv_rig.bag import Rosbag2Writer, block_to_cdr
+    from rv_rig.cli import main
+
+    assert run_context("bags/seed002_run")["preset"] == "seed002_rv"
+    assert main(["analyze", "bags/seed002_run", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert 150.0 < d["stiffness"]["mean_nm_per_arcmin"] < 300.0
+
+    w = Rosbag2Writer(tmp_path / "elsewhere", context={"preset": "rv999_elsewhere"})
+    for s in ("encoders", "torque", "accel"):
+        w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2",
+                    {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
+    for b in rig_blocks:
+        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
+    w.close()
+    assert run_context(tmp_path / "elsewhere")["preset"] == "rv999_elsewhere"
+    assert main(["analyze", str(tmp_path / "elsewhere")]) == 2
+    err = capsys.readouterr().err
+    assert "recorded with preset 'rv999_elsewhere'" in err and "Traceback" not in err
+    assert main(["analyze", str(tmp_path / "elsewhere"), "--ratio", "81", "--rated-torque-nm", "412", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["streams"]["encoders"]["samples"] > 0
+    assert run_context(tmp_path / "no_such_bag") == {}
