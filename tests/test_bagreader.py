@@ -24,6 +24,19 @@ def _write_bag(path, blocks, storage="MCAP"):
             w.write(conns[b.stream], int(b.t0_s * 1e9), block_to_cdr(store, b))
 
 
+def _write_rv_rig_bag(path, blocks, **writer_kwargs):
+    """The blocks through rv-rig's own writer (the recorder's), with the contract's block QoS offers."""
+    from rv_rig.bag import Rosbag2Writer, block_to_cdr
+
+    w = Rosbag2Writer(path, **writer_kwargs)
+    for s in ("encoders", "torque", "accel"):
+        w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2",
+                    {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
+    for b in blocks:
+        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
+    w.close()
+
+
 @pytest.fixture(scope="module")
 def rig_blocks():
     rig = Rig(load_reducer("seed002_rv"), load_program("seed002_run"))
@@ -94,19 +107,9 @@ def test_sample_bags_in_bags_folder():
 def test_writer_splits_by_size_and_readers_agree(tmp_path, rig_blocks):
     from rosbags.highlevel import AnyReader
 
-    from rv_rig.bag import Rosbag2Writer
-
-    from rv_rig.bag import block_to_cdr
-
     def write(name, split_size_bytes):
-        w = Rosbag2Writer(tmp_path / name, split_size_bytes=split_size_bytes, chunk_size=16 * 1024,
+        _write_rv_rig_bag(tmp_path / name, rig_blocks, split_size_bytes=split_size_bytes, chunk_size=16 * 1024,
                           context={"preset": "x"})
-        for s in ("encoders", "torque", "accel"):
-            w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2",
-                        {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
-        for b in rig_blocks:
-            w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
-        w.close()
         return sorted((tmp_path / name).glob("*.mcap"))
 
     whole = write("whole", 0)
@@ -200,7 +203,6 @@ def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig
     import json
 
     from rv_analysis.bagreader import run_context
-    from rv_rig.bag import Rosbag2Writer, block_to_cdr
     from rv_rig.cli import main
 
     assert run_context("bags/seed002_run")["preset"] == "seed002_rv"
@@ -208,13 +210,7 @@ def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig
     d = json.loads(capsys.readouterr().out)
     assert 150.0 < d["stiffness"]["mean_nm_per_arcmin"] < 300.0
 
-    w = Rosbag2Writer(tmp_path / "elsewhere", context={"preset": "rv999_elsewhere"})
-    for s in ("encoders", "torque", "accel"):
-        w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2",
-                    {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
-    for b in rig_blocks:
-        w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
-    w.close()
+    _write_rv_rig_bag(tmp_path / "elsewhere", rig_blocks, context={"preset": "rv999_elsewhere"})
     assert run_context(tmp_path / "elsewhere")["preset"] == "rv999_elsewhere"
     assert main(["analyze", str(tmp_path / "elsewhere")]) == 2
     err = capsys.readouterr().err
