@@ -271,6 +271,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
 
     src = Path(source)
     meta: dict = {}
+    bag_preset: str | None = None  # the preset a bag's recorded context names
     try:
         if src.suffix.lower() in (".csv", ".txt"):
             if not mapping:
@@ -281,7 +282,8 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
         elif src.is_dir() or src.suffix in (".mcap", ".db3"):
             streams = blocks_from_bag(src)
             recorded = run_context(src).get("preset")
-            meta = {"preset": recorded, "preset_from_bag": True} if isinstance(recorded, str) else {}
+            bag_preset = recorded if isinstance(recorded, str) else None
+            meta = {"preset": bag_preset} if bag_preset else {}
         else:
             streams, meta = load_blocks_npz(source)
     except (BagError, MappingError) as exc:
@@ -289,7 +291,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     except (OSError, ValueError, KeyError, EOFError) as exc:
         raise SourceError(f"cannot read {source}: {exc}") from None
     if preset:
-        meta = dict(meta, preset=preset, preset_from_bag=False)
+        meta = dict(meta, preset=preset)
     teeth, red = None, None
     if meta.get("preset"):
         from rv_sim_node.params import ParameterError, load_reducer
@@ -297,7 +299,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
         try:
             red = load_reducer(meta["preset"])
         except ParameterError:
-            if not meta.get("preset_from_bag"):
+            if preset or not bag_preset:  # the user's preset, or a simulate file's: its own error
                 raise
             if ratio is None or rated is None:  # else the user's figures stand in for the missing preset
                 raise SourceError(f"{source} was recorded with preset {meta['preset']!r}, which is not available "
