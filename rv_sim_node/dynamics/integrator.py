@@ -25,7 +25,7 @@ from rv_sim_node.dynamics.kernel import forces_at, iteration_matrix, newmark_chu
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.params import ParameterError, Problem
-from rv_sim_node.params.schema import check_fields, spec
+from rv_sim_node.params.schema import check_fields, range_problems, spec
 
 # Highest frequency the step resolves, per fidelity: the torsional model carries TE, torque and stiffness content
 # (mesh harmonics up to ~2 kHz at rated speeds); the bending-torsional model also drives the housing accelerometer.
@@ -60,30 +60,17 @@ TOL_Q_WITH_CLEARANCES = 5e-11
 TOL_Q_SMOOTH = 5e-10
 
 
-# The integrator's settings: what each must be (None, where allowed, takes the default)
-SETTING_RULES: dict[str, tuple[Callable[[float], bool], str]] = {
-    "resolve_hz": (lambda x: x > 0.0, "> 0 Hz (or none: the fidelity's default)"),
-    "points_per_period": (lambda x: x >= 2.0, ">= 2"),
-    "h_s": (lambda x: x > 0.0, "> 0 s (or none: from the eigenfrequencies)"),
-    "tol_q": (lambda x: x > 0.0, "> 0 rad or m (or none: the default)"),
-    "f_max_hz": (lambda x: x > 0.0, "> 0 Hz (or none: from the modes)"),
-    "refresh_deg": (lambda x: x > 0.0, "> 0 deg (or none: the default)"),
-    "spin_refresh_deg": (lambda x: x >= 0.0, ">= 0 deg (or none: the default; 0: no spin updates)"),
-    "output_period_s": (lambda x: x > 0.0, "> 0 s"),
+# The integrator's settings: their ranges (spec metadata, for range_problems; None, where allowed, takes the default)
+SETTING_RULES: dict[str, dict] = {
+    "resolve_hz": {"lo": 0.0, "lo_open": True, "note": " Hz (or none: the fidelity's default)"},
+    "points_per_period": {"lo": 2.0},
+    "h_s": {"lo": 0.0, "lo_open": True, "note": " s (or none: from the eigenfrequencies)"},
+    "tol_q": {"lo": 0.0, "lo_open": True, "note": " rad or m (or none: the default)"},
+    "f_max_hz": {"lo": 0.0, "lo_open": True, "note": " Hz (or none: from the modes)"},
+    "refresh_deg": {"lo": 0.0, "lo_open": True, "note": " deg (or none: the default)"},
+    "spin_refresh_deg": {"lo": 0.0, "note": " deg (or none: the default; 0: no spin updates)"},
+    "output_period_s": {"lo": 0.0, "lo_open": True, "note": " s"},
 }
-
-
-def settings_problems(**values: float | None) -> list[Problem]:
-    """A Problem for each of the integrator settings given (SETTING_RULES) that is not None and is not a finite
-    number meeting its rule."""
-    problems = []
-    for name, value in values.items():
-        ok, rule = SETTING_RULES[name]
-        if value is None:
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not ok(value):
-            problems.append(Problem(name, value, f"must be a finite number {rule}"))
-    return problems
 
 
 def kernel_cache_note() -> str:
@@ -112,8 +99,8 @@ class StepPlan:
 def plan_step(model: Model, output_period_s: float, resolve_hz: float | None = None,
               points_per_period: float = DEFAULT_POINTS_PER_PERIOD, f_max_hz: float | None = None) -> StepPlan:
     """Choose h from the highest eigenfrequency (at rated load), aligned to the output period."""
-    problems = settings_problems(resolve_hz=resolve_hz, points_per_period=points_per_period, f_max_hz=f_max_hz,
-                                 output_period_s=output_period_s)
+    problems = range_problems({"resolve_hz": resolve_hz, "points_per_period": points_per_period,
+                               "f_max_hz": f_max_hz, "output_period_s": output_period_s}, SETTING_RULES)
     if problems:
         raise ParameterError("step plan", problems)
     if f_max_hz is None:
@@ -358,8 +345,9 @@ class Simulator:
                  points_per_period: float = DEFAULT_POINTS_PER_PERIOD, h_s: float | None = None,
                  tol_q: float | None = None, f_max_hz: float | None = None,
                  refresh_deg: float | None = None, spin_refresh_deg: float | None = None):
-        problems = settings_problems(resolve_hz=resolve_hz, points_per_period=points_per_period, h_s=h_s, tol_q=tol_q,
-                                     f_max_hz=f_max_hz, refresh_deg=refresh_deg, spin_refresh_deg=spin_refresh_deg)
+        problems = range_problems({"resolve_hz": resolve_hz, "points_per_period": points_per_period, "h_s": h_s,
+                                   "tol_q": tol_q, "f_max_hz": f_max_hz, "refresh_deg": refresh_deg,
+                                   "spin_refresh_deg": spin_refresh_deg}, SETTING_RULES)
         if problems:
             raise ParameterError("simulator settings", problems)
         self.model = model

@@ -57,19 +57,28 @@ def _check_range(path: str, value: float, meta: dict, problems: list[Problem], u
         problems.append(Problem(path, value, f"out of range, allowed {_range_text(meta)}{units}"))
 
 
-def check_fields(obj: Any, source: str) -> None:
-    """Check the numeric fields of a dataclass built in code (a command line's or a caller's values, not a file's)
-    against their specs: finite, and in range. Raises ParameterError naming every bad field; fields carry their unit
-    in their name (``duration_s``, ``input_rpm``), and the ranges are in that unit."""
+def range_problems(values: dict[str, object], rules: dict[str, dict]) -> list[Problem]:
+    """A Problem for each value given in code (a command line's or a caller's, not a file's) that is not None and is
+    not a finite number in its rule's range. A rule is spec metadata (lo, hi, lo_open, hi_open) with an optional
+    `note` after the range (its unit, what None means); names carry their unit (``duration_s``, ``input_rpm``)."""
     problems: list[Problem] = []
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+    for name, value in values.items():
+        if value is None:
             continue
-        if not math.isfinite(value):
-            problems.append(Problem(f.name, value, "must be a finite number"))
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            problems.append(Problem(name, value, "must be a finite number"))
             continue
-        _check_range(f.name, float(value), dict(f.metadata), problems, units="")
+        meta = rules[name]
+        _check_range(name, float(value), meta, problems, units=meta.get("note", ""))
+    return problems
+
+
+def check_fields(obj: Any, source: str) -> None:
+    """Check the numeric fields of a dataclass built in code against their specs (range_problems). Raises
+    ParameterError naming every bad field."""
+    numeric = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)
+               if isinstance(getattr(obj, f.name), (int, float)) and not isinstance(getattr(obj, f.name), bool)}
+    problems = range_problems(numeric, {f.name: dict(f.metadata) for f in dataclasses.fields(obj)})
     if problems:
         raise ParameterError(source, problems)
 

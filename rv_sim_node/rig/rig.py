@@ -21,7 +21,8 @@ from rv_msgs_py.blocks import SampleBlock, concatenate
 from rv_sim_node.dynamics.assembly import Fidelity, build_model
 from rv_sim_node.dynamics.integrator import NO_CONTROL, Stepper, plan_step
 from rv_sim_node.dynamics.modal import modal_analysis
-from rv_sim_node.params.errors import ParameterError, Problem
+from rv_sim_node.params.errors import ParameterError
+from rv_sim_node.params.schema import range_problems
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.rig.config import RigConfig, default_rig_config
 from rv_sim_node.rig.program import Program, Segment, segments
@@ -30,6 +31,9 @@ from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, TorqueSensor,
 ENCODER_CHANNELS = ("input_angle_rad", "output_angle_rad")
 TORQUE_CHANNELS = ("input_torque_nm", "output_torque_nm")
 ACCEL_CHANNELS = ("housing_accel_x_m_s2", "housing_accel_y_m_s2", "housing_accel_z_m_s2")
+# Rig.blocks' arguments: their ranges (spec metadata, for range_problems)
+RUN_RULES: dict[str, dict] = {"block_s": {"lo": 0.0, "lo_open": True, "note": " s"},
+                              "duration_s": {"lo": 0.0, "lo_open": True, "note": " s (or none: to the program's end)"}}
 
 
 @dataclass
@@ -270,9 +274,7 @@ class Rig:
 
     def blocks(self, block_s: float = 0.01, duration_s: float | None = None) -> Iterator[list[SampleBlock]]:
         """Yield each block interval's sensor blocks until the program ends (or for duration_s)."""
-        problems = [Problem(name, value, f"must be a finite number > 0 s{tail}") for name, value, tail in (
-            ("block_s", block_s, ""), ("duration_s", duration_s, " (or none: to the program's end)"))
-            if value is not None and not (math.isfinite(value) and value > 0.0)]
+        problems = range_problems({"block_s": block_s, "duration_s": duration_s}, RUN_RULES)
         if problems:
             raise ParameterError("rig run", problems)
         end = duration_s if duration_s is not None else self.program_duration_s()
