@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import scipy.signal
 
 from rv_msgs_py.blocks import SampleBlock, channel_column
 
@@ -106,6 +107,22 @@ def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream
     report.nan_samples = int(np.sum(~valid))
     report.samples = len(seq)
     return Stream(name, blocks[0].channels, blocks[0].units, period, t, seq, data, valid, report)
+
+
+def lowpass(x: np.ndarray, fs_hz: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
+    """Causal Butterworth low-pass (scipy.signal.butter, second-order sections), started in steady state at the first
+    sample's value so that a series that starts steady has no start-up step. Two signals through it keep their
+    time alignment (same delay), which is what a ratio of them, like eq. (8)'s stiffness, needs."""
+    x = np.asarray(x, float)
+    if not (np.isfinite(fs_hz) and fs_hz > 0.0):
+        raise ValueError(f"sample rate {fs_hz!r} Hz: must be finite and > 0")
+    if not (np.isfinite(cutoff_hz) and 0.0 < cutoff_hz < 0.5 * fs_hz):
+        raise ValueError(f"low-pass cut-off {cutoff_hz!r} Hz: must lie in (0, {0.5 * fs_hz:g}) Hz (Nyquist)")
+    if len(x) == 0:
+        return x.copy()
+    sos = scipy.signal.butter(order, cutoff_hz, fs=fs_hz, output="sos")
+    y, _ = scipy.signal.sosfilt(sos, x, zi=scipy.signal.sosfilt_zi(sos) * x[0])
+    return y
 
 
 def unwrap_angle(angle_rad: np.ndarray, t_s: np.ndarray | None = None) -> np.ndarray:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rv_analysis.results import Result, invalid
+from rv_analysis.signals import lowpass
 from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, twist_rad
 from rv_msgs_py.units import RAD_PER_ARCMIN
 
@@ -53,26 +54,47 @@ class DynamicStiffnessResult(Result):
 
 def dynamic_stiffness(torque_out_nm: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, ratio: float,
                       t_s: np.ndarray | None = None, min_twist_rad: float = 1e-7,
-                      min_relative_twist_span: float = 0.2, min_torque_nm: float = 0.0) -> DynamicStiffnessResult:
+                      min_relative_twist_span: float = 0.2, min_torque_nm: float = 0.0,
+                      lowpass_hz: float | None = None, settle_s: float = 0.0) -> DynamicStiffnessResult:
     """Seed 000 eq. (8) sample by sample; NaN samples, near-zero twist and samples whose |torque| is below
     min_torque_nm (N.m) are left out and reported. Near no load, K is a small torque over a twist of a few encoder
     counts inside the lost motion: it spikes to thousands of N.m/arcmin and says nothing of the stiffness (the
-    analysis takes LOW_LOAD_FRACTION of the rated torque as the floor)."""
+    analysis takes LOW_LOAD_FRACTION of the rated torque as the floor).
+
+    lowpass_hz: torque and angles first pass the same causal Butterworth low-pass (`signals.lowpass`; needs t_s,
+    uniform, and a series without NaN), so that K is the stiffness below that frequency: its ripple is then that of
+    the load sharing over the crank and output revolutions, not the mesh-frequency vibration. settle_s: the first
+    settle_s seconds feed the filter but not the figures."""
     t = np.asarray(t_s, float) if t_s is not None else np.arange(len(torque_out_nm), dtype=float)
     tq = np.asarray(torque_out_nm, float)
-    tw = twist_rad(theta_in_rad, theta_out_rad, ratio)
+    th_in, th_out = np.asarray(theta_in_rad, float), np.asarray(theta_out_rad, float)
+    units = {"mean_nm_per_arcmin": "N.m/arcmin", "peak_to_peak_nm_per_arcmin": "N.m/arcmin",
+             "slope_nm_per_arcmin": "N.m/arcmin", "mean_twist_arcmin": "arcmin"}
+    if lowpass_hz is not None:
+        if t_s is None or len(t) < 2:
+            raise ValueError("lowpass_hz needs the sample times t_s (two or more)")
+        dt = np.diff(t)
+        if np.any(np.abs(dt - dt[0]) > 1e-6 * dt[0]) or dt[0] <= 0:
+            raise ValueError("lowpass_hz needs uniformly sampled t_s")
+        if not (np.all(np.isfinite(tq)) and np.all(np.isfinite(th_in)) and np.all(np.isfinite(th_out))):
+            return invalid(DynamicStiffnessResult, "NaN samples: the low-pass needs a series without gaps",
+                           float(t[0]), float(t[-1]), units=units)
+        fs = 1.0 / float(dt[0])
+        # the filter is linear: filtering the angles one by one filters the twist, and eq. (8) stays in one place
+        tq, th_in, th_out = (lowpass(x, fs, lowpass_hz) for x in (tq, th_in, th_out))
+    if settle_s > 0.0:
+        keep = t >= t[0] + settle_s
+        t, tq, th_in, th_out = t[keep], tq[keep], th_in[keep], th_out[keep]
+    tw = twist_rad(th_in, th_out, ratio)
     finite = np.isfinite(tq) & np.isfinite(tw)
     loaded = np.abs(np.where(finite, tq, 0.0)) >= min_torque_nm
     ok = finite & loaded & (np.abs(tw) > min_twist_rad)
-    units = {"mean_nm_per_arcmin": "N.m/arcmin", "peak_to_peak_nm_per_arcmin": "N.m/arcmin",
-             "slope_nm_per_arcmin": "N.m/arcmin", "mean_twist_arcmin": "arcmin"}
     if len(t) == 0 or np.sum(ok) < 3:
         why = f" and |torque| >= {min_torque_nm:g} N.m" if min_torque_nm > 0.0 else ""
         return invalid(DynamicStiffnessResult, f"fewer than 3 valid samples with non-zero twist{why}",
                        t[0] if len(t) else math.nan, t[-1] if len(t) else math.nan, samples=int(np.sum(ok)),
                        units=units)
-    k = dynamic_torsional_stiffness_nm_per_rad(tq[ok], np.asarray(theta_in_rad)[ok], np.asarray(theta_out_rad)[ok],
-                                               ratio) * RAD_PER_ARCMIN
+    k = dynamic_torsional_stiffness_nm_per_rad(tq[ok], th_in[ok], th_out[ok], ratio) * RAD_PER_ARCMIN
     slope = huber_slope(tw[ok] / RAD_PER_ARCMIN, tq[ok])
     notes = []
     span = np.ptp(tw[ok])

@@ -470,13 +470,30 @@ def cmd_validate(args: argparse.Namespace) -> int:
                                   for r in s1["rows"]] + ["  " + s1["note"]]
     s0 = data["seed000_sweeps"]
     lines += ["", s0["study"]]
+    lp = f"below {s0['lowpass_hz']:g} Hz"
     for sw in s0["sweeps"]:
-        lines.append(f"  {sw['error']}: p-p model " + " ".join(f"{x:.4f}" for x in sw["model_pp_nm_per_arcmin"]) +
-                     "  paper " + " ".join(f"{x:.2f}" for x in sw["paper_pp_nm_per_arcmin"]))
-        lines.append(f"  {'':{len(sw['error'])}s}  mean model " + " ".join(f"{x:.2f}" for x in sw["model_mean_nm_per_arcmin"])
-                     + "  paper " + " ".join(f"{x:.2f}" for x in sw["paper_mean_nm_per_arcmin"]))
-        lines.append(f"  {'':{len(sw['error'])}s}  p-p slope model {sw['model_pp_slope']:+.4g} {sw['slope_unit']}, paper "
-                     f"{sw['paper_pp_slope_from_its_table']:+.4g} from its table ({sw['paper_pp_slope_printed']})")
+        unit = sw["slope_unit"].split("/")[-1].rstrip(")")
+        lines.append(f"  {sw['error']} = " + " ".join(f"{x:g}" for x in sw["values"]) + f" {unit}")
+        for band, name in (("lowpass", lp), ("full", "full band")):
+            b = sw[band]
+            lines.append(f"    {name:14s} p-p " + " ".join(f"{x:8.3f}" for x in b["pp_nm_per_arcmin"]) +
+                         "   mean " + " ".join(f"{x:7.2f}" for x in b["mean_nm_per_arcmin"]))
+        lines.append(f"    {'paper':14s} p-p " + " ".join(f"{x:8.2f}" for x in sw["paper_pp_nm_per_arcmin"]) +
+                     "   mean " + " ".join(f"{x:7.2f}" for x in sw["paper_mean_nm_per_arcmin"]))
+        b = sw["lowpass"]
+        lines.append(f"    p-p slope {lp}: {b['pp_slope']:+.4g} +- {b['pp_slope_stderr']:.2g} {sw['slope_unit']} "
+                     f"(over the range {b['pp_effect_over_range']:+.3g} Nm/arcmin, "
+                     f"{b['pp_effect_percent_of_mean']:+.2g} % of K); mean {b['mean_effect_percent']:+.2g} %; "
+                     f"full band {sw['full']['pp_slope']:+.4g}")
+        lines.append(f"    paper: {sw['paper_pp_slope_from_its_table']:+.4g} {sw['slope_unit']} from its table "
+                     f"({sw['paper_pp_slope_printed']} as printed): {sw['paper_finding']}; "
+                     f"steps at the iteration limit: up to {sw['unconverged_steps_max']} of {sw['steps_per_case']}")
+    r = s0["full_band_ripple"]
+    lines.append(f"  Full band (nominal): the output torque's largest line is {r['line_hz']:.0f} Hz"
+                 f"{(' (' + r['label'] + ')') if r['label'] else ''}, {r['torque_amplitude_nm']:.0f} N.m "
+                 f"(p-p {r['torque_pp_nm']:.0f} N.m), next to mode {r['nearest_mode']} at "
+                 f"{r['nearest_mode_hz']:.0f} Hz; the twist swings {r['twist_pp_arcmin']:.2f} arcmin p-p about "
+                 f"{r['twist_mean_arcmin']:.2f}, so eq. (8) sample by sample is the vibration, not a stiffness.")
     lines.append("  " + s0["note"])
     h = data["rv40e_hysteresis"]
     lines += ["", h["study"], f"  torsional rigidity {h['rigidity_nm_per_arcmin']:.2f} Nm/arcmin (class 100-130), "

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from rv_msgs_py.units import RAD_PER_DEG
-from rv_sim_node.dynamics import build_model
+from rv_msgs_py.definitions import twist_rad
+from rv_msgs_py.units import RAD_PER_ARCMIN
+from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.kinematics import characteristic_frequencies
 from rv_sim_node.params import load_reducer
@@ -17,20 +19,34 @@ from rv_sim_node.params import load_reducer
 SEED002_TABLE4_HZ = {"input_shaft_hz": 20.25, "output_hz": 0.25, "crank_rotation_hz": 10.0,
                      "first_stage_mesh_hz": 320.0, "second_stage_mesh_hz": 390.0, "pin_pass_hz": 400.0}
 SEED001_TABLE2_HZ = [906, 1771, 4749, 6592, 8234, 8249, 9471, 36946]
-# seed 000 section 4: error values, peak-to-peak and mean dynamic stiffness (Nm/arcmin), slope as printed
+
+
+@dataclass(frozen=True)
+class PaperSweep:
+    """One of seed 000 section 4's sweeps as the paper gives it: peak-to-peak and mean dynamic stiffness
+    (Nm/arcmin) per error value, the slope as printed, and its finding in words."""
+
+    pp_nm_per_arcmin: tuple[float, ...]
+    mean_nm_per_arcmin: tuple[float, ...]
+    slope_printed: str
+    finding: str
+
+
 SEED000_SWEEPS = {
-    "e_rep_m": ([0.0, 0.01e-3, 0.02e-3, 0.03e-3, 0.04e-3], [0.39, 0.40, 0.41, 0.42, 0.43],
-                [74.32, 74.31, 74.33, 74.30, 74.32], "1000 N/arcmin"),
-    "e_rec_m": ([0.0, 0.01e-3, 0.02e-3, 0.03e-3, 0.04e-3], [0.57, 0.60, 0.64, 0.68, 0.71],
-                [74.34, 74.35, 74.33, 74.34, 74.33], "3500 N/arcmin"),
-    "e_theta_ec_rad": ([v * RAD_PER_DEG for v in (0, 0.001, 0.002, 0.003, 0.004)], [0.46, 0.47, 0.45, 0.48, 0.46],
-                       [74.30, 74.32, 74.31, 74.32, 74.30], "0 N/arcmin"),
-    "e_theta_eg_rad": ([v * RAD_PER_DEG for v in (0, 0.001, 0.002, 0.003, 0.004)], [0.45, 0.46, 0.45, 0.44, 0.45],
-                       [74.30, 74.32, 74.31, 74.32, 74.30], "0 N/arcmin"),
-    "e_theta_ep_rad": ([v * RAD_PER_DEG for v in (0, 0.001, 0.002, 0.003, 0.004)], [0.57, 0.56, 0.55, 0.53, 0.51],
-                       [74.30, 74.31, 74.30, 74.32, 74.30], "-3500 N/arcmin (printed; -15 (Nm/arcmin)/deg from its "
-                       "own numbers)"),
+    "e_rep_m": PaperSweep((0.39, 0.40, 0.41, 0.42, 0.43), (74.32, 74.31, 74.33, 74.30, 74.32), "1000 N/arcmin",
+                          "p-p rises, mean unchanged"),
+    "e_rec_m": PaperSweep((0.57, 0.60, 0.64, 0.68, 0.71), (74.34, 74.35, 74.33, 74.34, 74.33), "3500 N/arcmin",
+                          "p-p rises, 3.5x E_rep's slope; mean unchanged"),
+    "e_theta_ec_rad": PaperSweep((0.46, 0.47, 0.45, 0.48, 0.46), (74.30, 74.32, 74.31, 74.32, 74.30), "0 N/arcmin",
+                                 "no significant effect"),
+    "e_theta_eg_rad": PaperSweep((0.45, 0.46, 0.45, 0.44, 0.45), (74.30, 74.32, 74.31, 74.32, 74.30), "0 N/arcmin",
+                                 "no obvious change"),
+    "e_theta_ep_rad": PaperSweep((0.57, 0.56, 0.55, 0.53, 0.51), (74.30, 74.31, 74.30, 74.32, 74.30),
+                                 "-3500 N/arcmin",
+                                 "p-p falls, mean unchanged"),
 }
+
+
 def seed002_table4() -> dict:
     red = load_reducer("seed002_rv")
     cf = characteristic_frequencies(red, 1215.0).frequencies_hz()
@@ -51,7 +67,8 @@ def seed001_table2(fidelity: str = "torsional") -> dict:
 
 
 def seed000_sweeps(progress=None) -> dict:
-    """Seed 000's five sweeps, run as the shipped study studies/seed000_errors.yaml (rv-rig sweep's machinery)."""
+    """Seed 000's five sweeps, run as the shipped study studies/seed000_errors.yaml (rv-rig sweep's machinery): K of
+    eq. (8) in the full band and below the study's low-pass cut-off, beside the paper's figures."""
     import tempfile
 
     from rv_rig.sweep.executors import LocalExecutor
@@ -63,30 +80,69 @@ def seed000_sweeps(progress=None) -> dict:
         summary = run_study(study, tmp, LocalExecutor(), progress=False)
         rows = [json.loads(line) for line in (Path(tmp) / "cases.jsonl").read_text().splitlines()]
     rows.sort(key=lambda r: r["case"])
+    bands = {"full": ("dynamic_stiffness_mean_nm_per_arcmin", "dynamic_stiffness_pp_nm_per_arcmin"),
+             "lowpass": ("dynamic_stiffness_lowpass_mean_nm_per_arcmin", "dynamic_stiffness_lowpass_pp_nm_per_arcmin")}
     studies = []
-    mean_f, pp_f = "dynamic_stiffness_mean_nm_per_arcmin", "dynamic_stiffness_pp_nm_per_arcmin"
-    for p, (name, (_, paper_pp, paper_mean, paper_slope)) in zip(study.params, SEED000_SWEEPS.items()):
+    for p in study.params:
+        paper = SEED000_SWEEPS[p.field]
         mine = [r for r in rows if p.name in r]
         x = [r[p.name] / p.factor for r in mine]
         sl = summary["slopes"][p.name]
-        studies.append({
-            "error": p.name, "values": x, "model_mean_nm_per_arcmin": [r[mean_f] for r in mine],
-            "model_pp_nm_per_arcmin": [r[pp_f] for r in mine], "paper_mean_nm_per_arcmin": paper_mean,
-            "paper_pp_nm_per_arcmin": paper_pp, "model_pp_slope": sl[pp_f]["slope"],
-            "model_pp_slope_stderr": sl[pp_f]["slope_stderr"], "model_mean_slope": sl[mean_f]["slope"],
-            "slope_unit": "(Nm/arcmin)/mm" if p.name.endswith("_mm") else "(Nm/arcmin)/deg",
-            "paper_pp_slope_printed": paper_slope,
-            "paper_pp_slope_from_its_table": float(np.polyfit(x, paper_pp, 1)[0])})
+        sw = {"error": p.name, "values": x, "paper_pp_nm_per_arcmin": list(paper.pp_nm_per_arcmin),
+              "paper_mean_nm_per_arcmin": list(paper.mean_nm_per_arcmin), "paper_pp_slope_printed": paper.slope_printed,
+              "paper_pp_slope_from_its_table": float(np.polyfit(x, paper.pp_nm_per_arcmin, 1)[0]),
+              "paper_finding": paper.finding,
+              "slope_unit": "(Nm/arcmin)/mm" if p.name.endswith("_mm") else "(Nm/arcmin)/deg"}
+        for band, (mean_f, pp_f) in bands.items():
+            mean0 = mine[0][mean_f]
+            sw[band] = {"mean_nm_per_arcmin": [r[mean_f] for r in mine], "pp_nm_per_arcmin": [r[pp_f] for r in mine],
+                        "pp_slope": sl[pp_f]["slope"], "pp_slope_stderr": sl[pp_f]["slope_stderr"],
+                        "pp_effect_over_range": sl[pp_f]["effect_over_range"],
+                        "pp_effect_percent_of_mean": 100.0 * sl[pp_f]["effect_over_range"] / mean0,
+                        "mean_slope": sl[mean_f]["slope"], "mean_effect_over_range": sl[mean_f]["effect_over_range"],
+                        "mean_effect_percent": 100.0 * sl[mean_f]["effect_over_range"] / mean0}
+        sw["unconverged_steps_max"] = max(int(r["unconverged_steps"]) for r in mine)
+        sw["steps_per_case"] = max(int(r["steps"]) for r in mine)
+        studies.append(sw)
         if progress:
-            progress(f"seed 000 {p.name}: p-p slope {sl[pp_f]['slope']:.4g} {studies[-1]['slope_unit']}")
+            progress(f"seed 000 {p.name}: p-p slope below {study.stiffness_lowpass_hz:g} Hz "
+                     f"{sw['lowpass']['pp_slope']:.4g} {sw['slope_unit']}")
+    ripple = _seed000_full_band_ripple(study)
+    k_ratio = studies[0]["lowpass"]["mean_nm_per_arcmin"][0] / SEED000_SWEEPS["e_rep_m"].mean_nm_per_arcmin[0]
     return {"study": f"seed 000 section 4 (studies/seed000_errors.yaml: {study.preset}, torsional, "
                      f"{study.input_rpm:g} rpm, {study.load_nm:g} Nm, {study.duration_s - study.settle_s:g} s window)",
-            "sweeps": studies,
-            "note": "The paper's slopes are printed in N/arcmin, i.e. (Nm/arcmin) per metre of error, 1000 N/arcmin = "
-                    "1 (Nm/arcmin)/mm; for the angle errors that unit cannot apply and its -3500 disagrees with its own "
-                    "numbers (-15 (Nm/arcmin)/deg). The paper omits the bearing and mesh stiffness values and the "
-                    "operating point, so the preset assumes them: compare trends, not absolute values. The model's "
-                    "ripple is dominated by the assumed beveloid mesh stiffness fluctuation (+-27 %)."}
+            "lowpass_hz": study.stiffness_lowpass_hz, "sweeps": studies, "full_band_ripple": ripple,
+            "note": "The paper's slopes are printed in N/arcmin, i.e. (Nm/arcmin) per metre of error, 1000 N/arcmin "
+                    "= 1 (Nm/arcmin)/mm; for the angle errors that unit cannot apply and its -3500 disagrees with its "
+                    "own numbers (-15 (Nm/arcmin)/deg). The paper omits the bearing and mesh stiffness values and the "
+                    f"operating point, so the preset assumes them (its K below {study.stiffness_lowpass_hz:g} Hz: "
+                    f"{k_ratio:.1f}x the paper's): compare trends, not absolute values. The paper's K curves are smooth and vary by under 1 %, the stiffness over the "
+                    f"crank revolution; the model's K below {study.stiffness_lowpass_hz:g} Hz is that figure. "
+                    "A crank-hole angle error moves the output against the input by a constant angle, which eq. (8) "
+                    "reads as a change of the mean (E_theta_ec lowers it, E_theta_eg raises it); the paper's means "
+                    "do not move. Near the resonance the first-stage meshes lose contact: the Newton steps that end at "
+                    "the iteration limit are counted, and a change of tolerance or refresh moves E_rec's low-pass p-p "
+                    "by up to ~20 % (README), its direction not."}
+
+
+def _seed000_full_band_ripple(study) -> dict:
+    """Where the full-band K ripple of the nominal PRVT comes from: the output torque's largest spectral line in the
+    study's window, named after the characteristic frequencies, and the natural frequency nearest to it."""
+    from rv_analysis.spectra import amplitude_spectrum, find_peaks
+
+    model = build_model(study.reducer)
+    res = Simulator(model).run_steady(SteadyCase(study.input_rpm, study.load_nm, study.duration_s))
+    sel = res.t_s >= study.settle_s
+    fs = 1.0 / float(res.t_s[1] - res.t_s[0])
+    cf = characteristic_frequencies(study.reducer, study.input_rpm).frequencies_hz()
+    peaks = find_peaks(*amplitude_spectrum(res.torque_out_nm[sel], fs), cf, n=10, f_min=1.0)
+    top = max(peaks, key=lambda pk: pk.amplitude)
+    modes = modal_analysis(model, study.load_nm).frequencies_hz()
+    near = int(np.argmin(np.abs(np.asarray(modes) - top.frequency)))
+    tw = twist_rad(res.theta_in_rad[sel], res.theta_out_rad[sel], model.ratio) / RAD_PER_ARCMIN
+    return {"line_hz": top.frequency, "label": top.label, "torque_amplitude_nm": top.amplitude,
+            "torque_pp_nm": float(np.ptp(res.torque_out_nm[sel])), "twist_mean_arcmin": float(np.mean(tw)),
+            "twist_pp_arcmin": float(np.ptp(tw)), "nearest_mode": near + 1, "nearest_mode_hz": float(modes[near])}
 
 
 # ----- the rig studies (issue: virtual rig) -----

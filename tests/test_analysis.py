@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rv_analysis.figures import ReducerInfo, analyze
-from rv_analysis.signals import align, assemble
+from rv_analysis.signals import align, assemble, lowpass
 from rv_analysis.spectra import amplitude_spectrum, order_spectrum
 from rv_analysis.stiffness import dynamic_stiffness, hysteresis_figures
 from rv_analysis.streaming import StreamingFigures
@@ -55,6 +55,46 @@ def test_unloaded_samples_are_left_out_of_the_dynamic_stiffness():
     none_loaded = dynamic_stiffness(torque[:5000], theta_in[:5000], theta_out[:5000], RATIO, t[:5000],
                                     min_torque_nm=41.2)
     assert not none_loaded.valid and "|torque| >= 41.2" in none_loaded.reason
+
+
+def test_lowpass_passes_the_band_stops_above_and_starts_without_a_step():
+    fs = 10000.0
+    t = np.arange(5000) / fs
+    slow, fast = np.sin(2 * np.pi * 5.0 * t), np.sin(2 * np.pi * 1500.0 * t)
+    y = lowpass(300.0 + slow + fast, fs, 50.0)
+    assert abs(y[0] - 300.0) < 1e-9  # steady start at the first sample's value: no start-up step
+    late = t > 0.1
+    # 4th-order Butterworth: 1500 Hz at 50 Hz cut-off is attenuated by (1500/50)^4 ~ 8e5
+    assert np.ptp((y - 300.0)[late]) == pytest.approx(2.0, rel=0.01)
+    resid = y[late] - 300.0 - lowpass(slow, fs, 50.0)[late]
+    assert np.max(np.abs(resid)) < 1e-5
+    for bad in (0.0, -1.0, 5000.0, math.nan):
+        with pytest.raises(ValueError, match="cut-off"):
+            lowpass(t, fs, bad)
+
+
+def test_lowpass_stiffness_keeps_the_slow_ripple_and_drops_the_vibration():
+    """A constant stiffness with a 10 Hz load-sharing ripple of 1 %, under a mesh vibration that swings torque and
+    twist out of phase (what seed000_prvt does near its resonance): eq. (8) sample by sample is the vibration; below
+    50 Hz it is the stiffness and its ripple."""
+    fs = 10000.0
+    t = np.arange(4000) / fs
+    k = 232.0 * (1.0 + 0.005 * np.sin(2 * np.pi * 10.0 * t))  # Nm/arcmin
+    torque = 300.0 + 200.0 * np.sin(2 * np.pi * 1560.0 * t)
+    twist = (300.0 / k + 0.8 * np.sin(2 * np.pi * 1560.0 * t + 2.0)) * RAD_PER_ARCMIN
+    theta_in = 127.0 * t
+    theta_out = theta_in / RATIO - twist
+    raw = dynamic_stiffness(torque, theta_in, theta_out, RATIO, t, settle_s=0.1)
+    slow = dynamic_stiffness(torque, theta_in, theta_out, RATIO, t, lowpass_hz=50.0, settle_s=0.1)
+    assert raw.peak_to_peak_nm_per_arcmin > 100.0
+    assert slow.valid and slow.samples == 3000 and slow.t_start_s == pytest.approx(0.1)
+    assert slow.mean_nm_per_arcmin == pytest.approx(232.0, rel=2e-3)
+    assert slow.peak_to_peak_nm_per_arcmin == pytest.approx(0.01 * 232.0, rel=0.05)
+    torque[2000] = math.nan
+    gap = dynamic_stiffness(torque, theta_in, theta_out, RATIO, t, lowpass_hz=50.0)
+    assert not gap.valid and "without gaps" in gap.reason
+    with pytest.raises(ValueError, match="uniformly"):
+        dynamic_stiffness(torque, theta_in, theta_out, RATIO, t ** 2, lowpass_hz=50.0)
 
 
 def _loop(k: float, lm: float, width: float, rated: float = 412.0, n: int = 40000):

@@ -1,15 +1,19 @@
 """Tolerance studies: bad files fail before any case runs; Dask and the local pool give identical tables; resume."""
 
+import dataclasses
 import json
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from rv_rig.sweep.evaluate import evaluate_case
 from rv_rig.sweep.executors import DaskExecutor, LocalExecutor
 from rv_rig.sweep.run import run_study
 from rv_rig.sweep.study import cases, load_study, parse_study
+from rv_msgs_py.units import RAD_PER_ARCMIN
 from rv_sim_node.params import ParameterError
+from rv_sim_node.statics import static_twist_rad
 
 SMALL = {"name": "small", "preset": "seed002_rv",
          "operating_point": {"input_rpm": 1215, "load_percent_rated": 100, "duration_s": 0.03, "settle_s": 0.01},
@@ -28,6 +32,10 @@ SMALL = {"name": "small", "preset": "seed002_rv",
     ({"figures": ["happiness"]}, "unknown figure"),
     ({"operating_point": {"input_rpm": -5}}, "must be positive"),
     ({"grid": {"parameters": {"errors.e_rep_mm": [0, 5.0]}}}, "out of range"),
+    ({"figures": ["dynamic_stiffness_lowpass_pp_nm_per_arcmin"]}, "need a cut-off"),
+    ({"stiffness_lowpass_hz": 5000}, "below the output's Nyquist"),
+    ({"stiffness_lowpass_hz": -50}, "must be positive"),
+    ({"paper_slopes": {"errors.e_theta_eg_deg": 0}}, "the figure they are slopes of"),
 ])
 def test_bad_study_fails_before_any_case(patch, fragment):
     data = json.loads(json.dumps(SMALL))
@@ -45,6 +53,34 @@ def test_seed000_study_ships_and_has_the_five_sweeps():
                                            "errors.e_theta_eg_deg", "errors.e_theta_ep_deg"]
     assert len(cases(st)) == 25
     assert st.values["errors.e_theta_ep_deg"][-1] == pytest.approx(np.radians(0.004))
+
+
+def test_seed000_study_low_pass_stiffness_sees_the_errors_not_the_vibration():
+    """The shipped seed 000 study at its operating point: eq. (8) sample by sample swings by more than the mean K
+    (the 2x beveloid mesh line near mode 2); below 50 Hz the nominal K is flat, an E_rep error gives it a
+    crank-rotation ripple (the paper's finding), and a carrier-hole angle error lowers its mean by exactly the
+    static offset that error puts between input and output (theta / 3 with three cranks)."""
+    st = load_study("seed000_errors")
+
+    def case(name, value_si):
+        return next(c for c in cases(st) if name in c.values and c.values[name] == pytest.approx(value_si, abs=1e-12))
+
+    nominal, rep, ec = (evaluate_case(st, case(n, v)) for n, v in (
+        ("errors.e_rep_mm", 0.0), ("errors.e_rep_mm", 4e-5), ("errors.e_theta_ec_deg", np.radians(0.004))))
+    assert nominal["ok"] and rep["ok"] and ec["ok"]
+    k0 = nominal["dynamic_stiffness_lowpass_mean_nm_per_arcmin"]
+    assert nominal["dynamic_stiffness_pp_nm_per_arcmin"] > k0
+    assert nominal["dynamic_stiffness_lowpass_pp_nm_per_arcmin"] < 1e-3 * k0
+    pp = "dynamic_stiffness_lowpass_pp_nm_per_arcmin"
+    assert rep[pp] > 10 * nominal[pp]
+    red = st.reducer
+    theta = np.radians(0.004)
+    shifted = dataclasses.replace(red, errors=dataclasses.replace(red.errors, e_theta_ec_rad=theta))
+    offset = static_twist_rad(shifted, np.array([st.load_nm]))[0] - static_twist_rad(red, np.array([st.load_nm]))[0]
+    assert offset == pytest.approx(theta / red.first_stage.n_planets, rel=0.02)
+    twist0 = st.load_nm / k0  # arcmin, the low-pass mean
+    predicted = st.load_nm / (twist0 + offset / RAD_PER_ARCMIN)
+    assert ec["dynamic_stiffness_lowpass_mean_nm_per_arcmin"] == pytest.approx(predicted, rel=0.005)
 
 
 def test_monte_carlo_draws_are_seeded():

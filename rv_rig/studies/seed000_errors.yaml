@@ -8,9 +8,15 @@ preset: seed000_prvt
 operating_point:
   input_rpm: 1215        # the paper does not state its operating point
   load_percent_rated: 100
-  duration_s: 0.13
-  settle_s: 0.02
-figures: [dynamic_stiffness_mean_nm_per_arcmin, dynamic_stiffness_pp_nm_per_arcmin, te_pp_arcsec]
+  duration_s: 0.25       # a 0.15 s window: 1.5 crank revolutions (10 Hz at 1215 rpm)
+  settle_s: 0.1          # start transient (mode 1, 176 Hz) and the low-pass's own settling
+figures: [dynamic_stiffness_mean_nm_per_arcmin, dynamic_stiffness_pp_nm_per_arcmin,
+          dynamic_stiffness_lowpass_mean_nm_per_arcmin, dynamic_stiffness_lowpass_pp_nm_per_arcmin, te_pp_arcsec]
+# The paper's K curves are smooth, "approximately sinusoidal" and vary by under 1 %: the stiffness over the crank and
+# output revolutions, where the machining errors act (once per crank revolution), not the mesh vibration. The low-pass
+# figures keep K below 50 Hz: 5 harmonics of the crank rotation, under mode 1 (176 Hz) and the first-stage mesh
+# (360 Hz). The cut-off follows from the kinematics and the modes, not from the paper's numbers.
+stiffness_lowpass_hz: 50
 grid:
   mode: one_at_a_time
   parameters:
@@ -19,7 +25,8 @@ grid:
     errors.e_theta_ec_deg: [0.0, 0.001, 0.002, 0.003, 0.004]
     errors.e_theta_eg_deg: [0.0, 0.001, 0.002, 0.003, 0.004]
     errors.e_theta_ep_deg: [0.0, 0.001, 0.002, 0.003, 0.004]
-paper_slopes:  # as the paper prints them (N/arcmin); see rv-rig validate for what they mean
+paper_slopes_figure: dynamic_stiffness_lowpass_pp_nm_per_arcmin
+paper_slopes:  # of the p-p of K, as the paper prints them (N/arcmin); see rv-rig validate for what they mean
   errors.e_rep_mm: 1000
   errors.e_rec_mm: 3500
   errors.e_theta_ec_deg: 0

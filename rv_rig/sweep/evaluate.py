@@ -28,8 +28,15 @@ def evaluate_case(study: Study, case: Case) -> dict:
                    "dynamic_stiffness_pp_nm_per_arcmin": k.peak_to_peak_nm_per_arcmin,
                    "te_pp_arcsec": te.peak_to_peak_arcsec, "te_rms_arcsec": te.rms_arcsec,
                    "twist_mean_arcmin": k.mean_twist_arcmin}
+        if study.stiffness_lowpass_hz is not None:
+            # the whole run feeds the filter, the window after settle_s gives the figures
+            k_lp = dynamic_stiffness(res.torque_out_nm, res.theta_in_rad, res.theta_out_rad, res.model.ratio,
+                                     res.t_s, lowpass_hz=study.stiffness_lowpass_hz, settle_s=study.settle_s)
+            figures["dynamic_stiffness_lowpass_mean_nm_per_arcmin"] = k_lp.mean_nm_per_arcmin
+            figures["dynamic_stiffness_lowpass_pp_nm_per_arcmin"] = k_lp.peak_to_peak_nm_per_arcmin
         row.update({f: float(figures[f]) for f in study.figures})
         row["unconverged_steps"] = int(res.stats["unconverged_steps"])
+        row["steps"] = int(res.stats["steps"])
         row["ok"] = bool(all(math.isfinite(row[f]) for f in study.figures))
         row["error"] = ""
     except Exception as exc:  # noqa: BLE001 - one failed case is a row, not a failed study

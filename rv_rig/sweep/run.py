@@ -75,7 +75,7 @@ def _write_table(out: Path, study: Study, rows: list[dict]) -> dict:
     import pyarrow.csv as pacsv
     import pyarrow.parquet as pq
 
-    cols = ["case"] + [p.name for p in study.params] + study.figures + ["unconverged_steps", "ok", "error"]
+    cols = ["case"] + [p.name for p in study.params] + study.figures + ["unconverged_steps", "steps", "ok", "error"]
     data = {c: [r.get(c, math.nan if c in study.figures or c in [p.name for p in study.params] else None)
                 for r in rows] for c in cols}
     # parameters in the units the study wrote them in (e.g. mm, deg), as their column names say
@@ -150,7 +150,7 @@ def summary_markdown(study: Study, s: dict) -> str:
         lines += ["| parameter | figure | slope | +- | effect over the range | paper |", "|---|---|---|---|---|---|"]
         for p, figs in s["slopes"].items():
             for f, v in figs.items():
-                paper = study.paper_slopes.get(p, "")
+                paper = study.paper_slopes.get(p, "") if f == study.paper_slopes_figure else ""
                 lines.append(f"| {p} | {f} | {v['slope']:.4g} | {v['slope_stderr']:.2g} | "
                              f"{v['effect_over_range']:.4g} | {paper} |")
     if "distributions" in s:

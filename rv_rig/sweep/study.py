@@ -11,12 +11,15 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from rv_sim_node.dynamics import SteadyCase
 from rv_sim_node.params import ParameterError, Problem, load_reducer
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.params.schema import _check_range, _find_key
 
 FIGURES = ("dynamic_stiffness_mean_nm_per_arcmin", "dynamic_stiffness_pp_nm_per_arcmin", "te_pp_arcsec",
-           "te_rms_arcsec", "twist_mean_arcmin")
+           "te_rms_arcsec", "twist_mean_arcmin", "dynamic_stiffness_lowpass_mean_nm_per_arcmin",
+           "dynamic_stiffness_lowpass_pp_nm_per_arcmin")
+LOWPASS_FIGURES = FIGURES[5:]  # need the study's stiffness_lowpass_hz
 SECTIONS = ("first_stage", "second_stage", "cranks", "carrier", "housing", "rig", "errors")
 
 
@@ -58,6 +61,8 @@ class Study:
     paper_slopes: dict[str, float] = field(default_factory=dict)
     description: str = ""
     source: str = ""
+    stiffness_lowpass_hz: float | None = None  # cut-off of the low-pass stiffness figures (Hz)
+    paper_slopes_figure: str = ""  # the figure whose slopes paper_slopes gives
 
 
 def resolve_param(reducer: Reducer, name: str) -> ParamRef:
@@ -118,7 +123,7 @@ def parse_study(data: object, source: str) -> Study:
     if not isinstance(data, dict):
         raise ParameterError(source, [Problem("<file>", type(data).__name__, "top level must be a mapping")])
     known = {"name", "description", "source", "preset", "operating_point", "figures", "grid", "monte_carlo",
-             "specs", "paper_slopes"}
+             "specs", "paper_slopes", "paper_slopes_figure", "stiffness_lowpass_hz"}
     for k in sorted(set(data) - known):
         problems.append(Problem(k, data[k], f"unknown field (known: {', '.join(sorted(known))})"))
     try:
@@ -140,6 +145,22 @@ def parse_study(data: object, source: str) -> Study:
     for f in figs:
         if f not in FIGURES:
             problems.append(Problem("figures", f, f"unknown figure (known: {', '.join(FIGURES)})"))
+    lowpass_hz = None
+    if "stiffness_lowpass_hz" in data:
+        lowpass_hz = _num(problems, "stiffness_lowpass_hz", data["stiffness_lowpass_hz"], positive=True)
+        nyquist = 0.5 * SteadyCase.output_rate_hz
+        if lowpass_hz is not None and lowpass_hz >= nyquist:
+            problems.append(Problem("stiffness_lowpass_hz", lowpass_hz,
+                                    f"out of range, allowed (0, {nyquist:g}) Hz (below the output's Nyquist)"))
+    elif any(f in LOWPASS_FIGURES for f in figs):
+        problems.append(Problem("stiffness_lowpass_hz", None,
+                                f"missing: the figures {', '.join(f for f in figs if f in LOWPASS_FIGURES)} "
+                                "need a cut-off (Hz)"))
+    paper_figure = str(data.get("paper_slopes_figure", ""))
+    if data.get("paper_slopes") and paper_figure not in figs:
+        problems.append(Problem("paper_slopes_figure", data.get("paper_slopes_figure"),
+                                "paper_slopes need the figure they are slopes of, one of the study's figures "
+                                f"({', '.join(figs)})"))
     grid, mc = data.get("grid"), data.get("monte_carlo")
     if (grid is None) == (mc is None):
         problems.append(Problem("grid/monte_carlo", None, "give exactly one of grid or monte_carlo"))
@@ -200,7 +221,8 @@ def parse_study(data: object, source: str) -> Study:
         raise ParameterError(source, problems)
     return Study(str(data.get("name", Path(source).stem)), str(data["preset"]), reducer, rpm, load, dur, settle,
                  list(figs), params, mode, values, dists, int(samples), int(seed), dict(specs),
-                 dict(data.get("paper_slopes") or {}), str(data.get("description", "")), str(data.get("source", "")))
+                 dict(data.get("paper_slopes") or {}), str(data.get("description", "")), str(data.get("source", "")),
+                 lowpass_hz, paper_figure)
 
 
 def load_study(path: str | Path) -> Study:
