@@ -466,7 +466,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     lines += [f"  {r['component']:22s} model {r['model_hz']:8.4g} Hz  paper {r['paper_hz']:8.4g} Hz  "
               f"{'exact' if r['match'] else 'DIFFERENT'}" for r in data["seed002_table4"]["rows"]]
     s1 = data["seed001_table2"]
-    lines += ["", s1["study"]] + [f"  mode {r['mode']}: model {r['model_hz']:9.1f} Hz   paper {r['paper_hz']:7d} Hz"
+    lines += ["", s1["study"]] + [f"  mode {r['mode']}: model {r['model_hz']:9.1f} Hz (rotors held "
+                                  f"{r['model_rotors_held_hz']:9.1f} Hz)   paper {r['paper_hz']:7d} Hz"
                                   for r in s1["rows"]] + ["  " + s1["note"]]
     s0 = data["seed000_sweeps"]
     lines += ["", s0["study"]]

@@ -56,14 +56,20 @@ def seed002_table4() -> dict:
 
 
 def seed001_table2(fidelity: str = "torsional") -> dict:
-    res = modal_analysis(build_model(load_reducer("rv320e"), fidelity))
-    f = res.frequencies_hz()
-    rows = [{"mode": i + 1, "model_hz": f[i] if i < len(f) else None, "paper_hz": p}
+    """rv320e's modes beside seed 001 Table 2, with the rig's drive and load rotors free (the rig as built) and
+    held (the reducer alone between a fixed input and a fixed output, which removes the rig's own modes)."""
+    model = build_model(load_reducer("rv320e"), fidelity)
+    free = modal_analysis(model)
+    held = modal_analysis(model, held=[model.drive, model.load] + list(model.held))
+    f, g = free.frequencies_hz(), held.frequencies_hz()
+    rows = [{"mode": i + 1, "model_hz": f[i] if i < len(f) else None,
+             "model_rotors_held_hz": g[i] if i < len(g) else None, "paper_hz": p}
             for i, p in enumerate(SEED001_TABLE2_HZ)]
-    return {"study": f"seed 001 Table 2 (rv320e, {fidelity}, at rated load, rig rotors free; "
-                     f"{res.rigid_modes} rigid-body mode left out)", "rows": rows,
+    return {"study": f"seed 001 Table 2 (rv320e, {fidelity}, at rated load; rig rotors free ({free.rigid_modes} "
+                     "rigid-body mode left out) and held)", "rows": rows,
             "note": "seed 001 gives no teeth, masses or stiffnesses: rv320e assumes them, so the frequencies are "
-                    "compared, not fitted; the model also has the rig's drive and load inertias and the crank torsion."}
+                    "compared, not fitted; the model also has the rig's drive and load inertias and the crank torsion "
+                    "(with the rotors free, mode 1 is the load inertia on its coupling)."}
 
 
 def seed000_sweeps(progress=None) -> dict:

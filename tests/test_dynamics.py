@@ -272,6 +272,22 @@ def test_modes_positive_sorted_and_energy_shares(seed002):
         assert sum(m.strain_share.values()) == pytest.approx(1.0)
 
 
+@pytest.mark.parametrize("preset", ["rv320e", "seed000_prvt"])
+def test_holding_the_rig_rotors_interlaces_the_modes(preset):
+    """Two constraints (drive and load held) raise each eigenvalue no further than the free system's next-but-one
+    (Cauchy interlacing for the constrained generalized eigenproblem): free_k <= held_k <= free_(k+2), the free list
+    counting its rigid-body mode at 0 Hz."""
+    from rv_sim_node.dynamics.modal import modal_analysis
+
+    model = build_model(load_reducer(preset))
+    res = modal_analysis(model)
+    free = [0.0] * res.rigid_modes + res.frequencies_hz()
+    held = modal_analysis(model, held=[model.drive, model.load] + list(model.held))
+    assert held.rigid_modes == 0 and len(held.frequencies_hz()) == len(free) - 2
+    for k, g in enumerate(held.frequencies_hz()):
+        assert free[k] * (1 - 1e-9) <= g <= free[k + 2] * (1 + 1e-9)
+
+
 def test_rv40e_class_static_figures_in_catalogue_class():
     from rv_sim_node.statics import static_figures
 
