@@ -518,6 +518,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+FIDELITIES = ["torsional", "bending_torsional"]
+FIDELITY_HELP = ("torsional: rotations only (seed 001); bending_torsional: adds the translations of sun, cranks, "
+                 "discs, carrier and housing (seed 000) (default torsional)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rv-rig", description="Virtual test rig for RV precision reducers.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -533,32 +538,36 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("preset", help="preset name or YAML file")
     sp.add_argument("--input-rpm", type=float, default=1215.0, help="input speed, rpm (default 1215)")
     sp = add("modes", cmd_modes, "natural frequencies, mode shapes and energy shares at mean mesh stiffness")
-    sp.add_argument("preset")
-    sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
+    sp.add_argument("preset", help="preset name or YAML file")
+    sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
     sp.add_argument("--load-nm", type=float, default=None, help="static load for the contact state (default rated)")
     sp.add_argument("--count", type=_positive_int, default=12, help="how many modes to print")
     add("programs", cmd_programs, "list the shipped test programs")
     sp = add("run", cmd_run, "the main job: sim node + analysis node + recorder over ROS 2 (private domain, localhost "
                              "only), live figures, MCAP bag under bags/")
-    sp.add_argument("preset", nargs="?", default="seed002_rv")
-    sp.add_argument("--program", default="seed002_run")
-    sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
-    sp.add_argument("--pacing", choices=["realtime", "fast"], default="realtime")
+    sp.add_argument("preset", nargs="?", default="seed002_rv", help="preset name or YAML file (default seed002_rv)")
+    sp.add_argument("--program", default="seed002_run",
+                    help="test program name or YAML file (default seed002_run; rv-rig programs lists them)")
+    sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
+    sp.add_argument("--pacing", choices=["realtime", "fast"], default="realtime",
+                    help="realtime: sim time follows the wall clock, as on the real rig; fast: as fast as the sim "
+                         "goes, publishing /clock, the analysis on use_sim_time (default realtime)")
     sp.add_argument("--bags", default="bags", help="directory for the bag (default bags/)")
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--namespace", default="/rv")
+    sp.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
     sp = add("simulate", cmd_simulate, "run a test program on the virtual rig (sensor streams, npz), or a plain "
                                        "constant-speed, constant-load case (model time series, npz)")
-    sp.add_argument("preset")
+    sp.add_argument("preset", help="preset name or YAML file")
     sp.add_argument("--program", default=None, help="test program name or YAML file (rig with sensors)")
     sp.add_argument("--variant", type=int, default=None, help="index of the program's reducer variant")
     sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0, or the rig config's)")
     sp.add_argument("--rig-config", default=None, help="rig YAML (drive, load, sensors; see examples/rig_config.yaml)")
-    sp.add_argument("--input-rpm", type=float, default=1215.0)
+    sp.add_argument("--input-rpm", type=float, default=1215.0,
+                    help="input speed of the constant-speed case, rpm (default 1215)")
     sp.add_argument("--load-nm", type=float, default=None, help="braking load at the output (default rated)")
     sp.add_argument("--duration", type=float, default=None, help="simulated seconds (default 1, or the program)")
-    sp.add_argument("--output-rate", type=float, default=10000.0, help="samples per second written")
-    sp.add_argument("--fidelity", choices=["torsional", "bending_torsional"], default="torsional")
+    sp.add_argument("--output-rate", type=float, default=10000.0, help="samples per second written (default 10000)")
+    sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
     sp.add_argument("--resolve-hz", type=float, default=None,
                     help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
     sp.add_argument("--out", required=True, help="output .npz file")
@@ -566,31 +575,34 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("sweep", cmd_sweep, "a tolerance study (grid or Monte Carlo) on a process pool or a Dask cluster; "
                                  "resumable")
     sp.add_argument("study", help="study YAML file (or a shipped study name, e.g. seed000_errors)")
-    sp.add_argument("--executor", choices=["local", "dask"], default="local")
-    sp.add_argument("--workers", type=int, default=None, help="processes (default: the cores; dask: 2)")
+    sp.add_argument("--executor", choices=["local", "dask"], default="local",
+                    help="local: a process pool on this machine; dask: a Dask cluster (default local)")
+    sp.add_argument("--workers", type=_positive_int, default=None, help="processes (default: the cores; dask: 2)")
     sp.add_argument("--scheduler", default=None, help="dask scheduler address (default: a LocalCluster)")
     sp.add_argument("--out", default=None, help="output directory (default out/sweep_<study>)")
-    sp.add_argument("--quiet", action="store_true")
+    sp.add_argument("--quiet", action="store_true", help="no progress output")
     sp = add("compare", cmd_compare, "the same analysis on two runs (e.g. simulated vs real rig data): metrics table, "
                                      "overlay plots, report")
-    sp.add_argument("a")
-    sp.add_argument("b")
+    sp.add_argument("a", help="run A: bag directory / .mcap / .db3, run file (.npz), or a rig's CSV")
+    sp.add_argument("b", help="run B, the same kinds")
     sp.add_argument("--mapping", default=None, help="mapping YAML for CSV sources")
-    sp.add_argument("--preset", default=None)
-    sp.add_argument("--ratio", type=float, default=None)
-    sp.add_argument("--rated-torque-nm", type=float, default=None)
+    sp.add_argument("--preset", default=None,
+                    help="the reducer (default: the preset in the sources' recorded context, if any)")
+    sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the sources do not say)")
+    sp.add_argument("--rated-torque-nm", type=float, default=None, help="rated torque (when the sources do not say)")
     sp.add_argument("--window-a", type=float, nargs=2, default=None, metavar=("START", "END"),
                     help="window of A, s from its first sample")
-    sp.add_argument("--window-b", type=float, nargs=2, default=None, metavar=("START", "END"))
-    sp.add_argument("--format", choices=["md", "html"], default="md")
+    sp.add_argument("--window-b", type=float, nargs=2, default=None, metavar=("START", "END"),
+                    help="window of B, s from its first sample")
+    sp.add_argument("--format", choices=["md", "html"], default="md", help="report format (default md)")
     sp.add_argument("--out", required=True, help="report directory")
     sp = add("bag", cmd_bag, "bag tools: info (topics, counts), recover (rebuild a bag whose recorder was killed)")
-    sp.add_argument("action", choices=["info", "recover"])
+    sp.add_argument("action", choices=["info", "recover"], help="info or recover")
     sp.add_argument("dir", help="bag directory")
     sp = add("replay", cmd_replay, "publish a bag with its original timing and QoS (SIGUSR1 pauses/resumes)")
-    sp.add_argument("bag")
+    sp.add_argument("bag", help="bag directory or .mcap file")
     sp.add_argument("--rate", type=float, default=1.0, help="time scale (2 = twice as fast)")
-    sp.add_argument("--loop", action="store_true")
+    sp.add_argument("--loop", action="store_true", help="start over at the end, until interrupted")
     sp.add_argument("--start-offset", type=float, default=0.0, help="seconds into the bag")
     sp.add_argument("--topics", nargs="+", default=None, help="only these topics")
     sp.add_argument("--remap", nargs="+", default=None, help="OLD:=NEW topic remappings")
@@ -616,7 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--plots", default=None, help="directory for PNG plots")
     sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp; rig: the whole "
                                  "rig with its sensors)")
-    sp.add_argument("what", nargs="?", default="core", choices=["core", "rig"])
+    sp.add_argument("what", nargs="?", default="core", choices=["core", "rig"], help="core (default) or rig")
     add("validate", cmd_validate, "reproduce the seeds' studies and print model and paper side by side")
     return p
 

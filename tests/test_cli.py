@@ -17,6 +17,13 @@ def _subcommands() -> list[str]:
     return sorted(sub.choices)
 
 
+def test_every_argument_of_every_subcommand_says_what_it_is():
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    missing = [f"{name} {a.dest}" for name, sp in sub.choices.items() for a in sp._actions
+               if a.dest != "help" and not (a.help or "").strip()]
+    assert missing == []
+
+
 def _json(capsys) -> dict:
     return json.loads(capsys.readouterr().out)
 
