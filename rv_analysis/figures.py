@@ -14,7 +14,7 @@ import numpy as np
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result
 from rv_analysis.signals import (Aligned, AngleTare, Stream, StreamReport, align, assemble, no_load_tare,
-                                 unwrap_stream)
+                                 steady_tail_start, unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, dynamic_stiffness,
                                    hysteresis_figures)
 from rv_analysis.te import TEResult, transmission_error
@@ -24,6 +24,13 @@ from rv_msgs_py.definitions import twist_rad
 from rv_msgs_py.kinematics import characteristic_frequencies_from_teeth
 
 ENC, TQ, ACC = "encoders", "torque", "accel"
+# TE is taken at constant load: over the window's trailing stretch whose output torque (averaged over 10 ms) stays
+# within this fraction of the rated torque. Before it, the elastic twist of a changing load would read as TE:
+# seed002_run's 0 -> 412 N.m ramp adds 1.8 arcmin (412 / 227 N.m/arcmin) to a TE of about 1 arcsec p-p. 0.2 % leaves
+# at most 0.2 % of the rated twist in the tail (0.22 arcsec on seed002_rv); the simulated flange's 10 ms averages
+# stay within 0.11 N.m (0.03 %) of their final value once the load has settled.
+STEADY_LOAD_FRACTION = 0.002
+MIN_STEADY_S = 0.1  # shortest steady stretch that gives a TE (one crank revolution of seed002_rv at 1215 rpm)
 IN_ANGLE, OUT_ANGLE = "input_angle_rad", "output_angle_rad"
 IN_TQ, OUT_TQ = "input_torque_nm", "output_torque_nm"
 
@@ -116,8 +123,7 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
         sel = np.nonzero(ok)[0]
         if len(sel) and not np.all(ok):
             rep.reason = f"{int(np.sum(~ok))} aligned sample(s) invalid (gaps or NaN): figures use the valid ones"
-        rep.te = transmission_error(al.t_s, th_in, th_out, info.ratio, chars) if np.all(ok) else \
-            _te_longest_run(al.t_s, th_in, th_out, ok, info.ratio, chars)
+        rep.te = _te_at_steady_load(al, th_in, th_out, ok, info)
         if TQ in streams:
             t_out = al[f"{TQ}.{OUT_TQ}"]
             rated = info.rated_torque_nm
@@ -143,7 +149,9 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
         if ENC in streams:
             e = streams[ENC]
             ang = np.interp(s.t_s[sel], e.t_s, e.channel(IN_ANGLE))
-        chars = info.characteristic_hz(rep.input_speed_rpm)
+        # lines labelled at the speed of the steady tail that TE found (a run-up in the window lowers its mean)
+        steady_rpm = rep.te.output_speed_rpm * info.ratio if rep.te is not None else math.nan
+        chars = info.characteristic_hz(steady_rpm if math.isfinite(steady_rpm) else rep.input_speed_rpm)
         if gaps:
             a = np.full_like(a, np.nan)
         rep.vibration = vibration_figures(a, 1.0 / s.period_s, float(s.t_s[sel][0]) if sel.any() else 0.0,
@@ -171,6 +179,34 @@ def tare_from_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream],
         aligned = align({ENC: enc, TQ: streams[TQ]})
     return no_load_tare(aligned[f"{ENC}.{IN_ANGLE}"], aligned[f"{ENC}.{OUT_ANGLE}"], aligned[f"{TQ}.{OUT_TQ}"],
                         info.ratio, info.rated_torque_nm, aligned.t_s)
+
+
+def _te_at_steady_load(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: np.ndarray, info: ReducerInfo
+                       ) -> TEResult:
+    """TE over the window's steady-load tail (all of it without a torque stream or a rating, or when the load is
+    steady throughout), over its longest valid run when it has gaps; its lines are labelled from the input speed
+    over those samples (not the window's mean, which a run-up before them lowers)."""
+    start = 0
+    col = f"{TQ}.{OUT_TQ}"
+    rated = info.rated_torque_nm
+    if col in al.columns and math.isfinite(rated) and rated > 0.0:
+        start = steady_tail_start(al.t_s, np.where(ok, al[col], np.nan), STEADY_LOAD_FRACTION * rated)
+    t, a, b, v = al.t_s[start:], th_in[start:], th_out[start:], ok[start:]
+    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    if start > 0 and span < min(MIN_STEADY_S, 0.5 * float(al.t_s[-1] - al.t_s[0])):
+        from rv_analysis.results import invalid
+        return invalid(TEResult, f"the load is not steady (within +-{STEADY_LOAD_FRACTION:.1%} of rated) for "
+                                 f"{MIN_STEADY_S:g} s at the end of the window: TE would be the elastic twist",
+                       float(al.t_s[0]), float(al.t_s[-1]))
+    rpm = float((a[v][-1] - a[v][0]) / (t[v][-1] - t[v][0]) * 60.0 / (2.0 * math.pi)) if np.sum(v) > 1 else math.nan
+    chars = info.characteristic_hz(rpm)
+    res = transmission_error(t, a, b, info.ratio, chars) if np.all(v) else \
+        _te_longest_run(t, a, b, v, info.ratio, chars)
+    if start > 0:
+        note = (f"TE over the steady-load tail {t[0]:.3f}-{t[-1]:.3f} s (output torque within "
+                f"+-{STEADY_LOAD_FRACTION:.1%} of rated); before it the load changes")
+        res.reason = "; ".join(x for x in (res.reason, note) if x)
+    return res
 
 
 def _te_longest_run(t, th_in, th_out, ok, ratio, chars) -> TEResult:

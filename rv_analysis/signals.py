@@ -125,6 +125,30 @@ def lowpass(x: np.ndarray, fs_hz: float, cutoff_hz: float, order: int = 4) -> np
     return y
 
 
+def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: float = 0.01) -> int:
+    """Index where the trailing stretch of x begins over which x, averaged over smooth_s (a centred moving mean,
+    so that mesh-frequency ripple and sensor noise do not count), stays within +-band of its final averaged value.
+    A NaN sample ends the stretch. 0 when all of x is steady, len(x) when not even the last sample is."""
+    t = np.asarray(t_s, float)
+    x = np.asarray(x, float)
+    n = len(x)
+    if n == 0:
+        return 0
+    dt = (t[-1] - t[0]) / (n - 1) if n > 1 else 1.0
+    w = max(1, min(n, int(round(smooth_s / dt)) if dt > 0 else 1))
+    # NaN-aware moving mean: a window containing a NaN is NaN
+    c = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(x), x, 0.0))])
+    bad = np.concatenate([[0], np.cumsum(~np.isfinite(x))])
+    lo = np.clip(np.arange(n) - w // 2, 0, n - w)
+    mean = (c[lo + w] - c[lo]) / w
+    mean[(bad[lo + w] - bad[lo]) > 0] = np.nan
+    if not np.isfinite(mean[-1]):
+        return n
+    off = ~(np.abs(mean - mean[-1]) <= band)  # NaN counts as off
+    idx = np.nonzero(off)[0]
+    return int(idx[-1] + 1) if len(idx) else 0
+
+
 def unwrap_angle(angle_rad: np.ndarray, t_s: np.ndarray | None = None) -> np.ndarray:
     """Unwrap an angle that may come modulo 2 pi (a single-turn encoder, a rig's CSV); a multi-turn angle passes
     unchanged (no step between neighbouring samples exceeds pi).

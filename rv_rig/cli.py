@@ -503,7 +503,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     te = data["seed002_te_peaks"]
     lines += ["", te["study"]]
     for c in te["cases"]:
-        lines.append(f"  {c['case']}: TE p-p {c['te_peak_to_peak_arcsec']:.3f} arcsec; peaks " + ", ".join(
+        lines.append(f"  {c['case']}: TE p-p {c['te_peak_to_peak_arcsec']:.3f} arcsec over "
+                     f"{c['te_window_s'][0]:.3f}-{c['te_window_s'][1]:.3f} s (steady load); peaks " + ", ".join(
             f"{p['hz']:.1f} Hz{(' ' + p['label']) if p['label'] else ''}" for p in c["peaks"][:8]))
     lines.append("  Table 4: " + ", ".join(f"{k.removesuffix('_hz')} {v:g} Hz" for k, v in te["table4_hz"].items()))
     lines.append("  " + te["note"])

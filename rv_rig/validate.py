@@ -222,6 +222,7 @@ def seed002_te_peaks(progress=None) -> dict:
         run = Rig(red, load_program("seed002_run")).collect()
         te = analyze(run.streams, ReducerInfo(81.0, 412.0, (16, 32, 40, 39)), t_range=(0.2, 0.8)).te
         out.append({"case": label, "te_peak_to_peak_arcsec": te.peak_to_peak_arcsec,
+                    "te_window_s": [te.t_start_s, te.t_end_s],
                     "peaks": [{"hz": p.frequency, "arcsec": p.amplitude, "label": p.label} for p in te.peaks]})
         if progress:
             progress(f"seed 002 TE ({label}): p-p {te.peak_to_peak_arcsec:.3f} arcsec")

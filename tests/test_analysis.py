@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from rv_analysis.figures import ReducerInfo, analyze
-from rv_analysis.signals import align, assemble, lowpass
+from rv_analysis.figures import STEADY_LOAD_FRACTION, ReducerInfo, analyze
+from rv_analysis.signals import align, assemble, lowpass, steady_tail_start
 from rv_analysis.spectra import amplitude_spectrum, order_spectrum
 from rv_analysis.stiffness import dynamic_stiffness, hysteresis_figures
 from rv_analysis.streaming import StreamingFigures
@@ -197,14 +197,16 @@ def test_gaps_duplicates_nan_reported():
     assert al.valid[(al.t_s > 0.1) & (al.t_s < 0.29)].all()
 
 
-def _rig_like_blocks(seconds=2.0, nan_at=None):
+def _rig_like_blocks(seconds=2.0, nan_at=None, load_nm=None):
+    """1215 rpm, 412 N.m (or load_nm(t)) on a 115 N.m/arcmin reducer whose TE is a 320 Hz line of 1 arcsec p-p."""
     fs_e, fs_a = 10000.0, 25600.0
     te_e = np.arange(int(seconds * fs_e)) / fs_e
     w = 2 * np.pi * 1215 / 60
     th_in = w * te_e
-    th_out = th_in / RATIO - (412 / 115) * RAD_PER_ARCMIN + 0.5 * RAD_PER_ARCSEC * np.sin(2 * np.pi * 320 * te_e)
+    load = np.full_like(te_e, 412.0) if load_nm is None else load_nm(te_e)
+    th_out = th_in / RATIO - (load / 115) * RAD_PER_ARCMIN + 0.5 * RAD_PER_ARCSEC * np.sin(2 * np.pi * 320 * te_e)
     enc = np.column_stack([th_in, th_out])
-    tq = np.column_stack([np.full_like(te_e, 412 / RATIO), 412 + np.sin(2 * np.pi * 320 * te_e)])
+    tq = np.column_stack([load / RATIO, load + np.sin(2 * np.pi * 320 * te_e)])
     if nan_at is not None:
         tq[nan_at, 1] = np.nan
     ta = np.arange(int(seconds * fs_a)) / fs_a
@@ -241,6 +243,36 @@ def test_streaming_equals_batch_on_the_same_window():
     assert res_live.stiffness.mean_nm_per_arcmin == pytest.approx(115.0, rel=1e-3)
     labels = [p.label for p in res_live.te.peaks]
     assert "first_stage_mesh_hz" in labels
+
+
+def test_steady_tail_starts_after_the_last_excursion():
+    t = np.arange(3000) / 1e4
+    x = np.where(t < 0.1, 0.0, np.where(t < 0.2, 4120.0 * (t - 0.1), 412.0)) + 3.0 * np.sin(2 * np.pi * 320 * t)
+    k = steady_tail_start(t, x, 8.24)  # 2 % of 412: the ripple averages out over 10 ms, the ramp does not
+    assert 0.19 < t[k] < 0.2
+    assert steady_tail_start(t, np.full_like(t, 412.0), 8.24) == 0
+    x[-100] = np.nan
+    assert steady_tail_start(t, x, 8.24) > len(t) - 100  # a NaN ends the stretch
+    x[-1] = np.nan
+    assert steady_tail_start(t, x, 8.24) == len(t)
+
+
+def test_te_is_taken_at_steady_load_not_through_a_load_ramp():
+    """A 0 -> 412 N.m ramp at 0.1-0.3 s twists the output by 3.6 arcmin (216 arcsec), which is not TE: the TE
+    comes from the steady tail, 1 arcsec p-p, labelled at the tail's speed; a load that never settles gives none."""
+    ramp = _by_stream(_rig_like_blocks(1.0, load_nm=lambda t: 412.0 * np.clip((t - 0.1) / 0.2, 0.0, 1.0)))
+    rep = analyze(ramp, INFO)
+    assert rep.te.valid and "steady-load tail" in rep.te.reason
+    assert 0.29 < rep.te.t_start_s < 0.31 and rep.te.t_end_s == pytest.approx(0.9999)
+    # what the steady band lets through: at most its share of the rated twist
+    residual_arcsec = STEADY_LOAD_FRACTION * 412.0 / 115.0 * 60.0
+    assert 0.99 < rep.te.peak_to_peak_arcsec < 1.0 + residual_arcsec
+    assert any(p.label == "first_stage_mesh_hz" for p in rep.te.peaks)
+    cycling = _by_stream(_rig_like_blocks(1.0, load_nm=lambda t: 412.0 * np.sin(2 * np.pi * 2.0 * t)))
+    rep = analyze(cycling, INFO)
+    assert not rep.te.valid and "not steady" in rep.te.reason
+    steady = analyze(_by_stream(_rig_like_blocks(1.0)), INFO)
+    assert steady.te.valid and steady.te.reason == "" and steady.te.t_start_s == 0.0
 
 
 def test_nan_marks_the_window_invalid_and_missing_channels_reported():
