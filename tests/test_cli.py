@@ -91,6 +91,10 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     with np.load(out) as z:
         assert len(z["t_s"]) == 100
         assert np.all(np.isfinite(z["te_rad"]))
+        names = list(z["element_names"])
+        assert z["element_force"].shape == (100, len(names)) and "output_coupling" in names
+        # the output flange's element force is the torque series written beside it
+        assert np.allclose(z["element_force"][:, names.index("output_coupling")], z["torque_out_nm"], rtol=1e-12)
     # rated load on seed002_rv's static rigidity twists the output by a fraction of an arcmin to a few arcmin
     assert 0.01 < summary["mean_twist_arcmin"] < 10.0
 

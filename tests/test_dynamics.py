@@ -288,6 +288,32 @@ def test_holding_the_rig_rotors_interlaces_the_modes(preset):
         assert free[k] * (1 - 1e-9) <= g <= free[k + 2] * (1 + 1e-9)
 
 
+def test_element_outputs_follow_the_force_law_and_balance_the_sun(seed002):
+    """Per-element outputs come from the kernel's force law: a spring's are its own law exactly, and the sun's
+    generalized force is the input flange torque less the three meshes' forces on their base radius, at every
+    recorded state. Over a steady run the nominal reducer's three planets share the input torque equally."""
+    model = build_model(seed002)
+    res = Simulator(model).run_steady(SteadyCase(1215.0, 412.0, 0.05))
+    el = res.elements
+    assert el.names[:len(model.springs)] == [sp.name for sp in model.springs]
+    assert el.of_kind("mesh") == [m.name for m in model.meshes] and len(el.of_kind("ring")) == 2
+    for sp in model.springs:
+        i = el.index(sp.name)
+        assert np.allclose(el.force[:, i], sp.force(res.q, res.v), rtol=1e-12, atol=1e-9)
+        assert np.allclose(el.deformation[:, i], sp.a * res.q[:, sp.i] + sp.b * res.q[:, sp.j], rtol=1e-12,
+                           atol=1e-15)
+    mesh_f = np.column_stack([el.force[:, el.index(m.name)] for m in model.meshes])
+    rbs = np.array([m.r_base_sun_m for m in model.meshes])
+    t_in = el.force[:, el.index("input_coupling")]
+    assert np.allclose(res.f[:, model.sun], t_in - mesh_f @ rbs, rtol=0.0, atol=1e-9 * np.max(np.abs(t_in)))
+    assert np.all(el.extra[:, [el.index(m.name) for m in model.meshes]] == 1.0)  # drive flanks carry the load
+    assert el.describe("input_coupling")[1].endswith("(N.m)")
+    share = mesh_f[res.t_s > 0.02].mean(axis=0)
+    assert np.ptp(share) < 1e-3 * share.mean()
+    with pytest.raises(KeyError, match="no element"):
+        el.index("flux_capacitor")
+
+
 def test_rv40e_class_static_figures_in_catalogue_class():
     from rv_sim_node.statics import static_figures
 

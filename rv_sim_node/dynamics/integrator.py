@@ -24,6 +24,7 @@ from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import forces_at, iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
+from rv_sim_node.dynamics.outputs import ElementOutputs, element_outputs
 from rv_sim_node.params import ParameterError, Problem
 from rv_sim_node.params.schema import check_fields, range_problems, spec
 
@@ -126,6 +127,7 @@ class RunResult:
     plan: StepPlan
     stats: dict = field(default_factory=dict)
     _f: np.ndarray | None = field(default=None, repr=False)
+    _elements: ElementOutputs | None = field(default=None, repr=False)
 
     @property
     def f(self) -> np.ndarray:
@@ -135,6 +137,13 @@ class RunResult:
             forces_at(np.ascontiguousarray(self.q), np.ascontiguousarray(self.v), self._f,
                       *self.model.tables.as_tuple())
         return self._f
+
+    @property
+    def elements(self) -> ElementOutputs:
+        """Every element's deformation, force and extra figure at each recorded state (see outputs.ElementOutputs)."""
+        if self._elements is None:
+            self._elements = element_outputs(self.model, self.q, self.v)
+        return self._elements
 
     def coord(self, name: str) -> np.ndarray:
         return self.q[:, self.model.dof(name)]
@@ -192,7 +201,9 @@ class RunResult:
             theta_in_rad=self.theta_in_rad, theta_out_rad=self.theta_out_rad, twist_rad=self.twist_rad,
             te_rad=self.te_rad, torque_in_nm=self.torque_in_nm, torque_out_nm=self.torque_out_nm,
             housing_torque_nm=self.housing_torque_nm, dynamic_stiffness_nm_per_rad=self.dynamic_stiffness_nm_per_rad,
-            h_s=self.plan.h_s, **(extra or {}))
+            h_s=self.plan.h_s, element_names=np.array(self.elements.names), element_kinds=np.array(self.elements.kinds),
+            element_deformation=self.elements.deformation, element_force=self.elements.force,
+            element_extra=self.elements.extra, **(extra or {}))
 
 
 HeldFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]

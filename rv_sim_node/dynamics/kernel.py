@@ -552,7 +552,7 @@ def n_rank_rows(mesh_i, ring_i):
 
 
 def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
-                    brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+                    brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, elem):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v), trig[angle_dofs] holding the
     cos/sin of q there, and mesh_cs[n, :2] those of mesh n's phase (the stepping loop's, fill_mesh_cs), or no rows:
     libm here; returns the potential energy.
@@ -562,9 +562,15 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
     force derivative along its element's phase (see the module doc).
     mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
     trig (n, 2), kcur (rank rows, 5), pin_w (3, pins): work arrays (force_work).
+    elem: no rows (the stepping loop, the iteration matrix), or one row per element, springs, bearings, meshes,
+    rings in the tables' order, which gets (deformation, force, extra) as ELEMENT_OUTPUTS describes.
     """
     out[:] = 0.0
     energy = 0.0
+    rec = elem.shape[0] > 0
+    e_brg = spr_i.shape[0]
+    e_mesh = e_brg + brg_i.shape[0]
+    e_ring = e_mesh + mesh_i.shape[0]
     for n in range(spr_i.shape[0]):
         i = spr_i[n, 0]
         j = spr_i[n, 1]
@@ -576,6 +582,10 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
         out[i] -= a * f
         out[j] -= b * f
         energy += 0.5 * spr_f[n, 2] * d * d
+        if rec:
+            elem[n, 0] = d
+            elem[n, 1] = f
+            elem[n, 2] = 0.0
     for n in range(brg_i.shape[0]):
         pa = brg_i[n, 0]
         pb = brg_i[n, 1]
@@ -593,11 +603,19 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
         else:
             dist = math.sqrt(dx * dx + dy * dy)
             if dist <= clr:
+                if rec:
+                    elem[e_brg + n, 0] = 0.0
+                    elem[e_brg + n, 1] = 0.0
+                    elem[e_brg + n, 2] = 0.0
                 continue
             pen = dist - clr
             fx = k * pen * dx / dist + c * (avx - bvx)
             fy = k * pen * dy / dist + c * (avy - bvy)
             energy += 0.5 * k * pen * pen
+        if rec:
+            elem[e_brg + n, 0] = math.sqrt(dx * dx + dy * dy) - (clr if clr > 0.0 else 0.0)
+            elem[e_brg + n, 1] = math.sqrt(fx * fx + fy * fy)
+            elem[e_brg + n, 2] = math.atan2(fy, fx)
         point_force_arms(out, pa, -fx, -fy, pt_t, pt_n, pt_dof, arms_a)
         point_force_arms(out, pb, fx, fy, pt_t, pt_n, pt_dof, arms_b)
     nm = mesh_i.shape[0]
@@ -669,6 +687,10 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
                 fneg = 0.0
             energy += 0.5 * k * dneg * dneg
         fr = fpos - fneg
+        if rec:
+            elem[e_mesh + n, 0] = dpos
+            elem[e_mesh + n, 1] = fr
+            elem[e_mesh + n, 2] = 1.0 if fpos > 0.0 else (-1.0 if fneg > 0.0 else 0.0)
         out[s] -= fr * rbs
         out[p] -= fr * rbp
         out[cc] += fr * (rbs + rbp)
@@ -869,6 +891,10 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
             _set_ring_rank(kcur, nm + n, ring_i[n, 6], rb * rb * (k_pos + k_neg), rb * rb * (c_pos + c_neg),
                            rb * sa * (k_pos - k_neg), rb * sa * (c_pos - c_neg), sa * sa * (k_pos + k_neg),
                            sa * sa * (c_pos + c_neg), dk * rb * (d_pos - d_neg), dk * sa * (d_pos + d_neg))
+        if rec:
+            elem[e_ring + n, 0] = eps
+            elem[e_ring + n, 1] = tq
+            elem[e_ring + n, 2] = math.sqrt(gx * gx + gy * gy)
         out[drot] -= tq
         if hrot >= 0:
             out[hrot] += tq * (1.0 + gr)
@@ -895,7 +921,7 @@ def forces_at_trig(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, 
     difference columns, each of which moves one DOF)."""
     return _element_forces_inline(q, v, mean_only, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
                                   pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
-                                  ring_tab, angle_dofs)
+                                  ring_tab, angle_dofs, kcur[:0])
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
@@ -936,6 +962,36 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
         internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
                         pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
                         angle_dofs)
+
+
+# What _element_forces writes per element when asked (element_outputs_at): (deformation, force, extra)
+ELEMENT_OUTPUTS = {
+    "spring": ("deformation a q_i + b q_j (rad or m)", "force k d + c d' (N.m or N)", "0"),
+    "bearing": ("deflection |P_A - P_B| beyond the clearance (m)", "force magnitude (N)",
+                "direction of the force on B, rad, in the plane's x-y axes"),
+    "mesh": ("drive-flank deflection along the line of action (m; negative: open by that much)",
+             "mesh force (N; positive on the drive flank, negative on the back flank)",
+             "flank in contact: 1 drive, -1 back, 0 none"),
+    "ring": ("disc twist eps against its ring (rad)", "torque of the ring on the disc (N.m)",
+             "resultant force of the ring on the disc (N)"),
+}
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def element_outputs_at(q_rows, v_rows, elem_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+                       mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+    """elem_rows[k, e] = (deformation, force, extra) of element e (springs, bearings, meshes, rings) at the recorded
+    state (q_rows[k], v_rows[k]): the force law of the stepping loop, evaluated once more per state."""
+    n = q_rows.shape[1]
+    trig = np.zeros((n, 2))
+    kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 5))
+    pin_w = np.zeros((3, ring_cs.shape[2]))
+    out = np.zeros(n)
+    for k in range(q_rows.shape[0]):
+        fill_trig(q_rows[k], trig, angle_dofs)
+        _element_forces_inline(q_rows[k], v_rows[k], False, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t,
+                               pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
+                               ring_tab, angle_dofs, elem_rows[k])
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
@@ -1529,7 +1585,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             fill_mesh_cs(q1, mesh_cs, mesh_base, mesh_i, mesh_f, False)
             _element_forces_inline(q1, v1, False, f, trig, mesh_cs, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof,
                                    pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
-                                   angle_dofs)
+                                   angle_dofs, kcur[:0])
             if it == 0:
                 # a contact made or lost since the last step (a mesh or a disc's pins taking up or losing load,
                 # pins entering or leaving a disc's loaded set) makes the carried eta stale: re-measure the

@@ -1,0 +1,59 @@
+"""Per-element outputs of a model at given states: each spring's, bearing's, mesh's and ring's deformation and force
+(and one extra figure per kind), from the kernel's own force law (kernel.element_outputs_at)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rv_sim_node.dynamics.assembly import Model
+from rv_sim_node.dynamics.kernel import ELEMENT_OUTPUTS, element_outputs_at
+
+ANGLE_SUFFIXES = (".theta", ".psi")
+
+
+@dataclass(frozen=True)
+class ElementOutputs:
+    """deformation, force, extra: arrays (samples, elements), elements in `names` order (springs, bearings, meshes,
+    rings); `describe(name)` gives what the three columns are for that element, units included."""
+
+    names: list[str]
+    kinds: list[str]
+    deformation: np.ndarray
+    force: np.ndarray
+    extra: np.ndarray
+    rotational_springs: frozenset[str]
+
+    def index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"no element {name!r} (elements: {', '.join(self.names)})") from None
+
+    def describe(self, name: str) -> tuple[str, str, str]:
+        kind = self.kinds[self.index(name)]
+        d, f, x = ELEMENT_OUTPUTS[kind]
+        if kind == "spring":
+            rot = name in self.rotational_springs
+            d = d.replace("(rad or m)", "(rad)" if rot else "(m)")
+            f = f.replace("(N.m or N)", "(N.m)" if rot else "(N)")
+        return d, f, x
+
+    def of_kind(self, kind: str) -> list[str]:
+        return [n for n, k in zip(self.names, self.kinds) if k == kind]
+
+
+def element_outputs(model: Model, q_rows: np.ndarray, v_rows: np.ndarray) -> ElementOutputs:
+    """Every element's (deformation, force, extra) at the states (q_rows[k], v_rows[k]), shape (samples, n)."""
+    q = np.ascontiguousarray(np.atleast_2d(q_rows), dtype=float)
+    v = np.ascontiguousarray(np.atleast_2d(v_rows), dtype=float)
+    if q.shape != v.shape or q.shape[1] != model.n:
+        raise ValueError(f"states of shape {q.shape} and {v.shape}: expected (samples, {model.n}) both")
+    groups = (("spring", model.springs), ("bearing", model.bearings), ("mesh", model.meshes), ("ring", model.rings))
+    names = [e.name for _, els in groups for e in els]
+    kinds = [kind for kind, els in groups for _ in els]
+    out = np.zeros((q.shape[0], len(names), 3))
+    element_outputs_at(q, v, out, *model.tables.as_tuple())
+    rot = frozenset(s.name for s in model.springs if model.dof_names[s.i].endswith(ANGLE_SUFFIXES))
+    return ElementOutputs(names, kinds, out[:, :, 0], out[:, :, 1], out[:, :, 2], rot)
