@@ -126,9 +126,9 @@ def seed000_sweeps(progress=None) -> dict:
                     f"crank revolution; the model's K below {study.stiffness_lowpass_hz:g} Hz is that figure. "
                     "A crank-hole angle error moves the output against the input by a constant angle, which eq. (8) "
                     "reads as a change of the mean (E_theta_ec lowers it, E_theta_eg raises it); the paper's means "
-                    "do not move. Near the resonance the first-stage meshes lose contact: the Newton steps that end at "
-                    "the iteration limit are counted, and a change of tolerance or refresh moves E_rec's low-pass p-p "
-                    "by up to ~20 % (README), its direction not."}
+                    "do not move. Near the resonance the first-stage meshes swing across zero load: the Newton steps "
+                    "that end at the iteration limit are counted, and a change of tolerance or refresh moves E_rec's "
+                    "low-pass p-p by up to ~20 % (README), its direction not."}
 
 
 def _seed000_full_band_ripple(study) -> dict:
