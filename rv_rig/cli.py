@@ -193,13 +193,31 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                "dynamic_stiffness_mean_nm_per_arcmin": float(np.nanmean(k)),
                "dynamic_stiffness_pp_nm_per_arcmin": float(np.nanmax(k) - np.nanmin(k)),
                "output_torque_mean_nm": float(np.mean(res.torque_out_nm)),
-               "input_torque_mean_nm": float(np.mean(res.torque_in_nm))}
+               "input_torque_mean_nm": float(np.mean(res.torque_in_nm)),
+               "peak_element_forces": _peak_element_forces(res.elements)}
     text = "\n".join([f"wrote {out} ({len(res.t_s)} samples at {args.output_rate:g} Hz, step {res.plan.h_s * 1e6:.2f} us,"
                       f" {res.stats['realtime_factor']:.2f} x real time)"] +
                      [f"  {k_}: {v:.6g}" if isinstance(v, float) else f"  {k_}: {v}" for k_, v in summary.items()
-                      if k_ not in ("out",)])
+                      if k_ not in ("out", "peak_element_forces")] +
+                     [f"  peak {kind} {'torque' if kind == 'ring' else 'force'}: {p['force']:.6g} {p['unit']} "
+                      f"({p['element']})"
+                      for kind, p in summary["peak_element_forces"].items()])
     _emit(args, summary, text)
     return 0
+
+
+def _peak_element_forces(el) -> dict:
+    """Per element kind (bearing, mesh, ring): the element with the largest |force| over the run, and that force."""
+    out = {}
+    for kind in ("bearing", "mesh", "ring"):
+        names = el.of_kind(kind)
+        if not names:
+            continue
+        peaks = {n: float(np.max(np.abs(el.force[:, el.index(n)]))) for n in names}
+        top = max(peaks, key=peaks.get)
+        unit = el.describe(top)[1].rsplit("(", 1)[-1].split(";")[0].rstrip(")")
+        out[kind] = {"element": top, "force": peaks[top], "unit": unit}
+    return out
 
 
 def _fmt(v, unit=""):

@@ -88,6 +88,9 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     assert "0.010 / 0.01 s" in captured.err
     summary = json.loads(captured.out)
     assert summary["samples"] == 100 and summary["unconverged_steps"] == 0
+    peaks = summary["peak_element_forces"]
+    assert set(peaks) == {"bearing", "mesh", "ring"} and peaks["ring"]["unit"] == "N.m"
+    assert peaks["mesh"]["element"].startswith("sun_planet") and peaks["mesh"]["force"] > 0
     with np.load(out) as z:
         assert len(z["t_s"]) == 100
         assert np.all(np.isfinite(z["te_rad"]))
