@@ -203,9 +203,12 @@ def _te_at_steady_load(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: n
     res = transmission_error(t, a, b, info.ratio, chars) if np.all(v) else \
         _te_longest_run(t, a, b, v, info.ratio, chars)
     if start > 0:
+        before = "a gap or NaN ends the steady stretch" if not np.all(ok[:start]) else "before it the load changes"
         note = (f"TE over the steady-load tail {t[0]:.3f}-{t[-1]:.3f} s (output torque within "
-                f"+-{STEADY_LOAD_FRACTION:.1%} of rated); before it the load changes")
+                f"+-{STEADY_LOAD_FRACTION:.1%} of rated); {before}")
         res.reason = "; ".join(x for x in (res.reason, note) if x)
+    if not np.all(ok):
+        res.valid = False  # as every figure of a window with gaps
     return res
 
 

@@ -273,6 +273,8 @@ def test_te_is_taken_at_steady_load_not_through_a_load_ramp():
     assert not rep.te.valid and "not steady" in rep.te.reason
     steady = analyze(_by_stream(_rig_like_blocks(1.0)), INFO)
     assert steady.te.valid and steady.te.reason == "" and steady.te.t_start_s == 0.0
+    gap = analyze(_by_stream(_rig_like_blocks(1.0, nan_at=3000)), INFO)  # a NaN torque sample at 0.3 s
+    assert not gap.te.valid and "gap or NaN" in gap.te.reason and gap.te.t_start_s > 0.3
 
 
 def test_nan_marks_the_window_invalid_and_missing_channels_reported():
