@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
-from rv_analysis.results import Result
+from rv_analysis.results import Result, invalid
 from rv_analysis.signals import (Aligned, AngleTare, Stream, StreamReport, align, assemble, no_load_tare,
                                  steady_tail_start, unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, dynamic_stiffness,
@@ -22,6 +22,7 @@ from rv_analysis.vibration import VibrationResult, vibration_figures
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.definitions import twist_rad
 from rv_msgs_py.kinematics import characteristic_frequencies_from_teeth
+from rv_msgs_py.units import rad_s_to_rpm
 
 ENC, TQ, ACC = "encoders", "torque", "accel"
 # TE is taken at constant load: over the window's trailing stretch whose output torque (averaged over 10 ms) stays
@@ -117,7 +118,7 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
         rep.angle_tare = tare
         th_in, th_out = tare.apply(th_in, th_out)
         dur = al.t_s[-1] - al.t_s[0]
-        rep.input_speed_rpm = float((th_in[ok][-1] - th_in[ok][0]) / dur * 60 / (2 * math.pi)) if ok.sum() > 1 \
+        rep.input_speed_rpm = float(rad_s_to_rpm((th_in[ok][-1] - th_in[ok][0]) / dur)) if ok.sum() > 1 \
             else math.nan
         chars = info.characteristic_hz(rep.input_speed_rpm)
         sel = np.nonzero(ok)[0]
@@ -194,11 +195,10 @@ def _te_at_steady_load(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: n
     t, a, b, v = al.t_s[start:], th_in[start:], th_out[start:], ok[start:]
     span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     if start > 0 and span < min(MIN_STEADY_S, 0.5 * float(al.t_s[-1] - al.t_s[0])):
-        from rv_analysis.results import invalid
         return invalid(TEResult, f"the load is not steady (within +-{STEADY_LOAD_FRACTION:.1%} of rated) for "
                                  f"{MIN_STEADY_S:g} s at the end of the window: TE would be the elastic twist",
                        float(al.t_s[0]), float(al.t_s[-1]))
-    rpm = float((a[v][-1] - a[v][0]) / (t[v][-1] - t[v][0]) * 60.0 / (2.0 * math.pi)) if np.sum(v) > 1 else math.nan
+    rpm = float(rad_s_to_rpm((a[v][-1] - a[v][0]) / (t[v][-1] - t[v][0]))) if np.sum(v) > 1 else math.nan
     chars = info.characteristic_hz(rpm)
     res = transmission_error(t, a, b, info.ratio, chars) if np.all(v) else \
         _te_longest_run(t, a, b, v, info.ratio, chars)
@@ -216,7 +216,6 @@ def _te_longest_run(t, th_in, th_out, ok, ratio, chars) -> TEResult:
     """TE over the longest run of valid samples (a spectrum needs equally spaced samples), marked invalid."""
     idx = np.nonzero(ok)[0]
     if len(idx) == 0:
-        from rv_analysis.results import invalid
         return invalid(TEResult, "no valid samples")
     breaks = np.nonzero(np.diff(idx) > 1)[0]
     starts = np.concatenate([[0], breaks + 1])

@@ -215,8 +215,7 @@ def _peak_element_forces(el) -> dict:
             continue
         peaks = {n: float(np.max(np.abs(el.force[:, el.index(n)]))) for n in names}
         top = max(peaks, key=peaks.get)
-        unit = el.describe(top)[1].rsplit("(", 1)[-1].split(";")[0].rstrip(")")
-        out[kind] = {"element": top, "force": peaks[top], "unit": unit}
+        out[kind] = {"element": top, "force": peaks[top], "unit": el.units(top)[1]}
     return out
 
 

@@ -563,7 +563,7 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
     mean_only: mesh stiffness at its mean and no static-TE excitation (modal analysis, static solutions, S).
     trig (n, 2), kcur (rank rows, 5), pin_w (3, pins): work arrays (force_work).
     elem: no rows (the stepping loop, the iteration matrix), or one row per element, springs, bearings, meshes,
-    rings in the tables' order, which gets (deformation, force, extra) as ELEMENT_OUTPUTS describes.
+    rings in the tables' order, which gets (deformation, force, extra) as outputs.ELEMENT_OUTPUTS describes.
     """
     out[:] = 0.0
     energy = 0.0
@@ -962,19 +962,6 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
         internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
                         pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
                         angle_dofs)
-
-
-# What _element_forces writes per element when asked (element_outputs_at): (deformation, force, extra)
-ELEMENT_OUTPUTS = {
-    "spring": ("deformation a q_i + b q_j (rad or m)", "force k d + c d' (N.m or N)", "0"),
-    "bearing": ("deflection |P_A - P_B| beyond the clearance (m)", "force magnitude (N)",
-                "direction of the force on B, rad, in the plane's x-y axes"),
-    "mesh": ("drive-flank deflection along the line of action (m; negative: open by that much)",
-             "mesh force (N; positive on the drive flank, negative on the back flank)",
-             "flank in contact: 1 drive, -1 back, 0 none"),
-    "ring": ("disc twist eps against its ring (rad)", "torque of the ring on the disc (N.m)",
-             "resultant force of the ring on the disc (N)"),
-}
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")

@@ -8,9 +8,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from rv_sim_node.dynamics.assembly import Model
-from rv_sim_node.dynamics.kernel import ELEMENT_OUTPUTS, element_outputs_at
+from rv_sim_node.dynamics.kernel import element_outputs_at
 
 ANGLE_SUFFIXES = (".theta", ".psi")
+# What the kernel's _element_forces writes per element when asked: (what, unit) of deformation, force and extra.
+# A spring's units ("rad|m", "N.m|N") follow its coordinates: angles or translations.
+ELEMENT_OUTPUTS: dict[str, tuple[tuple[str, str], tuple[str, str], tuple[str, str]]] = {
+    "spring": (("deformation a q_i + b q_j", "rad|m"), ("force k d + c d'", "N.m|N"), ("0", "")),
+    "bearing": (("deflection |P_A - P_B| beyond the clearance", "m"), ("force magnitude", "N"),
+                ("direction of the force on B in the plane's x-y axes", "rad")),
+    "mesh": (("drive-flank deflection along the line of action; negative: open by that much", "m"),
+             ("mesh force; positive on the drive flank, negative on the back flank", "N"),
+             ("flank in contact: 1 drive, -1 back, 0 none", "")),
+    "ring": (("disc twist eps against its ring", "rad"), ("torque of the ring on the disc", "N.m"),
+             ("resultant force of the ring on the disc", "N")),
+}
 
 
 @dataclass(frozen=True)
@@ -31,14 +43,16 @@ class ElementOutputs:
         except ValueError:
             raise KeyError(f"no element {name!r} (elements: {', '.join(self.names)})") from None
 
+    def units(self, name: str) -> tuple[str, str, str]:
+        """The units of the element's deformation, force and extra figure ("" where it has none)."""
+        rot = name in self.rotational_springs
+        return tuple(u.split("|")[0 if rot else 1] if "|" in u else u  # type: ignore[return-value]
+                     for _, u in ELEMENT_OUTPUTS[self.kinds[self.index(name)]])
+
     def describe(self, name: str) -> tuple[str, str, str]:
-        kind = self.kinds[self.index(name)]
-        d, f, x = ELEMENT_OUTPUTS[kind]
-        if kind == "spring":
-            rot = name in self.rotational_springs
-            d = d.replace("(rad or m)", "(rad)" if rot else "(m)")
-            f = f.replace("(N.m or N)", "(N.m)" if rot else "(N)")
-        return d, f, x
+        """What the element's deformation, force and extra figure are, each with its unit in brackets."""
+        what = (w for w, _ in ELEMENT_OUTPUTS[self.kinds[self.index(name)]])
+        return tuple(f"{w} ({u})" if u else w for w, u in zip(what, self.units(name)))  # type: ignore[return-value]
 
     def of_kind(self, kind: str) -> list[str]:
         return [n for n, k in zip(self.names, self.kinds) if k == kind]
