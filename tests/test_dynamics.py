@@ -156,6 +156,26 @@ def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
         st.advance(20, still, lambda t: np.tile(bad, (len(t), 1)))
 
 
+SUN_QUIET_M = 1e-12  # the sun's translation at no load: ~1e-16 m measured (roundoff); the whirl passed 1e-4 m
+
+
+@pytest.mark.parametrize("input_rpm", [100.0, 1215.0])
+def test_no_load_bending_torsional_run_stays_quiet(input_rpm):
+    """seed000_prvt in bending-torsional fidelity at no load: its first-stage meshes (no backlash) sit at zero
+    deflection, any flank may carry. The sun, floating on its three meshes, stays where it is, and the steps converge
+    in few corrections. Before the reverse flanks had their own rank rows and the zero-backlash meshes their damping
+    on both flanks, the iteration's tangent was wrong whenever a reverse flank carried or the contact dashpot's
+    cut-off switched, and the planets' ~17 kHz mode (above the step's band) whirled the sun to a non-finite state
+    within 10-30 ms at the default step."""
+    model = build_model(load_reducer("seed000_prvt"), "bending_torsional")
+    run = Simulator(model).run_steady(SteadyCase(input_rpm, 0.0, 0.05))
+    sun = [model.dof("sun.x"), model.dof("sun.y")]
+    assert np.all(np.isfinite(run.q))
+    assert np.max(np.abs(run.q[:, sun])) < SUN_QUIET_M
+    assert run.stats["unconverged_steps"] == 0
+    assert run.stats["iterations"] / run.stats["steps"] < 1.5
+
+
 @pytest.mark.parametrize("kwargs, field", [
     ({"duration_s": 0.0}, "duration_s"), ({"duration_s": -1.0}, "duration_s"), ({"duration_s": math.nan}, "duration_s"),
     ({"output_rate_hz": 0.0}, "output_rate_hz"), ({"output_rate_hz": 2e6}, "output_rate_hz"),
@@ -409,22 +429,25 @@ def test_pin_geometry_table_equals_full_pin_loop(preset, exponent):
 
 # bound: on |S0 + rank terms - differenced S| / max |S| (torsional exact; bending-torsional measured 1.4-2.5e-4, the
 # pins' normals turning); damping_margin: how much worse leaving the rows' damping out is (measured 2e5 torsional,
-# 190-1270 bending-torsional)
-@pytest.mark.parametrize("preset, fidelity, bound, damping_margin", [("seed002_rv", "torsional", 1e-6, 1e3),
-                                                                     ("seed002_rv", "bending_torsional", 5e-4, 100),
-                                                                     ("rv40e_class", "bending_torsional", 5e-4, 100),
-                                                                     ("seed000_prvt", "bending_torsional", 5e-4, 100)])
-def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, fidelity, bound, damping_margin):
+# 190-1270 bending-torsional). load: in rated torques; at -1 the meshes run on their reverse flanks
+@pytest.mark.parametrize("preset, fidelity, load, bound, damping_margin", [
+    ("seed002_rv", "torsional", 1.0, 1e-6, 1e3), ("seed002_rv", "torsional", -1.0, 1e-6, 1e3),
+    ("seed002_rv", "bending_torsional", 1.0, 5e-4, 100), ("seed002_rv", "bending_torsional", -1.0, 5e-4, 100),
+    ("rv40e_class", "bending_torsional", 1.0, 5e-4, 100),
+    ("seed000_prvt", "bending_torsional", 1.0, 5e-4, 100), ("seed000_prvt", "bending_torsional", -1.0, 5e-4, 100)])
+def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, fidelity, load, bound, damping_margin):
     """S0 (no meshes, no rings) plus the rank terms U (h^2/4 K + h/2 C) U^T of every mesh and ring (a disc's 2 x 2
-    block on grad(eps) and grad(rho) where its centre translates) equals the iteration matrix differenced over all
-    elements: the Woodbury update is exact for the damping too, and in bending-torsional fidelity for the pins'
-    radial stiffness, up to the turning of their normals (geometric stiffness)."""
+    block on grad(eps) and grad(rho) where its centre translates; a mesh's reverse flank on its own row where the
+    gears translate, its line of action being another) equals the iteration matrix differenced over all elements:
+    the Woodbury update is exact for the damping too, and in bending-torsional fidelity for the pins' radial
+    stiffness, up to the turning of their normals (geometric stiffness). Under a reversed load too: with one row per
+    mesh along its drive flank, the tangent was wrong there in bending-torsional fidelity."""
     from rv_sim_node.dynamics.kernel import force_work, internal_forces, iteration_matrix, rank_vectors
     from rv_sim_node.dynamics.linearize import fd_steps
 
     red = load_reducer(preset)
     model = build_model(red, fidelity)
-    q0, v0, _ = Simulator(model).steady_initial_state(SteadyCase(1215.0, red.rated.torque_nm, 1e-3))
+    q0, v0, _ = Simulator(model).steady_initial_state(SteadyCase(1215.0, load * red.rated.torque_nm, 1e-3))
     h = 5e-5
     free = np.array([i for i in range(model.n) if i not in set([model.drive] + model.held)], dtype=np.int64)
     t = model.tables
@@ -438,9 +461,25 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, f
     ut = np.zeros((nr, model.n))
     rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
     internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, pin_w, *t.as_tuple())
-    assert np.all(kc[:, 1] > 0)  # every rank row is damped here
+    nm = len(t.mesh_i)
+    rev = t.mesh_i[:, 5]
     n_rho = int(np.count_nonzero(t.ring_i[:, 6] >= 0))
     assert n_rho == (len(t.ring_i) if fidelity == "bending_torsional" else 0)
+    assert np.all(rev >= 0) if fidelity == "bending_torsional" else np.all(rev == -1)
+    assert nr == nm + len(t.ring_i) + n_rho + int(np.count_nonzero(rev >= 0))
+    # each mesh's loaded flank's stiffness is on a row: its drive flank's (row n) or, under the reversed load where the
+    # gears translate, its reverse flank's; every ring row is damped
+    drive_rows = np.arange(nm)
+    if fidelity == "torsional":
+        loaded, idle = drive_rows, drive_rows[:0]
+    else:
+        loaded, idle = (drive_rows, rev) if load > 0 else (rev, drive_rows)
+    assert np.all(kc[loaded, :2] > 0) and np.all(kc[idle, 0] == 0.0)
+    if fidelity == "bending_torsional":  # no backlash: c/2 on each flank's row, in contact or not
+        assert np.all(kc[idle, 1] == 0.5 * t.mesh_f[:, 7]) and np.all(kc[loaded, 1] == 0.5 * t.mesh_f[:, 7])
+    else:
+        assert np.all(kc[drive_rows, 1] == t.mesh_f[:, 7])
+    assert np.all(kc[nm:nm + len(t.ring_i) + n_rho, 1] > 0)
 
     d_full = np.diag(h * h / 4 * kc[:, 0] + h / 2 * kc[:, 1])
     for n, rr in enumerate(t.ring_i[:, 6]):

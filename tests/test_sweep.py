@@ -72,10 +72,10 @@ def test_seed000_study_low_pass_stiffness_sees_the_errors_not_the_vibration():
     nominal, rep, ec = (evaluate_case(st, case(n, v)) for n, v in (
         ("errors.e_rep_mm", 0.0), ("errors.e_rep_mm", 4e-5), ("errors.e_theta_ec_deg", np.radians(0.004))))
     assert nominal["ok"] and rep["ok"] and ec["ok"]
-    # the study's own step (its integrator block); its steps at the iteration limit are counted (a few per case)
+    # the study's own step (its integrator block); its steps at the iteration limit are counted: none in these cases
+    # since the meshes without backlash have a smooth flank law (round 13's kernel left a few per case)
     assert st.integrator == {"resolve_hz": 16000.0}
-    assert all(r["h_s"] == pytest.approx(6.25e-6) and r["unconverged_steps"] <= 1e-3 * r["steps"]
-               for r in (nominal, rep, ec))
+    assert all(r["h_s"] == pytest.approx(6.25e-6) and r["unconverged_steps"] == 0 for r in (nominal, rep, ec))
     k0 = nominal["dynamic_stiffness_lowpass_mean_nm_per_arcmin"]
     assert nominal["dynamic_stiffness_pp_nm_per_arcmin"] > k0
     assert nominal["dynamic_stiffness_lowpass_pp_nm_per_arcmin"] < 1e-3 * k0

@@ -20,7 +20,7 @@ stiffness_lowpass_hz: 50
 # The step. The full-band ripple is the 1559 Hz line (2x the beveloid mesh), 4 % below mode 2 (1621 Hz), where the
 # first-stage meshes swing across zero load: the response depends on how exactly the step keeps mode 2's frequency.
 # At the fidelity's default (2 kHz resolved with 10 steps per period, h = 50 us) Newmark's mode 2 is 1587 Hz (2.1 %
-# low), which halves the detuning, and the figures are far from converged (low-pass p-p: nominal 0.065 against 0.020,
+# low), which halves the detuning, and the figures are far from converged (round 13: low-pass p-p nominal 0.065 / 0.020,
 # E_rec 0.02 mm 3.29 against 2.43). 16 kHz: h = 6.25 us, mode 2 within 0.04 %; halving h again moves the means by
 # under 0.3 % and the low-pass p-p by under 6 % (README).
 integrator:

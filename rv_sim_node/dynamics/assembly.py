@@ -462,10 +462,10 @@ def pack(model: Model) -> Tables:
         brg_i[n] = (pid(b.a), pid(b.b))
         brg_f[n] = (b.k_n_m, b.c_ns_m, b.clearance_m)
     nh_mesh = max([len(m.harmonics) for m in model.meshes] + [0])
-    mesh_i = np.zeros((max(len(model.meshes), 1), 5), dtype=np.int64)
+    mesh_i = np.zeros((max(len(model.meshes), 1), 6), dtype=np.int64)
     mesh_f = np.zeros((max(len(model.meshes), 1), 16 + nh_mesh))
     for n, m in enumerate(model.meshes):
-        mesh_i[n] = (m.sun, m.planet, m.carrier, pid(m.sun_point), pid(m.planet_point))
+        mesh_i[n] = (m.sun, m.planet, m.carrier, pid(m.sun_point), pid(m.planet_point), -1)  # row 5: below
         mesh_f[n, :12] = (m.r_base_sun_m, m.r_base_planet_m, m.loa_angle_rad, m.loa_angle_reverse_rad, m.z_mesh,
                           m.mesh_phase_rad, m.k_mean_n_m, m.c_ns_m, m.backlash_m, m.static_te_m, m.error_m,
                           len(m.harmonics))
@@ -512,6 +512,14 @@ def pack(model: Model) -> Tables:
                 ring_f[n, 22] = 1.0
                 ring_tab[n, :, :4 * r.z_ring] = pin_geometry_table(r.eccentricity_m, r.z_disc, r.z_ring,
                                                                    r.pin_circle_radius_m)
+    for n, m in enumerate(model.meshes):
+        # a mesh whose gears translate (bending-torsional) gets a rank row for its reverse flank, after the rho rows:
+        # its two flanks deflect along different directions there (the two lines of action), so one row along the
+        # drive flank's would give the iteration a wrong tangent whenever the reverse flank carries (at no load,
+        # seed000_prvt's planets then whirled its sun to a non-finite state at the default step)
+        if any(p.tx != NO_DOF or p.ty != NO_DOF or p.offsets for p in (m.sun_point, m.planet_point)):
+            mesh_i[n, 5] = rho_row
+            rho_row += 1
     pt_t, pt_n, pt_dof, pt_rf = _pack_points(points)
     angles = {int(d) for d in pt_dof.ravel() if d >= 0}
     angles |= {m.carrier for m in model.meshes} | {r.housing_rot for r in model.rings if r.housing_rot >= 0}

@@ -5,7 +5,7 @@ Table layouts (built by assembly.pack):
 - points: pt_t[p] = (tx, ty) translation DOFs; pt_n[p] offsets; pt_dof[p, o];
   pt_rf[p, o] = (r, phi, cos phi, sin phi): P = (q_tx, q_ty) + sum_o r u(q_dof + phi), u(a) = (cos a, sin a).
 - brg_i[n] = (point A, point B); brg_f[n] = (k, c, radial clearance).
-- mesh_i[n] = (sun, planet, carrier, sun point, planet point);
+- mesh_i[n] = (sun, planet, carrier, sun point, planet point, reverse-flank rank row or -1);
   mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm,
   cos loa, sin loa, cos loa_rev, sin loa_rev, harm...).
 - ring_i[n] = (kind, disc_rot, disc point, housing_rot, housing point, unwrap ref, rho rank row or -1, orbit DOF
@@ -27,8 +27,10 @@ A DOF index of -1 means "not a DOF of this fidelity" (value 0, force discarded).
 
 The "rank elements" are the meshes (sun-planet; their stiffness varies along the mesh cycle, seed 001's series) and
 the rings (cycloid pins, whose loaded set varies with the orbit angle, or the PRVT internal mesh). Their rank rows:
-one per mesh (its deformation direction), one per ring (the disc's twist eps), and one more per ring whose disc centre
-translates (bending-torsional: rho, the centre's distance from the housing centre, row ring_i[n, 6]). The kernel
+one per mesh (its drive flank's deformation direction), one per ring (the disc's twist eps), one more per ring whose
+disc centre translates (bending-torsional: rho, the centre's distance from the housing centre, row ring_i[n, 6]), and
+one more per mesh whose gears translate (bending-torsional: its reverse flank's direction, row mesh_i[n, 5]; in
+torsion the two flanks' directions are opposite, one row for both). The kernel
 reports each row's current stiffness and damping in kcur[row, 0:2] (0 out of contact) and, for a ring's two rows,
 their coupling in kcur[row, 2:4] (the pins' or flanks' 2 x 2 block on eps and rho).
 
@@ -362,6 +364,7 @@ def _pin_moments(ring_tab, n, j, h00, h10, h01, h11, nz, rr, b1, d2x, d2y):
 
 MESH_HARM = 16
 D_SMOOTH = 2e-8  # m, contact onset smoothing where a clearance closes (1 nm let the contact-set iteration cycle)
+D_MESH = 2e-8  # m, half-width of the band over which a flank of a mesh without backlash takes up its load
 RING_HARM = 23
 ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hairer & Wanner use the unit roundoff)
 # Growth of the carried eta per step. RADAU5 carries eta ** 0.8, which lets a small eta reach 1e-3 within a few
@@ -520,6 +523,23 @@ def _newmark_accept(q, v, a, a1, h, c1, c2, held, held_q, held_v, step):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _flank_onset(d):
+    """A flank of a mesh without backlash: (s, s', E) at deflection d (m), its force k s, tangent k s' and potential
+    k E. s = 0 below -D_MESH and d above +D_MESH; between, with x = d / D_MESH, s = D (x/2 + 3x^2/4 - x^4/4): C1 at
+    both ends, s(d) - s(-d) = d (the pair is linear in torsion) and s(0) = 0 (no force at no deflection), which
+    leaves s slightly negative for -D < d < 0 (down to -0.08 D: the pair's smoothing, not a preload). E = the
+    integral of s from -D."""
+    if d <= -D_MESH:
+        return 0.0, 0.0, 0.0
+    if d >= D_MESH:
+        return d, 1.0, 0.5 * d * d - 0.1 * D_MESH * D_MESH
+    x = d / D_MESH
+    x2 = x * x
+    return (D_MESH * x * (0.5 + 0.75 * x - 0.25 * x2 * x), 0.5 + 1.5 * x - x2 * x,
+            D_MESH * D_MESH * (0.25 * x2 + 0.25 * x2 * x - 0.05 * x2 * x2 * x - 0.05))
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e, ph_r):
     """A ring's rank rows: its eps row (row), and where its disc centre translates, its rho row, with the coupling
     of the two (k_er, c_er) in columns 2 and 3 of both, and each row's force derivative along the ring's phase
@@ -543,10 +563,14 @@ def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e,
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def n_rank_rows(mesh_i, ring_i):
     """The kernel's rank rows: one per mesh, one per ring (its eps direction), one more per ring whose disc centre
-    translates (its rho direction, ring_i[n, 6])."""
+    translates (its rho direction, ring_i[n, 6]), one more per mesh whose gears translate (its reverse flank's
+    direction, mesh_i[n, 5])."""
     nr = mesh_i.shape[0] + ring_i.shape[0]
     for n in range(ring_i.shape[0]):
         if ring_i[n, 6] >= 0:
+            nr += 1
+    for n in range(mesh_i.shape[0]):
+        if mesh_i[n, 5] >= 0:
             nr += 1
     return nr
 
@@ -664,33 +688,75 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
         kcur[n, 0] = 0.0
         kcur[n, 1] = 0.0
         kcur[n, 4] = 0.0
-        # a flank carries load while its deflection and its force (elastic + damping) are positive; its tangent
-        # (kcur) is that of the force law, so it is zero where the damping would pull and the force is cut off
+        rev = mesh_i[n, 5]  # the reverse flank's own rank row where the gears translate (its direction is not -grad
+        if rev >= 0:  # of the drive flank's deflection there), else the drive flank's row carries both
+            kcur[rev, 0] = 0.0
+            kcur[rev, 1] = 0.0
+            kcur[rev, 4] = 0.0
         dpos = dr + nx * relx + ny * rely - half_b
-        if dpos > 0.0:
-            fpos = k * dpos + c * (dr_d + nx * relvx + ny * relvy)
-            if fpos > 0.0:
-                kcur[n, 0] = k
-                kcur[n, 1] = c
-                kcur[n, 4] = dk * dpos - k * dexc  # d(contact force)/dphi
-            else:
-                fpos = 0.0
-            energy += 0.5 * k * dpos * dpos
         dneg = -dr + mx * relx + my * rely - half_b
-        if dneg > 0.0:
-            fneg = k * dneg + c * (-dr_d + mx * relvx + my * relvy)
-            if fneg > 0.0:
-                kcur[n, 0] = k
-                kcur[n, 1] = c
-                kcur[n, 4] -= dk * dneg + k * dexc
+        rneg = rev if rev >= 0 else n  # the reverse flank's row
+        if half_b == 0.0:
+            # no backlash: both flanks touch at zero deflection. Each flank's elastic force is k s(d), s rising C1
+            # from 0 at d = -D_MESH to d at d = +D_MESH (_flank_onset), with s(d) - s(-d) = d and s(0) = 0: in torsion
+            # the mesh is linear (k dr, its stiffness k at every deflection) and unloaded at no deflection; its
+            # damping acts on both flanks' line-of-action velocities at all times, c/2 each (c on the twist, as one
+            # loaded flank's). A mesh whose gears translate thus has a smooth stiffness about no load too. With a
+            # flank's plain kink at d = 0 and a contact dashpot cut off where its damping would pull (the law with
+            # backlash, below), the flank in contact switched every step or two at no load, the iteration's
+            # tangent with it, and seed000_prvt in bending-torsional fidelity whirled its sun and planets (their
+            # ~17 kHz mode, above the step's band) to a non-finite state within 10-30 ms at the default step
+            fpos = 0.5 * c * (dr_d + nx * relvx + ny * relvy)
+            fneg = 0.5 * c * (-dr_d + mx * relvx + my * relvy)
+            kcur[n, 1] = c if rev < 0 else 0.5 * c
+            if rev >= 0:
+                kcur[rev, 1] = 0.5 * c
+            sd, td, ed = _flank_onset(dpos)
+            fpos += k * sd
+            kcur[n, 0] = k * td
+            kcur[n, 4] = dk * sd - k * td * dexc  # d(contact force)/dphi
+            sn, tn, en = _flank_onset(dneg)
+            fneg += k * sn
+            kcur[rneg, 0] += k * tn  # in torsion (one row) the two flanks' k s' add up to k
+            if rev >= 0:
+                kcur[rev, 4] = dk * sn + k * tn * dexc
             else:
-                fneg = 0.0
-            energy += 0.5 * k * dneg * dneg
+                kcur[n, 4] -= dk * sn + k * tn * dexc
+            energy += k * (ed + en + 0.1 * D_MESH * D_MESH)  # zero at no deflection; k dr^2 / 2 in torsion
+        else:
+            # with backlash a flank carries load while its deflection and its force (elastic + damping) are
+            # positive; its tangent (kcur) is that of the force law, so it is zero where the damping would pull and
+            # the force is cut off
+            if dpos > 0.0:
+                fpos = k * dpos + c * (dr_d + nx * relvx + ny * relvy)
+                if fpos > 0.0:
+                    kcur[n, 0] = k
+                    kcur[n, 1] = c
+                    kcur[n, 4] = dk * dpos - k * dexc  # d(contact force)/dphi
+                else:
+                    fpos = 0.0
+                energy += 0.5 * k * dpos * dpos
+            if dneg > 0.0:
+                fneg = k * dneg + c * (-dr_d + mx * relvx + my * relvy)
+                if fneg > 0.0:
+                    kcur[rneg, 0] = k
+                    kcur[rneg, 1] = c
+                    if rev >= 0:
+                        kcur[rev, 4] = dk * dneg + k * dexc
+                    else:
+                        kcur[n, 4] -= dk * dneg + k * dexc
+                else:
+                    fneg = 0.0
+                energy += 0.5 * k * dneg * dneg
         fr = fpos - fneg
         if rec:
             elem[e_mesh + n, 0] = dpos
             elem[e_mesh + n, 1] = fr
-            elem[e_mesh + n, 2] = 1.0 if fpos > 0.0 else (-1.0 if fneg > 0.0 else 0.0)
+            # the flank in contact: its deflection positive (no backlash), its force positive (with backlash)
+            if half_b == 0.0:
+                elem[e_mesh + n, 2] = 1.0 if dpos > 0.0 else (-1.0 if dneg > 0.0 else 0.0)
+            else:
+                elem[e_mesh + n, 2] = 1.0 if fpos > 0.0 else (-1.0 if fneg > 0.0 else 0.0)
         out[s] -= fr * rbs
         out[p] -= fr * rbp
         out[cc] += fr * (rbs + rbp)
@@ -1002,6 +1068,16 @@ def rank_vectors(q, v0, trig, ut, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i
         ny = st * mesh_f[n, 12] + ct * mesh_f[n, 13]
         point_force(ut[n], trig, mesh_i[n, 3], nx, ny, pt_t, pt_n, pt_dof, pt_rf)
         point_force(ut[n], trig, mesh_i[n, 4], -nx, -ny, pt_t, pt_n, pt_dof, pt_rf)
+        rev = mesh_i[n, 5]
+        if rev >= 0:
+            # the reverse flank: -(the torsional part) and the reverse line of action
+            ut[rev, s] -= mesh_f[n, 0]
+            ut[rev, mesh_i[n, 1]] -= mesh_f[n, 1]
+            ut[rev, cc] += mesh_f[n, 0] + mesh_f[n, 1]
+            mx = ct * mesh_f[n, 14] - st * mesh_f[n, 15]
+            my = st * mesh_f[n, 14] + ct * mesh_f[n, 15]
+            point_force(ut[rev], trig, mesh_i[n, 3], mx, my, pt_t, pt_n, pt_dof, pt_rf)
+            point_force(ut[rev], trig, mesh_i[n, 4], -mx, -my, pt_t, pt_n, pt_dof, pt_rf)
     for n in range(ring_i.shape[0]):
         ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi = _ring_pose(q, v0, trig, n, ring_i, ring_f, pt_t, pt_n,
                                                                        pt_dof, pt_rf)
@@ -1234,7 +1310,7 @@ def _solve_augmented(g, m):
     """Solve the m x m system whose right-hand side is column m of g (m x (m + 1)), in place, by Gaussian
     elimination with partial pivoting; the solution is left in that column. One array, so that the compiled loops
     over a few rows carry no aliasing checks between the matrix and the right-hand side (the Woodbury system of
-    each Newton correction: 4 to 7 rows). Inlined where m is a constant, the loops are unrolled (_woodbury_solve)."""
+    each Newton correction: 4 to 10 rows). Inlined where m is a constant, the loops are unrolled (_woodbury_solve)."""
     for col in range(m):
         piv = _pivot_row(g, col, m)
         if piv != col:
@@ -1293,7 +1369,7 @@ StepWork = namedtuple("StepWork", ["q1", "v1", "f", "r", "allv", "a1", "trig", "
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
 def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
     """z = (I + D P)^-1 D U^T x0 (with the phase terms) into gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the
-    rank rows' current stiffness and damping (kcur). Inlined with nr a constant (the number of rank rows: 4 to 7 for
+    rank rows' current stiffness and damping (kcur). Inlined with nr a constant (the number of rank rows: 4 to 10 for
     the presets), the compiler unrolls its loops: a 6-row system built and solved in ~92 instead of ~161 ns (alone);
     seed002_rv's steps ~8 % faster torsional (4 rows), ~4 % bending-torsional (6 rows), outputs bit-identical."""
     # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
@@ -1368,7 +1444,10 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     # (_nrt=False): numba's atomic incref/decref of ~20 array arguments per force evaluation cost more than the
     # elements themselves (a torsional force evaluation: 1.4 us with them, 0.6 us without)
     nph = mesh_i.shape[0] + ring_i.shape[0]  # phase directions: one per mesh and ring
-    partner = np.full(nr, -1, dtype=np.int64)  # a ring's eps row <-> its rho row
+    partner = np.full(nr, -1, dtype=np.int64)  # a ring's eps row <-> its rho row; a mesh's reverse-flank row -> n
+    for k in range(mesh_i.shape[0]):
+        if mesh_i[k, 5] >= 0:
+            partner[mesh_i[k, 5]] = k  # its phase is the mesh's; no 2 x 2 coupling (kcur[row, 2:4] stays 0)
     pin_rows = np.zeros(nr, dtype=np.int64)  # rows of a cycloid stage's pins (their loaded set jumps: K_JUMP)
     for k in range(ring_i.shape[0]):
         if ring_i[k, 6] >= 0:
@@ -1596,12 +1675,12 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             # x0 = S^-1 r, y = U^T x0 and yphi = Vphi^T x0 in one product: allv = (x0, y, yphi)
             _set_transposed_product(allv, m_all_t, r)
             # the Woodbury system and its solution z (gz[:, nr]), unrolled for the presets' numbers of rank rows
-            if nr == 6:
-                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 6, nph)
+            if nr == 8:
+                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 8, nph)
             elif nr == 4:
                 _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 4, nph)
-            elif nr == 7:
-                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 7, nph)
+            elif nr == 10:
+                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 10, nph)
             elif nr == 5:
                 _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 5, nph)
             else:
