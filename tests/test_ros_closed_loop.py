@@ -114,20 +114,25 @@ def test_start_stop_reset_and_tare_services(ros_env):
 
 def test_commands_act_after_a_stop_and_restart(ros_env):
     """Stamps go on from where a stop left them, but commands are timed on the restarted schedule: a command sent
-    after a 2 s pause acts within a few periods (held until the sim's stamps caught up with it, it would wait 2 s)."""
+    after a 2 s pause acts within a few periods (held until the sim's stamps caught up with it, it would wait 2 s).
+    On a host too slow to hold the schedule the sim falls behind it again after the restart, and the command waits
+    for the sim to reach its arrival: the bound scales with the sim's pace measured before the stop (0.45x realtime
+    once here, the command then acting after 690 ms; the wrong timing would take 2 s at full pace)."""
     import rclpy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
+    from rv_msgs_py.codec import stamp_to_s
     from rv_msgs_py.contract import qos_commands, qos_display
 
     sim = start("rv_sim_node.node", ros_env, program="", pacing="realtime", display_rate_hz=1000.0)
     rclpy.init()
     node = rclpy.create_node("rv_test_restart")
     pub = node.create_publisher(Float64, "/rv/cmd/input_speed", qos_commands())
-    seen: list[tuple[float, float]] = []  # (arrival monotonic s, input speed rad/s)
+    seen: list[tuple[float, float, float]] = []  # (arrival monotonic s, input speed rad/s, stamp s)
     node.create_subscription(JointState, "/rv/joint_states",
-                             lambda m: seen.append((time.monotonic(), m.velocity[0])), qos_display())
+                             lambda m: seen.append((time.monotonic(), m.velocity[0], stamp_to_s(m.header.stamp))),
+                             qos_display())
 
     call = lambda name: call_trigger(node, f"/rv/{name}")  # noqa: E731
 
@@ -139,6 +144,9 @@ def test_commands_act_after_a_stop_and_restart(ros_env):
     try:
         spin_until(lambda: len(seen) > 200, 60.0)
         assert len(seen) > 200, stop(sim)[-2000:]
+        # the sim's pace over its last 100 joint states (sim seconds per wall second; 1 on a host that keeps up)
+        pace = (seen[-1][2] - seen[-101][2]) / max(seen[-1][0] - seen[-101][0], 1e-9)
+        bound_s = 0.5 / min(1.0, max(pace, 0.05))
         call("sim/stop")
         spin_until(lambda: False, 2.0)
         call("sim/start")
@@ -147,11 +155,12 @@ def test_commands_act_after_a_stop_and_restart(ros_env):
         for _ in range(5):
             pub.publish(Float64(data=10.0))
             spin_until(lambda: False, 0.01)
-        spin_until(lambda: any(t > sent and abs(w - 10.0) < 0.5 for t, w in seen), 1.5)
-        acted = [t for t, w in seen if t > sent and abs(w - 10.0) < 0.5]
-        assert acted, [w for t, w in seen if t > sent][-10:]
-        print(f"\ncommand after a 2 s stop: input speed reached in {(acted[0] - sent) * 1e3:.1f} ms")
-        assert acted[0] - sent < 0.5
+        spin_until(lambda: any(t > sent and abs(w - 10.0) < 0.5 for t, w, _ in seen), 3.0 * bound_s)
+        acted = [t for t, w, _ in seen if t > sent and abs(w - 10.0) < 0.5]
+        assert acted, [w for t, w, _ in seen if t > sent][-10:]
+        print(f"\ncommand after a 2 s stop: input speed reached in {(acted[0] - sent) * 1e3:.1f} ms (sim pace "
+              f"{pace:.2f}x realtime before the stop, bound {bound_s * 1e3:.0f} ms)")
+        assert acted[0] - sent < bound_s
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
