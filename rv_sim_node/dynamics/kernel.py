@@ -685,17 +685,15 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
         relvy = svy - plvy
         fpos = 0.0
         fneg = 0.0
-        kcur[n, 0] = 0.0
-        kcur[n, 1] = 0.0
-        kcur[n, 4] = 0.0
-        rev = mesh_i[n, 5]  # the reverse flank's own rank row where the gears translate (its direction is not -grad
-        if rev >= 0:  # of the drive flank's deflection there), else the drive flank's row carries both
-            kcur[rev, 0] = 0.0
-            kcur[rev, 1] = 0.0
-            kcur[rev, 4] = 0.0
+        # each flank's tangent stiffness, damping and force derivative along the mesh phase (0 out of contact)
+        kp = 0.0
+        cp = 0.0
+        php = 0.0
+        kn = 0.0
+        cn = 0.0
+        phn = 0.0
         dpos = dr + nx * relx + ny * rely - half_b
         dneg = -dr + mx * relx + my * rely - half_b
-        rneg = rev if rev >= 0 else n  # the reverse flank's row
         if half_b == 0.0:
             # no backlash: both flanks touch at zero deflection. Each flank's elastic force is k s(d), s rising C1
             # from 0 at d = -D_MESH to d at d = +D_MESH (_flank_onset), with s(d) - s(-d) = d and s(0) = 0: in torsion
@@ -706,48 +704,56 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
             # backlash, below), the flank in contact switched every step or two at no load, the iteration's
             # tangent with it, and seed000_prvt in bending-torsional fidelity whirled its sun and planets (their
             # ~17 kHz mode, above the step's band) to a non-finite state within 10-30 ms at the default step
-            fpos = 0.5 * c * (dr_d + nx * relvx + ny * relvy)
-            fneg = 0.5 * c * (-dr_d + mx * relvx + my * relvy)
-            kcur[n, 1] = c if rev < 0 else 0.5 * c
-            if rev >= 0:
-                kcur[rev, 1] = 0.5 * c
+            cp = 0.5 * c
+            cn = 0.5 * c
             sd, td, ed = _flank_onset(dpos)
-            fpos += k * sd
-            kcur[n, 0] = k * td
-            kcur[n, 4] = dk * sd - k * td * dexc  # d(contact force)/dphi
             sn, tn, en = _flank_onset(dneg)
+            fpos = cp * (dr_d + nx * relvx + ny * relvy)
+            fneg = cn * (-dr_d + mx * relvx + my * relvy)
+            fpos += k * sd
             fneg += k * sn
-            kcur[rneg, 0] += k * tn  # in torsion (one row) the two flanks' k s' add up to k
-            if rev >= 0:
-                kcur[rev, 4] = dk * sn + k * tn * dexc
-            else:
-                kcur[n, 4] -= dk * sn + k * tn * dexc
+            kp = k * td
+            kn = k * tn
+            php = dk * sd - k * td * dexc
+            phn = dk * sn + k * tn * dexc
             energy += k * (ed + en + 0.1 * D_MESH * D_MESH)  # zero at no deflection; k dr^2 / 2 in torsion
         else:
             # with backlash a flank carries load while its deflection and its force (elastic + damping) are
-            # positive; its tangent (kcur) is that of the force law, so it is zero where the damping would pull and
-            # the force is cut off
+            # positive; its tangent is that of the force law, so it is zero where the damping would pull and the
+            # force is cut off
             if dpos > 0.0:
                 fpos = k * dpos + c * (dr_d + nx * relvx + ny * relvy)
                 if fpos > 0.0:
-                    kcur[n, 0] = k
-                    kcur[n, 1] = c
-                    kcur[n, 4] = dk * dpos - k * dexc  # d(contact force)/dphi
+                    kp = k
+                    cp = c
+                    php = dk * dpos - k * dexc
                 else:
                     fpos = 0.0
                 energy += 0.5 * k * dpos * dpos
             if dneg > 0.0:
                 fneg = k * dneg + c * (-dr_d + mx * relvx + my * relvy)
                 if fneg > 0.0:
-                    kcur[rneg, 0] = k
-                    kcur[rneg, 1] = c
-                    if rev >= 0:
-                        kcur[rev, 4] = dk * dneg + k * dexc
-                    else:
-                        kcur[n, 4] -= dk * dneg + k * dexc
+                    kn = k
+                    cn = c
+                    phn = dk * dneg + k * dexc
                 else:
                     fneg = 0.0
                 energy += 0.5 * k * dneg * dneg
+        # the rank rows: the reverse flank on its own row where the gears translate (its direction is not -grad of
+        # the drive flank's deflection there), else both flanks on the drive flank's row (phase derivatives of the
+        # net force fpos - fneg along it)
+        rev = mesh_i[n, 5]
+        if rev >= 0:
+            kcur[n, 0] = kp
+            kcur[n, 1] = cp
+            kcur[n, 4] = php
+            kcur[rev, 0] = kn
+            kcur[rev, 1] = cn
+            kcur[rev, 4] = phn
+        else:
+            kcur[n, 0] = kp + kn
+            kcur[n, 1] = cp + cn
+            kcur[n, 4] = php - phn
         fr = fpos - fneg
         if rec:
             elem[e_mesh + n, 0] = dpos
