@@ -156,6 +156,34 @@ def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
         st.advance(20, still, lambda t: np.tile(bad, (len(t), 1)))
 
 
+def test_flank_onset_of_a_mesh_without_backlash_is_c1_linear_in_torsion_and_unloaded_at_zero():
+    """A flank of a mesh without backlash takes up its load over +-D_MESH: no force below -D, k d above +D, C1 at both
+    ends; the pair is linear in torsion (s(d) - s(-d) = d) and carries nothing at no deflection (s(0) = 0); its
+    tangent is the slope of its force and its force the slope of its energy."""
+    from rv_sim_node.dynamics.kernel import D_MESH, _flank_onset
+
+    d_all = np.linspace(-2.0, 2.0, 81) * D_MESH
+    for d in d_all:
+        assert _flank_onset(d)[0] - _flank_onset(-d)[0] == pytest.approx(d, abs=1e-15 * D_MESH)
+        assert _flank_onset(d)[2] + _flank_onset(-d)[2] + 0.1 * D_MESH ** 2 == pytest.approx(
+            0.5 * d * d, abs=1e-15 * D_MESH ** 2)  # the pair's energy k d^2 / 2, as the kernel sums it
+        eps = 1e-6 * D_MESH
+        lo, hi = _flank_onset(d - eps), _flank_onset(d + eps)
+        assert _flank_onset(d)[1] == pytest.approx((hi[0] - lo[0]) / (2 * eps), abs=1e-6)
+        assert _flank_onset(d)[0] == pytest.approx((hi[2] - lo[2]) / (2 * eps), abs=1e-6 * D_MESH)
+    assert _flank_onset(0.0)[0] == 0.0 and _flank_onset(0.0)[1] == 0.5
+    assert _flank_onset(-D_MESH) == (0.0, 0.0, 0.0) and _flank_onset(3 * D_MESH)[:2] == (3 * D_MESH, 1.0)
+    for end in (-D_MESH, D_MESH):  # C1: value and slope meet from both sides
+        inner, outer = _flank_onset(end * (1 - 1e-9)), _flank_onset(end * (1 + 1e-9))
+        assert inner[0] == pytest.approx(outer[0], abs=1e-8 * D_MESH)
+        assert inner[1] == pytest.approx(outer[1], abs=1e-7)
+    # the smoothing's dip below zero deflection (not a preload): its least force at d = (1 - sqrt 3) / 2 D, -0.087 D
+    d_min = 0.5 * (1.0 - math.sqrt(3.0)) * D_MESH
+    assert _flank_onset(d_min)[1] == pytest.approx(0.0, abs=1e-12)
+    assert _flank_onset(d_min)[0] == pytest.approx(-0.0870 * D_MESH, rel=1e-3)
+    assert min(_flank_onset(d)[0] for d in d_all) >= _flank_onset(d_min)[0]
+
+
 SUN_QUIET_M = 1e-12  # the sun's translation at no load: ~1e-16 m measured (roundoff); the whirl passed 1e-4 m
 
 

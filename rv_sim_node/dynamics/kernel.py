@@ -527,7 +527,7 @@ def _flank_onset(d):
     """A flank of a mesh without backlash: (s, s', E) at deflection d (m), its force k s, tangent k s' and potential
     k E. s = 0 below -D_MESH and d above +D_MESH; between, with x = d / D_MESH, s = D (x/2 + 3x^2/4 - x^4/4): C1 at
     both ends, s(d) - s(-d) = d (the pair is linear in torsion) and s(0) = 0 (no force at no deflection), which
-    leaves s slightly negative for -D < d < 0 (down to -0.08 D: the pair's smoothing, not a preload). E = the
+    leaves s slightly negative for -D < d < 0 (down to -0.087 D: the pair's smoothing, not a preload). E = the
     integral of s from -D."""
     if d <= -D_MESH:
         return 0.0, 0.0, 0.0
