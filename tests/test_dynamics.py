@@ -184,19 +184,19 @@ def test_flank_onset_of_a_mesh_without_backlash_is_c1_linear_in_torsion_and_unlo
     assert min(_flank_onset(d)[0] for d in d_all) >= _flank_onset(d_min)[0]
 
 
-SUN_QUIET_M = 1e-12  # the sun's translation at no load: ~1e-16 m measured (roundoff); the whirl passed 1e-4 m
+SUN_QUIET_M = 1e-12  # the sun's translation at no and low load: 1e-17-1e-15 m measured; the whirl passed 1e-4 m
 
 
-@pytest.mark.parametrize("input_rpm", [100.0, 1215.0])
-def test_no_load_bending_torsional_run_stays_quiet(input_rpm):
-    """seed000_prvt in bending-torsional fidelity at no load: its first-stage meshes (no backlash) sit at zero
-    deflection, any flank may carry. The sun, floating on its three meshes, stays where it is, and the steps converge
-    in few corrections. Before the reverse flanks had their own rank rows and the zero-backlash meshes their damping
-    on both flanks, the iteration's tangent was wrong whenever a reverse flank carried or the contact dashpot's
-    cut-off switched, and the planets' ~17 kHz mode (above the step's band) whirled the sun to a non-finite state
-    within 10-30 ms at the default step."""
+@pytest.mark.parametrize("input_rpm, load_nm", [(100.0, 0.0), (1215.0, 0.0), (100.0, 15.0), (1215.0, 3.0)])
+def test_low_load_bending_torsional_run_stays_quiet(input_rpm, load_nm):
+    """seed000_prvt in bending-torsional fidelity at no and low load: its first-stage meshes (no backlash) sit at or
+    near zero deflection, any flank may carry. The sun, floating on its three meshes, stays where it is, and the
+    steps converge in few corrections. Before the reverse flanks had their own rank rows and the zero-backlash meshes
+    their damping on both flanks, the iteration's tangent was wrong whenever a reverse flank carried or the contact
+    dashpot's cut-off switched, and the planets' ~17 kHz mode (above the step's band) whirled the sun to a non-finite
+    state within 10-30 ms at the default step (every one of these cases)."""
     model = build_model(load_reducer("seed000_prvt"), "bending_torsional")
-    run = Simulator(model).run_steady(SteadyCase(input_rpm, 0.0, 0.05))
+    run = Simulator(model).run_steady(SteadyCase(input_rpm, load_nm, 0.05))
     sun = [model.dof("sun.x"), model.dof("sun.y")]
     assert np.all(np.isfinite(run.q))
     assert np.max(np.abs(run.q[:, sun])) < SUN_QUIET_M

@@ -51,7 +51,8 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 # The only floating-point liberty the kernel takes: contraction of a * b + c into one fused multiply-add (rounded
 # once, so never less accurate). No reassociation, and NaN and inf keep their IEEE meaning (Stepper.advance's
@@ -63,6 +64,17 @@ FASTMATH = {"contract"}
 PIN_SUM_FASTMATH = {"contract", "reassoc"}
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI
+
+
+@intrinsic
+def _plain_bool(typingctx, flag):
+    """flag, typed as a plain bool. numba types a constant True or False as a Literal[bool] and compiles a callee
+    that is not inlined once more for each literal it is called with; a literal also made the compile itself slow
+    (forces_at_trig with mean_only a literal True: 202 s, with a plain bool: 39 s). Where the callee is inlined,
+    LLVM still folds the constant."""
+    def codegen(context, builder, signature, args):
+        return args[0]
+    return types.boolean(types.boolean), codegen
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
@@ -979,11 +991,12 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
     return energy
 
 
-# The element forces inlined into forces_at_trig and into the stepping loop (its one call site there, which fills
-# trig itself: a call passing ~20 array arguments costs about 0.1 us per torsional step); the other callers call
-# forces_at_trig or internal_forces, which keeps compile time down.
+# The element forces are compiled twice: inlined into the stepping loop (its one call site there, which fills trig
+# itself: a call passing ~20 array arguments costs about 0.1 us per torsional step), and as one function that every
+# other caller calls (an inlined copy costs ~40 s of compile time; a cold compile of the kernel took 6 min with four).
 _element_forces_inline = njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False,
                               inline="always")(_element_forces)
+_element_forces_called = njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)(_element_forces)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
@@ -991,7 +1004,7 @@ def forces_at_trig(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, 
                    mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """internal_forces with trig[angle_dofs] already holding the cos/sin of q there (the iteration matrix's
     difference columns, each of which moves one DOF)."""
-    return _element_forces_inline(q, v, mean_only, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
+    return _element_forces_called(q, v, mean_only, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
                                   pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
                                   ring_tab, angle_dofs, kcur[:0])
 
@@ -1030,8 +1043,9 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
     trig = np.zeros((n, 2))
     kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 5))
     pin_w = np.zeros((3, ring_cs.shape[2]))
+    full = _plain_bool(False)
     for k in range(q_rows.shape[0]):
-        internal_forces(q_rows[k], v_rows[k], False, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
+        internal_forces(q_rows[k], v_rows[k], full, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
                         pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
                         angle_dofs)
 
@@ -1046,9 +1060,10 @@ def element_outputs_at(q_rows, v_rows, elem_rows, spr_i, spr_f, pt_t, pt_n, pt_d
     kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 5))
     pin_w = np.zeros((3, ring_cs.shape[2]))
     out = np.zeros(n)
+    full = _plain_bool(False)
     for k in range(q_rows.shape[0]):
         fill_trig(q_rows[k], trig, angle_dofs)
-        _element_forces_inline(q_rows[k], v_rows[k], False, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t,
+        _element_forces_called(q_rows[k], v_rows[k], full, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t,
                                pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
                                ring_tab, angle_dofs, elem_rows[k])
 
@@ -1146,8 +1161,9 @@ def _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, central, s_mat, f
         qq[k] = q[k]
         vv[k] = v[k]
     fill_trig(q, trig, angle_dofs)
+    mean = _plain_bool(True)
     if not central:
-        forces_at_trig(q, v, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+        forces_at_trig(q, v, mean, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
     for c in cols:
         j = free[c]
@@ -1156,14 +1172,14 @@ def _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, central, s_mat, f
         qq[j] = q[j] + d
         vv[j] = v[j] + dv
         _set_trig_of(qq, trig, j, angle_dofs)
-        forces_at_trig(qq, vv, True, fp, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+        forces_at_trig(qq, vv, mean, fp, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
         span = d
         if central:
             qq[j] = q[j] - d
             vv[j] = v[j] - dv
             _set_trig_of(qq, trig, j, angle_dofs)
-            forces_at_trig(qq, vv, True, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+            forces_at_trig(qq, vv, mean, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             span = 2.0 * d
         qq[j] = q[j]
@@ -1181,7 +1197,8 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     n = q.shape[0]
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
-    _iteration_matrix_into(q, v, h, free, np.arange(nf), mass, fd_step, True, s_mat, np.empty(n), np.empty(n),
+    central = _plain_bool(True)
+    _iteration_matrix_into(q, v, h, free, np.arange(nf), mass, fd_step, central, s_mat, np.empty(n), np.empty(n),
                            np.empty(n), np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 5)),
                            np.zeros((3, ring_cs.shape[2])), spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
                            mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
@@ -1376,7 +1393,8 @@ StepWork = namedtuple("StepWork", ["q1", "v1", "f", "r", "allv", "a1", "trig", "
 def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
     """z = (I + D P)^-1 D U^T x0 (with the phase terms) into gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the
     rank rows' current stiffness and damping (kcur). Inlined with nr a constant (the number of rank rows: 4 to 10 for
-    the presets), the compiler unrolls its loops: a 6-row system built and solved in ~92 instead of ~161 ns (alone);
+    the presets), the compiler unrolls its loops. Measured when it was introduced (round 10, when bending-torsional
+    fidelity had 6 rows; 8-10 since round 14): a 6-row system built and solved in ~92 instead of ~161 ns (alone);
     seed002_rv's steps ~8 % faster torsional (4 rows), ~4 % bending-torsional (6 rows), outputs bit-identical."""
     # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
     # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
@@ -1620,7 +1638,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             if full:
                 refresh_state[0] = 0
                 cols = all_cols
-            _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, False, s_mat, fp, fm, qq, vv, trig, kc, pin_w,
+            forward = _plain_bool(False)
+            _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, forward, s_mat, fp, fm, qq, vv, trig, kc, pin_w,
                                    spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f,
                                    no_ring_i, no_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
             if full:

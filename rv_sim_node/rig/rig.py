@@ -147,7 +147,7 @@ class Rig:
     def warm_up(self, duration_s: float = 1e-3) -> float:
         """Compile, or load from the cache, the kernel code this rig's stepping runs, by advancing a throwaway copy
         for duration_s; this rig's state, noise streams and program position stay as they were. Returns the wall
-        time it took, s (about a minute and a half on a cold cache, milliseconds on a warm one)."""
+        time it took, s (about two minutes on a cold cache, milliseconds on a warm one)."""
         t0 = time.perf_counter()
         copy.deepcopy(self).advance(duration_s)
         return time.perf_counter() - t0
