@@ -87,14 +87,18 @@ def format_side(label: str, side: dict) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--baseline", metavar="REF", help="a git revision to measure beside the working tree")
-    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args()
     sides = {}
     with tempfile.TemporaryDirectory(prefix="rv-rig-baseline-") as tmp:
         if args.baseline:
             base = Path(tmp) / "tree"
-            subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base), args.baseline],
-                           check=True, capture_output=True)
+            added = subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base), args.baseline],
+                                   capture_output=True, text=True)
+            if added.returncode != 0:
+                print(f"bench_compile: cannot check out --baseline {args.baseline!r}: {added.stderr.strip()}",
+                      file=sys.stderr)
+                sys.exit(2)
         try:
             sides["this tree"] = bench_side(REPO, "this tree")
             if args.baseline:
