@@ -139,6 +139,31 @@ def test_deterministic_bit_identical(seed002):
     assert np.array_equal(a.q, b.q) and np.array_equal(a.v, b.v)
 
 
+def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
+    """Compile-time rules of kernel.py, read from its source: a constant True/False passed to a compiled function
+    that is not inlined makes numba compile a Literal[bool] version of it (the iteration matrix's call to
+    forces_at_trig with a literal True took 202 s of a 447 s cold compile), so constant flags go through
+    _plain_bool; and the element forces (~40 s per copy) are inlined at one call site, the stepping loop's."""
+    import ast
+    import inspect
+
+    from rv_sim_node.dynamics import kernel
+    called = {name for name, obj in vars(kernel).items()
+              if hasattr(obj, "targetoptions") and obj.targetoptions.get("inline") != "always"}
+    assert {"forces_at_trig", "internal_forces", "_iteration_matrix_into", "_element_forces_called"} <= called
+    tree = ast.parse(inspect.getsource(kernel))
+    literal_calls, inlined_at = [], []
+    for fn in (n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)):
+        for call in (n for n in ast.walk(fn) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)):
+            args = list(call.args) + [k.value for k in call.keywords]
+            if call.func.id in called and any(isinstance(a, ast.Constant) and isinstance(a.value, bool) for a in args):
+                literal_calls.append(f"{fn.name} -> {call.func.id} (line {call.lineno})")
+            if call.func.id == "_element_forces_inline":
+                inlined_at.append(fn.name)
+    assert literal_calls == []
+    assert inlined_at == ["_newmark_steps"]
+
+
 def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
     """A NaN load drives the state non-finite inside the kernel (IEEE arithmetic, no exception there): the chunk's
     end check raises SimulationDiverged naming the time span and the DOFs."""
