@@ -77,7 +77,7 @@ SETTING_RULES: dict[str, dict] = {
 def kernel_cache_note() -> str:
     """For a process about to build its first model: what a cold kernel cache costs, and where the cache lives."""
     where = os.environ.get("NUMBA_CACHE_DIR") or "numba's default cache directory"
-    return (f"the first run after an install or an upgrade compiles the dynamics kernel (about 2.5 min on a 2-core machine); later runs load "
+    return (f"the first run after an install or an upgrade compiles the dynamics kernel (2-3 min); later runs load "
             f"it from {where}")
 
 
