@@ -164,6 +164,51 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
     assert inlined_at == ["_newmark_steps"]
 
 
+def test_woodbury_solve_without_pivoting_and_its_pivoted_fallback():
+    """The Newton correction's Woodbury system in the kernel's layout (a mesh row; a disc's eps and rho rows coupled
+    by a 2 x 2 block): the unpivoted elimination and the pivoted fallback both give x0 - W z = (S + U D U^T)^-1 r,
+    and the unpivoted one reports a pivot under PIVOT_MIN (or NaN) instead of dividing by it."""
+    from rv_sim_node.dynamics.kernel import (PIVOT_MIN, _solve_augmented, _solve_augmented_unpivoted, _woodbury_solve,
+                                             _woodbury_solve_pivoted)
+
+    rng = np.random.default_rng(7)
+    nf, nr, nph = 6, 3, 2
+    a = rng.standard_normal((nf, nf))
+    s_mat = a @ a.T + nf * np.eye(nf)  # M + h/2 C + h^2/4 K without the rank rows: symmetric positive definite
+    u = rng.standard_normal((nf, nr))
+    h = 2e-5
+    c1, c2 = 0.25 * h * h, 0.5 * h
+    kcur = np.zeros((nr, 5))
+    kcur[0, :2] = 4e9, 2e3  # the mesh row
+    kcur[1, :4] = 3e9, 1e3, 1e9, 4e2  # the disc's eps row and its coupling to rho
+    kcur[2, :4] = 2e9, 5e2, 1e9, 4e2
+    partner = np.array([-1, 2, 1])
+    d = np.diag(c1 * kcur[:, 0] + c2 * kcur[:, 1])
+    d[1, 2] = d[2, 1] = c1 * kcur[1, 2] + c2 * kcur[1, 3]
+    r = rng.standard_normal(nf)
+    s_inv = np.linalg.inv(s_mat)
+    x0 = s_inv @ r
+    w = s_inv @ u
+    p_t = np.ascontiguousarray((u.T @ w).T)
+    q_t = np.zeros((nr, nph))
+    allv = np.concatenate([x0, u.T @ x0, np.zeros(nph)])
+    expected = np.linalg.solve(s_mat + u @ d @ u.T, r)
+    for solve in ("unpivoted", "pivoted"):
+        gz = np.zeros((nr, nr + 1))
+        if solve == "unpivoted":
+            assert _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph)
+            assert np.all(1.0 / np.diag(gz) >= 1.0 - 1e-12)  # its pivots (kept inverted) are at least 1
+        else:
+            _woodbury_solve_pivoted(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nph)
+        np.testing.assert_allclose(x0 - w @ gz[:, nr], expected, rtol=1e-10, atol=1e-14)
+    g = np.array([[0.5 * PIVOT_MIN, 2.0, 1.0], [3.0, 1.0, 2.0]])  # its first pivot is too small: a row swap
+    exact = np.linalg.solve(g[:, :2], g[:, 2])
+    assert not _solve_augmented_unpivoted(g.copy(), 2)
+    assert not _solve_augmented_unpivoted(np.array([[np.nan, 0.0, 1.0], [0.0, 1.0, 1.0]]), 2)
+    _solve_augmented(g, 2)
+    np.testing.assert_allclose(g[:, 2], exact, rtol=1e-14)
+
+
 def test_non_finite_state_stops_the_run_with_a_clear_error(seed002):
     """A NaN load drives the state non-finite inside the kernel (IEEE arithmetic, no exception there): the chunk's
     end check raises SimulationDiverged naming the time span and the DOFs."""

@@ -388,6 +388,7 @@ ETA_FLOOR = 1e-6  # least eta carried into a step's first Newton correction (Hai
 # (bending-torsional; x2: 4.7e-4, x1.15: 3.4e-3) of a run at tolerance 1e-13. Not growing it at all lets stale
 # estimates accept steps whose error then builds up (measured theta rose 500-fold).
 ETA_GROWTH = 1.25
+PIVOT_MIN = 0.5  # least pivot of the Woodbury system's unpivoted elimination (its pivots are >= 1: _woodbury_solve)
 K_JUMP = 0.1  # relative change of a disc's pin stiffness between steps that counts as a contact change
 
 
@@ -1390,12 +1391,9 @@ StepWork = namedtuple("StepWork", ["q1", "v1", "f", "r", "allv", "a1", "trig", "
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
-    """z = (I + D P)^-1 D U^T x0 (with the phase terms) into gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the
-    rank rows' current stiffness and damping (kcur). Inlined with nr a constant (the number of rank rows: 4 to 10 for
-    the presets), the compiler unrolls its loops. Measured when it was introduced (round 10, when bending-torsional
-    fidelity had 6 rows; 8-10 since round 14): a 6-row system built and solved in ~92 instead of ~161 ns (alone);
-    seed002_rv's steps ~8 % faster torsional (4 rows), ~4 % bending-torsional (6 rows), outputs bit-identical."""
+def _woodbury_system(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
+    """The Woodbury system I + D P (with the phase terms) into gz[:, :nr] and its right-hand side D U^T x0 into
+    gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the rank rows' current stiffness and damping (kcur)."""
     # Woodbury: (S0 + U D U^T)^-1 r = x0 - W (I + D P)^-1 D U^T x0, D = h^2/4 K + h/2 C of the rank
     # rows: diagonal, but for the 2 x 2 (eps, rho) block of a disc whose centre translates (partner rows).
     # Each element's stiffness and damping act along the same directions, so the update is exact for both.
@@ -1418,7 +1416,59 @@ def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
             gz[mi, mj] = dm * p_t[mj, mi] + dx * p_t[mj, pm] + dph * q_t[mj, ph]
         gz[mi, nr] = zi
         gz[mi, mi] += 1.0
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _solve_augmented_unpivoted(g, m):
+    """_solve_augmented without pivoting: True if every pivot was at least PIVOT_MIN in magnitude (and finite), else
+    False, g then holding no solution. Branch-free (a small pivot is only noted), so that the unrolled elimination
+    pipelines (the pivot searches and row swaps took half of a Newton correction's Woodbury solve)."""
+    small = False
+    for col in range(m):
+        p = g[col, col]
+        small |= not abs(p) >= PIVOT_MIN  # also a NaN
+        inv_p = 1.0 / p
+        g[col, col] = inv_p
+        for r in range(col + 1, m):
+            f = g[r, col] * inv_p
+            for c in range(col + 1, m + 1):
+                g[r, c] -= f * g[col, c]
+    for r in range(m - 1, -1, -1):
+        acc = g[r, m]
+        for j in range(r + 1, m):
+            acc -= g[r, j] * g[j, m]
+        g[r, m] = acc * g[r, r]
+    return not small
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def _woodbury_solve_pivoted(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nph):
+    """The Woodbury system built again and solved with partial pivoting: the fallback of _woodbury_solve (called,
+    not inlined: it is never the hot path; its size is gz's rows, not an argument, so that the stepping loop's
+    constant sizes do not compile a version of it each)."""
+    nr = gz.shape[0]
+    _woodbury_system(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph)
     _solve_augmented(gz, nr)
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
+    """z = (I + D P)^-1 D U^T x0 (with the phase terms) into gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the
+    rank rows' current stiffness and damping (kcur). Inlined with nr a constant (the number of rank rows: 4 to 10 for
+    the presets), the compiler unrolls its loops. Measured when it was introduced (round 10, when bending-torsional
+    fidelity had 6 rows; 8-10 since round 14): a 6-row system built and solved in ~92 instead of ~161 ns (alone);
+    seed002_rv's steps ~8 % faster torsional (4 rows), ~4 % bending-torsional (6 rows), outputs bit-identical.
+
+    Eliminated without pivoting (round 16): with D positive semi-definite (each row's c1 k + c2 c >= 0, a disc's
+    2 x 2 block a sum of the pins' outer products) and P = U^T S^-1 U symmetric positive definite, I + D P is similar
+    to I + D^1/2 P D^1/2, whose pivots are all at least 1; the phase terms perturb that little. Measured at every
+    5th recorded state of all presets in both fidelities (1215 rpm rated, 100 rpm 3 %, 1215 rpm no load, 15 rpm
+    reversed): the least pivot 1.000, conditions up to 115. Returns False where a pivot was under PIVOT_MIN (or not
+    finite): the caller then solves again with pivoting (_woodbury_solve_pivoted; a call made from here instead, the
+    solve took 0.25 instead of 0.15-0.19 us, 8 rows). The correction is the simplified Newton's, whose converged
+    state the residual alone sets."""
+    _woodbury_system(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph)
+    return _solve_augmented_unpivoted(gz, nr)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -1701,15 +1751,17 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             _set_transposed_product(allv, m_all_t, r)
             # the Woodbury system and its solution z (gz[:, nr]), unrolled for the presets' numbers of rank rows
             if nr == 8:
-                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 8, nph)
+                solved = _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 8, nph)
             elif nr == 4:
-                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 4, nph)
+                solved = _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 4, nph)
             elif nr == 10:
-                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 10, nph)
+                solved = _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 10, nph)
             elif nr == 5:
-                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 5, nph)
+                solved = _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, 5, nph)
             else:
-                _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph)
+                solved = _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph)
+            if not solved:  # a pivot under PIVOT_MIN: with pivoting (never seen in the presets' runs)
+                _woodbury_solve_pivoted(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nph)
             # a contact set that flips between iterates (a disc crossing its pin clearance at a torque reversal)
             # makes a cycle that full corrections never leave: halve the corrections each time the iteration
             # stops contracting (down to 1/16), and double them again while it contracts well. Judged by the
