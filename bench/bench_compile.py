@@ -11,6 +11,7 @@ Each side runs in its own process with a fresh, empty NUMBA_CACHE_DIR (a cold co
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
@@ -18,7 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+from baseline_tree import REPO, baseline_tree
+
 
 # Runs in the measured process: the stages a user meets (both fidelities of seed002_rv to their first step, a run's
 # forces and element outputs, a rig's sensors), timed from the process start, and numba's compile events per
@@ -89,24 +91,11 @@ def main() -> None:
     ap.add_argument("--baseline", metavar="REF", help="a git revision to measure beside the working tree")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args()
-    sides = {}
-    with tempfile.TemporaryDirectory(prefix="rv-rig-baseline-") as tmp:
-        if args.baseline:
-            base = Path(tmp) / "tree"
-            added = subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(base), args.baseline],
-                                   capture_output=True, text=True)
-            if added.returncode != 0:
-                print(f"bench_compile: cannot check out --baseline {args.baseline!r}: {added.stderr.strip()}",
-                      file=sys.stderr)
-                sys.exit(2)
-        try:
-            sides["this tree"] = bench_side(REPO, "this tree")
-            if args.baseline:
-                sides[f"baseline {args.baseline}"] = bench_side(base, f"baseline {args.baseline}")
-        finally:
-            if args.baseline:
-                subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)],
-                               capture_output=True)
+    # the baseline is checked out first, so that a revision git does not know ends the bench before any compile
+    with baseline_tree(args.baseline, "bench_compile") if args.baseline else contextlib.nullcontext() as base:
+        sides = {"this tree": bench_side(REPO, "this tree")}
+        if base is not None:
+            sides[f"baseline {args.baseline}"] = bench_side(base, f"baseline {args.baseline}")
     if args.json:
         print(json.dumps(sides, indent=2))
         return

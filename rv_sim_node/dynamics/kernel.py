@@ -1472,6 +1472,28 @@ def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def rank_row_partners(mesh_i, ring_i):
+    """Per rank row: its partner row (a ring's eps row <-> its rho row; a mesh's reverse-flank row -> the mesh's
+    row n, whose phase it shares, with no 2 x 2 coupling: kcur[row, 2:4] stays 0; -1: none), and whether it carries a
+    cycloid stage's pins (1: their loaded set jumps, K_JUMP)."""
+    nr = n_rank_rows(mesh_i, ring_i)
+    partner = np.full(nr, -1, dtype=np.int64)
+    for k in range(mesh_i.shape[0]):
+        if mesh_i[k, 5] >= 0:
+            partner[mesh_i[k, 5]] = k
+    pin_rows = np.zeros(nr, dtype=np.int64)
+    for k in range(ring_i.shape[0]):
+        if ring_i[k, 6] >= 0:
+            partner[mesh_i.shape[0] + k] = ring_i[k, 6]
+            partner[ring_i[k, 6]] = mesh_i.shape[0] + k
+        if ring_i[k, 0] == 0:
+            pin_rows[mesh_i.shape[0] + k] = 1
+            if ring_i[k, 6] >= 0:
+                pin_rows[ring_i[k, 6]] = 1
+    return partner, pin_rows
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                   refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
                   record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
@@ -1518,19 +1540,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     # (_nrt=False): numba's atomic incref/decref of ~20 array arguments per force evaluation cost more than the
     # elements themselves (a torsional force evaluation: 1.4 us with them, 0.6 us without)
     nph = mesh_i.shape[0] + ring_i.shape[0]  # phase directions: one per mesh and ring
-    partner = np.full(nr, -1, dtype=np.int64)  # a ring's eps row <-> its rho row; a mesh's reverse-flank row -> n
-    for k in range(mesh_i.shape[0]):
-        if mesh_i[k, 5] >= 0:
-            partner[mesh_i[k, 5]] = k  # its phase is the mesh's; no 2 x 2 coupling (kcur[row, 2:4] stays 0)
-    pin_rows = np.zeros(nr, dtype=np.int64)  # rows of a cycloid stage's pins (their loaded set jumps: K_JUMP)
-    for k in range(ring_i.shape[0]):
-        if ring_i[k, 6] >= 0:
-            partner[mesh_i.shape[0] + k] = ring_i[k, 6]
-            partner[ring_i[k, 6]] = mesh_i.shape[0] + k
-        if ring_i[k, 0] == 0:
-            pin_rows[mesh_i.shape[0] + k] = 1
-            if ring_i[k, 6] >= 0:
-                pin_rows[ring_i[k, 6]] = 1
+    partner, pin_rows = rank_row_partners(mesh_i, ring_i)
     # S^-1 r, U^T S^-1 r and Vphi^T S^-1 r in one product (m_all_t), its length padded to whole vectors of 8
     n_all = 8 * ((nf + nr + nph + 7) // 8)
     work = StepWork(

@@ -1,0 +1,30 @@
+"""A git revision checked out into a temporary worktree, for the benches that measure a baseline beside the working
+tree in the same run (bench_compile.py, bench_step_parts.py)."""
+
+from __future__ import annotations
+
+import contextlib
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@contextlib.contextmanager
+def baseline_tree(ref: str, bench: str) -> Iterator[Path]:
+    """Yield the path of a detached worktree of `ref` (removed afterwards). A revision git cannot check out ends the
+    bench with one line naming it, and exit code 2."""
+    with tempfile.TemporaryDirectory(prefix="rv-rig-baseline-") as tmp:
+        tree = Path(tmp) / "tree"
+        added = subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(tree), ref],
+                               capture_output=True, text=True)
+        if added.returncode != 0:
+            print(f"{bench}: cannot check out --baseline {ref!r}: {added.stderr.strip()}", file=sys.stderr)
+            sys.exit(2)
+        try:
+            yield tree
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], capture_output=True)
