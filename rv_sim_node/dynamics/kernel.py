@@ -1422,7 +1422,9 @@ def _woodbury_system(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
 def _solve_augmented_unpivoted(g, m):
     """_solve_augmented without pivoting: True if every pivot was at least PIVOT_MIN in magnitude (and finite), else
     False, g then holding no solution. Branch-free (a small pivot is only noted), so that the unrolled elimination
-    pipelines (the pivot searches and row swaps took half of a Newton correction's Woodbury solve)."""
+    pipelines (the pivot searches and row swaps took half of a Newton correction's Woodbury solve). Its loops repeat
+    _solve_augmented's on purpose: shared through two more inlined helpers, they made a correction's algebra 0.04 us
+    slower in both fidelities (bench_step_parts --baseline, the outputs bit-identical)."""
     small = False
     for col in range(m):
         p = g[col, col]
