@@ -24,7 +24,8 @@ def main() -> None:
         prog = Path(tmp) / "steady.yaml"
         prog.write_text(f"name: steady\nsteps:\n  - ramp_speed: {{to_rpm: 1215, over_s: 0.1}}\n"
                         f"  - ramp_load: {{to_nm: 412, over_s: 0.1}}\n  - hold: {{duration_s: {args.seconds - 0.2}}}\n")
-        out = subprocess.run([sys.executable, "-m", "rv_sim_node.node", *_params(program=str(prog), exit_when_done=True)],
+        out = subprocess.run([sys.executable, "-m", "rv_sim_node.node",
+                              *_params(program=str(prog), exit_when_done=True)],
                              env=ros_env(), capture_output=True, text=True, timeout=args.seconds * 2 + 120)
     line = next((x for x in (out.stdout + out.stderr).splitlines() if "done at" in x), "")
     print(line)

@@ -278,7 +278,8 @@ def format_result(r: dict) -> str:
                      f"{r['refresh_every_steps']} steps: {r['relinearizations_per_step_us']:.3f} us per step, "
                      f"{share(r['relinearizations_per_step_us'])}")
     else:
-        lines.append("  a Newton correction's algebra, re-linearizations: n/a (this revision's kernel lacks functions they need)")
+        lines.append("  a Newton correction's algebra, re-linearizations: n/a (this revision's kernel lacks functions "
+                     "they need)")
     lines.append(f"  the rest (turned cos/sin, the step's loops, set-ups) {r['rest_of_step_us']:.3f} us, "
                  f"{share(r['rest_of_step_us'])}")
     py_us = r["python_call_evaluation_us"]

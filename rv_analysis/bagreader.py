@@ -61,7 +61,8 @@ def blocks_from_bag(path: str | Path, namespace: str = DEFAULT_NAMESPACE) -> dic
         conns = [c for c in reader.connections if c.topic in wanted]
         if not conns:
             topics = sorted({c.topic for c in reader.connections})
-            raise BagError(f"{p}: none of the block topics {sorted(wanted)} (the bag has: {', '.join(topics) or 'none'})")
+            raise BagError(f"{p}: none of the block topics {sorted(wanted)} "
+                           f"(the bag has: {', '.join(topics) or 'none'})")
         try:
             for conn, _t, raw in reader.messages(connections=conns):
                 stream = wanted[conn.topic]

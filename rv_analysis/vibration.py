@@ -68,7 +68,8 @@ class VibrationResult(Result):
     order_spectrum_m_s2: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-def vibration_figures(accel_m_s2: np.ndarray, fs: float, t0_s: float = 0.0, band_hz: tuple[float, float] = (10.0, 10000.0),
+def vibration_figures(accel_m_s2: np.ndarray, fs: float, t0_s: float = 0.0,
+                      band_hz: tuple[float, float] = (10.0, 10000.0),
                       velocity_band_hz: tuple[float, float] = (10.0, 1000.0),
                       iso_limits_mm_s: tuple[float, float, float] = ISO_10816_CLASS_I_MM_S,
                       characteristic_hz: dict[str, float] | None = None, input_angle_rad: np.ndarray | None = None,

@@ -195,8 +195,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                "output_torque_mean_nm": float(np.mean(res.torque_out_nm)),
                "input_torque_mean_nm": float(np.mean(res.torque_in_nm)),
                "peak_element_forces": _peak_element_forces(res.elements)}
-    text = "\n".join([f"wrote {out} ({len(res.t_s)} samples at {args.output_rate:g} Hz, step {res.plan.h_s * 1e6:.2f} us,"
-                      f" {res.stats['realtime_factor']:.2f} x real time)"] +
+    text = "\n".join([f"wrote {out} ({len(res.t_s)} samples at {args.output_rate:g} Hz, "
+                      f"step {res.plan.h_s * 1e6:.2f} us, {res.stats['realtime_factor']:.2f} x real time)"] +
                      [f"  {k_}: {v:.6g}" if isinstance(v, float) else f"  {k_}: {v}" for k_, v in summary.items()
                       if k_ not in ("out", "peak_element_forces")] +
                      [f"  peak {kind} {'torque' if kind == 'ring' else 'force'}: {p['force']:.6g} {p['unit']} "

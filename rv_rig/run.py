@@ -84,7 +84,8 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         time.sleep(0.5)
         for name in ("recorder", "analysis"):
             if procs[name].poll() is not None:
-                raise RuntimeError(f"the {name} exited at start (code {procs[name].returncode}): see its messages above")
+                raise RuntimeError(f"the {name} exited at start (code {procs[name].returncode}): "
+                                   "see its messages above")
         code = _watch(procs, namespace, env, segments(prog, red.rated.torque_nm, reduction_ratio(red)), log)
     except RuntimeError as exc:
         print(f"rv-rig run: {exc}", file=log)

@@ -52,7 +52,8 @@ def seed002_table4() -> dict:
     cf = characteristic_frequencies(red, 1215.0).frequencies_hz()
     rows = [{"component": k, "model_hz": cf[k], "paper_hz": v, "match": abs(cf[k] - v) < 1e-9}
             for k, v in SEED002_TABLE4_HZ.items()]
-    return {"study": "seed 002 Table 4 (seed002_rv at 1215 rpm)", "rows": rows, "all_match": all(r["match"] for r in rows)}
+    return {"study": "seed 002 Table 4 (seed002_rv at 1215 rpm)", "rows": rows,
+            "all_match": all(r["match"] for r in rows)}
 
 
 def seed001_table2(fidelity: str = "torsional") -> dict:
@@ -124,7 +125,8 @@ def seed000_sweeps(progress=None) -> dict:
                     "= 1 (Nm/arcmin)/mm; for the angle errors that unit cannot apply and its -3500 disagrees with its "
                     "own numbers (-15 (Nm/arcmin)/deg). The paper omits the bearing and mesh stiffness values and the "
                     f"operating point, so the preset assumes them (its K below {study.stiffness_lowpass_hz:g} Hz: "
-                    f"{k_ratio:.1f}x the paper's): compare trends, not absolute values. The paper's K curves are smooth and vary by under 1 %, the stiffness over the "
+                    f"{k_ratio:.1f}x the paper's): compare trends, not absolute values. The paper's K curves are "
+                    "smooth and vary by under 1 %, the stiffness over the "
                     f"crank revolution; the model's K below {study.stiffness_lowpass_hz:g} Hz is that figure. "
                     "A crank-hole angle error moves the output against the input by a constant angle, which eq. (8) "
                     "reads as a change of the mean (E_theta_ec lowers it, E_theta_eg raises it); the paper's means "
@@ -202,8 +204,8 @@ def seed001_vibration(fidelity: str = "bending_torsional", progress=None) -> dic
     damped = all(h["rms_m_s2"] < lo["rms_m_s2"] for h, lo in zip(by[0.06][:3], by[0.03][:3]))
     return {"study": f"seed 001 Tables 4-5 (rv320e, {fidelity}, rated load, housing accelerometer)", "rows": rows,
             "rms_rises_with_speed_500_800_1000": rising, "higher_damping_lowers_rms": damped,
-            "note": "Table 4 reports displacement RMS of internal parts, which no rig sensor sees; the rig compares its "
-                    "trend (rises with speed, falls with damping) in the housing acceleration. Table 5 is measured "
+            "note": "Table 4 reports displacement RMS of internal parts, which no rig sensor sees; the rig compares "
+                    "its trend (rises with speed, falls with damping) in the housing acceleration. Table 5 is measured "
                     "peak acceleration on a real RV320E."}
 
 

@@ -147,7 +147,8 @@ class SimNode(Node):
         self.create_timer(1.0, self._diagnostics)
         self.get_logger().info(
             f"rv_sim_node: {self.reducer.name}, program {self.program.name if self.program else '(commands)'}, "
-            f"{self.fidelity}, pacing {self.pacing}, step {self.rig.h * 1e6:.1f} us, blocks of {self.block_s * 1e3:g} ms "
+            f"{self.fidelity}, pacing {self.pacing}, step {self.rig.h * 1e6:.1f} us, "
+            f"blocks of {self.block_s * 1e3:g} ms "
             f"under {self.ns}; model ready in {prepare_s:.1f} s")
 
     def _new_rig(self) -> None:

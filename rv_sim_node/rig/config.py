@@ -37,7 +37,8 @@ class EncoderConfig:
 
     bits: int = spec(20, lo=8, hi=32)
     rate_hz: float = spec(10000.0, lo=1.0, hi=1e6)
-    error_harmonics: list[list[float]] = spec([], doc="[order, amplitude_rad, phase_rad] per harmonic of the shaft angle")
+    error_harmonics: list[list[float]] = spec(
+        [], doc="[order, amplitude_rad, phase_rad] per harmonic of the shaft angle")
 
     def check(self, path: str, problems: list[Problem]) -> None:
         for i, h in enumerate(self.error_harmonics):

@@ -112,7 +112,8 @@ def parse_program(data: object, source: str) -> Program:
         clean: dict = {}
         for key, value in params.items():
             if key not in spec:
-                problems.append(Problem(f"{where}.{key}", value, f"unknown parameter (known: {', '.join(spec) or 'none'})"))
+                problems.append(Problem(f"{where}.{key}", value,
+                                        f"unknown parameter (known: {', '.join(spec) or 'none'})"))
                 continue
             tp, _ = spec[key]
             if tp is str:
@@ -163,8 +164,8 @@ def load_program(name_or_path: str | Path) -> Program:
     if not (path.suffix in (".yaml", ".yml") or path.exists()):
         path = Path(str(resources.files(PROGRAM_PACKAGE).joinpath(f"{name_or_path}.yaml")))
         if not path.is_file():
-            raise ParameterError(str(name_or_path), [Problem("program", str(name_or_path),
-                                                             f"unknown program; shipped: {', '.join(list_programs())}")])
+            raise ParameterError(str(name_or_path), [Problem(
+                "program", str(name_or_path), f"unknown program; shipped: {', '.join(list_programs())}")])
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
