@@ -13,7 +13,7 @@ from rv_sim_node.dynamics.assembly import Model, pack
 from rv_sim_node.dynamics.elements import Spring, mesh_stiffness_series
 from rv_sim_node.dynamics.integrator import (TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, SimulationDiverged, Stepper,
                                              plan_step)
-from rv_sim_node.dynamics.linearize import forces, static_equilibrium, tangent
+from rv_sim_node.dynamics.linearize import _work, forces, static_equilibrium, tangent
 from rv_sim_node.params import ParameterError, list_presets, load_reducer
 
 FIDELITIES = ["torsional", "bending_torsional"]
@@ -162,6 +162,37 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
                 inlined_at.append(fn.name)
     assert literal_calls == []
     assert inlined_at == ["_newmark_steps"]
+
+
+ELEMENT_CLASS_TABLES = {"springs": ("spr_i", "spr_f"), "bearings": ("brg_i", "brg_f"), "meshes": ("mesh_i", "mesh_f"),
+                        "rings": ("ring_i", "ring_f", "ring_pins", "ring_cs", "ring_tab")}
+
+
+@pytest.mark.parametrize("name", ["seed002_rv", "seed000_prvt"])
+@pytest.mark.parametrize("fidelity", ["torsional", "bending_torsional"])
+def test_internal_forces_are_the_sum_of_the_element_classes(name, fidelity):
+    """Each element class alone (the others' tables emptied), at a loaded running state: their generalized forces and
+    potential energies add up to the assembly's. Emptied tables still index their rank rows among all of the model's
+    (a ring's rho row, a mesh's reverse-flank row), so the forces' work arrays are sized for the model's."""
+    red = load_reducer(name)
+    model = build_model(red, fidelity)
+    run = Simulator(model).run_steady(SteadyCase(1215.0, red.rated.torque_nm, 0.005))
+    q, v = run.q[-1].copy(), run.v[-1].copy()
+    f_all, e_all = forces(model, q, v)
+    f_sum, e_sum = np.zeros(model.n), 0.0
+    for keep in ELEMENT_CLASS_TABLES:
+        drop = {t: getattr(model.tables, t)[:0] for c, names in ELEMENT_CLASS_TABLES.items() if c != keep
+                for t in names}
+        tabs = dataclasses.replace(model.tables, **drop)
+        nm = len(tabs.mesh_i)  # the kernel's rows: the meshes', their reverse flanks', the rings' eps and rho rows
+        rows = [*range(nm), *tabs.mesh_i[:, 5], *(nm + k for k in range(len(tabs.ring_i))), *tabs.ring_i[:, 6]]
+        assert max(rows, default=-1) < _work(model, tabs)[1].shape[0], keep  # written unchecked by compiled code
+        f, e = forces(model, q, v, tables=tabs)
+        assert np.any(f != 0.0), keep
+        f_sum += f
+        e_sum += e
+    np.testing.assert_allclose(f_sum, f_all, rtol=0, atol=1e-9 * np.max(np.abs(f_all)))
+    assert e_sum == pytest.approx(e_all, rel=1e-12)
 
 
 def test_woodbury_solve_without_pivoting_and_its_pivoted_fallback():

@@ -14,8 +14,16 @@ def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False,
     out = np.zeros(model.n)
     tables = tables or model.tables
     energy = internal_forces(np.asarray(q, float), np.asarray(v, float), mean_only, out,
-                             *force_work(model.n, tables.n_rank, tables.ring_cs), *tables.as_tuple())
+                             *_work(model, tables), *tables.as_tuple())
     return out, energy
+
+
+def _work(model: Model, tables) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The element forces' work arrays for `tables`, sized for all of the model's rank rows: tables with some element
+    classes left out (the modes' groups are packed anew, but a caller may also empty a class's arrays) still index
+    their rank rows (a ring's rho row, a mesh's reverse-flank row) among the model's, and the compiled forces write
+    them unchecked."""
+    return force_work(model.n, max(tables.n_rank, model.tables.n_rank), tables.ring_cs)
 
 
 def fd_steps(model: Model) -> np.ndarray:
@@ -34,7 +42,7 @@ def tangent(model: Model, q: np.ndarray, v: np.ndarray | None = None, mean_only:
     q = np.array(q, float)
     tables = tables or model.tables
     tabs = tables.as_tuple()
-    work = force_work(model.n, tables.n_rank, tables.ring_cs)  # once: this is solve_ivp's Jacobian, called often
+    work = _work(model, tables)  # once: this is solve_ivp's Jacobian, called often
     fp = np.empty(model.n)
     fm = np.empty(model.n)
     steps = fd_steps(model)
