@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import json
 import math
 import os
@@ -44,6 +43,7 @@ from numba import njit
 
 from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics import kernel as K
+from rv_sim_node.dynamics.assembly import ELEMENT_CLASS_TABLES
 from rv_sim_node.dynamics.integrator import Stepper
 from rv_sim_node.dynamics.kernel import force_work, internal_forces
 from rv_sim_node.params import load_reducer
@@ -56,10 +56,9 @@ N_STATES = 20000  # force evaluations per timed call
 PY_CALLS = 2000  # force evaluations per timed loop of Python calls
 N_CORRECTIONS = 20000  # corrections' algebra per timed call
 N_REFRESH = 200  # re-linearizations per timed call
-# the element classes, by the tables each one owns (emptied to leave it out)
-PARTS = {"shafts and couplings": ("spr_i", "spr_f"), "bearings": ("brg_i", "brg_f"),
-         "first-stage meshes": ("mesh_i", "mesh_f"),
-         "second-stage contacts": ("ring_i", "ring_f", "ring_pins", "ring_cs", "ring_tab")}
+# the parts reported: the element classes (assembly.ELEMENT_CLASS_TABLES), by what they are in an RV reducer on its rig
+PARTS = {"shafts and couplings": "springs", "bearings": "bearings", "first-stage meshes": "meshes",
+         "second-stage contacts": "rings"}
 # kernel functions the algebra's measurement needs (a revision without them reports it as n/a)
 ALGEBRA_API = ("_plain_bool", "rank_row_partners", "_woodbury_solve_pivoted", "_woodbury", "_set_transposed_product",
                "_add_transposed_product", "_iteration_matrix_into", "_spin_update", "_solve_in_place")
@@ -140,15 +139,6 @@ else:
     _corrections = _relinearizations = None
 
 
-def _emptied(tables, keep: str | None):
-    """The tables with every element class but `keep` (a PARTS key, or None: all of them) emptied."""
-    drop = {}
-    for part, names in PARTS.items():
-        if part != keep:
-            drop.update({name: getattr(tables, name)[:0] for name in names})
-    return dataclasses.replace(tables, **drop)
-
-
 def _algebra_variants(model, stepper: Stepper, q: np.ndarray, v: np.ndarray) -> dict:
     """Callables for the corrections' algebra and the re-linearizations at state (q, v), on the stepper's S."""
     t = model.tables
@@ -218,9 +208,9 @@ def measure(fidelity: str, repeats: int) -> dict:
             internal_forces(q0, v0, False, out, *work, *tabs)
 
     variants = {"step": lambda: runs.append(sim.run_steady(case, chunk_s=1.0)), "all": evaluations(tabs),
-                "set-up": evaluations(_emptied(tables, None).as_tuple())}
-    counts = {part: int(getattr(tables, names[0]).shape[0]) for part, names in PARTS.items()}
-    variants.update({part: evaluations(_emptied(tables, part).as_tuple()) for part in PARTS if counts[part]})
+                "set-up": evaluations(tables.only(()).as_tuple())}
+    counts = {part: int(getattr(tables, ELEMENT_CLASS_TABLES[cls][0]).shape[0]) for part, cls in PARTS.items()}
+    variants.update({part: evaluations(tables.only((cls,)).as_tuple()) for part, cls in PARTS.items() if counts[part]})
     variants["python"] = python_calls
     stepper = Stepper(model, warm.plan.h_s, q0, v0, [model.drive] + model.held)
     if _corrections is not None:

@@ -9,7 +9,7 @@ import scipy.linalg
 
 from rv_msgs_py.definitions import twist_rad
 from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
-from rv_sim_node.dynamics.assembly import Model, pack
+from rv_sim_node.dynamics.assembly import ELEMENT_CLASS_TABLES, Model, pack
 from rv_sim_node.dynamics.elements import Spring, mesh_stiffness_series
 from rv_sim_node.dynamics.integrator import (TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, SimulationDiverged, Stepper,
                                              plan_step)
@@ -164,10 +164,6 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
     assert inlined_at == ["_newmark_steps"]
 
 
-ELEMENT_CLASS_TABLES = {"springs": ("spr_i", "spr_f"), "bearings": ("brg_i", "brg_f"), "meshes": ("mesh_i", "mesh_f"),
-                        "rings": ("ring_i", "ring_f", "ring_pins", "ring_cs", "ring_tab")}
-
-
 @pytest.mark.parametrize("name", ["seed002_rv", "seed000_prvt"])
 @pytest.mark.parametrize("fidelity", ["torsional", "bending_torsional"])
 def test_internal_forces_are_the_sum_of_the_element_classes(name, fidelity):
@@ -181,9 +177,7 @@ def test_internal_forces_are_the_sum_of_the_element_classes(name, fidelity):
     f_all, e_all = forces(model, q, v)
     f_sum, e_sum = np.zeros(model.n), 0.0
     for keep in ELEMENT_CLASS_TABLES:
-        drop = {t: getattr(model.tables, t)[:0] for c, names in ELEMENT_CLASS_TABLES.items() if c != keep
-                for t in names}
-        tabs = dataclasses.replace(model.tables, **drop)
+        tabs = model.tables.only((keep,))
         nm = len(tabs.mesh_i)  # the kernel's rows: the meshes', their reverse flanks', the rings' eps and rho rows
         rows = [*range(nm), *tabs.mesh_i[:, 5], *(nm + k for k in range(len(tabs.ring_i))), *tabs.ring_i[:, 6]]
         assert max(rows, default=-1) < _work(model, tabs)[1].shape[0], keep  # written unchecked by compiled code

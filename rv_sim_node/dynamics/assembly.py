@@ -42,6 +42,9 @@ CONTACT_REF_M = 1e-6  # reference deflection of the power-law contact F = k d_re
 # the table columns that hold a clearance or backlash (m): bearing radial clearance, mesh backlash, pin clearance,
 # PRVT internal-mesh backlash (layouts in kernel.py)
 CLEARANCE_COLUMNS = (("brg_f", 2), ("mesh_f", 8), ("ring_f", 7), ("ring_f", 15))
+# the tables each element class owns (the body points, pt_*, and angle_dofs are shared)
+ELEMENT_CLASS_TABLES = {"springs": ("spr_i", "spr_f"), "bearings": ("brg_i", "brg_f"), "meshes": ("mesh_i", "mesh_f"),
+                        "rings": ("ring_i", "ring_f", "ring_pins", "ring_cs", "ring_tab")}
 
 
 class Fidelity(str, enum.Enum):
@@ -82,6 +85,16 @@ class Tables:
             closed[name][:, col] = 0.0
         closed["ring_f"][:, 19] = np.where(self.ring_f[:, 7] == 0.0, self.ring_f[:, 19], 0.0)
         return dataclasses.replace(self, **closed)
+
+    def only(self, classes: tuple[str, ...]) -> "Tables":
+        """The same tables with the element classes not in `classes` (ELEMENT_CLASS_TABLES keys) emptied. The rank
+        rows left keep their places among all of this model's (a ring's rho row, a mesh's reverse-flank row are
+        indices into them), so the element forces' work arrays stay sized for the whole model (linearize.forces)."""
+        unknown = set(classes) - set(ELEMENT_CLASS_TABLES)
+        if unknown:
+            raise ValueError(f"unknown element classes {sorted(unknown)} (known: {', '.join(ELEMENT_CLASS_TABLES)})")
+        return dataclasses.replace(self, **{name: getattr(self, name)[:0] for cls, names in ELEMENT_CLASS_TABLES.items()
+                                            if cls not in classes for name in names})
 
     @property
     def contacts_smooth(self) -> bool:
