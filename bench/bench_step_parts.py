@@ -142,33 +142,27 @@ else:
 def _algebra_variants(model, stepper: Stepper, q: np.ndarray, v: np.ndarray) -> dict:
     """Callables for the corrections' algebra and the re-linearizations at state (q, v), on the stepper's S."""
     t = model.tables
-    n, nf, nr = model.n, stepper.free.shape[0], t.n_rank
+    n, nf = model.n, stepper.free.shape[0]
     nph = t.mesh_i.shape[0] + t.ring_i.shape[0]
-    n_all = 8 * ((nf + nr + nph + 7) // 8)
-    z = np.zeros
-    w = {"w_t": z((nr, nf)), "p_t": z((nr, nr)), "ut": z((nr, n)), "ut_ft": z((nf, nr)), "vphi": z((nph, n)),
-         "vphi_ft": z((nf, nph)), "q_t": z((nr, nph)), "m_all_t": z((nf, n_all)), "v0": z(n)}
-    trig, kcur, pin_w = force_work(n, nr, t.ring_cs)
+    # the stepping loop's own work arrays (newmark_chunk's), so that their shapes and padding are the loop's
+    w = K.step_work(q, np.zeros(n), nf, t.mesh_i, t.ring_i, t.ring_cs, stepper.spin.shape[0])
+    trig, kcur, pin_w = w.trig, w.kcur, w.pin_w
     s_inv = stepper.s_inv.copy()
-    K._woodbury(q, stepper.free, s_inv, w["w_t"], w["p_t"], w["ut"], w["ut_ft"], w["vphi"], w["vphi_ft"], w["q_t"],
-                w["m_all_t"], w["v0"], trig, *t.as_tuple())
+    K._woodbury(q, stepper.free, s_inv, w.w_t, w.p_t, w.ut, w.ut_ft, w.vphi, w.vphi_ft, w.q_t, w.m_all_t, w.v0, trig,
+                *t.as_tuple())
     internal_forces(q, v, False, np.empty(n), trig, kcur, pin_w, *t.as_tuple())  # the rank rows' current kcur
-    partner, _ = K.rank_row_partners(t.mesh_i, t.ring_i)
     h = stepper.h
     c1, c2 = 0.25 * h * h, 0.5 * h
-    allv = z(n_all)
     r = np.random.default_rng(0).standard_normal(nf) * 1e-3
-    gz = z((nr, nr + 1))
-    variants = {"corrections": lambda: _corrections(N_CORRECTIONS, allv, w["m_all_t"], r, gz, kcur, w["p_t"],
-                                                    w["q_t"], partner, c1, c2, nf, nph, w["w_t"])}
-    ms = stepper.spin.shape[0]
-    work = (z((nf, nf)), np.empty(n), np.empty(n), np.empty(n), np.empty(n), trig, z((nr, 5)), pin_w)
-    spin_work = (stepper.spin, stepper.spin_base.copy(), stepper.s_inv_base.copy(), s_inv, z((ms, nf)),
-                 z((2 * ms, nf)), z((2 * ms, nf)), z((2 * ms, 2 * ms)))
+    variants = {"corrections": lambda: _corrections(N_CORRECTIONS, w.allv, w.m_all_t, r, w.gz, kcur, w.p_t, w.q_t,
+                                                    w.partner, c1, c2, nf, nph, w.w_t)}
+    work = (w.s_mat, w.fp, w.fm, w.qq, w.vv, trig, w.kc, pin_w)
+    spin_work = (stepper.spin, stepper.spin_base.copy(), stepper.s_inv_base.copy(), s_inv, w.spin_a_t, w.spin_bu,
+                 w.spin_vtb, w.spin_g)
     ref = stepper.ref_tables
     tabs = (t.spr_i, t.spr_f, t.pt_t, t.pt_n, t.pt_dof, t.pt_rf, t.brg_i, t.brg_f, ref.brg_f, t.mesh_i, t.mesh_f,
             t.ring_i, t.ring_f, t.ring_pins, t.ring_cs, t.ring_tab, t.angle_dofs)
-    wb = (w["w_t"], w["p_t"], w["ut"], w["ut_ft"], w["vphi"], w["vphi_ft"], w["q_t"], w["m_all_t"], w["v0"])
+    wb = (w.w_t, w.p_t, w.ut, w.ut_ft, w.vphi, w.vphi_ft, w.q_t, w.m_all_t, w.v0)
 
     def relinearize(cols: np.ndarray, full: bool):
         args = (q, v, h, stepper.free, cols, model.mass, stepper.fd_step, *work, *tabs, *spin_work, *wb, full)
@@ -195,7 +189,7 @@ def measure(fidelity: str, repeats: int) -> dict:
     v_rows = np.ascontiguousarray(np.tile(warm.v, (reps, 1))[:N_STATES])
     tables = model.tables
     out = np.empty(model.n)
-    work = force_work(model.n, tables.n_rank, tables.ring_cs)
+    work = force_work(model.n, tables.mesh_i, tables.ring_i, tables.ring_cs)
     q0, v0 = np.ascontiguousarray(warm.q[-1]), np.ascontiguousarray(warm.v[-1])
     tabs = tables.as_tuple()
 

@@ -169,20 +169,28 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
 def test_internal_forces_are_the_sum_of_the_element_classes(name, fidelity):
     """Each element class alone (the others' tables emptied), at a loaded running state: their generalized forces and
     potential energies add up to the assembly's. Emptied tables still index their rank rows among all of the model's
-    (a ring's rho row, a mesh's reverse-flank row), so the forces' work arrays are sized for the model's."""
+    (a ring's rho row, a mesh's reverse-flank row), so the forces' work arrays are sized by what the tables index
+    (kernel.rank_rows_written), in `forces` and in the recorded states' `forces_at` alike."""
+    from rv_sim_node.dynamics.kernel import forces_at, rank_rows_written
+
     red = load_reducer(name)
     model = build_model(red, fidelity)
     run = Simulator(model).run_steady(SteadyCase(1215.0, red.rated.torque_nm, 0.005))
     q, v = run.q[-1].copy(), run.v[-1].copy()
     f_all, e_all = forces(model, q, v)
+    assert rank_rows_written(model.tables.mesh_i, model.tables.ring_i) == model.tables.n_rank
     f_sum, e_sum = np.zeros(model.n), 0.0
     for keep in ELEMENT_CLASS_TABLES:
         tabs = model.tables.only((keep,))
         nm = len(tabs.mesh_i)  # the kernel's rows: the meshes', their reverse flanks', the rings' eps and rho rows
         rows = [*range(nm), *tabs.mesh_i[:, 5], *(nm + k for k in range(len(tabs.ring_i))), *tabs.ring_i[:, 6]]
+        assert max(rows, default=-1) + 1 == max(rank_rows_written(tabs.mesh_i, tabs.ring_i), 0), keep
         assert max(rows, default=-1) < _work(model, tabs)[1].shape[0], keep  # written unchecked by compiled code
         f, e = forces(model, q, v, tables=tabs)
         assert np.any(f != 0.0), keep
+        f_rows = np.zeros((2, model.n))
+        forces_at(np.stack([q, q]), np.stack([v, v]), f_rows, *tabs.as_tuple())
+        np.testing.assert_array_equal(f_rows, np.stack([f, f]))
         f_sum += f
         e_sum += e
     np.testing.assert_allclose(f_sum, f_all, rtol=0, atol=1e-9 * np.max(np.abs(f_all)))
@@ -514,7 +522,7 @@ def _forces_and_rank_stiffness(model, tables, q, v):
     from rv_sim_node.dynamics.kernel import force_work, internal_forces
 
     out = np.zeros(model.n)
-    work = force_work(model.n, tables.n_rank, tables.ring_cs)
+    work = force_work(model.n, tables.mesh_i, tables.ring_i, tables.ring_cs)
     energy = internal_forces(q, v, False, out, *work, *tables.as_tuple())
     return out, energy, work[1].copy()
 
@@ -580,7 +588,7 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, f
     s0 = iteration_matrix(q0, v0, h, free, model.mass, fd, *no_rank.as_tuple())[0]
     full = iteration_matrix(q0, v0, h, free, model.mass, fd, *t.as_tuple())[0]
     nr = t.n_rank
-    trig, kc, pin_w = force_work(model.n, nr, t.ring_cs)
+    trig, kc, pin_w = force_work(model.n, t.mesh_i, t.ring_i, t.ring_cs)
     ut = np.zeros((nr, model.n))
     rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
     internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, pin_w, *t.as_tuple())
@@ -636,7 +644,7 @@ def test_phase_terms_complete_the_tangent_along_the_mesh_cycle(preset):
     k_elements = tangent(model, q0, v0, mean_only=False)[0] - tangent(model, q0, v0, mean_only=False,
                                                                        tables=no_rank)[0]
     nr, nph = t.n_rank, len(t.mesh_i) + len(t.ring_i)
-    trig, kc, pin_w = force_work(model.n, nr, t.ring_cs)
+    trig, kc, pin_w = force_work(model.n, t.mesh_i, t.ring_i, t.ring_cs)
     ut, vphi = np.zeros((nr, model.n)), np.zeros((nph, model.n))
     rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
     phase_vectors(q0, np.zeros(model.n), trig, vphi, *t.as_tuple())
@@ -805,6 +813,7 @@ def test_disc_on_its_orbit_takes_the_orbit_dof(preset):
             slow = np.array(_ring_pose(q, v, trig, n, general.ring_i, general.ring_f, *pts))
             np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12 * np.max(np.abs(slow)))
         f_fast, f_slow = np.zeros(model.n), np.zeros(model.n)
-        internal_forces(q, v, False, f_fast, *force_work(model.n, t.n_rank, t.ring_cs), *t.as_tuple())
-        internal_forces(q, v, False, f_slow, *force_work(model.n, t.n_rank, t.ring_cs), *general.as_tuple())
+        internal_forces(q, v, False, f_fast, *force_work(model.n, t.mesh_i, t.ring_i, t.ring_cs), *t.as_tuple())
+        work = force_work(model.n, general.mesh_i, general.ring_i, general.ring_cs)
+        internal_forces(q, v, False, f_slow, *work, *general.as_tuple())
         np.testing.assert_allclose(f_fast, f_slow, rtol=1e-9, atol=1e-9 * np.max(np.abs(f_slow)))

@@ -588,6 +588,20 @@ def n_rank_rows(mesh_i, ring_i):
     return nr
 
 
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def rank_rows_written(mesh_i, ring_i):
+    """How many rows of kcur the element forces of these tables write: one past the highest rank row they index.
+    The model's whole tables write n_rank_rows of them. Tables with an element class emptied (or a subset of its
+    elements) still index a ring's rho row and a mesh's reverse-flank row among the model's rows, and the compiled
+    forces write them unchecked: the work arrays must be sized from this, not from the count."""
+    nr = mesh_i.shape[0] + ring_i.shape[0]
+    for n in range(ring_i.shape[0]):
+        nr = max(nr, ring_i[n, 6] + 1)
+    for n in range(mesh_i.shape[0]):
+        nr = max(nr, mesh_i[n, 5] + 1)
+    return nr
+
+
 def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
                     brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs, elem):
     """out[:] = generalized internal (elastic + damping + contact) forces at (q, v), trig[angle_dofs] holding the
@@ -1029,10 +1043,13 @@ def _set_trig_of(q, trig, j, angle_dofs):
             trig[j, 1] = math.sin(q[j])
 
 
-def force_work(n_dof: int, n_rank: int, ring_cs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The work arrays internal_forces takes for a model of n_dof DOFs and n_rank rank rows: trig (n_dof, 2),
-    kcur (n_rank, 5; at least one row) and pin_w (3, the most pins of a ring)."""
-    return np.zeros((n_dof, 2)), np.zeros((max(n_rank, 1), 5)), np.zeros((3, ring_cs.shape[2]))
+def force_work(n_dof: int, mesh_i: np.ndarray, ring_i: np.ndarray, ring_cs: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The work arrays internal_forces takes for a model of n_dof DOFs with these tables' meshes and rings: trig
+    (n_dof, 2), kcur (every rank row they write, rank_rows_written; at least one row) and pin_w (3, the most pins of
+    a ring)."""
+    n_rows = int(rank_rows_written(mesh_i, ring_i))
+    return np.zeros((n_dof, 2)), np.zeros((max(n_rows, 1), 5)), np.zeros((3, ring_cs.shape[2]))
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -1042,7 +1059,7 @@ def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
     the reactions)."""
     n = q_rows.shape[1]
     trig = np.zeros((n, 2))
-    kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 5))
+    kcur = np.zeros((rank_rows_written(mesh_i, ring_i), 5))
     pin_w = np.zeros((3, ring_cs.shape[2]))
     full = _plain_bool(False)
     for k in range(q_rows.shape[0]):
@@ -1058,7 +1075,7 @@ def element_outputs_at(q_rows, v_rows, elem_rows, spr_i, spr_f, pt_t, pt_n, pt_d
     state (q_rows[k], v_rows[k]): the force law of the stepping loop, evaluated once more per state."""
     n = q_rows.shape[1]
     trig = np.zeros((n, 2))
-    kcur = np.zeros((n_rank_rows(mesh_i, ring_i), 5))
+    kcur = np.zeros((rank_rows_written(mesh_i, ring_i), 5))
     pin_w = np.zeros((3, ring_cs.shape[2]))
     out = np.zeros(n)
     full = _plain_bool(False)
@@ -1200,9 +1217,10 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     s_mat = np.zeros((nf, nf))
     central = _plain_bool(True)
     _iteration_matrix_into(q, v, h, free, np.arange(nf), mass, fd_step, central, s_mat, np.empty(n), np.empty(n),
-                           np.empty(n), np.empty(n), np.zeros((n, 2)), np.zeros((n_rank_rows(mesh_i, ring_i), 5)),
-                           np.zeros((3, ring_cs.shape[2])), spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
-                           mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
+                           np.empty(n), np.empty(n), np.zeros((n, 2)),
+                           np.zeros((rank_rows_written(mesh_i, ring_i), 5)), np.zeros((3, ring_cs.shape[2])), spr_i,
+                           spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins,
+                           ring_cs, ring_tab, angle_dofs)
     return s_mat, np.linalg.inv(s_mat)
 
 
@@ -1496,6 +1514,58 @@ def rank_row_partners(mesh_i, ring_i):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def step_work(q, a, nf, mesh_i, ring_i, ring_cs, n_spin):
+    """The stepping loop's work arrays (StepWork) for a model at (q, a) with nf free DOFs, these meshes and rings
+    and n_spin spin DOFs: newmark_chunk's, and the benchmark's of its parts (bench/bench_step_parts.py)."""
+    n = q.shape[0]
+    nr = n_rank_rows(mesh_i, ring_i)
+    nph = mesh_i.shape[0] + ring_i.shape[0]  # phase directions: one per mesh and ring
+    partner, pin_rows = rank_row_partners(mesh_i, ring_i)
+    # S^-1 r, U^T S^-1 r and Vphi^T S^-1 r in one product (m_all_t), its length padded to whole vectors of 8
+    n_all = 8 * ((nf + nr + nph + 7) // 8)
+    return StepWork(
+        q1=np.empty(n),
+        v1=np.empty(n),
+        f=np.empty(n),
+        r=np.empty(nf),
+        allv=np.zeros(n_all),
+        a1=np.empty(n),
+        trig=np.zeros((n, 2)),
+        kcur=np.zeros((nr, 5)),
+        ut=np.zeros((nr, n)),
+        w_t=np.zeros((nr, nf)),
+        p_t=np.zeros((nr, nr)),
+        gz=np.zeros((nr, nr + 1)),
+        a_old=a.copy(),
+        v0=np.zeros(n),
+        fp=np.empty(n),
+        fm=np.empty(n),
+        qq=np.empty(n),
+        vv=np.empty(n),
+        s_mat=np.zeros((nf, nf)),
+        kc=np.zeros((nr, 5)),
+        kprev=np.zeros(nr),
+        pin_w=np.zeros((3, ring_cs.shape[2])),
+        m_all_t=np.zeros((nf, n_all)),
+        partner=partner,
+        ut_ft=np.zeros((nf, nr)),
+        vphi=np.zeros((nph, n)),
+        vphi_ft=np.zeros((nf, nph)),
+        q_t=np.zeros((nr, nph)),
+        pin_rows=pin_rows,
+        base_q=q.copy(),
+        base_trig=np.zeros((n, 2)),
+        mesh_cs=np.zeros((mesh_i.shape[0], 3)),
+        mesh_base=np.zeros((mesh_i.shape[0], 3)),
+        all_cols=np.arange(nf),
+        spin_a_t=np.zeros((n_spin, nf)),
+        spin_bu=np.zeros((2 * n_spin, nf)),
+        spin_vtb=np.zeros((2 * n_spin, nf)),
+        spin_g=np.zeros((2 * n_spin, 2 * n_spin)),
+    )
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                   refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
                   record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
@@ -1535,56 +1605,10 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     the pins' normals over a step (geometric stiffness, ~1e-4 of the pins'). In bending-torsional fidelity the
     directions turn with the cranks: they are recomputed with S at every refresh and spin update.
     """
-    n = q.shape[0]
-    nf = free.shape[0]
-    nr = n_rank_rows(mesh_i, ring_i)
     # the work arrays live here; the stepping loop and everything it calls run without reference counting
     # (_nrt=False): numba's atomic incref/decref of ~20 array arguments per force evaluation cost more than the
     # elements themselves (a torsional force evaluation: 1.4 us with them, 0.6 us without)
-    nph = mesh_i.shape[0] + ring_i.shape[0]  # phase directions: one per mesh and ring
-    partner, pin_rows = rank_row_partners(mesh_i, ring_i)
-    # S^-1 r, U^T S^-1 r and Vphi^T S^-1 r in one product (m_all_t), its length padded to whole vectors of 8
-    n_all = 8 * ((nf + nr + nph + 7) // 8)
-    work = StepWork(
-        q1=np.empty(n),
-        v1=np.empty(n),
-        f=np.empty(n),
-        r=np.empty(nf),
-        allv=np.zeros(n_all),
-        a1=np.empty(n),
-        trig=np.zeros((n, 2)),
-        kcur=np.zeros((nr, 5)),
-        ut=np.zeros((nr, n)),
-        w_t=np.zeros((nr, nf)),
-        p_t=np.zeros((nr, nr)),
-        gz=np.zeros((nr, nr + 1)),
-        a_old=a.copy(),
-        v0=np.zeros(n),
-        fp=np.empty(n),
-        fm=np.empty(n),
-        qq=np.empty(n),
-        vv=np.empty(n),
-        s_mat=np.zeros((nf, nf)),
-        kc=np.zeros((nr, 5)),
-        kprev=np.zeros(nr),
-        pin_w=np.zeros((3, ring_cs.shape[2])),
-        m_all_t=np.zeros((nf, n_all)),
-        partner=partner,
-        ut_ft=np.zeros((nf, nr)),
-        vphi=np.zeros((nph, n)),
-        vphi_ft=np.zeros((nf, nph)),
-        q_t=np.zeros((nr, nph)),
-        pin_rows=pin_rows,
-        base_q=q.copy(),
-        base_trig=np.zeros((n, 2)),
-        mesh_cs=np.zeros((mesh_i.shape[0], 3)),
-        mesh_base=np.zeros((mesh_i.shape[0], 3)),
-        all_cols=np.arange(nf),
-        spin_a_t=np.zeros((spin.shape[0], nf)),
-        spin_bu=np.zeros((2 * spin.shape[0], nf)),
-        spin_vtb=np.zeros((2 * spin.shape[0], nf)),
-        spin_g=np.zeros((2 * spin.shape[0], 2 * spin.shape[0])),
-    )
+    work = step_work(q, a, free.shape[0], mesh_i, ring_i, ring_cs, spin.shape[0])
     return _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, held_a, ext, tol_q, max_iter,
                           refresh_every, refresh_state, spin, spin_every, s_inv_base, spin_base, fd_step, ctrl, ctrl_sp,
                           record_every, rec_q, rec_v, rec_a, rec_u, ref_brg_f, work, spr_i, spr_f, pt_t, pt_n, pt_dof,

@@ -19,11 +19,9 @@ def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False,
 
 
 def _work(model: Model, tables) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The element forces' work arrays for `tables`, sized for all of the model's rank rows: tables with some element
-    classes left out (the modes' groups are packed anew, but a caller may also empty a class's arrays) still index
-    their rank rows (a ring's rho row, a mesh's reverse-flank row) among the model's, and the compiled forces write
-    them unchecked."""
-    return force_work(model.n, max(tables.n_rank, model.tables.n_rank), tables.ring_cs)
+    """The element forces' work arrays for `tables` (which may leave element classes out: their rank rows are
+    sized by what they index, kernel.rank_rows_written)."""
+    return force_work(model.n, tables.mesh_i, tables.ring_i, tables.ring_cs)
 
 
 def fd_steps(model: Model) -> np.ndarray:
