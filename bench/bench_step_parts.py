@@ -79,9 +79,8 @@ def _best_of_rounds(variants: dict, repeats: int) -> dict:
 @njit
 def _evaluate_rows(q_rows, v_rows, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
                    brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
-    """The compiled element forces at every row's state, as kernel.forces_at evaluates them, but into work arrays
-    sized for the whole model: the rank rows of an element class keep their places when the tables of another are
-    emptied (a ring's rho row and a mesh's reverse-flank row are indices into all of them)."""
+    """The compiled element forces at every row's state, as kernel.forces_at evaluates them, but into one output row
+    (forces_at writes one per state: 20000 rows, whose memory traffic would be timed with the elements)."""
     for k in range(q_rows.shape[0]):
         internal_forces(q_rows[k], v_rows[k], mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n, pt_dof,
                         pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)

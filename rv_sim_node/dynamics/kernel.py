@@ -314,6 +314,10 @@ def _pitch_row(ring_tab, rel_angle, z_ring):
     x = rel_angle * (z_ring * INV_TWO_PI)  # in pin pitches (multiplications: two divisions here cost ~7 % of a step)
     x -= math.floor(x)
     xi = x * nt
+    if not xi >= 0.0:
+        # NaN (a state gone non-finite, which the chunk's end reports): any row, so that the index into the table
+        # stays within it (int(NaN) is undefined; bounds-checked, it read outside the table)
+        xi = 0.0
     i = int(xi)
     if i >= nt:
         i = nt - 1
