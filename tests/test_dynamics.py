@@ -334,6 +334,55 @@ def test_simulator_and_step_plan_refuse_bad_settings(seed002, kwargs):
         plan_step(model, 0.0)
 
 
+@pytest.mark.parametrize("preset", ["seed000_prvt", "seed002_rv", "rv320e", "rv40e_class"])
+@pytest.mark.parametrize("fidelity", ["torsional", "bending_torsional"])
+def test_stiffness_harmonics_are_the_kinematic_mesh_frequencies(preset, fidelity):
+    """The highest stiffness harmonic the step plan resolves, from the assembled tables and the rigid-body speeds,
+    is the series' harmonic count times the mesh frequency the tooth counts give (kinematics): the first stage's for
+    the RVs, the PRVT internal mesh's where that is higher; either direction, proportional to the speed."""
+    from rv_sim_node.dynamics.integrator import stiffness_harmonics_hz
+    from rv_sim_node.kinematics import characteristic_frequencies
+
+    red = load_reducer(preset)
+    model = build_model(red, fidelity)
+    nh = model.tables.mesh_f[:, 11]
+    assert np.all(nh == 5)
+    for rpm in (1215.0, -300.0, 3000.0):
+        cf = characteristic_frequencies(red, abs(rpm))
+        expected = 5 * cf.first_stage_mesh_hz
+        if red.second_stage.type == "small_tooth_difference_involute":
+            assert np.all(model.tables.ring_f[:, 16] == 5)
+            expected = max(expected, 5 * cf.second_stage_mesh_hz)
+        assert stiffness_harmonics_hz(model, rpm) == pytest.approx(expected, rel=1e-12)
+
+
+def test_default_step_resolves_the_stiffness_harmonics_of_the_run():
+    """The default band is raised to the run's highest stiffness harmonic: seed000_prvt's internal mesh at 1215 rpm
+    (5 x 780 Hz, beside its 3.82 kHz mode) gets h = 25 us instead of the torsional band's 50 us, and its TE then
+    follows a 4 times finer step's within 10 % of its peak-to-peak (measured 6 %; at 50 us 23 %, with 1.85 Newton
+    iterations per step for the poorly predicted harmonics). The RVs' harmonics at rated speed lie inside the band
+    (their step stays); above 1519 rpm seed002_rv's do not. An explicit resolve_hz is kept as given."""
+    red = load_reducer("seed000_prvt")
+    model = build_model(red, "torsional")
+    plan = plan_step(model, 1e-4, input_rpm=1215.0)
+    assert plan.resolved_hz == pytest.approx(3900.0) and plan.h_s == pytest.approx(25e-6)
+    assert plan_step(model, 1e-4).h_s == pytest.approx(50e-6)  # speed not known: the band alone
+    assert plan_step(model, 1e-4, resolve_hz=2000.0, input_rpm=1215.0).h_s == pytest.approx(50e-6)
+    rv = build_model(load_reducer("seed002_rv"), "torsional")
+    assert plan_step(rv, 1e-4, input_rpm=1215.0).h_s == pytest.approx(50e-6)
+    assert plan_step(rv, 1e-4, input_rpm=-3000.0).resolved_hz == pytest.approx(5 * 320.0 * 3000.0 / 1215.0)
+    with pytest.raises(ParameterError, match="input_rpm"):
+        plan_step(rv, 1e-4, input_rpm=math.nan)
+    case = SteadyCase(1215.0, red.rated.torque_nm, 0.2)
+    run = Simulator(model).run_steady(case)
+    assert run.plan.h_s == pytest.approx(25e-6)
+    assert run.stats["iterations"] / run.stats["steps"] < 1.2
+    fine = Simulator(model, h_s=run.plan.h_s / 4).run_steady(case)
+    late = run.t_s > 0.1
+    te, te_fine = run.te_rad[late], fine.te_rad[late]
+    assert np.max(np.abs(te - te_fine)) < 0.1 * np.ptp(te_fine)
+
+
 def test_a_run_shorter_than_one_output_sample_is_refused(seed002):
     sim = Simulator(build_model(seed002))
     with pytest.raises(ParameterError, match="shorter than one output sample period"):

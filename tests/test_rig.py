@@ -240,3 +240,21 @@ def test_example_rig_config_loads_and_reaches_the_sensors():
     assert cfg.sensors.input_torque is not None  # left out: filled from the rating
     rig = Rig(red, config=cfg)
     assert rig.acc.true_v_per_m_s2 / (rig.acc.nominal_m_s2_per_v ** -1) == pytest.approx(1.02)
+
+
+def test_rig_step_resolves_the_stiffness_harmonics_of_its_program_and_rated_speed():
+    """The rig plans its step for the highest input speed its program commands, or the rated input speed if that is
+    higher (it obeys commands after the program): seed002_rv's run-up to 2000 rpm resolves 5 x 320 Hz x 2000/1215
+    (h = 100/3 us at the 10 kHz encoders), its seed002_run (1215 rpm) keeps the torsional band (50 us), and
+    seed000_prvt without a program resolves its internal mesh's harmonics at rated speed (3.9 kHz: 25 us)."""
+    from rv_sim_node.rig.program import segments, top_input_speed_rad_s
+
+    red = load_reducer("seed002_rv")
+    runup = load_program("runup")
+    assert top_input_speed_rad_s(segments(runup, red.rated.torque_nm, 81.0)) == pytest.approx(2000 * math.pi / 30)
+    rig = Rig(red, runup)
+    assert rig.plan.resolved_hz == pytest.approx(5 * 320.0 * 2000.0 / 1215.0)
+    assert rig.h == pytest.approx(1e-4 / 3)
+    assert Rig(red, load_program("seed002_run")).h == pytest.approx(50e-6)
+    prvt = Rig(load_reducer("seed000_prvt"))
+    assert prvt.plan.resolved_hz == pytest.approx(3900.0) and prvt.h == pytest.approx(25e-6)

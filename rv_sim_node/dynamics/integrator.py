@@ -3,8 +3,10 @@
 The step is chosen from the model's highest eigenfrequency: h = 1 / (points_per_period * f), f = min(f_max,
 resolve_hz). The scheme (Newmark average acceleration) is unconditionally stable, so modes above `resolve_hz` stay
 bounded and undamped by the integrator, only their frequency is warped (period elongation); everything up to
-`resolve_hz` is resolved with `points_per_period` steps per period. The step is then shortened so that an output
-sample period is a whole number of steps.
+`resolve_hz` is resolved with `points_per_period` steps per period. By default resolve_hz is the fidelity's band,
+raised to the highest harmonic the meshes' stiffness series put in at the run's top input speed where that is
+higher (stiffness_harmonics_hz). The step is then shortened so that an output sample period is a whole number of
+steps.
 """
 
 from __future__ import annotations
@@ -89,29 +91,61 @@ def default_tol_q(model: Model) -> float:
 
 @dataclass(frozen=True)
 class StepPlan:
-    """How the step was chosen."""
+    """How the step was chosen: resolved_hz = min(highest eigenfrequency, the band), the band being resolve_hz as
+    given, or the fidelity's raised to stiffness_harmonics_hz (the highest stiffness harmonic at the run's top input
+    speed; 0: not known)."""
 
     h_s: float
     highest_eigenfrequency_hz: float
     resolved_hz: float
     points_per_period: float
+    stiffness_harmonics_hz: float = 0.0
+
+
+def stiffness_harmonics_hz(model: Model, input_rpm: float) -> float:
+    """The highest harmonic (Hz) of the stiffness series the model's meshes carry at input speed input_rpm, in
+    rigid-body rotation: a first-stage mesh's n harmonics of its mesh frequency (z_sun times the sun's speed
+    relative to the carrier), a PRVT internal mesh's of its own (z_disc times the crank's speed relative to the
+    disc); 0 if none varies. The cycloid stages' pins carry no series (their loaded set is tabulated over the pin
+    pitch). seed000_prvt at 1215 rpm: 5 x 780 Hz = 3.9 kHz, above the torsional band (2 kHz), next to its 3.82 kHz
+    mode; the other presets' are 5 x 320-360 Hz, inside it."""
+    t = model.tables
+    w = model.rigid_velocity * rpm_to_rad_s(input_rpm)  # rad/s of each DOF in rigid rotation
+    top = 0.0
+    for n in range(t.mesh_i.shape[0]):
+        sun, carrier = t.mesh_i[n, 0], t.mesh_i[n, 2]
+        rate = abs(t.mesh_f[n, 4] * (w[sun] - w[carrier]))  # the mesh phase's rate, rad/s
+        top = max(top, t.mesh_f[n, 11] * rate / (2.0 * math.pi))
+    for n in range(t.ring_i.shape[0]):
+        if t.ring_i[n, 0] == 1:  # PRVT internal mesh: phase z_disc (psi - theta_disc), psi following the crank
+            rate = abs(t.ring_f[n, 2] * (w[t.ring_i[n, 5]] - w[t.ring_i[n, 1]]))
+            top = max(top, t.ring_f[n, 16] * rate / (2.0 * math.pi))
+    return float(top)
 
 
 def plan_step(model: Model, output_period_s: float, resolve_hz: float | None = None,
-              points_per_period: float = DEFAULT_POINTS_PER_PERIOD, f_max_hz: float | None = None) -> StepPlan:
-    """Choose h from the highest eigenfrequency (at rated load), aligned to the output period."""
+              points_per_period: float = DEFAULT_POINTS_PER_PERIOD, f_max_hz: float | None = None,
+              input_rpm: float | None = None) -> StepPlan:
+    """Choose h from the highest eigenfrequency (at rated load), aligned to the output period. input_rpm: the run's
+    top input speed (either way), whose stiffness harmonics the default band is raised to (not with resolve_hz
+    given): at the fidelity's band alone, seed000_prvt's torsional TE at 1215 rpm was 23 % of its peak-to-peak off
+    a 20 times finer step's, with 1.85 Newton iterations per step (the harmonics are poorly predicted); at its
+    3.9 kHz 7 % with 1.06."""
     problems = range_problems({"resolve_hz": resolve_hz, "points_per_period": points_per_period,
                                "f_max_hz": f_max_hz, "output_period_s": output_period_s}, SETTING_RULES)
+    if input_rpm is not None and not math.isfinite(input_rpm):
+        problems.append(Problem("input_rpm", input_rpm, "must be a finite speed, rpm (or none: not known)"))
     if problems:
         raise ParameterError("step plan", problems)
     if f_max_hz is None:
         f_max_hz = max(modal_analysis(model).frequencies_hz())
+    harmonics = stiffness_harmonics_hz(model, input_rpm) if input_rpm is not None else 0.0
     if resolve_hz is None:
-        resolve_hz = DEFAULT_RESOLVE_HZ[model.fidelity.value]
+        resolve_hz = max(DEFAULT_RESOLVE_HZ[model.fidelity.value], harmonics)
     f_res = min(f_max_hz, resolve_hz)
     h = 1.0 / (points_per_period * f_res)
     n_sub = max(1, math.ceil(output_period_s / h - 1e-9))
-    return StepPlan(output_period_s / n_sub, f_max_hz, f_res, points_per_period)
+    return StepPlan(output_period_s / n_sub, f_max_hz, f_res, points_per_period, harmonics)
 
 
 @dataclass
@@ -370,13 +404,15 @@ class Simulator:
         self.refresh_deg = refresh_deg
         self.spin_refresh_deg = spin_refresh_deg
 
-    def plan(self, output_period_s: float) -> StepPlan:
+    def plan(self, output_period_s: float, input_rpm: float | None = None) -> StepPlan:
+        """The step for output_period_s (and a run whose top input speed is input_rpm: see plan_step)."""
         if self.h_s is not None:
             n_sub = max(1, round(output_period_s / self.h_s))
             return StepPlan(output_period_s / n_sub, float("nan"), float("nan"), float("nan"))
         if self._f_max is None:
             self._f_max = max(modal_analysis(self.model).frequencies_hz())
-        return plan_step(self.model, output_period_s, self.resolve_hz, self.points_per_period, self._f_max)
+        return plan_step(self.model, output_period_s, self.resolve_hz, self.points_per_period, self._f_max,
+                         input_rpm=input_rpm)
 
     def steady_initial_state(self, case: SteadyCase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Static equilibrium under the load with every body at its kinematic speed (so the run starts steady)."""
@@ -393,7 +429,7 @@ class Simulator:
         each kernel call costs ~60 us of argument passing and set-up (0.83 us/step in 50 ms chunks, 0.77 in 0.25 s
         on seed002_rv torsional); the rig and the node keep their own block sizes."""
         m = self.model
-        plan = self.plan(1.0 / case.output_rate_hz)
+        plan = self.plan(1.0 / case.output_rate_hz, input_rpm=case.input_rpm)
         q0, v0, ext0 = self.steady_initial_state(case)
         held = [m.drive] + m.held
         stepper = Stepper(m, plan.h_s, q0, v0, held, tol_q=self.tol_q, refresh_deg=self.refresh_deg,

@@ -202,6 +202,16 @@ def _ramp(a: float, b: float, over: float, profile: str) -> Callable[[np.ndarray
     return lambda t: a + (b - a) * shape(np.clip(np.asarray(t) / over, 0.0, 1.0))
 
 
+def top_input_speed_rad_s(segs: list[Segment], samples: int = 201) -> float:
+    """The highest input speed (rad/s, either way) the segments command, sampled over each one's duration."""
+    top = 0.0
+    for seg in segs:
+        if seg.speed_rad_s is not None:
+            t = np.linspace(0.0, seg.duration_s, samples if seg.duration_s > 0.0 else 1)
+            top = max(top, float(np.max(np.abs(seg.speed_rad_s(t)))))
+    return top
+
+
 def segments(program: Program, rated_torque_nm: float, ratio: float) -> list[Segment]:
     """Compile a program into segments, tracking the speed and load setpoints from step to step."""
     speed, load, drive, load_mode, brake = 0.0, 0.0, "speed", "torque", 0.0

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rv_msgs_py.blocks import SampleBlock, concatenate
+from rv_msgs_py.units import rad_s_to_rpm
 from rv_sim_node.dynamics.assembly import Fidelity, build_model
 from rv_sim_node.dynamics.integrator import NO_CONTROL, Stepper, plan_step
 from rv_sim_node.dynamics.modal import modal_analysis
@@ -25,7 +26,7 @@ from rv_sim_node.params.errors import ParameterError
 from rv_sim_node.params.schema import range_problems
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.rig.config import RigConfig, default_rig_config
-from rv_sim_node.rig.program import Program, Segment, segments
+from rv_sim_node.rig.program import Program, Segment, segments, top_input_speed_rad_s
 from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, TorqueSensor, true_signals
 
 ENCODER_CHANNELS = ("input_angle_rad", "output_angle_rad")
@@ -70,7 +71,12 @@ class Rig:
         m = self.model
         f_max = max(modal_analysis(m).frequencies_hz())
         enc_rate = self.config.sensors.input_encoder.rate_hz
-        self.plan = plan_step(m, 1.0 / enc_rate, resolve_hz, f_max_hz=f_max)
+        self.segments: list[Segment] = segments(program, reducer.rated.torque_nm, m.ratio) if program else []
+        # the step resolves the meshes' stiffness harmonics up to the program's top speed, or the rated input speed
+        # if that is higher (the rig obeys commands after its program, and without one)
+        rated_rad_s = reducer.rated.output_speed_rad_s * m.ratio
+        top_rpm = rad_s_to_rpm(max(top_input_speed_rad_s(self.segments), rated_rad_s))
+        self.plan = plan_step(m, 1.0 / enc_rate, resolve_hz, f_max_hz=f_max, input_rpm=top_rpm)
         self.h = self.plan.h_s
         self.stepper = Stepper(m, self.h, m.q_nominal, np.zeros(m.n), held=[])
         # controller gains from the rigid-body inertia seen by the drive
@@ -82,7 +88,6 @@ class Rig:
                          d.torque_limit_nm, 0.0)
         self.ctrl[7:11] = (0.0, m.load, 0.0, self.config.load.brake_smoothing_rad_s)
         self.cmd = Commands()
-        self.segments: list[Segment] = segments(program, reducer.rated.torque_nm, m.ratio) if program else []
         self.program = program
         self.seg_index = 0
         self.seg_t0 = 0.0
