@@ -186,7 +186,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     res.to_npz(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load})
     k = res.dynamic_stiffness_nm_per_rad * RAD_PER_ARCMIN
     summary = {"out": str(out), "preset": args.preset, "fidelity": model.fidelity.value, "samples": len(res.t_s),
-               "step_s": res.plan.h_s, "realtime_factor": res.stats["realtime_factor"],
+               "step_s": res.plan.h_s, "resolved_hz": res.plan.resolved_hz,
+               "stiffness_harmonics_hz": res.plan.stiffness_harmonics_hz,
+               "realtime_factor": res.stats["realtime_factor"],
                "unconverged_steps": res.stats["unconverged_steps"],
                "mean_twist_arcmin": float(np.mean(res.twist_rad) / RAD_PER_ARCMIN),
                "te_peak_to_peak_arcsec": float(np.ptp(res.te_rad) / RAD_PER_ARCSEC),
@@ -196,7 +198,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                "input_torque_mean_nm": float(np.mean(res.torque_in_nm)),
                "peak_element_forces": _peak_element_forces(res.elements)}
     text = "\n".join([f"wrote {out} ({len(res.t_s)} samples at {args.output_rate:g} Hz, "
-                      f"step {res.plan.h_s * 1e6:.2f} us, {res.stats['realtime_factor']:.2f} x real time)"] +
+                      f"step {res.plan.h_s * 1e6:.2f} us resolving {res.plan.resolved_hz:.4g} Hz, "
+                      f"{res.stats['realtime_factor']:.2f} x real time)"] +
                      [f"  {k_}: {v:.6g}" if isinstance(v, float) else f"  {k_}: {v}" for k_, v in summary.items()
                       if k_ not in ("out", "peak_element_forces")] +
                      [f"  peak {kind} {'torque' if kind == 'ring' else 'force'}: {p['force']:.6g} {p['unit']} "

@@ -88,6 +88,9 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     assert "0.010 / 0.01 s" in captured.err
     summary = json.loads(captured.out)
     assert summary["samples"] == 100 and summary["unconverged_steps"] == 0
+    # the step and what it resolves: the torsional band; the meshes' harmonics at 1215 rpm (5 x 320 Hz) lie inside
+    assert summary["step_s"] == pytest.approx(50e-6) and summary["resolved_hz"] == pytest.approx(2000.0)
+    assert summary["stiffness_harmonics_hz"] == pytest.approx(1600.0)
     peaks = summary["peak_element_forces"]
     assert set(peaks) == {"bearing", "mesh", "ring"} and peaks["ring"]["unit"] == "N.m"
     assert peaks["mesh"]["element"].startswith("sun_planet") and peaks["mesh"]["force"] > 0
