@@ -100,6 +100,7 @@ def _simulate_program(args: argparse.Namespace) -> int:
             print(f"\r  {prog.name}: {t:8.3f} / {end:.3f} s simulated ({t / wall if wall else 0:.2f} x real time)",
                   end="", file=sys.stderr, flush=True)
 
+    rig.warm_up()  # loads (or compiles) the kernel first, so that the real-time factor reported is the run's
     run = rig.collect(duration_s=total, progress=progress)
     if not args.quiet:
         print(file=sys.stderr)

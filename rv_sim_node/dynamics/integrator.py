@@ -455,6 +455,9 @@ class Simulator:
             raise ParameterError("steady case", [Problem("duration_s", case.duration_s, (
                 f"shorter than one output sample period ({1.0 / case.output_rate_hz:.6g} s at output_rate_hz = "
                 f"{case.output_rate_hz:g})"))])
+        # the kernel's first call in a process loads it from the cache (~60 ms) or compiles it: made here with no
+        # steps (the state stays as it is), so that the stats' wall time and real-time factor are the stepping's
+        stepper.advance(0, held_fn, ext_fn, record_every)
         parts = []
         wall0 = time.perf_counter()
         done = 0
