@@ -37,6 +37,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from numba import njit
@@ -62,6 +63,33 @@ PARTS = {"shafts and couplings": "springs", "bearings": "bearings", "first-stage
 # kernel functions the algebra's measurement needs (a revision without them reports it as n/a)
 ALGEBRA_API = ("_plain_bool", "rank_row_partners", "_woodbury_solve_pivoted", "_woodbury", "_set_transposed_product",
                "_add_transposed_product", "_iteration_matrix_into", "_spin_update", "_solve_in_place")
+
+
+def _force_work(n: int, tables) -> tuple[np.ndarray, ...]:
+    """kernel.force_work for the whole model's tables, in the revision measured: its signature took the number of
+    rank rows before rank_rows_written (round 17)."""
+    if hasattr(K, "rank_rows_written"):
+        return force_work(n, tables.mesh_i, tables.ring_i, tables.ring_cs)
+    return force_work(n, tables.n_rank, tables.ring_cs)
+
+
+def _step_work(q: np.ndarray, nf: int, tables, n_spin: int):
+    """The stepping loop's work arrays, kernel.step_work's; for a revision before it (round 17), the same shapes as
+    its newmark_chunk allocated them (the Woodbury product's length padded to whole vectors of 8)."""
+    if hasattr(K, "step_work"):
+        return K.step_work(q, np.zeros(q.shape[0]), nf, tables.mesh_i, tables.ring_i, tables.ring_cs, n_spin)
+    n, nr = q.shape[0], tables.n_rank
+    nph = tables.mesh_i.shape[0] + tables.ring_i.shape[0]
+    n_all = 8 * ((nf + nr + nph + 7) // 8)
+    z = np.zeros
+    partner, _ = K.rank_row_partners(tables.mesh_i, tables.ring_i)
+    trig, kcur, pin_w = _force_work(n, tables)
+    return SimpleNamespace(
+        w_t=z((nr, nf)), p_t=z((nr, nr)), ut=z((nr, n)), ut_ft=z((nf, nr)), vphi=z((nph, n)), vphi_ft=z((nf, nph)),
+        q_t=z((nr, nph)), m_all_t=z((nf, n_all)), v0=z(n), trig=trig, kcur=kcur, pin_w=pin_w, allv=z(n_all),
+        gz=z((nr, nr + 1)), partner=partner, s_mat=z((nf, nf)), fp=z(n), fm=z(n), qq=z(n), vv=z(n), kc=z((nr, 5)),
+        spin_a_t=z((n_spin, nf)), spin_bu=z((2 * n_spin, nf)), spin_vtb=z((2 * n_spin, nf)),
+        spin_g=z((2 * n_spin, 2 * n_spin)))
 
 
 def _best_of_rounds(variants: dict, repeats: int) -> dict:
@@ -144,7 +172,7 @@ def _algebra_variants(model, stepper: Stepper, q: np.ndarray, v: np.ndarray) -> 
     n, nf = model.n, stepper.free.shape[0]
     nph = t.mesh_i.shape[0] + t.ring_i.shape[0]
     # the stepping loop's own work arrays (newmark_chunk's), so that their shapes and padding are the loop's
-    w = K.step_work(q, np.zeros(n), nf, t.mesh_i, t.ring_i, t.ring_cs, stepper.spin.shape[0])
+    w = _step_work(q, nf, t, stepper.spin.shape[0])
     trig, kcur, pin_w = w.trig, w.kcur, w.pin_w
     s_inv = stepper.s_inv.copy()
     K._woodbury(q, stepper.free, s_inv, w.w_t, w.p_t, w.ut, w.ut_ft, w.vphi, w.vphi_ft, w.q_t, w.m_all_t, w.v0, trig,
@@ -188,7 +216,7 @@ def measure(fidelity: str, repeats: int) -> dict:
     v_rows = np.ascontiguousarray(np.tile(warm.v, (reps, 1))[:N_STATES])
     tables = model.tables
     out = np.empty(model.n)
-    work = force_work(model.n, tables.mesh_i, tables.ring_i, tables.ring_cs)
+    work = _force_work(model.n, tables)
     q0, v0 = np.ascontiguousarray(warm.q[-1]), np.ascontiguousarray(warm.v[-1])
     tabs = tables.as_tuple()
 
