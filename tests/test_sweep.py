@@ -100,7 +100,10 @@ def test_monte_carlo_draws_are_seeded():
     assert [c.values for c in a] == [c.values for c in b] and len(a) == 5
 
 
+# the local pool's workers are not forked from the (threaded) test process: Python 3.12 warns when one would be
+@pytest.mark.filterwarnings("error:.*use of fork\\(\\) may lead to deadlocks:DeprecationWarning")
 def test_dask_local_cluster_and_local_pool_give_identical_tables(tmp_path):
+    assert LocalExecutor(2).start_method in ("forkserver", "spawn")
     st = parse_study(SMALL, "small.yaml")
     run_study(st, tmp_path / "local", LocalExecutor(2), progress=False)
     run_study(st, tmp_path / "dask", DaskExecutor(workers=2), progress=False)
@@ -124,6 +127,7 @@ def test_resume_computes_only_unfinished_cases(tmp_path):
     assert full["slopes"]["errors.e_theta_eg_deg"]["te_pp_arcsec"]["slope"] > 0
 
 
+@pytest.mark.filterwarnings("error:.*use of fork\\(\\) may lead to deadlocks:DeprecationWarning")
 def test_monte_carlo_study_end_to_end(tmp_path):
     data = dict(SMALL, monte_carlo={"samples": 6, "seed": 3, "parameters": {
         "errors.e_theta_eg_deg": {"dist": "uniform", "low": 0.0, "high": 0.003}}},

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -25,13 +26,18 @@ class LocalExecutor:
 
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
+        # workers from a fresh server process, not forked from this one: a process with threads (numpy's BLAS pool,
+        # a dask client, a ROS executor) forked can deadlock in the child (Python 3.12 warns of it; 3.14 makes
+        # forkserver the default). Each worker then imports the library and loads the compiled kernel once.
+        self.start_method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
     def run(self, study: Study, cases: list[Case]) -> Iterator[dict]:
         if self.workers == 1:
             for c in cases:
                 yield evaluate_case(study, c)
             return
-        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+        context = multiprocessing.get_context(self.start_method)
+        with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
             futures = [pool.submit(evaluate_case, study, c) for c in cases]
             for f in as_completed(futures):
                 yield f.result()
