@@ -354,6 +354,14 @@ def test_stiffness_harmonics_are_the_kinematic_mesh_frequencies(preset, fidelity
             assert np.all(model.tables.ring_f[:, 16] == 5)
             expected = max(expected, 5 * cf.second_stage_mesh_hz)
         assert stiffness_harmonics_hz(model, rpm) == pytest.approx(expected, rel=1e-12)
+    # no series: nothing varies; a static TE alone excites the mesh frequency itself
+    model.tables.mesh_f[:, 11] = 0
+    model.tables.ring_f[:, 16] = 0
+    model.tables.mesh_f[:, 9] = 0.0
+    assert stiffness_harmonics_hz(model, 1215.0) == 0.0
+    model.tables.mesh_f[:, 9] = 1e-6
+    assert stiffness_harmonics_hz(model, 1215.0) == pytest.approx(characteristic_frequencies(red, 1215.0)
+                                                                  .first_stage_mesh_hz, rel=1e-12)
 
 
 def test_default_step_resolves_the_stiffness_harmonics_of_the_run():

@@ -105,7 +105,7 @@ class StepPlan:
 def stiffness_harmonics_hz(model: Model, input_rpm: float) -> float:
     """The highest harmonic (Hz) of the stiffness series the model's meshes carry at input speed input_rpm, in
     rigid-body rotation: a first-stage mesh's n harmonics of its mesh frequency (z_sun times the sun's speed
-    relative to the carrier), a PRVT internal mesh's of its own (z_disc times the crank's speed relative to the
+    relative to the carrier; its static TE, if any, at the fundamental), a PRVT internal mesh's of its own (z_disc times the crank's speed relative to the
     disc); 0 if none varies. The cycloid stages' pins carry no series (their loaded set is tabulated over the pin
     pitch). seed000_prvt at 1215 rpm: 5 x 780 Hz = 3.9 kHz, above the torsional band (2 kHz), next to its 3.82 kHz
     mode; the other presets' are 5 x 320-360 Hz, inside it."""
@@ -115,7 +115,8 @@ def stiffness_harmonics_hz(model: Model, input_rpm: float) -> float:
     for n in range(t.mesh_i.shape[0]):
         sun, carrier = t.mesh_i[n, 0], t.mesh_i[n, 2]
         rate = abs(t.mesh_f[n, 4] * (w[sun] - w[carrier]))  # the mesh phase's rate, rad/s
-        top = max(top, t.mesh_f[n, 11] * rate / (2.0 * math.pi))
+        harmonics = max(t.mesh_f[n, 11], 1.0 if t.mesh_f[n, 9] != 0.0 else 0.0)  # a static TE: the fundamental
+        top = max(top, harmonics * rate / (2.0 * math.pi))
     for n in range(t.ring_i.shape[0]):
         if t.ring_i[n, 0] == 1:  # PRVT internal mesh: phase z_disc (psi - theta_disc), psi following the crank
             rate = abs(t.ring_f[n, 2] * (w[t.ring_i[n, 5]] - w[t.ring_i[n, 1]]))
