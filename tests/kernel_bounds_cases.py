@@ -9,6 +9,8 @@ Prints one line per case and "all cases ran" at the end; any exception ends it w
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
@@ -23,10 +25,26 @@ from rv_sim_node.rig import Rig, load_program
 FIDELITIES = ("torsional", "bending_torsional")
 
 
-def steady_runs(preset: str, fidelity: str) -> None:
+def variants() -> dict[str, object]:
+    """seed002_rv with what no preset has, each taking other branches of the element forces: Hertz pins (the
+    explicit pin loop), clearances everywhere (pins, crank bearings, first-stage backlash: contacts opening and
+    closing, the smoothed onsets), pin position errors (every pin's normal from its own position)."""
+    red = load_reducer("seed002_rv")
+    r = dataclasses.replace
+    s2, cranks, fs, err = red.second_stage, red.cranks, red.first_stage, red.errors
+    pins = int(s2.z_pin)
+    return {
+        "hertz pins": r(red, second_stage=r(s2, contact_exponent=1.5)),
+        "clearances": r(red, second_stage=r(s2, pin_clearance_m=2e-6), first_stage=r(fs, backlash_m=5e-6),
+                        cranks=r(cranks, crank_bearing_clearance_m=2e-6)),
+        "pin position errors": r(red, errors=r(err, pin_position_errors_m=[2e-6 * np.sin(3.0 * k) for k in
+                                                                        range(pins)])),
+    }
+
+
+def steady_runs(red, fidelity: str) -> None:
     """Loaded, reversed at low speed, unloaded: the stepping loop (refreshes, spin updates, both flanks, contact
     changes), then the recorded states' forces and element outputs, and the modes."""
-    red = load_reducer(preset)
     model = build_model(red, fidelity)
     sim = Simulator(model)
     for rpm, load, dur in ((1215.0, 1.0, 0.006), (15.0, -1.0, 0.003), (1215.0, 0.0, 0.003)):
@@ -69,13 +87,35 @@ def rig_runs() -> None:
     Rig(load_reducer("seed000_prvt"), load_program("hysteresis")).collect(duration_s=0.02)
 
 
+def checks_are_on() -> None:
+    """The control: forces into an output row one entry short must raise IndexError here (unchecked, it would write
+    past the row), else bounds checking is not on and the cases prove nothing."""
+    from numba import config
+
+    if not config.BOUNDSCHECK:  # unchecked, the control would write past the row: refuse before it
+        raise SystemExit("run with NUMBA_BOUNDSCHECK=1 (and a NUMBA_CACHE_DIR of the checked build's own)")
+    model = build_model(load_reducer("seed002_rv"))
+    q = model.q_nominal[None, :].copy()
+    try:
+        forces_at(q, np.zeros_like(q), np.zeros((1, model.n - 1)), *model.tables.as_tuple())
+    except IndexError:
+        return
+    raise AssertionError("numba's bounds checking is off (NUMBA_BOUNDSCHECK=1 and a cache of the checked build)")
+
+
 def main() -> None:
+    checks_are_on()
+    print("bounds checking is on", flush=True)
     for preset in list_presets():
         for fidelity in FIDELITIES:
-            steady_runs(preset, fidelity)
+            steady_runs(load_reducer(preset), fidelity)
             print(f"{preset} {fidelity}: steady runs, forces, modes, partial tables", flush=True)
         non_finite_state(preset)
         print(f"{preset}: non-finite state reported", flush=True)
+    for name, red in variants().items():
+        for fidelity in FIDELITIES:
+            steady_runs(red, fidelity)
+            print(f"seed002_rv with {name}, {fidelity}: steady runs, forces, modes, partial tables", flush=True)
     rig_runs()
     print("rig: program and commands", flush=True)
     print("all cases ran")

@@ -1,8 +1,9 @@
-"""The compiled kernel stays inside its arrays: every compiled path (kernel_bounds_cases.py) run with numba's bounds
-checking on. The kernel runs unchecked and without reference counting, so an index past an array's end reads or
-writes whatever lies there, silently (it did: work arrays sized from partial tables, a table row taken from a NaN
-state). Checked, it raises IndexError. The checked build compiles once into .numba_boundscheck/ (about 2 min; it
-never shares a cache with the unchecked build), later runs load it."""
+"""The compiled kernel stays inside its arrays: every compiled path (kernel_bounds_cases.py: the presets, and variants
+with Hertz pins, clearances and pin position errors) run with numba's bounds checking on, after a control that an
+out-of-range write does raise there. The kernel runs unchecked and without reference counting, so an index past an
+array's end reads or writes whatever lies there, silently (it did: work arrays sized from partial tables, a table row
+taken from a NaN state). Checked, it raises IndexError. The checked build compiles once into .numba_boundscheck/
+(about 2 min; it never shares a cache with the unchecked build), later runs load it."""
 
 from __future__ import annotations
 
@@ -19,5 +20,5 @@ def test_kernel_stays_in_bounds_under_numba_boundscheck():
     proc = subprocess.run([sys.executable, str(HERE / "kernel_bounds_cases.py")], env=env, capture_output=True,
                           text=True, timeout=1800)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-6000:]
-    assert proc.stdout.rstrip().endswith("all cases ran")
-    assert proc.stdout.count("steady runs") == 8  # 4 presets x 2 fidelities
+    assert proc.stdout.startswith("bounds checking is on") and proc.stdout.rstrip().endswith("all cases ran")
+    assert proc.stdout.count("steady runs") == 14  # 4 presets and 3 variants, 2 fidelities each
