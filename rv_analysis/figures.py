@@ -25,11 +25,11 @@ from rv_msgs_py.kinematics import characteristic_frequencies_from_teeth
 from rv_msgs_py.units import rad_s_to_rpm
 
 ENC, TQ, ACC = "encoders", "torque", "accel"
-# TE is taken at constant load: over the window's trailing stretch whose output torque (averaged over 10 ms) stays
-# within this fraction of the rated torque. Before it, the elastic twist of a changing load would read as TE:
+# TE is taken at constant load: over the window's trailing stretch whose output torque (smoothed: a 10 ms mean taken
+# twice, signals.steady_tail_start) stays within this fraction of the rated torque. Before it, the elastic twist of a changing load would read as TE:
 # seed002_run's 0 -> 412 N.m ramp adds 1.8 arcmin (412 / 227 N.m/arcmin) to a TE of about 1 arcsec p-p. 0.2 % leaves
-# at most 0.2 % of the rated twist in the tail (0.22 arcsec on seed002_rv); the simulated flange's 10 ms averages
-# stay within 0.11 N.m (0.03 %) of their final value once the load has settled.
+# at most 0.2 % of the rated twist in the tail (0.22 arcsec on seed002_rv); the simulated flange's smoothed torque
+# stays within 0.09 N.m (0.02 %) of its final value once the load has settled (seed000_prvt: 0.18 N.m, 0.06 %).
 STEADY_LOAD_FRACTION = 0.002
 MIN_STEADY_S = 0.1  # shortest steady stretch that gives a TE (one crank revolution of seed002_rv at 1215 rpm)
 IN_ANGLE, OUT_ANGLE = "input_angle_rad", "output_angle_rad"

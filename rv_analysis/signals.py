@@ -125,10 +125,24 @@ def lowpass(x: np.ndarray, fs_hz: float, cutoff_hz: float, order: int = 4) -> np
     return y
 
 
+def _centred_mean(x: np.ndarray, w: int) -> np.ndarray:
+    """NaN-aware centred moving mean over w samples (shortened to fit at the ends): a window holding a NaN is NaN."""
+    n = len(x)
+    c = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(x), x, 0.0))])
+    bad = np.concatenate([[0], np.cumsum(~np.isfinite(x))])
+    lo = np.clip(np.arange(n) - w // 2, 0, n - w)
+    mean = (c[lo + w] - c[lo]) / w
+    mean[(bad[lo + w] - bad[lo]) > 0] = np.nan
+    return mean
+
+
 def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: float = 0.01) -> int:
-    """Index where the trailing stretch of x begins over which x, averaged over smooth_s (a centred moving mean,
-    so that mesh-frequency ripple and sensor noise do not count), stays within +-band of its final averaged value.
-    A NaN sample ends the stretch. 0 when all of x is steady, len(x) when not even the last sample is."""
+    """Index where the trailing stretch of x begins over which x, smoothed over smooth_s (a centred moving mean
+    taken twice: a triangular window 2 smooth_s wide, so that mesh-frequency ripple and sensor noise do not count),
+    stays within +-band of its final smoothed value. A NaN sample ends the stretch. 0 when all of x is steady,
+    len(x) when not even the last sample is. Twice, because one mean's sidelobes let a strong line through:
+    seed000_prvt's output torque carries a 111 N.m line at 1560 Hz (its internal mesh's second harmonic beside mode
+    2), which one 10 ms mean leaves as a 5.8 N.m ripple, 1.9 % of rated, so that its TE was never reported."""
     t = np.asarray(t_s, float)
     x = np.asarray(x, float)
     n = len(x)
@@ -136,15 +150,14 @@ def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: flo
         return 0
     dt = (t[-1] - t[0]) / (n - 1) if n > 1 else 1.0
     w = max(1, min(n, int(round(smooth_s / dt)) if dt > 0 else 1))
-    # NaN-aware moving mean: a window containing a NaN is NaN
-    c = np.concatenate([[0.0], np.cumsum(np.where(np.isfinite(x), x, 0.0))])
-    bad = np.concatenate([[0], np.cumsum(~np.isfinite(x))])
-    lo = np.clip(np.arange(n) - w // 2, 0, n - w)
-    mean = (c[lo + w] - c[lo]) / w
-    mean[(bad[lo + w] - bad[lo]) > 0] = np.nan
-    if not np.isfinite(mean[-1]):
+    mean = _centred_mean(_centred_mean(x, w), w)
+    # judged against the last value both windows cover whole (its triangle reaches the last sample), over the
+    # samples up to it: nearer the end the windows are one-sided and the ripple no longer averages out (one-sided,
+    # seed000_prvt's last value was 1.25 N.m off its steady mean)
+    last = n - 1 - w if n - 1 - w >= 0 else n - 1
+    if not np.isfinite(mean[last]):
         return n
-    off = ~(np.abs(mean - mean[-1]) <= band)  # NaN counts as off
+    off = ~(np.abs(mean[:last + 1] - mean[last]) <= band)  # NaN counts as off
     idx = np.nonzero(off)[0]
     return int(idx[-1] + 1) if len(idx) else 0
 

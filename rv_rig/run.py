@@ -4,6 +4,7 @@ ROS domain (discovery on localhost only), a live table of the figures, an MCAP b
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
 import signal
@@ -207,8 +208,10 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool) -> int:
                   f"{c['gaps']} gap(s)")
         fig = analysis.get("figures") or {}
         if fig.get("stiffness"):
-            print(f"  last window: dynamic stiffness {fig['stiffness']['mean_nm_per_arcmin']:.2f} Nm/arcmin, TE p-p "
-                  f"{fig['te']['peak_to_peak_arcsec']:.3f} arcsec, vibration {fig['vibration']['rms_g']:.4f} g "
-                  f"(ISO zone {fig['vibration']['iso_zone']})")
+            te = fig["te"]
+            te_text = (f"TE p-p {te['peak_to_peak_arcsec']:.3f} arcsec" if math.isfinite(te["peak_to_peak_arcsec"])
+                       else f"TE n/a ({te.get('reason') or 'no valid samples'})")
+            print(f"  last window: dynamic stiffness {fig['stiffness']['mean_nm_per_arcmin']:.2f} Nm/arcmin, "
+                  f"{te_text}, vibration {fig['vibration']['rms_g']:.4f} g (ISO zone {fig['vibration']['iso_zone']})")
     lost = sum(c["missing"] for c in (analysis.get("counts") or {}).values())
     return 0 if code == 0 and lost == 0 else 1

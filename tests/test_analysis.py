@@ -257,6 +257,20 @@ def test_steady_tail_starts_after_the_last_excursion():
     assert steady_tail_start(t, x, 8.24) == len(t)
 
 
+def test_steady_tail_sees_through_a_strong_mesh_line():
+    """seed000_prvt's output torque at 412 N.m carries a 111 N.m line at 1560 Hz: one 10 ms mean left a 5.8 N.m
+    ripple (over the 0.2 % band of its 300 N.m rating, so that no TE was ever reported) and its one-sided end
+    windows a 1.25 N.m offset; the twice-taken mean, judged up to its last whole window, finds the tail after the
+    ramp. A load still changing at the end is still seen."""
+    t = np.arange(8000) / 1e4
+    ramp = np.where(t < 0.1, 0.0, np.where(t < 0.2, 4120.0 * (t - 0.1), 412.0))
+    x = ramp + 111.0 * np.sin(2 * np.pi * 1560 * t + 0.3) + 33.0 * np.sin(2 * np.pi * 780 * t)
+    k = steady_tail_start(t, x, 0.6)
+    assert 0.2 <= t[k] < 0.23
+    creeping = x + np.where(t > 0.7, 20.0 * (t - 0.7), 0.0)  # 2 N.m more over the last 0.1 s
+    assert t[steady_tail_start(t, creeping, 0.6)] > 0.7
+
+
 def test_te_is_taken_at_steady_load_not_through_a_load_ramp():
     """A 0 -> 412 N.m ramp at 0.1-0.3 s twists the output by 3.6 arcmin (216 arcsec), which is not TE: the TE
     comes from the steady tail, 1 arcsec p-p, labelled at the tail's speed; a load that never settles gives none."""
