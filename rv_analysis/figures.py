@@ -26,7 +26,8 @@ from rv_msgs_py.units import rad_s_to_rpm
 
 ENC, TQ, ACC = "encoders", "torque", "accel"
 # TE is taken at constant load: over the window's trailing stretch whose output torque (smoothed: a 10 ms mean taken
-# twice, signals.steady_tail_start) stays within this fraction of the rated torque. Before it, the elastic twist of a changing load would read as TE:
+# twice, signals.steady_tail_start) stays within this fraction of the rated torque. Before it, the elastic twist of a
+# changing load would read as TE:
 # seed002_run's 0 -> 412 N.m ramp adds 1.8 arcmin (412 / 227 N.m/arcmin) to a TE of about 1 arcsec p-p. 0.2 % leaves
 # at most 0.2 % of the rated twist in the tail (0.22 arcsec on seed002_rv); the simulated flange's smoothed torque
 # stays within 0.09 N.m (0.02 %) of its final value once the load has settled (seed000_prvt: 0.18 N.m, 0.06 %).
