@@ -106,9 +106,9 @@ def stiffness_harmonics_hz(model: Model, input_rpm: float) -> float:
     """The highest harmonic (Hz) of the stiffness series the model's meshes carry at input speed input_rpm, in
     rigid-body rotation: a first-stage mesh's n harmonics of its mesh frequency (z_sun times the sun's speed
     relative to the carrier; its static TE, if any, at the fundamental), a PRVT internal mesh's of its own (z_disc
-    times the crank's speed relative to the disc); 0 if none varies. The cycloid stages' pins carry no series (their loaded set is tabulated over the pin
-    pitch). seed000_prvt at 1215 rpm: 5 x 780 Hz = 3.9 kHz, above the torsional band (2 kHz), next to its 3.82 kHz
-    mode; the other presets' are 5 x 320-360 Hz, inside it."""
+    times the crank's speed relative to the disc); 0 if none varies. The cycloid stages' pins carry no series
+    (their loaded set is tabulated over the pin pitch). seed000_prvt at 1215 rpm: 5 x 780 Hz = 3.9 kHz, above the
+    torsional band (2 kHz), next to its 3.82 kHz mode; the other presets' are 5 x 320-360 Hz, inside it."""
     t = model.tables
     w = model.rigid_velocity * rpm_to_rad_s(input_rpm)  # rad/s of each DOF in rigid rotation
     top = 0.0
