@@ -69,7 +69,7 @@ def _force_work(n: int, tables) -> tuple[np.ndarray, ...]:
     """kernel.force_work for the whole model's tables, in the revision measured: its signature took the number of
     rank rows before rank_rows_written (round 17)."""
     if hasattr(K, "rank_rows_written"):
-        return force_work(n, tables.mesh_i, tables.ring_i, tables.ring_cs)
+        return force_work(n, tables)
     return force_work(n, tables.n_rank, tables.ring_cs)
 
 

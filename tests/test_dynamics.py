@@ -13,7 +13,7 @@ from rv_sim_node.dynamics.assembly import ELEMENT_CLASS_TABLES, Model, pack
 from rv_sim_node.dynamics.elements import Spring, mesh_stiffness_series
 from rv_sim_node.dynamics.integrator import (TOL_Q_SMOOTH, TOL_Q_WITH_CLEARANCES, SimulationDiverged, Stepper,
                                              plan_step)
-from rv_sim_node.dynamics.linearize import _work, forces, static_equilibrium, tangent
+from rv_sim_node.dynamics.linearize import forces, static_equilibrium, tangent
 from rv_sim_node.params import ParameterError, list_presets, load_reducer
 
 FIDELITIES = ["torsional", "bending_torsional"]
@@ -171,7 +171,7 @@ def test_internal_forces_are_the_sum_of_the_element_classes(name, fidelity):
     potential energies add up to the assembly's. Emptied tables still index their rank rows among all of the model's
     (a ring's rho row, a mesh's reverse-flank row), so the forces' work arrays are sized by what the tables index
     (kernel.rank_rows_written), in `forces` and in the recorded states' `forces_at` alike."""
-    from rv_sim_node.dynamics.kernel import forces_at, rank_rows_written
+    from rv_sim_node.dynamics.kernel import force_work, forces_at, rank_rows_written
 
     red = load_reducer(name)
     model = build_model(red, fidelity)
@@ -185,7 +185,7 @@ def test_internal_forces_are_the_sum_of_the_element_classes(name, fidelity):
         nm = len(tabs.mesh_i)  # the kernel's rows: the meshes', their reverse flanks', the rings' eps and rho rows
         rows = [*range(nm), *tabs.mesh_i[:, 5], *(nm + k for k in range(len(tabs.ring_i))), *tabs.ring_i[:, 6]]
         assert max(rows, default=-1) + 1 == max(rank_rows_written(tabs.mesh_i, tabs.ring_i), 0), keep
-        assert max(rows, default=-1) < _work(model, tabs)[1].shape[0], keep  # written unchecked by compiled code
+        assert max(rows, default=-1) < force_work(model.n, tabs)[1].shape[0], keep  # written unchecked
         f, e = forces(model, q, v, tables=tabs)
         assert np.any(f != 0.0), keep
         f_rows = np.zeros((2, model.n))
@@ -579,7 +579,7 @@ def _forces_and_rank_stiffness(model, tables, q, v):
     from rv_sim_node.dynamics.kernel import force_work, internal_forces
 
     out = np.zeros(model.n)
-    work = force_work(model.n, tables.mesh_i, tables.ring_i, tables.ring_cs)
+    work = force_work(model.n, tables)
     energy = internal_forces(q, v, False, out, *work, *tables.as_tuple())
     return out, energy, work[1].copy()
 
@@ -645,7 +645,7 @@ def test_rank_updates_reproduce_the_full_tangent_stiffness_and_damping(preset, f
     s0 = iteration_matrix(q0, v0, h, free, model.mass, fd, *no_rank.as_tuple())[0]
     full = iteration_matrix(q0, v0, h, free, model.mass, fd, *t.as_tuple())[0]
     nr = t.n_rank
-    trig, kc, pin_w = force_work(model.n, t.mesh_i, t.ring_i, t.ring_cs)
+    trig, kc, pin_w = force_work(model.n, t)
     ut = np.zeros((nr, model.n))
     rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
     internal_forces(q0, v0, True, np.zeros(model.n), trig, kc, pin_w, *t.as_tuple())
@@ -701,7 +701,7 @@ def test_phase_terms_complete_the_tangent_along_the_mesh_cycle(preset):
     k_elements = tangent(model, q0, v0, mean_only=False)[0] - tangent(model, q0, v0, mean_only=False,
                                                                        tables=no_rank)[0]
     nr, nph = t.n_rank, len(t.mesh_i) + len(t.ring_i)
-    trig, kc, pin_w = force_work(model.n, t.mesh_i, t.ring_i, t.ring_cs)
+    trig, kc, pin_w = force_work(model.n, t)
     ut, vphi = np.zeros((nr, model.n)), np.zeros((nph, model.n))
     rank_vectors(q0, np.zeros(model.n), trig, ut, *t.as_tuple())
     phase_vectors(q0, np.zeros(model.n), trig, vphi, *t.as_tuple())
@@ -870,7 +870,6 @@ def test_disc_on_its_orbit_takes_the_orbit_dof(preset):
             slow = np.array(_ring_pose(q, v, trig, n, general.ring_i, general.ring_f, *pts))
             np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12 * np.max(np.abs(slow)))
         f_fast, f_slow = np.zeros(model.n), np.zeros(model.n)
-        internal_forces(q, v, False, f_fast, *force_work(model.n, t.mesh_i, t.ring_i, t.ring_cs), *t.as_tuple())
-        work = force_work(model.n, general.mesh_i, general.ring_i, general.ring_cs)
-        internal_forces(q, v, False, f_slow, *work, *general.as_tuple())
+        internal_forces(q, v, False, f_fast, *force_work(model.n, t), *t.as_tuple())
+        internal_forces(q, v, False, f_slow, *force_work(model.n, general), *general.as_tuple())
         np.testing.assert_allclose(f_fast, f_slow, rtol=1e-9, atol=1e-9 * np.max(np.abs(f_slow)))

@@ -1047,13 +1047,12 @@ def _set_trig_of(q, trig, j, angle_dofs):
             trig[j, 1] = math.sin(q[j])
 
 
-def force_work(n_dof: int, mesh_i: np.ndarray, ring_i: np.ndarray, ring_cs: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The work arrays internal_forces takes for a model of n_dof DOFs with these tables' meshes and rings: trig
-    (n_dof, 2), kcur (every rank row they write, rank_rows_written; at least one row) and pin_w (3, the most pins of
-    a ring)."""
-    n_rows = int(rank_rows_written(mesh_i, ring_i))
-    return np.zeros((n_dof, 2)), np.zeros((max(n_rows, 1), 5)), np.zeros((3, ring_cs.shape[2]))
+def force_work(n_dof: int, tables) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The work arrays internal_forces takes for a model of n_dof DOFs with `tables` (assembly.Tables, whole or with
+    element classes left out): trig (n_dof, 2), kcur (every rank row the tables write, rank_rows_written; at least
+    one row) and pin_w (3, the most pins of a ring)."""
+    n_rows = int(rank_rows_written(tables.mesh_i, tables.ring_i))
+    return np.zeros((n_dof, 2)), np.zeros((max(n_rows, 1), 5)), np.zeros((3, tables.ring_cs.shape[2]))
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")

@@ -14,14 +14,8 @@ def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False,
     out = np.zeros(model.n)
     tables = tables or model.tables
     energy = internal_forces(np.asarray(q, float), np.asarray(v, float), mean_only, out,
-                             *_work(model, tables), *tables.as_tuple())
+                             *force_work(model.n, tables), *tables.as_tuple())
     return out, energy
-
-
-def _work(model: Model, tables) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The element forces' work arrays for `tables` (which may leave element classes out: their rank rows are
-    sized by what they index, kernel.rank_rows_written)."""
-    return force_work(model.n, tables.mesh_i, tables.ring_i, tables.ring_cs)
 
 
 def fd_steps(model: Model) -> np.ndarray:
@@ -40,7 +34,7 @@ def tangent(model: Model, q: np.ndarray, v: np.ndarray | None = None, mean_only:
     q = np.array(q, float)
     tables = tables or model.tables
     tabs = tables.as_tuple()
-    work = _work(model, tables)  # once: this is solve_ivp's Jacobian, called often
+    work = force_work(model.n, tables)  # once: this is solve_ivp's Jacobian, called often
     fp = np.empty(model.n)
     fm = np.empty(model.n)
     steps = fd_steps(model)

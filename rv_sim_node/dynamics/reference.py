@@ -53,7 +53,7 @@ def solve_steady_reference(model: Model, case: SteadyCase, t_eval: np.ndarray, m
     qf = np.empty(model.n)
     vf = np.empty(model.n)
     out = np.empty(model.n)
-    work = force_work(model.n, model.tables.mesh_i, model.tables.ring_i, model.tables.ring_cs)
+    work = force_work(model.n, model.tables)
 
     def fill(t: float, y: np.ndarray) -> None:
         qf[held] = held_q0 + held_v * t
