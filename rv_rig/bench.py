@@ -74,10 +74,24 @@ def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_i
     return out
 
 
-def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS) -> dict:
+def _rig_runs(rig, period_s: float, sim_s: float, repeats: int) -> list[tuple[float, float, int]]:
+    """(sim s, wall s, channel samples) of `repeats` stretches of sim_s, the rig advanced period_s at a time."""
+    runs = []
+    for _ in range(repeats):
+        t0, wall0 = rig.t, time.perf_counter()
+        samples = 0
+        while rig.t < t0 + sim_s - 1e-9:
+            samples += sum(b.n * len(b.channels) for b in rig.advance(period_s))
+        runs.append((rig.t - t0, time.perf_counter() - wall0, samples))
+    return runs
+
+
+def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS, control_period_s: float = 0.001) -> dict:
     """The whole rig (drive and load controllers, every sensor at its default rate: encoders and torque 10 kHz,
     accelerometer 25.6 kHz x 3) on seed002_rv, torsional fidelity, one core: seed002_run's conditions held, advanced
-    in 10 ms blocks as the node does; the best of `repeats` stretches of sim_s."""
+    in 10 ms blocks (the top-level figures), and in the same run, by turns, in the sim node's control periods
+    (control_period_s, its default 1 ms: `control_period`), where each call's fixed cost (the kernel call, the
+    sensors' set-up, the blocks) counts ten times as often; the best of `repeats` stretches of sim_s each."""
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import Rig
 
@@ -85,26 +99,30 @@ def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS) -> dict:
     rig = Rig(red)
     rig.command(input_speed_rpm=1215.0, load_torque_nm=red.rated.torque_nm)
     rig.advance(0.05)  # warm-up (compile, controller settling)
-    runs = []
-    for _ in range(repeats):
-        t0, wall0 = rig.t, time.perf_counter()
-        samples = 0
-        while rig.t < t0 + sim_s - 1e-9:
-            samples += sum(b.n * len(b.channels) for b in rig.advance(0.01))
-        wall = time.perf_counter() - wall0
-        runs.append((rig.t - t0, wall, samples))
-    sim, wall, samples = max(runs, key=lambda r: r[0] / r[1])
+    blocks, periods = [], []
+    for _ in range(repeats):  # by turns, so that both see the same stretches of the host's load
+        blocks += _rig_runs(rig, 0.01, sim_s, 1)
+        periods += _rig_runs(rig, control_period_s, sim_s / 4.0, 1)
+    sim, wall, samples = max(blocks, key=lambda r: r[0] / r[1])
+    p_sim, p_wall, _ = max(periods, key=lambda r: r[0] / r[1])
     return {"preset": "seed002_rv", "fidelity": "torsional", "sim_s": sim, "wall_s": wall,
-            "sim_s_per_wall_s": sim / wall, "all_runs_sim_s_per_wall_s": [r[0] / r[1] for r in runs],
-            "repeats": repeats, "channel_samples_per_s": samples / wall, "h_s": rig.h, "target_sim_s_per_wall_s": 20.0}
+            "sim_s_per_wall_s": sim / wall, "all_runs_sim_s_per_wall_s": [r[0] / r[1] for r in blocks],
+            "repeats": repeats, "channel_samples_per_s": samples / wall, "h_s": rig.h, "target_sim_s_per_wall_s": 20.0,
+            "control_period": {"period_s": control_period_s, "sim_s_per_wall_s": p_sim / p_wall,
+                               "wall_s_per_period": p_wall / p_sim * control_period_s,
+                               "all_runs_sim_s_per_wall_s": [r[0] / r[1] for r in periods]}}
 
 
 def format_rig(r: dict) -> str:
+    c = r["control_period"]
     return (f"rv-rig bench rig: {r['preset']} {r['fidelity']}, all sensors at default rates: "
-            f"{r['sim_s_per_wall_s']:.2f} x real time (best of {r['repeats']}: "
+            f"{r['sim_s_per_wall_s']:.2f} x real time in 10 ms blocks (best of {r['repeats']}: "
             f"{', '.join(f'{x:.1f}' for x in r['all_runs_sim_s_per_wall_s'])}) (h = {r['h_s'] * 1e6:.0f} us, "
-            f"{r['channel_samples_per_s'] / 1e6:.2f} M channel-samples/s); "
-            f"target >= {r['target_sim_s_per_wall_s']:g} x")
+            f"{r['channel_samples_per_s'] / 1e6:.2f} M channel-samples/s); target >= "
+            f"{r['target_sim_s_per_wall_s']:g} x\n"
+            f"  in {c['period_s'] * 1e3:g} ms control periods (the sim node's default), by turns: "
+            f"{c['sim_s_per_wall_s']:.2f} x real time, {c['wall_s_per_period'] * 1e6:.0f} us per period (best of "
+            f"{len(c['all_runs_sim_s_per_wall_s'])}: {', '.join(f'{x:.1f}' for x in c['all_runs_sim_s_per_wall_s'])})")
 
 
 def format_core(r: dict) -> str:

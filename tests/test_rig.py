@@ -189,6 +189,59 @@ def test_compiled_sos_filter_equals_scipy():
     assert np.allclose(y, scipy.signal.sosfilt(sos, x, axis=0), rtol=0, atol=1e-12)
 
 
+def test_compiled_sensor_readings_equal_their_numpy_formulas():
+    """The encoders, torque flanges and accelerometer read in compiled loops (a few samples per control period);
+    their numpy formulation, on the same filter state and noise draws, gives the same readings bit for bit, in
+    blocks or at once, with the clipping at the ranges and a NaN staying NaN."""
+    import scipy.signal
+
+    from rv_sim_node.rig.config import AccelerometerConfig, EncoderConfig, TorqueSensorConfig
+    from rv_sim_node.rig.sensors import Accelerometer, Encoder, TorqueSensor, sosfilt_state
+
+    n = 2000
+    t = np.arange(n) / 10000.0
+    # encoder: harmonics then rounding to its resolution (numpy's sin and the compiled one may differ in an ulp:
+    # a reading can then land on the next step, never further)
+    enc_cfg = EncoderConfig(bits=16, error_harmonics=[[1.0, 2e-4, 0.3], [2.0, 5e-5, -1.0]])
+    ang = 30.0 * t + 0.01 * np.sin(50.0 * t)
+    e = ang + sum(amp * np.sin(order * ang + ph) for order, amp, ph in enc_cfg.error_harmonics)
+    res = 2.0 * np.pi / 2 ** 16
+    ref = np.floor(e / res + 0.5) * res
+    got = np.concatenate([Encoder(enc_cfg).measure(ang[:777]), Encoder(enc_cfg).measure(ang[777:])])
+    assert np.max(np.abs(got - ref)) <= res * (1 + 1e-9) and np.mean(got == ref) > 0.999
+    strided = np.empty((n, 2))
+    Encoder(enc_cfg).measure(np.column_stack([ang, ang])[:, 1], strided[:, 1])  # a block's column, in place
+    assert np.array_equal(strided[:, 1], got)
+    # torque flange: low-pass from the first sample's steady state, offset, noise, range
+    tq_cfg = TorqueSensorConfig(range_nm=100.0, noise_rms_nm=0.5, bandwidth_hz=800.0, offset_nm=0.25)
+    x = 120.0 * np.sin(2 * np.pi * 40.0 * t)
+    sensor = TorqueSensor(tq_cfg, np.random.default_rng(7))
+    got = np.concatenate([sensor.measure(x[:333]), sensor.measure(x[333:])])
+    sos = scipy.signal.butter(2, 800.0, fs=10000.0, output="sos")
+    zi = np.ascontiguousarray(scipy.signal.sosfilt_zi(sos)[:, None, :] * x[0])
+    y = sosfilt_state(sos, x[:, None].copy(), zi)[:, 0] + 0.25 + np.random.default_rng(7).normal(0.0, 0.5, n)
+    assert np.array_equal(got, np.minimum(np.maximum(y, -100.0), 100.0))
+    assert np.max(got) == 100.0 and np.min(got) == -100.0
+    assert np.isnan(sensor.measure(np.array([np.nan]))[0])
+    # accelerometer: resonance and low-pass, the sensor's range, volts + noise, the DAQ's range and steps (halves
+    # to even, as numpy rounds)
+    acc_cfg = AccelerometerConfig(rate_hz=10000.0, range_g=5.0, bandwidth_hz=3000.0, mounted_resonance_hz=4000.0,
+                                  daq_range_v=0.45, daq_bits=12, noise_density_g_per_sqrt_hz=1e-3)
+    a = np.column_stack([60.0 * np.sin(2 * np.pi * 300.0 * t), 3.0 * np.cos(2 * np.pi * 900.0 * t), 0.0 * t])
+    acc = Accelerometer(acc_cfg, np.random.default_rng(11))
+    got = np.vstack([acc.measure(a[:1001]), acc.measure(a[1001:])])
+    ref_acc = Accelerometer(acc_cfg, np.random.default_rng(11))
+    zi = np.ascontiguousarray(scipy.signal.sosfilt_zi(ref_acc.filt.sos)[:, None, :] * a[0][None, :, None])
+    y = sosfilt_state(ref_acc.filt.sos, a.copy(), zi)
+    y = np.minimum(np.maximum(y, -ref_acc.range_m_s2), ref_acc.range_m_s2)
+    volts = y * ref_acc.true_v_per_m_s2 + np.random.default_rng(11).normal(0.0, ref_acc.noise_v, y.shape)
+    volts = np.minimum(np.maximum(volts, -0.45), 0.45)
+    ref = np.round(volts / ref_acc.lsb_v) * ref_acc.lsb_v * ref_acc.nominal_m_s2_per_v
+    assert np.array_equal(got, ref)
+    assert np.max(np.abs(got[:, 0])) == pytest.approx(0.45 / 0.1 * 9.80665, rel=1e-3)  # the DAQ clipped x
+    assert np.isnan(acc.measure(np.full((1, 3), np.nan))).all()
+
+
 def _accel(**kw):
     from rv_sim_node.rig.config import AccelerometerConfig
     from rv_sim_node.rig.sensors import Accelerometer

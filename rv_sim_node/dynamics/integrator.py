@@ -361,7 +361,9 @@ class Stepper:
         t_start = self.t
         self.step_count += n_steps
         self.t = self.step_count * self.h
-        if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.v))):
+        # one reduction first (a finite sum has no NaN or inf in it), the exact test only when it is not
+        if not math.isfinite(self.q.sum() + self.v.sum()) and not (np.all(np.isfinite(self.q))
+                                                                    and np.all(np.isfinite(self.v))):
             bad = [self.model.dof_names[i] for i in np.flatnonzero(~(np.isfinite(self.q) & np.isfinite(self.v)))]
             raise SimulationDiverged(
                 f"{self.model.reducer.name} ({self.model.fidelity.value}): the state became non-finite between "

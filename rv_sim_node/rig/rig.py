@@ -185,7 +185,9 @@ class Rig:
         c.brake_nm = seg.brake_nm
 
     def _setpoints(self, t_end: np.ndarray) -> tuple[str, np.ndarray, np.ndarray, str, np.ndarray, float]:
-        """Drive mode, position and speed setpoints, load mode, load torque and brake torque over the steps."""
+        """Drive mode, position and speed setpoints, load mode, load torque and brake torque over the steps: one
+        value per step in a program's segment, one for all of them under commands (they hold until the next
+        period)."""
         if not self.program_done:
             seg = self.segments[self.seg_index]
             tau = t_end - self.seg_t0
@@ -197,10 +199,9 @@ class Rig:
             load = seg.load_nm(tau) if seg.load_nm is not None else np.zeros_like(tau)
             return seg.drive, pos, spd, seg.load, load, seg.brake_nm
         c = self.cmd
-        n = len(t_end)
-        pos = np.full(n, c.position_rad if c.position_rad is not None else 0.0)
-        spd = np.full(n, c.speed_rad_s if c.drive == "speed" else 0.0)
-        return c.drive, pos, spd, c.load, np.full(n, c.load_nm), c.brake_nm
+        pos = np.array([c.position_rad if c.position_rad is not None else 0.0])
+        spd = np.array([c.speed_rad_s if c.drive == "speed" else 0.0])
+        return c.drive, pos, spd, c.load, np.array([c.load_nm]), c.brake_nm
 
     def _advance_steps(self, n: int) -> tuple[np.ndarray, ...]:
         m, st = self.model, self.stepper
@@ -216,15 +217,15 @@ class Rig:
         self.ctrl[7] = 1.0 if load == "brake" else 0.0
         self.ctrl[9] = brake
         lim = self.config.load.torque_limit_nm
-        ext_load = -np.clip(load_nm, -lim, lim) if load == "torque" else np.zeros(n)
+        ext_load = -np.clip(load_nm, -lim, lim) if load == "torque" else np.zeros(1)
         lock = self.lock_angle
 
         def held_fn(t):
             k = len(st.held)
             return np.full((len(t), k), lock), np.zeros((len(t), k)), np.zeros((len(t), k))
 
-        def ext_fn(t):
-            e = np.zeros((len(t), m.n))
+        def ext_fn(t):  # one row per step, or one for all
+            e = np.zeros((len(ext_load), m.n))
             e[:, m.load] = ext_load
             return e
 
@@ -265,11 +266,15 @@ class Rig:
                                     self._spr_coef, self._acc_dofs, self._acc_coef)
         blocks = []
         if len(ts_enc):  # encoders: cubic Hermite of the shaft angles between step ends
-            ang = np.column_stack([self.enc_in.measure(enc[:, 0]), self.enc_out.measure(enc[:, 1])])
+            ang = np.empty_like(enc)
+            self.enc_in.measure(enc[:, 0], ang[:, 0])
+            self.enc_out.measure(enc[:, 1], ang[:, 1])
             blocks.append(SampleBlock("encoders", float(ts_enc[0]), 1.0 / self.clk_enc.rate, k_enc, ENCODER_CHANNELS,
                                       ("rad", "rad"), ang))
         if len(ts_tq):  # torque flanges: the coupling torques, linear between step ends
-            cols = np.column_stack([self.tq_in.measure(tq[:, 0]), self.tq_out.measure(tq[:, 1])])
+            cols = np.empty_like(tq)
+            self.tq_in.measure(tq[:, 0], cols[:, 0])
+            self.tq_out.measure(tq[:, 1], cols[:, 1])
             blocks.append(SampleBlock("torque", float(ts_tq[0]), 1.0 / self.clk_tq.rate, k_tq, TORQUE_CHANNELS,
                                       ("N.m", "N.m"), cols))
         if len(ts_acc):  # accelerometer: housing acceleration at the mounting point (x radial, y tangential, z axial)

@@ -33,12 +33,27 @@ class Encoder:
     def __init__(self, cfg: EncoderConfig):
         self.cfg = cfg
         self.res = 2.0 * math.pi / 2 ** cfg.bits
+        self._harmonics = np.array(cfg.error_harmonics, dtype=float).reshape(-1, 3)  # order, amplitude_rad, phase
 
-    def measure(self, angle_rad: np.ndarray) -> np.ndarray:
-        x = np.asarray(angle_rad, float).copy()
-        for order, amp, phase in self.cfg.error_harmonics:
-            x += amp * np.sin(order * angle_rad + phase)
-        return np.floor(x / self.res + 0.5) * self.res
+    def measure(self, angle_rad: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Readings (rad) of the shaft angles angle_rad (1-D), into out (1-D, e.g. a block's column) if given."""
+        x = np.asarray(angle_rad, dtype=float)
+        y = np.empty_like(x) if out is None else out
+        _encoder_reading(x, self._harmonics, self.res, y)
+        return y
+
+
+@njit(cache=True, _nrt=False)
+def _encoder_reading(angle_rad, harmonics, res_rad, y):
+    """Encoder readings into y: angle + sum of amplitude * sin(order * angle + phase), rounded to a multiple of
+    res_rad (halves up). A compiled loop: the rig reads its encoders every control period (a few samples), where a
+    numpy call per harmonic and per operation would cost more than the samples."""
+    for k in range(angle_rad.shape[0]):
+        x = angle_rad[k]
+        e = x
+        for j in range(harmonics.shape[0]):
+            e += harmonics[j, 1] * np.sin(harmonics[j, 0] * x + harmonics[j, 2])
+        y[k] = np.floor(e / res_rad + 0.5) * res_rad
 
 
 @njit(cache=True)
@@ -72,18 +87,22 @@ class _Filtered:
     """A stateful SOS filter (None = pass-through)."""
 
     def __init__(self, sos: np.ndarray | None, channels: int):
-        self.sos = sos
-        self.zi = None if sos is None else np.zeros((sos.shape[0], channels, 2))
-        self.primed = False
+        self.sos = np.zeros((0, 6)) if sos is None else sos
+        self.zi = np.zeros((self.sos.shape[0], channels, 2))
+        self.primed = sos is None
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        if self.sos is None or len(x) == 0:
-            return x
-        if not self.primed:
-            # start from the steady state of the first sample (a sensor that was on before the run)
+    def prime(self, x: np.ndarray) -> None:
+        """Before the first samples x: start from the steady state of the first one (a sensor that was on before
+        the run)."""
+        if not self.primed and len(x):
             zi1 = scipy.signal.sosfilt_zi(self.sos)
             self.zi = np.ascontiguousarray(zi1[:, None, :] * x[0][None, :, None])
             self.primed = True
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        if self.sos.shape[0] == 0 or len(x) == 0:
+            return x
+        self.prime(x)
         return sosfilt_state(self.sos, np.ascontiguousarray(x, dtype=float), self.zi)
 
 
@@ -101,10 +120,29 @@ class TorqueSensor:
         self.rng = rng
         self.filt = _Filtered(_lowpass(2, cfg.bandwidth_hz, cfg.rate_hz), 1)
 
-    def measure(self, torque_nm: np.ndarray) -> np.ndarray:
-        y = self.filt(np.asarray(torque_nm, float)[:, None])[:, 0]
-        y = y + self.cfg.offset_nm + self.rng.normal(0.0, self.cfg.noise_rms_nm, len(y))
-        return np.minimum(np.maximum(y, -self.cfg.range_nm), self.cfg.range_nm)
+    def measure(self, torque_nm: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Readings (N.m) of the torques torque_nm (1-D), into out (1-D, e.g. a block's column) if given."""
+        x = np.asarray(torque_nm, dtype=float)
+        self.filt.prime(x[:, None])
+        noise = self.rng.normal(0.0, self.cfg.noise_rms_nm, len(x))
+        y = np.empty_like(x) if out is None else out
+        _torque_reading(x[:, None], self.filt.sos, self.filt.zi, self.cfg.offset_nm, noise, self.cfg.range_nm,
+                        y[:, None])
+        return y
+
+
+@njit(cache=True, _nrt=False)
+def _torque_reading(torque_nm, sos, zi, offset_nm, noise_nm, range_nm, y):
+    """Torque flange readings into y (samples x 1): the low-pass (state zi[section, 0, 2], updated), + offset +
+    noise, clipped to +-range_nm (a NaN stays NaN). One compiled pass (see _encoder_reading)."""
+    _sosfilt_into(sos, torque_nm, zi, y)
+    for k in range(y.shape[0]):
+        v = y[k, 0] + offset_nm + noise_nm[k]
+        if v < -range_nm:
+            v = -range_nm
+        if v > range_nm:
+            v = range_nm
+        y[k, 0] = v
 
 
 class Accelerometer:
@@ -132,10 +170,35 @@ class Accelerometer:
         self.lsb_v = 2.0 * cfg.daq_range_v / 2 ** cfg.daq_bits
 
     def measure(self, accel_m_s2: np.ndarray) -> np.ndarray:
-        y = np.minimum(np.maximum(self.filt(np.asarray(accel_m_s2, float)), -self.range_m_s2), self.range_m_s2)
-        volts = y * self.true_v_per_m_s2 + self.rng.normal(0.0, self.noise_v, y.shape)
-        volts = np.minimum(np.maximum(volts, -self.cfg.daq_range_v), self.cfg.daq_range_v)
-        return np.round(volts / self.lsb_v) * self.lsb_v * self.nominal_m_s2_per_v
+        x = np.ascontiguousarray(accel_m_s2, dtype=float)
+        self.filt.prime(x)
+        noise = self.rng.normal(0.0, self.noise_v, x.shape)
+        y = np.empty_like(x)
+        _accelerometer_reading(x, self.filt.sos, self.filt.zi, self.range_m_s2, self.true_v_per_m_s2, noise,
+                               self.cfg.daq_range_v, self.lsb_v, self.nominal_m_s2_per_v, y)
+        return y
+
+
+@njit(cache=True, _nrt=False)
+def _accelerometer_reading(accel_m_s2, sos, zi, range_m_s2, true_v_per_m_s2, noise_v, daq_range_v, lsb_v,
+                           nominal_m_s2_per_v, y):
+    """Accelerometer readings into y (samples x axes): the filters (state zi, updated), the sensor's range, volts
+    plus noise, the DAQ's range, its quantization (halves to even, as numpy rounds), back to m/s^2 at the nominal
+    sensitivity. A NaN stays NaN. One compiled pass (see _encoder_reading)."""
+    _sosfilt_into(sos, accel_m_s2, zi, y)
+    for k in range(y.shape[0]):
+        for c in range(y.shape[1]):
+            v = y[k, c]
+            if v < -range_m_s2:
+                v = -range_m_s2
+            if v > range_m_s2:
+                v = range_m_s2
+            u = v * true_v_per_m_s2 + noise_v[k, c]
+            if u < -daq_range_v:
+                u = -daq_range_v
+            if u > daq_range_v:
+                u = daq_range_v
+            y[k, c] = np.rint(u / lsb_v) * lsb_v * nominal_m_s2_per_v
 
 
 @njit(cache=True, _nrt=False)
