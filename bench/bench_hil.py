@@ -6,7 +6,8 @@ period of one block (10 ms: the sim takes commands and sends joint states only b
 - command offset: a command's arrival -> the stamp of the first step that uses it (p50, p99; the sim's own figure);
 - joint_states latency: a message's stamp -> its arrival at the controller (p50, p99);
 - command-to-effect: the first command of the output step -> the input speed it sets seen in joint_states;
-- the sim's overruns and worst schedule lag.
+- the sim's overruns and worst schedule lag;
+- the wall time of the sim's work in a control period (stepping, sensors, publishing; p50, p99).
 
     python bench/bench_hil.py [--runs 3] [--seconds 8]
 """
@@ -55,7 +56,9 @@ def main() -> None:
                    "joint_states_received": int(len(js)),
                    "command_to_effect_ms": (res["command_to_effect_s"] * 1e3
                                             if res["command_to_effect_s"] is not None else None),
-                   "overruns": int(m.group(1)) if m else None, "max_lag_ms": float(m.group(2)) if m else None}
+                   "overruns": int(m.group(1)) if m else None, "max_lag_ms": float(m.group(2)) if m else None,
+                   "period_work_p50_ms": res["period_work_s"]["p50"] * 1e3 if res["period_work_s"] else None,
+                   "period_work_p99_ms": res["period_work_s"]["p99"] * 1e3 if res["period_work_s"] else None}
             rows.append(row)
             eff = row["command_to_effect_ms"]
             print(f"{name}, run {run + 1}: {row['commands_applied']} commands, offset p50 "
@@ -63,7 +66,8 @@ def main() -> None:
                   f"latency p50 {row['joint_states_latency_p50_ms']:.2f} ms p99 "
                   f"{row['joint_states_latency_p99_ms']:.2f} ms ({row['joint_states_received']} received); "
                   f"command-to-effect (median of its steps) {'n/a' if eff is None else f'{eff:.1f} ms'}; "
-                  f"{row['overruns']} overruns, max lag {row['max_lag_ms']} ms", file=sys.stderr, flush=True)
+                  f"{row['overruns']} overruns, max lag {row['max_lag_ms']} ms; a period's work p50 "
+                  f"{row['period_work_p50_ms']} ms p99 {row['period_work_p99_ms']} ms", file=sys.stderr, flush=True)
     if args.json:
         print(json.dumps({"rows": rows, "seconds": args.seconds, "ros_domain_id": env["ROS_DOMAIN_ID"]}, indent=2))
         return
@@ -76,7 +80,8 @@ def main() -> None:
         eff_text = f"{min(eff):.1f}-{max(eff):.1f} ms" if eff else "n/a"
         print(f"{name}: command offset p50 {span('command_offset_p50_ms')} ms; joint_states latency p50 "
               f"{span('joint_states_latency_p50_ms')} ms; command-to-effect {eff_text}; overruns "
-              f"{min(x['overruns'] or 0 for x in r)}-{max(x['overruns'] or 0 for x in r)} ({len(r)} runs)")
+              f"{min(x['overruns'] or 0 for x in r)}-{max(x['overruns'] or 0 for x in r)}; a period's work p50 "
+              f"{span('period_work_p50_ms')} ms, p99 {span('period_work_p99_ms')} ms ({len(r)} runs)")
 
 
 if __name__ == "__main__":

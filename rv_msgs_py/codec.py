@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import array
 import math
+import struct
 
 import numpy as np
 
@@ -13,9 +15,13 @@ FLOAT64 = 8  # sensor_msgs/PointField.FLOAT64
 
 
 def split_stamp(t_s: float) -> tuple[int, int]:
-    """Seconds -> (sec, nanosec) of a builtin_interfaces/Time."""
+    """Seconds -> (sec, nanosec) of a builtin_interfaces/Time, to the nearest nanosecond: a time a hair below a
+    whole second (2.9999999999999996, as sums of sample periods give) is the next second, nanosec 0."""
     sec = math.floor(t_s)
-    return int(sec), int(round((t_s - sec) * 1e9)) % 1_000_000_000
+    nsec = int(round((t_s - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return int(sec), nsec
 
 
 def set_stamp(msg_stamp, t_s: float) -> None:
@@ -91,40 +97,99 @@ def _unit_of(channel: str) -> str:
     return ""
 
 
-def joint_state(t_s: float, position_rad, velocity_rad_s, effort_nm):
-    """sensor_msgs/JointState of the input and output shafts (display rate)."""
-    from sensor_msgs.msg import JointState
+class _SerializedTemplate:
+    """A message's serialized CDR (rclpy's own serializer) with the offsets of its per-sample fields, found by
+    serializing it with a distinct marker in each of them: a sample packs its values over the markers, and the bytes
+    are what serializing the message with those values gives (tested against rclpy's serializer). rclpy leaves the
+    alignment padding as it finds it in memory: each byte whose zeroing leaves the message as it is (padding) is
+    zeroed, so that nothing but the message goes out. The 4-byte words that read as a length or a count are not
+    tried (padding never lies in one; zeroing a length would make the deserializer complain on stderr)."""
 
-    msg = JointState()
-    set_stamp(msg.header.stamp, t_s)
-    msg.header.frame_id = FRAMES["encoders"]
-    msg.name = list(JOINTS)
-    msg.position = [float(x) for x in position_rad]
-    msg.velocity = [float(x) for x in velocity_rad_s]
-    msg.effort = [float(x) for x in effort_nm]
-    return msg
+    SEC_MARK, NSEC_MARK = 0x7A3B5C1D, 0x1D5C3B7A  # int32, and uint32 below 1e9
+
+    def __init__(self, msg, markers: list[float]) -> None:
+        from rclpy.serialization import deserialize_message, serialize_message
+
+        msg.header.stamp.sec, msg.header.stamp.nanosec = self.SEC_MARK, self.NSEC_MARK
+        self.buf = bytearray(serialize_message(msg))
+        for w in range(4, len(self.buf), 4):  # the 4-byte words after the encapsulation header
+            if 0 < int.from_bytes(self.buf[w:w + 4], "little") <= len(self.buf):
+                continue
+            for i in range(w, min(w + 4, len(self.buf))):
+                if self.buf[i]:
+                    trial = bytearray(self.buf)
+                    trial[i] = 0
+                    try:
+                        same = deserialize_message(bytes(trial), type(msg)) == msg
+                    except Exception:  # noqa: BLE001 - a byte the layout needs: not padding
+                        same = False
+                    if same:
+                        self.buf[i] = 0
+        if deserialize_message(bytes(self.buf), type(msg)) != msg:
+            raise RuntimeError(f"serialized template of {type(msg).__name__}: padding could not be told apart")
+        self.stamp_offset = self._find(struct.pack("<iI", self.SEC_MARK, self.NSEC_MARK))
+        self.offsets = [self._find(struct.pack("<d", m)) for m in markers]
+
+    def _find(self, pattern: bytes) -> int:
+        at = self.buf.find(pattern)
+        if at < 0 or self.buf.find(pattern, at + 1) >= 0:
+            raise RuntimeError(f"serialized template: marker {pattern.hex()} found {0 if at < 0 else 'twice'}")
+        return at
+
+    def fill(self, t_s: float, values) -> bytes:
+        struct.pack_into("<iI", self.buf, self.stamp_offset, *split_stamp(t_s))
+        for off, x in zip(self.offsets, values):
+            struct.pack_into("<d", self.buf, off, x)
+        return bytes(self.buf)
 
 
-def wrench(t_s: float, torque_nm: float, frame: str):
-    from geometry_msgs.msg import WrenchStamped
+class DisplayMessages:
+    """The display topics' messages (contract.py), serialized, for Publisher.publish(bytes): sensor_msgs/JointState
+    of the input and output shafts, a geometry_msgs/WrenchStamped per torque flange (torque about z),
+    sensor_msgs/Imu of the housing accelerometer (no orientation or rate estimate: covariance[0] = -1). Each topic's
+    bytes are built once by rclpy's serializer, and a sample packs its stamp and values into them: the bytes a
+    subscriber receives are those of the message (tested), without building nested messages per sample and topic
+    and without rclpy's conversion of each (here ~15 us to build and 11-15 us to publish a message, 3 us to publish
+    bytes: at 1 kHz and four topics, most of a control period's budget)."""
 
-    msg = WrenchStamped()
-    set_stamp(msg.header.stamp, t_s)
-    msg.header.frame_id = frame
-    msg.wrench.torque.z = float(torque_nm)
-    return msg
+    def __init__(self) -> None:
+        from geometry_msgs.msg import WrenchStamped
+        from sensor_msgs.msg import Imu, JointState
 
+        js = JointState()
+        js.header.frame_id = FRAMES["encoders"]
+        js.name = list(JOINTS)
+        marks = [1.0e-250 * (k + 1) for k in range(6)]
+        js.position, js.velocity, js.effort = (array.array("d", marks[k:k + 2]) for k in (0, 2, 4))
+        self._js = _SerializedTemplate(js, marks)
+        imu = Imu()
+        imu.header.frame_id = FRAMES["accel"]
+        imu.orientation_covariance[0] = -1.0
+        imu.angular_velocity_covariance[0] = -1.0
+        a = imu.linear_acceleration
+        a.x, a.y, a.z = marks[:3]
+        self._imu = _SerializedTemplate(imu, marks[:3])
+        self._wrench_type = WrenchStamped
+        self._wrenches: dict[str, _SerializedTemplate] = {}
 
-def imu(t_s: float, accel_m_s2):
-    from sensor_msgs.msg import Imu
+    def joint_state(self, t_s: float, position_rad, velocity_rad_s, effort_nm) -> bytes:
+        """The shafts' angles (rad), speeds (rad/s) and torques (N.m), input then output, at t_s."""
+        p, v, e = position_rad, velocity_rad_s, effort_nm
+        return self._js.fill(t_s, (float(p[0]), float(p[1]), float(v[0]), float(v[1]), float(e[0]), float(e[1])))
 
-    msg = Imu()
-    set_stamp(msg.header.stamp, t_s)
-    msg.header.frame_id = FRAMES["accel"]
-    msg.orientation_covariance[0] = -1.0  # no orientation estimate
-    msg.angular_velocity_covariance[0] = -1.0
-    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (float(a) for a in accel_m_s2)
-    return msg
+    def wrench(self, t_s: float, torque_nm: float, frame: str) -> bytes:
+        """A flange's torque (N.m, about z of `frame`) at t_s."""
+        tpl = self._wrenches.get(frame)
+        if tpl is None:
+            msg = self._wrench_type()
+            msg.header.frame_id = frame
+            msg.wrench.torque.z = 1.0e-250
+            tpl = self._wrenches[frame] = _SerializedTemplate(msg, [1.0e-250])
+        return tpl.fill(t_s, (float(torque_nm),))
+
+    def imu(self, t_s: float, accel_m_s2) -> bytes:
+        """The housing acceleration (m/s^2, x radial, y tangential, z axial) at t_s."""
+        return self._imu.fill(t_s, (float(accel_m_s2[0]), float(accel_m_s2[1]), float(accel_m_s2[2])))
 
 
 def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv_rig"):

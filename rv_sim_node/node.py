@@ -117,6 +117,7 @@ class SimNode(Node):
         self.pub_tin = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_input"]), qd)
         self.pub_tout = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_output"]), qd)
         self.pub_imu = self.create_publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
+        self.display_msgs = codec.DisplayMessages()  # one message per display topic, refilled per sample
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
         self.pub_clock = self.create_publisher(Clock, "/clock", qos_clock()) if self.pacing == "fast" else None
         qc = qos_commands()
@@ -137,6 +138,9 @@ class SimNode(Node):
         self.lag_first: list[float] = []  # schedule lag of the first and the last LAG_SAMPLES control periods:
         self.lag_last: deque[float] = deque(maxlen=LAG_SAMPLES)  # their medians' difference is the drift
         self.cmd_offsets_s: list[float] = []  # schedule (ROS) time of a command's first step - its arrival, s
+        # wall time of the last LAG_SAMPLES control periods' work (stepping, sensors, publishing), s: how much of a
+        # period the node needs, the margin a realtime schedule has on this host
+        self.work_s: deque[float] = deque(maxlen=LAG_SAMPLES)
         self.blocks_published = 0
         self.done = False
         self.failure = ""  # why the program stopped early (a diverged simulation), empty while it has not
@@ -277,7 +281,8 @@ class SimNode(Node):
                 f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, {self.overruns} overruns, drift "
                 f"{drift * 1e3:.3f} ms (median lag {lag_med * 1e3:.3f} ms, last vs first {LAG_SAMPLES} periods), "
                 f"final lag {lag * 1e3:.3f} ms, max lag {self.max_lag_s * 1e3:.3f} ms, {len(offs)} commands applied "
-                f"{o_min:.3f}-{o_max:.3f} ms after arrival, p50 {o_p50:.3f} ms, p99 {o_p99:.3f} ms)")
+                f"{o_min:.3f}-{o_max:.3f} ms after arrival, p50 {o_p50:.3f} ms, p99 {o_p99:.3f} ms; "
+                f"{self._work_summary()})")
             self._diagnostics()
             if self.exit_when_done:
                 # reliable topics: a writer destroyed before its readers acknowledged drops what is in flight
@@ -291,7 +296,9 @@ class SimNode(Node):
         """One control period of the rig, its blocks published. A simulation that diverged ends the program with an
         ERROR diagnostic and a log line naming the cause (exit code 1 when exit_when_done) instead of a traceback."""
         try:
+            w0 = time.perf_counter()
             self._collect(self.rig.advance(min(self.chunk_s, self.end_s - self.rig.t)))
+            self.work_s.append(time.perf_counter() - w0)
             return True
         except SimulationDiverged as exc:
             self.failure = str(exc)
@@ -358,13 +365,26 @@ class SimNode(Node):
             else:
                 vel = [math.nan, math.nan]
             ki = min(k, tq.n - 1)
-            self.pub_js.publish(codec.joint_state(t_off + t, enc.data[k], vel, tq.data[ki]))
-            self.pub_tin.publish(codec.wrench(t_off + t, tq.data[ki, 0], "rv_input_flange"))
-            self.pub_tout.publish(codec.wrench(t_off + t, tq.data[ki, 1], "rv_output_flange"))
+            self.pub_js.publish(self.display_msgs.joint_state(t_off + t, enc.data[k], vel, tq.data[ki]))
+            self.pub_tin.publish(self.display_msgs.wrench(t_off + t, tq.data[ki, 0], "rv_input_flange"))
+            self.pub_tout.publish(self.display_msgs.wrench(t_off + t, tq.data[ki, 1], "rv_output_flange"))
             if acc is not None and acc.n:
                 ka = min(max(round((t - acc.t0_s) / acc.period_s), 0), acc.n - 1)  # the sample nearest t
-                self.pub_imu.publish(codec.imu(t_off + acc.t0_s + ka * acc.period_s, acc.data[ka]))
+                self.pub_imu.publish(self.display_msgs.imu(t_off + acc.t0_s + ka * acc.period_s, acc.data[ka]))
         self.last_encoder_sample = enc.data[-1]
+
+    def _work_figures_s(self) -> tuple[float, float, float]:
+        """p50, p99 and max of the last control periods' work (wall s: stepping, sensors, publishing)."""
+        if not self.work_s:
+            return 0.0, 0.0, 0.0
+        p50, p99, top = np.percentile(np.fromiter(self.work_s, float), [50, 99, 100])
+        return float(p50), float(p99), float(top)
+
+    def _work_summary(self) -> str:
+        p50, p99, top = self._work_figures_s()
+        return (f"a period's work p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms, max {top * 1e3:.3f} ms "
+                f"({p50 / self.chunk_s * 100:.0f} % / {p99 / self.chunk_s * 100:.0f} % of the "
+                f"{self.chunk_s * 1e3:g} ms period, last {len(self.work_s)} periods)")
 
     def _diagnostics(self) -> None:
         arr = DiagnosticArray()
@@ -380,7 +400,9 @@ class SimNode(Node):
                      ("pacing", self.pacing), ("program_step", seg),
                      ("unconverged_steps", str(self.rig.stepper.stats["unconverged_steps"])),
                      ("commands_applied", str(len(self.cmd_offsets_s))),
-                     ("command_offset_max_s", f"{max(self.cmd_offsets_s, default=0.0):.6f}")):
+                     ("command_offset_max_s", f"{max(self.cmd_offsets_s, default=0.0):.6f}"),
+                     *zip(("period_work_p50_s", "period_work_p99_s", "period_work_max_s"),
+                          (f"{x:.6f}" for x in self._work_figures_s()))):
             st.values.append(KeyValue(key=k, value=v))
         arr.status.append(st)
         self.pub_diag.publish(arr)

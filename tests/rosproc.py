@@ -89,7 +89,8 @@ def run_position_loop(env: dict, duration_s: float = 8.0, steps_at_s: tuple[floa
     command -> the input speed seen in joint_states, s; `command_to_effect_all_s`) and their median
     (`command_to_effect_s`: one host stall on one step does not decide it), and the sim's output and its command
     figures (count; min, max, p50 and p99 of the offset from a command's arrival to its first step's time on the
-    schedule, s), and the median lag of its last periods behind their schedule (s; `median_lag_s`)."""
+    schedule, s), the median lag of its last periods behind their schedule (s; `median_lag_s`), and the wall time of
+    a period's work (p50, p99, max, s; `period_work_s`)."""
     import math
     import re
 
@@ -146,10 +147,13 @@ def run_position_loop(env: dict, duration_s: float = 8.0, steps_at_s: tuple[floa
     m = re.search(r"(\d+) commands applied ([\d.]+)-([\d.]+) ms after arrival, p50 ([\d.]+) ms, p99 ([\d.]+) ms",
                   out)
     lag = re.search(r"median lag ([\d.]+) ms", out)
+    work = re.search(r"a period's work p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms", out)
     return {"log": np.array(log).reshape(-1, 3), "js_latency_s": np.array(js_latency),
             "command_to_effect_s": float(np.median(effects)) if effects else None, "command_to_effect_all_s": effects,
             "sim_output": out, "sim_returncode": sim.returncode,
             "median_lag_s": float(lag.group(1)) * 1e-3 if lag else None,
             "commands_applied": int(m.group(1)) if m else None,
+            "period_work_s": {k: float(work.group(i)) * 1e-3 for k, i in (("p50", 1), ("p99", 2), ("max", 3))}
+            if work else None,
             "command_offset_s": {k: float(m.group(i)) * 1e-3
                                  for k, i in (("min", 2), ("max", 3), ("p50", 4), ("p99", 5))} if m else None}

@@ -33,15 +33,19 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
           f"after arrival (p50 {off['p50'] * 1e3:.3f} ms, p99 {off['p99'] * 1e3:.3f} ms, schedule time base); "
           f"joint_states latency p50 {np.median(js) * 1e3:.3f} ms, p99 {np.percentile(js, 99) * 1e3:.3f} ms; "
           f"command-to-effect {', '.join(f'{x * 1e3:.1f}' for x in res['command_to_effect_all_s'])} ms; "
-          f"the sim's median lag behind its schedule {res['median_lag_s'] * 1e3:.1f} ms")
+          f"the sim's median lag behind its schedule {res['median_lag_s'] * 1e3:.1f} ms; a period's work p50 "
+          f"{res['period_work_s']['p50'] * 1e3:.3f} ms, p99 {res['period_work_s']['p99'] * 1e3:.3f} ms")
+    assert 0.0 < res["period_work_s"]["p50"] <= res["period_work_s"]["p99"] <= res["period_work_s"]["max"], out
     # the rest needs a sim that keeps its realtime schedule: one running behind it delays the feedback by its lag,
     # and this loop (20 rad/s) oscillates beyond ~50 ms. On a host slowed to half speed (its rig bench at 15x instead
     # of 28x) the node fell 50-400 ms behind in 1 ms periods and the loop into a +-0.2 rad limit cycle, whatever the
     # kernel: the host is then too slow for 1 kHz HIL (the node reports it as overruns and drift; bench/bench_hil.py
     # measures it), which says nothing about the rig
     if res["median_lag_s"] is None or res["median_lag_s"] > MAX_SETTLING_LAG_S:
-        pytest.skip(f"the sim ran {res['median_lag_s']} s behind its realtime schedule (median): this host cannot "
-                    f"hold 1 kHz control periods now, so the loop is not judged ({out[-400:]})")
+        pytest.skip(f"the sim ran {res['median_lag_s']} s behind its realtime schedule (median; a period's work "
+                    f"p50 {res['period_work_s']['p50'] * 1e3:.3f} ms): this host cannot hold 1 kHz control periods "
+                    f"now, so the loop is not judged ({out[-400:]})")
+    assert res["period_work_s"]["p50"] < period_s, out[-2000:]  # a kept schedule: a period's work fits in it
     assert res["commands_applied"] > 1000, out[-2000:]
     assert len(res["command_to_effect_all_s"]) == 3, out[-2000:]  # each step's first command was seen to act
     assert np.all(js < 5.0), js.max()  # not long after its stamp (the first one too: a sim-time stamp would be 1970)

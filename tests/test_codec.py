@@ -1,0 +1,74 @@
+"""The contract's message encoding: stamps, and the display messages the sim node refills per sample."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rv_msgs_py.codec import split_stamp
+
+
+@pytest.mark.parametrize("t_s, expected", [
+    (0.0, (0, 0)), (1.25, (1, 250_000_000)), (2.9999999999999996, (3, 0)),  # a hair below a second: the next one
+    (1.9999999994, (1, 999_999_999)), (-0.5, (-1, 500_000_000)), (1797846291.5, (1797846291, 500_000_000))])
+def test_split_stamp_rounds_to_the_nearest_nanosecond(t_s, expected):
+    sec, nsec = split_stamp(t_s)
+    assert (sec, nsec) == expected and 0 <= nsec < 1_000_000_000
+
+
+def test_stamps_of_sample_sums_never_jump_a_second():
+    # sample periods summed, as a clock's times are: some land a hair below a whole second (0.9999999999999062);
+    # their stamps ascend with the samples, never a second too few
+    times = np.cumsum(np.full(30000, 1e-4))
+    stamps = np.array([sum(x * w for x, w in zip(split_stamp(t), (1.0, 1e-9))) for t in times])
+    assert np.all(np.diff(stamps) > 0) and np.max(np.abs(stamps - times)) < 1e-9
+
+
+def test_display_messages_are_the_serialized_messages_of_each_sample():
+    """What the sim node publishes as bytes deserializes to the message with the sample's stamp and values (rclpy's
+    own serializer leaves stale memory in the alignment padding, so the bytes themselves are compared only in
+    length; ours has zeros there)."""
+    pytest.importorskip("rclpy")
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Imu, JointState
+
+    from rv_msgs_py.codec import DisplayMessages, set_stamp
+    from rv_msgs_py.contract import FRAMES, JOINTS
+
+    d = DisplayMessages()
+    rng = np.random.default_rng(3)
+    for t_s in (0.0, 10.5, 2.9999999999999996, 1797846291.123456789):
+        pos, vel, eff = rng.normal(size=2) * 100, rng.normal(size=2), rng.normal(size=2) * 400
+        if t_s == 0.0:
+            vel = np.array([math.nan, math.nan])  # the first sample has no speed yet
+        js = JointState()
+        set_stamp(js.header.stamp, t_s)
+        js.header.frame_id = FRAMES["encoders"]
+        js.name = list(JOINTS)
+        js.position, js.velocity, js.effort = ([float(x) for x in a] for a in (pos, vel, eff))
+        got = d.joint_state(t_s, pos, vel, eff)
+        back = deserialize_message(got, JointState)
+        ref = serialize_message(js)
+        assert len(got) == len(ref)
+        assert all(g == 0 for g, r in zip(got, ref) if g != r)  # where they differ (padding), ours is zero
+        if t_s == 0.0:  # NaN != NaN: the rest field by field
+            assert np.isnan(back.velocity).all()
+            back.velocity = js.velocity = [0.0, 0.0]
+        assert back == js
+        for frame, tq in (("rv_input_flange", eff[0]), ("rv_output_flange", eff[1])):
+            w = WrenchStamped()
+            set_stamp(w.header.stamp, t_s)
+            w.header.frame_id = frame
+            w.wrench.torque.z = float(tq)
+            got = d.wrench(t_s, tq, frame)
+            assert deserialize_message(got, WrenchStamped) == w and len(got) == len(serialize_message(w))
+        acc = rng.normal(size=3) * 9.8
+        imu = Imu()
+        set_stamp(imu.header.stamp, t_s)
+        imu.header.frame_id = FRAMES["accel"]
+        imu.orientation_covariance[0] = -1.0
+        imu.angular_velocity_covariance[0] = -1.0
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = (float(a) for a in acc)
+        got = d.imu(t_s, acc)
+        assert deserialize_message(got, Imu) == imu and len(got) == len(serialize_message(imu))
