@@ -31,6 +31,10 @@ from rv_rig.run import ros_env  # noqa: E402
 CASES = {"1 ms control period (default)": 0.001, "10 ms control period (baseline: per block)": 0.01}
 
 
+def _ms(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f} ms"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=3, help="runs per case, alternating")
@@ -67,7 +71,8 @@ def main() -> None:
                   f"{row['joint_states_latency_p99_ms']:.2f} ms ({row['joint_states_received']} received); "
                   f"command-to-effect (median of its steps) {'n/a' if eff is None else f'{eff:.1f} ms'}; "
                   f"{row['overruns']} overruns, max lag {row['max_lag_ms']} ms; a period's work p50 "
-                  f"{row['period_work_p50_ms']} ms p99 {row['period_work_p99_ms']} ms", file=sys.stderr, flush=True)
+                  f"{_ms(row['period_work_p50_ms'])} p99 {_ms(row['period_work_p99_ms'])}", file=sys.stderr,
+                  flush=True)
     if args.json:
         print(json.dumps({"rows": rows, "seconds": args.seconds, "ros_domain_id": env["ROS_DOMAIN_ID"]}, indent=2))
         return
