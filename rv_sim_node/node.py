@@ -15,6 +15,7 @@ after each block for use_sim_time consumers.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import sys
@@ -118,6 +119,8 @@ class SimNode(Node):
         self.pub_tout = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_output"]), qd)
         self.pub_imu = self.create_publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
         self.display_msgs = codec.DisplayMessages()  # one message per display topic, refilled per sample
+        self.block_msgs = codec.BlockMessages()
+        self._prepare_block_templates()
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
         self.pub_clock = self.create_publisher(Clock, "/clock", qos_clock()) if self.pacing == "fast" else None
         qc = qos_commands()
@@ -340,10 +343,19 @@ class SimNode(Node):
             self.pending_blocks, self.pending_s = {}, 0.0
             self._publish_blocks(out)
 
+    def _prepare_block_templates(self) -> None:
+        """Serialize the first two blocks of each stream once before the schedule starts, from a throwaway copy of
+        the rig: BlockMessages builds a template per stream and block length (a few ms each; the first block has
+        one sample more than the rest)."""
+        rig = copy.deepcopy(self.rig)
+        for _ in range(2):
+            for b in rig.advance(self.block_s):
+                self.block_msgs.block(b)
+
     def _publish_blocks(self, blocks) -> None:
         for b in blocks:
             b = dataclasses.replace(b, t0_s=b.t0_s + self.time_offset_s) if self.time_offset_s else b
-            self.pub_blocks[b.stream].publish(codec.block_to_pointcloud2(b))
+            self.pub_blocks[b.stream].publish(self.block_msgs.block(b))
             self.blocks_published += 1
         if self.pub_clock is not None:
             c = Clock()

@@ -72,3 +72,39 @@ def test_display_messages_are_the_serialized_messages_of_each_sample():
         imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = (float(a) for a in acc)
         got = d.imu(t_s, acc)
         assert deserialize_message(got, Imu) == imu and len(got) == len(serialize_message(imu))
+
+
+def test_block_messages_are_the_serialized_pointcloud2_of_each_block():
+    """The sim node publishes its blocks as bytes from a template per stream and length: each deserializes to
+    block_to_pointcloud2's message (stamp, fields, width, data, is_dense), whatever the block's length (a template
+    each), an empty block too."""
+    pytest.importorskip("rclpy")
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import PointCloud2
+
+    from rv_msgs_py.blocks import SampleBlock
+    from rv_msgs_py.codec import BlockDecodeError, BlockMessages, block_to_pointcloud2, pointcloud2_to_block
+
+    bm = BlockMessages()
+    rng = np.random.default_rng(5)
+    chans = ("housing_accel_x_m_s2", "housing_accel_y_m_s2", "housing_accel_z_m_s2")
+    for k, (n, t0) in enumerate([(256, 0.01), (256, 2.9999999999999996), (101, 0.0), (256, 1797846291.5), (7, 3.0),
+                                 (0, 4.0)]):
+        data = rng.normal(size=(n, 3))
+        if k == 1:
+            data[3, 1] = np.nan  # not dense
+        b = SampleBlock("accel", t0, 1.0 / 25600.0, 256 * k, chans, ("m/s^2",) * 3, data)
+        got = bm.block(b)
+        ref = block_to_pointcloud2(b)
+        ref_bytes = serialize_message(ref)
+        assert len(got) == len(ref_bytes)
+        assert all(g == 0 for g, r in zip(got, ref_bytes) if g != r)  # where they differ (padding), ours is zero
+        msg = deserialize_message(got, PointCloud2)
+        assert msg == ref and msg.is_dense == (k != 1)
+        if n == 0:  # decoded, an empty block is refused as any other would be
+            with pytest.raises(BlockDecodeError, match="empty"):
+                pointcloud2_to_block(msg, "accel")
+            continue
+        back = pointcloud2_to_block(msg, "accel")
+        assert back.seq0 == 256 * k and back.n == n and np.array_equal(back.data, data, equal_nan=True)
+    assert len(bm._templates) == 4  # 256, 101, 7 and 0 samples

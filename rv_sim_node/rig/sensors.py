@@ -59,8 +59,9 @@ def _encoder_reading(angle_rad, harmonics, res_rad, y):
 @njit(cache=True)
 def sosfilt_state(sos, x, zi):
     """scipy.signal.sosfilt along axis 0 with state zi[section, channel, 2] (updated in place), compiled: the sensors
-    filter a few samples per control period, where scipy's per-call overhead (~100 us) would dominate. Designs still
-    come from scipy.signal; equality with scipy.signal.sosfilt is tested."""
+    filter a few samples per control period, where scipy's per-call overhead (~100 us) would dominate (their
+    compiled readings run its loop, _sosfilt_into, inside theirs). Designs still come from scipy.signal; equality with
+    scipy.signal.sosfilt is tested."""
     y = np.empty_like(x)
     _sosfilt_into(sos, x, zi, y)
     return y
@@ -84,7 +85,7 @@ def _sosfilt_into(sos, x, zi, y):
 
 
 class _Filtered:
-    """A stateful SOS filter (None = pass-through)."""
+    """A stateful SOS filter's sections and state (None: no sections, a pass-through), for the compiled readings."""
 
     def __init__(self, sos: np.ndarray | None, channels: int):
         self.sos = np.zeros((0, 6)) if sos is None else sos
@@ -98,12 +99,6 @@ class _Filtered:
             zi1 = scipy.signal.sosfilt_zi(self.sos)
             self.zi = np.ascontiguousarray(zi1[:, None, :] * x[0][None, :, None])
             self.primed = True
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        if self.sos.shape[0] == 0 or len(x) == 0:
-            return x
-        self.prime(x)
-        return sosfilt_state(self.sos, np.ascontiguousarray(x, dtype=float), self.zi)
 
 
 def _lowpass(order: int, cutoff_hz: float, rate_hz: float) -> np.ndarray | None:
