@@ -118,7 +118,8 @@ class SimNode(Node):
         self.pub_tin = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_input"]), qd)
         self.pub_tout = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_output"]), qd)
         self.pub_imu = self.create_publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
-        self.display_msgs = codec.DisplayMessages()  # one message per display topic, refilled per sample
+        # serialized templates, a sample packing its stamp and values into its topic's (see rv_msgs_py.codec)
+        self.display_msgs = codec.DisplayMessages()
         self.block_msgs = codec.BlockMessages()
         self._prepare_block_templates()
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
