@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import array
+import contextlib
 import math
+import os
 import struct
+import sys
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -97,13 +101,28 @@ def _unit_of(channel: str) -> str:
     return ""
 
 
+@contextlib.contextmanager
+def _stderr_closed() -> Iterator[None]:
+    """File descriptor 2 on /dev/null for the block (C libraries' prints included), restored after it."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 class _SerializedTemplate:
     """A message's serialized CDR (rclpy's own serializer) with the offsets of its per-sample fields, found by
     serializing it with a distinct marker in each of them: a sample packs its values over the markers, and the bytes
     are what serializing the message with those values gives (tested against rclpy's serializer). rclpy leaves the
     alignment padding as it finds it in memory: each byte whose zeroing leaves the message as it is (padding) is
-    zeroed, so that nothing but the message goes out. The 4-byte words that read as a length or a count are not
-    tried (padding never lies in one; zeroing a length would make the deserializer complain on stderr)."""
+    zeroed, so that nothing but the message goes out (a uint8 data field, where given, is left out of the trials:
+    it is all zeros but its marker). The trials run with stderr closed at the file level, since the deserializer
+    prints a line there for every length they break."""
 
     SEC_MARK, NSEC_MARK = 0x7A3B5C1D, 0x1D5C3B7A  # int32, and uint32 below 1e9
 
@@ -115,23 +134,24 @@ class _SerializedTemplate:
         msg.header.stamp.sec, msg.header.stamp.nanosec = self.SEC_MARK, self.NSEC_MARK
         self.buf = bytearray(serialize_message(msg))
         data = (self._find(data_marker), len(msg.data)) if data_marker is not None else (len(self.buf), 0)
-        for w in range(4, len(self.buf), 4):  # the 4-byte words after the encapsulation header, but the data
-            if 0 < int.from_bytes(self.buf[w:w + 4], "little") <= len(self.buf) or data[0] <= w < sum(data) - 4:
-                continue
-            for i in range(w, min(w + 4, len(self.buf))):
-                if self.buf[i]:
+        with _stderr_closed():
+            for i in range(4, len(self.buf)):  # after the encapsulation header, but the data
+                if self.buf[i] and not data[0] + len(data_marker or b"") <= i < sum(data):
                     trial = bytearray(self.buf)
                     trial[i] = 0
                     try:
                         same = deserialize_message(bytes(trial), type(msg)) == msg
-                    except Exception:  # noqa: BLE001 - a byte the layout needs: not padding
+                    except Exception:  # noqa: BLE001 - a byte the layout needs (a length): not padding
                         same = False
                     if same:
                         self.buf[i] = 0
         if deserialize_message(bytes(self.buf), type(msg)) != msg:
             raise RuntimeError(f"serialized template of {type(msg).__name__}: padding could not be told apart")
-        self.stamp_offset = self._find(struct.pack("<iI", self.SEC_MARK, self.NSEC_MARK))
-        self.offsets = [self._find(struct.pack("<d", m)) for m in markers]
+        # the byte order the serializer chose (the encapsulation header: CDR_LE 00 01, CDR_BE 00 00)
+        order = "<" if self.buf[1] == 1 else ">"
+        self.stamp_fmt, self.double_fmt = struct.Struct(order + "iI"), struct.Struct(order + "d")
+        self.stamp_offset = self._find(self.stamp_fmt.pack(self.SEC_MARK, self.NSEC_MARK))
+        self.offsets = [self._find(self.double_fmt.pack(m)) for m in markers]
         self.data_offset = data[0] if data_marker is not None else -1
 
     def _find(self, pattern: bytes) -> int:
@@ -141,9 +161,9 @@ class _SerializedTemplate:
         return at
 
     def fill(self, t_s: float, values) -> bytes:
-        struct.pack_into("<iI", self.buf, self.stamp_offset, *split_stamp(t_s))
+        self.stamp_fmt.pack_into(self.buf, self.stamp_offset, *split_stamp(t_s))
         for off, x in zip(self.offsets, values):
-            struct.pack_into("<d", self.buf, off, x)
+            self.double_fmt.pack_into(self.buf, off, x)
         return bytes(self.buf)
 
 
@@ -170,7 +190,7 @@ class BlockMessages:
                 proto.is_dense = True
             tpl = self._templates[key] = _SerializedTemplate(proto, [], self.DATA_MARK if block.n else None)
         buf, at = tpl.buf, tpl.data_offset
-        struct.pack_into("<iI", buf, tpl.stamp_offset, *split_stamp(block.t0_s))
+        tpl.stamp_fmt.pack_into(buf, tpl.stamp_offset, *split_stamp(block.t0_s))
         if block.n:  # (an empty block has no data, and is dense)
             buf[at:at + len(data)] = data
             buf[at + len(data)] = bool(np.all(np.isfinite(block.data)))  # is_dense: the field after the data
