@@ -120,9 +120,9 @@ class _SerializedTemplate:
     serializing it with a distinct marker in each of them: a sample packs its values over the markers, and the bytes
     are what serializing the message with those values gives (tested against rclpy's serializer). rclpy leaves the
     alignment padding as it finds it in memory: each byte whose zeroing leaves the message as it is (padding) is
-    zeroed, so that nothing but the message goes out (a uint8 data field, where given, is left out of the trials:
-    it is all zeros but its marker). The trials run with stderr closed at the file level, since the deserializer
-    prints a line there for every length they break."""
+    zeroed, so that nothing but the message goes out (only nonzero bytes are tried: a uint8 data field, zeros but
+    its marker, costs no trials). The trials run with stderr closed at the file level, since the deserializer prints
+    a line there for every length they break."""
 
     SEC_MARK, NSEC_MARK = 0x7A3B5C1D, 0x1D5C3B7A  # int32, and uint32 below 1e9
 
@@ -133,10 +133,9 @@ class _SerializedTemplate:
 
         msg.header.stamp.sec, msg.header.stamp.nanosec = self.SEC_MARK, self.NSEC_MARK
         self.buf = bytearray(serialize_message(msg))
-        data = (self._find(data_marker), len(msg.data)) if data_marker is not None else (len(self.buf), 0)
         with _stderr_closed():
-            for i in range(4, len(self.buf)):  # after the encapsulation header, but the data
-                if self.buf[i] and not data[0] + len(data_marker or b"") <= i < sum(data):
+            for i in range(4, len(self.buf)):  # after the encapsulation header
+                if self.buf[i]:
                     trial = bytearray(self.buf)
                     trial[i] = 0
                     try:
@@ -152,7 +151,7 @@ class _SerializedTemplate:
         self.stamp_fmt, self.double_fmt = struct.Struct(order + "iI"), struct.Struct(order + "d")
         self.stamp_offset = self._find(self.stamp_fmt.pack(self.SEC_MARK, self.NSEC_MARK))
         self.offsets = [self._find(self.double_fmt.pack(m)) for m in markers]
-        self.data_offset = data[0] if data_marker is not None else -1
+        self.data_offset = self._find(data_marker) if data_marker is not None else -1
 
     def _find(self, pattern: bytes) -> int:
         at = self.buf.find(pattern)
@@ -160,19 +159,25 @@ class _SerializedTemplate:
             raise RuntimeError(f"serialized template: marker {pattern.hex()} found {0 if at < 0 else 'twice'}")
         return at
 
-    def fill(self, t_s: float, values) -> bytes:
+    def fill(self, t_s: float, values=(), data: bytes = b"", after_data: int | None = None) -> bytes:
+        """The message's bytes at stamp t_s with `values` in the marked doubles and, for a template with a data
+        marker, `data` at data_offset (its marked length) and `after_data` in the byte after it."""
         self.stamp_fmt.pack_into(self.buf, self.stamp_offset, *split_stamp(t_s))
         for off, x in zip(self.offsets, values):
             self.double_fmt.pack_into(self.buf, off, x)
+        if data:
+            self.buf[self.data_offset:self.data_offset + len(data)] = data
+        if after_data is not None:
+            self.buf[self.data_offset + len(data)] = after_data
         return bytes(self.buf)
 
 
 class BlockMessages:
     """Sample blocks as serialized sensor_msgs/PointCloud2 for Publisher.publish(bytes): the bytes deserialize to
     block_to_pointcloud2's message (tested). A template per stream, fields and block length (a run's blocks of a
-    stream have one length but the last), built by rclpy's serializer as _SerializedTemplate builds its own; a
-    block packs its stamp, its table (block_layout) and is_dense into it. Here a 256 x 3 block took 49 us to build
-    and 22 us to publish as a message, three of them in every tenth control period."""
+    stream have one length but the last); a block packs its stamp, its table (block_layout) and is_dense (the
+    field after the data) into it. Here a 256 x 3 block took 49 us to build and 22 us to publish as a message,
+    three of them in every tenth control period."""
 
     DATA_MARK = bytes.fromhex("5a3c9e17c3a5e1f0")
 
@@ -189,12 +194,9 @@ class BlockMessages:
                 proto.data = self.DATA_MARK + bytes(len(data) - len(self.DATA_MARK))
                 proto.is_dense = True
             tpl = self._templates[key] = _SerializedTemplate(proto, [], self.DATA_MARK if block.n else None)
-        buf, at = tpl.buf, tpl.data_offset
-        tpl.stamp_fmt.pack_into(buf, tpl.stamp_offset, *split_stamp(block.t0_s))
-        if block.n:  # (an empty block has no data, and is dense)
-            buf[at:at + len(data)] = data
-            buf[at + len(data)] = bool(np.all(np.isfinite(block.data)))  # is_dense: the field after the data
-        return bytes(buf)
+        if not block.n:  # no data, and dense
+            return tpl.fill(block.t0_s)
+        return tpl.fill(block.t0_s, data=data, after_data=bool(np.all(np.isfinite(block.data))))
 
 
 class DisplayMessages:

@@ -127,17 +127,22 @@ class TorqueSensor:
 
 
 @njit(cache=True, _nrt=False)
+def _within(x, limit):
+    """x clipped to +-limit, as np.minimum(np.maximum(x, -limit), limit) does it (a NaN stays NaN)."""
+    if x < -limit:
+        return -limit
+    if x > limit:
+        return limit
+    return x
+
+
+@njit(cache=True, _nrt=False)
 def _torque_reading(torque_nm, sos, zi, offset_nm, noise_nm, range_nm, y):
     """Torque flange readings into y (samples x 1): the low-pass (state zi[section, 0, 2], updated), + offset +
     noise, clipped to +-range_nm (a NaN stays NaN). One compiled pass (see _encoder_reading)."""
     _sosfilt_into(sos, torque_nm, zi, y)
     for k in range(y.shape[0]):
-        v = y[k, 0] + offset_nm + noise_nm[k]
-        if v < -range_nm:
-            v = -range_nm
-        if v > range_nm:
-            v = range_nm
-        y[k, 0] = v
+        y[k, 0] = _within(y[k, 0] + offset_nm + noise_nm[k], range_nm)
 
 
 class Accelerometer:
@@ -183,16 +188,7 @@ def _accelerometer_reading(accel_m_s2, sos, zi, range_m_s2, true_v_per_m_s2, noi
     _sosfilt_into(sos, accel_m_s2, zi, y)
     for k in range(y.shape[0]):
         for c in range(y.shape[1]):
-            v = y[k, c]
-            if v < -range_m_s2:
-                v = -range_m_s2
-            if v > range_m_s2:
-                v = range_m_s2
-            u = v * true_v_per_m_s2 + noise_v[k, c]
-            if u < -daq_range_v:
-                u = -daq_range_v
-            if u > daq_range_v:
-                u = daq_range_v
+            u = _within(_within(y[k, c], range_m_s2) * true_v_per_m_s2 + noise_v[k, c], daq_range_v)
             y[k, c] = np.rint(u / lsb_v) * lsb_v * nominal_m_s2_per_v
 
 
