@@ -74,16 +74,13 @@ def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_i
     return out
 
 
-def _rig_runs(rig, period_s: float, sim_s: float, repeats: int) -> list[tuple[float, float, int]]:
-    """(sim s, wall s, channel samples) of `repeats` stretches of sim_s, the rig advanced period_s at a time."""
-    runs = []
-    for _ in range(repeats):
-        t0, wall0 = rig.t, time.perf_counter()
-        samples = 0
-        while rig.t < t0 + sim_s - 1e-9:
-            samples += sum(b.n * len(b.channels) for b in rig.advance(period_s))
-        runs.append((rig.t - t0, time.perf_counter() - wall0, samples))
-    return runs
+def _rig_run(rig, period_s: float, sim_s: float) -> tuple[float, float, int]:
+    """(sim s, wall s, channel samples) of a stretch of sim_s, the rig advanced period_s at a time."""
+    t0, wall0 = rig.t, time.perf_counter()
+    samples = 0
+    while rig.t < t0 + sim_s - 1e-9:
+        samples += sum(b.n * len(b.channels) for b in rig.advance(period_s))
+    return rig.t - t0, time.perf_counter() - wall0, samples
 
 
 def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS, control_period_s: float = 0.001) -> dict:
@@ -101,8 +98,8 @@ def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS, control_period_s: floa
     rig.advance(0.05)  # warm-up (compile, controller settling)
     blocks, periods = [], []
     for _ in range(repeats):  # by turns, so that both see the same stretches of the host's load
-        blocks += _rig_runs(rig, 0.01, sim_s, 1)
-        periods += _rig_runs(rig, control_period_s, sim_s / 4.0, 1)
+        blocks.append(_rig_run(rig, 0.01, sim_s))
+        periods.append(_rig_run(rig, control_period_s, sim_s / 4.0))
     sim, wall, samples = max(blocks, key=lambda r: r[0] / r[1])
     p_sim, p_wall, _ = max(periods, key=lambda r: r[0] / r[1])
     return {"preset": "seed002_rv", "fidelity": "torsional", "sim_s": sim, "wall_s": wall,

@@ -109,7 +109,8 @@ class SimNode(Node):
         prepare_t0 = time.monotonic()
         self.get_logger().info(f"preparing the model ({self.reducer.name}, {self.fidelity}): {kernel_cache_note()}")
         self._new_rig()
-        self.rig.warm_up(self.chunk_s)  # so that the first period, and the schedule's start, do not wait for it
+        self.block_msgs = codec.BlockMessages()
+        self._warm_up()  # so that the first periods, and the schedule's start, wait for neither
         prepare_s = time.monotonic() - prepare_t0
         self.running = bool(g("autostart"))
         qb, qd = qos_blocks(), qos_display()
@@ -120,8 +121,6 @@ class SimNode(Node):
         self.pub_imu = self.create_publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
         # serialized templates, a sample packing its stamp and values into its topic's (see rv_msgs_py.codec)
         self.display_msgs = codec.DisplayMessages()
-        self.block_msgs = codec.BlockMessages()
-        self._prepare_block_templates()
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
         self.pub_clock = self.create_publisher(Clock, "/clock", qos_clock()) if self.pacing == "fast" else None
         qc = qos_commands()
@@ -344,10 +343,11 @@ class SimNode(Node):
             self.pending_blocks, self.pending_s = {}, 0.0
             self._publish_blocks(out)
 
-    def _prepare_block_templates(self) -> None:
-        """Serialize the first two blocks of each stream once before the schedule starts, from a throwaway copy of
-        the rig: BlockMessages builds a template per stream and block length (a few ms each; the first block has
-        one sample more than the rest)."""
+    def _warm_up(self) -> None:
+        """Advance a throwaway copy of the rig two blocks (as Rig.warm_up does, the rig's own state untouched):
+        the kernel code its stepping runs is compiled or loaded from the cache, and each stream's first two blocks
+        are serialized once (BlockMessages builds a template per stream and block length, a few ms each; the first
+        block has one sample more than the rest)."""
         rig = copy.deepcopy(self.rig)
         for _ in range(2):
             for b in rig.advance(self.block_s):
