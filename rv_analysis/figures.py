@@ -33,6 +33,11 @@ ENC, TQ, ACC = "encoders", "torque", "accel"
 # stays within 0.09 N.m (0.02 %) of its final value once the load has settled (seed000_prvt: 0.18 N.m, 0.06 %).
 STEADY_LOAD_FRACTION = 0.002
 MIN_STEADY_S = 0.1  # shortest steady stretch that gives a TE (one crank revolution of seed002_rv at 1215 rpm)
+# Efficiency and speed ripple are taken at steady running: over the tail of steady load (above) whose input speed,
+# smoothed the same way, also stays within this fraction of its final value (a speed controller's ripple stays well
+# inside it: seed002_run's smoothed input speed stays within 0.0003 % once at speed)
+STEADY_SPEED_FRACTION = 0.005
+MIN_EFFICIENCY_RPM = 1.0  # below this input speed no efficiency is reported (a clamped input, a hysteresis test)
 IN_ANGLE, OUT_ANGLE = "input_angle_rad", "output_angle_rad"
 IN_TQ, OUT_TQ = "input_torque_nm", "output_torque_nm"
 
@@ -132,8 +137,7 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
             floor_nm = LOW_LOAD_FRACTION * rated if math.isfinite(rated) and rated > 0.0 else 0.0
             rep.stiffness = dynamic_stiffness(t_out, th_in, th_out, info.ratio, al.t_s, min_torque_nm=floor_nm)
             if f"{TQ}.{IN_TQ}" in al.columns:
-                rep.efficiency = efficiency_figures(al.t_s[ok], th_in[ok], th_out[ok], al[f"{TQ}.{IN_TQ}"][ok],
-                                                    t_out[ok])
+                rep.efficiency = _efficiency_at_steady_running(al, th_in, th_out, ok, info)
             else:
                 rep.missing_channels.append(f"{TQ}.{IN_TQ} (no efficiency)")
             clamped = abs(rep.input_speed_rpm) < 0.1 if math.isfinite(rep.input_speed_rpm) else False
@@ -183,16 +187,51 @@ def tare_from_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream],
                         info.ratio, info.rated_torque_nm, aligned.t_s)
 
 
+def _steady_load_start(al: Aligned, ok: np.ndarray, info: ReducerInfo) -> int:
+    """Index where the window's steady-load tail begins (output torque within STEADY_LOAD_FRACTION of rated); 0
+    without a torque stream or a rating."""
+    col = f"{TQ}.{OUT_TQ}"
+    rated = info.rated_torque_nm
+    if col in al.columns and math.isfinite(rated) and rated > 0.0:
+        return steady_tail_start(al.t_s, np.where(ok, al[col], np.nan), STEADY_LOAD_FRACTION * rated)
+    return 0
+
+
+def _efficiency_at_steady_running(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: np.ndarray,
+                                  info: ReducerInfo) -> EfficiencyResult:
+    """Efficiency and speed ripple over the window's tail of steady load and steady input speed (all of it when both
+    are steady throughout; over the valid samples there). Before it, a run-up's kinetic energy would count as a loss
+    (seed002_run's bag over its whole 0.8 s: 0.99925 against 0.99999 at steady running, the model having no
+    friction) and its speed change as ripple (input 1.11 against 0.0045)."""
+    t_all = al.t_s
+    start = _steady_load_start(al, ok, info)
+    w_in = np.gradient(th_in, t_all) if len(t_all) > 2 else np.zeros_like(t_all)
+    w_in = np.where(ok, w_in, np.nan)
+    w_end = w_in[ok][-1] if np.any(ok) else math.nan
+    if math.isfinite(w_end) and abs(rad_s_to_rpm(w_end)) >= MIN_EFFICIENCY_RPM:
+        start = max(start, steady_tail_start(t_all, w_in, STEADY_SPEED_FRACTION * abs(w_end)))
+    sel = np.arange(len(t_all)) >= start
+    span = float(t_all[-1] - t_all[min(start, len(t_all) - 1)])
+    if start > 0 and span < min(MIN_STEADY_S, 0.5 * float(t_all[-1] - t_all[0])):
+        return invalid(EfficiencyResult, f"no steady running (input speed within +-{STEADY_SPEED_FRACTION:.1%}, "
+                                         f"output torque within +-{STEADY_LOAD_FRACTION:.1%} of rated) for "
+                                         f"{MIN_STEADY_S:g} s at the end of the window: a speed or load change would "
+                                         f"count as a loss", float(t_all[0]), float(t_all[-1]))
+    sel &= ok
+    res = efficiency_figures(t_all[sel], th_in[sel], th_out[sel], al[f"{TQ}.{IN_TQ}"][sel], al[f"{TQ}.{OUT_TQ}"][sel],
+                             min_input_rpm=MIN_EFFICIENCY_RPM)
+    if start > 0 and res.valid:
+        res.reason = (f"over the steady running {t_all[start]:.3f}-{t_all[-1]:.3f} s (input speed within "
+                      f"+-{STEADY_SPEED_FRACTION:.1%}, output torque within +-{STEADY_LOAD_FRACTION:.1%} of rated)")
+    return res
+
+
 def _te_at_steady_load(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: np.ndarray, info: ReducerInfo
                        ) -> TEResult:
     """TE over the window's steady-load tail (all of it without a torque stream or a rating, or when the load is
     steady throughout), over its longest valid run when it has gaps; its lines are labelled from the input speed
     over those samples (not the window's mean, which a run-up before them lowers)."""
-    start = 0
-    col = f"{TQ}.{OUT_TQ}"
-    rated = info.rated_torque_nm
-    if col in al.columns and math.isfinite(rated) and rated > 0.0:
-        start = steady_tail_start(al.t_s, np.where(ok, al[col], np.nan), STEADY_LOAD_FRACTION * rated)
+    start = _steady_load_start(al, ok, info)
     t, a, b, v = al.t_s[start:], th_in[start:], th_out[start:], ok[start:]
     span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     if start > 0 and span < min(MIN_STEADY_S, 0.5 * float(al.t_s[-1] - al.t_s[0])):

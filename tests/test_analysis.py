@@ -291,6 +291,43 @@ def test_te_is_taken_at_steady_load_not_through_a_load_ramp():
     assert not gap.te.valid and "gap or NaN" in gap.te.reason and gap.te.t_start_s > 0.3
 
 
+def _run_up_blocks(speed_rad_s, seconds=1.0, efficiency=0.85, j_in_kgm2=2e-3, load_nm=412.0):
+    """A drive that runs up along speed_rad_s(t) (the input's speed, rad/s) against a steady load: the input torque
+    is the inertia's J dw/dt plus the load over the ratio and the efficiency."""
+    fs = 10000.0
+    t = np.arange(int(seconds * fs)) / fs
+    w = speed_rad_s(t)
+    th_in = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) / fs)])
+    th_out = th_in / RATIO - (load_nm / 115) * RAD_PER_ARCMIN
+    t_in = j_in_kgm2 * np.gradient(w, t) + load_nm / (RATIO * efficiency)
+    return _by_stream(_blocks("encoders", ("input_angle_rad", "output_angle_rad"), np.column_stack([th_in, th_out]),
+                              fs, 500)
+                      + _blocks("torque", ("input_torque_nm", "output_torque_nm"),
+                                np.column_stack([t_in, np.full_like(t, load_nm)]), fs, 500))
+
+
+def test_efficiency_and_speed_ripple_are_taken_at_steady_running_not_through_a_run_up():
+    """A 0 -> 1215 rpm run-up over 0.2 s puts ~0.5 kJ into the drive's inertia, which over the whole window would
+    read as a loss, and its speed change as a ripple of ~1: the figures come from the steady tail; a speed that never
+    settles gives none."""
+    top = 2 * np.pi * 1215 / 60
+    run_up = _run_up_blocks(lambda t: top * np.clip(t / 0.2, 0.0, 1.0))
+    rep = analyze(run_up, INFO)
+    eff = rep.efficiency
+    assert eff.valid and "steady running" in eff.reason
+    assert 0.2 <= eff.t_start_s < 0.23
+    assert eff.efficiency == pytest.approx(0.85, rel=1e-4)
+    assert eff.input_speed_rpm == pytest.approx(1215.0, rel=1e-6)
+    assert eff.input_speed_ripple < 1e-6
+    steady = analyze(_run_up_blocks(lambda t: np.full_like(t, top)), INFO).efficiency
+    assert steady.valid and steady.reason == "" and steady.t_start_s == 0.0
+    assert steady.efficiency == pytest.approx(0.85, rel=1e-9)
+    ramping = analyze(_run_up_blocks(lambda t: top * t), INFO).efficiency  # still speeding up at the end
+    assert not ramping.valid and "no steady running" in ramping.reason and math.isnan(ramping.efficiency)
+    clamped = analyze(_run_up_blocks(lambda t: np.zeros_like(t)), INFO).efficiency
+    assert not clamped.valid and "no efficiency without rotation" in clamped.reason
+
+
 def test_nan_marks_the_window_invalid_and_missing_channels_reported():
     blocks = _rig_like_blocks(nan_at=5000)
     rep = analyze(_by_stream(blocks), INFO)
