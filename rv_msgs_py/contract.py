@@ -8,7 +8,7 @@ so that a real rig's driver can publish the same topics. All topics live under a
 | blocks/torque               | sensor_msgs/PointCloud2           | BLOCKS     | 100 msg/s             | input_torque_nm, output_torque_nm |
 | blocks/accel                | sensor_msgs/PointCloud2           | BLOCKS     | 100 msg/s             | housing_accel_x/y/z_m_s2 |
 | joint_states                | sensor_msgs/JointState            | DISPLAY    | <= 1 kHz (def. 200 Hz)| input_shaft, output_shaft: position rad, velocity rad/s, effort N.m |
-| torque/input, torque/output | geometry_msgs/WrenchStamped       | DISPLAY    | display rate          | torque.z N.m |
+| torque/input, torque/output | geometry_msgs/WrenchStamped       | DISPLAY    | display rate          | torque.z N.m, frame rv_input_flange / rv_output_flange |
 | imu/housing                 | sensor_msgs/Imu                   | DISPLAY    | display rate          | linear_acceleration m/s^2 (orientation unknown: covariance[0] = -1) |
 | cmd/input_speed             | std_msgs/Float64                  | COMMANDS   | any                   | rad/s, speed control |
 | cmd/input_position          | std_msgs/Float64                  | COMMANDS   | any                   | rad (input shaft), position control |
@@ -34,6 +34,9 @@ from __future__ import annotations
 DEFAULT_NAMESPACE = "/rv"
 BLOCK_STREAMS = ("encoders", "torque", "accel")
 FRAMES = {"encoders": "rv_shafts", "torque": "rv_flanges", "accel": "rv_housing_accelerometer"}
+# the display topics' frames of the two torque flanges (torque/input, torque/output: torque about z, positive in
+# the shaft's positive sense); the torque blocks carry both flanges under FRAMES["torque"]
+FLANGE_FRAMES = {"input": "rv_input_flange", "output": "rv_output_flange"}
 JOINTS = ("input_shaft", "output_shaft")
 DEFAULT_BLOCK_S = 0.01
 DEFAULT_DISPLAY_RATE_HZ = 200.0

@@ -36,8 +36,8 @@ from geometry_msgs.msg import WrenchStamped
 
 from rv_msgs_py import codec
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
-                                 MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock, qos_commands,
-                                 qos_display, qos_figures, topic)
+                                 FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
+                                 qos_commands, qos_display, qos_figures, topic)
 from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import kernel_cache_note
 from rv_sim_node.params import load_reducer
@@ -379,8 +379,8 @@ class SimNode(Node):
                 vel = [math.nan, math.nan]
             ki = min(k, tq.n - 1)
             self.pub_js.publish(self.display_msgs.joint_state(t_off + t, enc.data[k], vel, tq.data[ki]))
-            self.pub_tin.publish(self.display_msgs.wrench(t_off + t, tq.data[ki, 0], "rv_input_flange"))
-            self.pub_tout.publish(self.display_msgs.wrench(t_off + t, tq.data[ki, 1], "rv_output_flange"))
+            self.pub_tin.publish(self.display_msgs.wrench(t_off + t, tq.data[ki, 0], FLANGE_FRAMES["input"]))
+            self.pub_tout.publish(self.display_msgs.wrench(t_off + t, tq.data[ki, 1], FLANGE_FRAMES["output"]))
             if acc is not None and acc.n:
                 ka = min(max(round((t - acc.t0_s) / acc.period_s), 0), acc.n - 1)  # the sample nearest t
                 self.pub_imu.publish(self.display_msgs.imu(t_off + acc.t0_s + ka * acc.period_s, acc.data[ka]))

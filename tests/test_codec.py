@@ -34,7 +34,7 @@ def test_display_messages_are_the_serialized_messages_of_each_sample():
     from sensor_msgs.msg import Imu, JointState
 
     from rv_msgs_py.codec import DisplayMessages, set_stamp
-    from rv_msgs_py.contract import FRAMES, JOINTS
+    from rv_msgs_py.contract import FLANGE_FRAMES, FRAMES, JOINTS
 
     d = DisplayMessages()
     rng = np.random.default_rng(3)
@@ -56,7 +56,7 @@ def test_display_messages_are_the_serialized_messages_of_each_sample():
             assert np.isnan(back.velocity).all()
             back.velocity = js.velocity = [0.0, 0.0]
         assert back == js
-        for frame, tq in (("rv_input_flange", eff[0]), ("rv_output_flange", eff[1])):
+        for frame, tq in ((FLANGE_FRAMES["input"], eff[0]), (FLANGE_FRAMES["output"], eff[1])):
             w = WrenchStamped()
             set_stamp(w.header.stamp, t_s)
             w.header.frame_id = frame
