@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -25,6 +26,18 @@ class _Throttle:
             self.last = wall_s
             return True
         return False
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reads `-1e3`, `-4.12E2` and `-inf` as negative values, not as options: its own matcher takes
+    only `-5` and `-0.5`, so `--load-nm -1e3` failed with "expected one argument". Subparsers are of the same
+    class (add_subparsers uses type(self)); no option of rv-rig looks like a number."""
+
+    _NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = self._NEGATIVE_NUMBER
 
 
 def _positive_int(text: str) -> int:
@@ -546,7 +559,7 @@ FIDELITY_HELP = ("torsional: rotations only (seed 001); bending_torsional: adds 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="rv-rig", description="Virtual test rig for RV precision reducers.")
+    p = _Parser(prog="rv-rig", description="Virtual test rig for RV precision reducers.")
     sub = p.add_subparsers(dest="command", required=True)
 
     def add(name: str, fn, help_: str) -> argparse.ArgumentParser:

@@ -132,6 +132,20 @@ def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys
     assert not (tmp_path / "x.npz").exists()
 
 
+@pytest.mark.parametrize("text, value", [("-412", -412.0), ("-0.5", -0.5), ("-1e3", -1000.0), ("-4.12E2", -412.0),
+                                         ("-.5e-1", -0.05), ("-5e+9", -5e9)])
+def test_negative_values_in_any_float_notation_are_values_not_options(text, value):
+    # argparse alone reads "-1e3" as an unknown option ("--load-nm: expected one argument")
+    args = build_parser().parse_args(["simulate", "seed002_rv", "--load-nm", text, "--input-rpm", text, "--out", "x"])
+    assert args.load_nm == value and args.input_rpm == value
+
+
+def test_a_negative_infinite_value_reaches_the_finite_check(tmp_path, capsys):
+    rc = main(["simulate", "seed002_rv", "--load-nm", "-inf", "--out", str(tmp_path / "x.npz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "load_nm = -inf" in err and "finite" in err
+
+
 def test_a_load_beyond_the_reducer_is_a_clear_failure(tmp_path, capsys):
     rc = main(["modes", "seed002_rv", "--load-nm", "1e9", "--count", "1"])
     err = capsys.readouterr().err
