@@ -170,7 +170,19 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+# what `simulate --out` writes, by its suffix: a program's sensor streams have a sample rate each (one .npz holds
+# them all, and `rv-rig analyze` reads it); a constant case's series share one, so they also fit one Parquet table
+SIMULATE_OUT_SUFFIXES = {"program": (".npz",), "constant": (".npz", ".parquet")}
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from rv_sim_node.params import ParameterError, Problem
+
+    case = "program" if args.program is not None else "constant"
+    allowed = SIMULATE_OUT_SUFFIXES[case]
+    if Path(args.out).suffix.lower() not in allowed:  # np.savez would append .npz to any other name
+        raise ParameterError("simulate", [Problem("--out", args.out, f"must end in {' or '.join(allowed)} ("
+                                                  f"{'a test program' if case == 'program' else 'a constant case'})")])
     if args.program is not None:
         return _simulate_program(args)
     if args.duration is None:
@@ -197,7 +209,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    res.to_npz(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load})
+    write = res.to_parquet if out.suffix.lower() == ".parquet" else res.to_npz
+    write(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load})
     k = res.dynamic_stiffness_nm_per_rad * RAD_PER_ARCMIN
     summary = {"out": str(out), "preset": args.preset, "fidelity": model.fidelity.value, "samples": len(res.t_s),
                "step_s": res.plan.h_s, "resolved_hz": res.plan.resolved_hz,
@@ -605,7 +618,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
     sp.add_argument("--resolve-hz", type=float, default=None,
                     help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
-    sp.add_argument("--out", required=True, help="output .npz file")
+    sp.add_argument("--out", required=True, help="output file: .npz; a constant case also .parquet (one table, a "
+                                                 "column per series, DOF and element figure, units in its metadata)")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     sp = add("sweep", cmd_sweep, "a tolerance study (grid or Monte Carlo) on a process pool or a Dask cluster; "
                                  "resumable")

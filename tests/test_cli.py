@@ -105,6 +105,36 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     assert 0.01 < summary["mean_twist_arcmin"] < 10.0
 
 
+def test_simulate_constant_case_as_parquet_carries_the_npz_s_series_with_units(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    argv = ["simulate", "seed002_rv", "--duration", "0.005", "--quiet", "--out"]
+    assert main(argv + [str(tmp_path / "run.npz")]) == 0
+    capsys.readouterr()
+    assert main(argv + [str(tmp_path / "run.parquet"), "--json"]) == 0
+    assert _json(capsys)["out"] == str(tmp_path / "run.parquet")
+    assert not (tmp_path / "run.parquet.npz").exists()
+    table = pq.read_table(tmp_path / "run.parquet")
+    run = json.loads(table.schema.metadata[b"rv_rig"])
+    assert run["preset"] == "seed002_rv" and run["ratio"] == 81.0 and run["load_nm"] == 412.0
+    col = {name: table.column(name).to_numpy() for name in table.schema.names}
+    unit = {f.name: f.metadata[b"unit"].decode() for f in table.schema}
+    with np.load(tmp_path / "run.npz") as z:
+        assert table.num_rows == len(z["t_s"]) == 50
+        for name in ("t_s", "te_rad", "twist_rad", "torque_out_nm", "dynamic_stiffness_nm_per_rad"):
+            assert np.array_equal(col[name], z[name]), name
+        dofs, elements = list(z["dof_names"]), list(z["element_names"])
+        for key in "qvaf":
+            for i, dof in enumerate(dofs):
+                assert np.array_equal(col[f"{key}[{dof}]"], z[key][:, i]), (key, dof)
+        j = elements.index("crank1_disc1")
+        assert np.array_equal(col["force[crank1_disc1]"], z["element_force"][:, j])
+    assert unit["te_rad"] == "rad" and unit["torque_out_nm"] == "N.m" and unit["a[sun.theta]"] == "rad/s^2"
+    assert unit["force[crank1_disc1]"] == "N" and unit["deformation[sun_planet1]"] == "m"
+    # a spring's extra figure is always 0: not written
+    assert "extra[output_coupling]" not in col and "extra[sun_planet1]" in col
+
+
 @pytest.mark.parametrize("argv, words", [
     (["kinematics", "no_such_preset"], ["no_such_preset"]),
     (["kinematics", "seed002_rv", "--input-rpm", "nan"], ["--input-rpm", "nan"]),
@@ -117,6 +147,9 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     (["simulate", "seed002_rv", "--resolve-hz", "-5", "--out", "x.npz"], ["resolve_hz", "-5"]),
     (["simulate", "seed002_rv", "--program", "seed002_run", "--duration", "0", "--out", "x.npz"], ["duration", "0"]),
     (["bench", "nothing"], ["nothing"]),
+    # np.savez would have written x.csv.npz, and the report named x.csv
+    (["simulate", "seed002_rv", "--duration", "0.01", "--out", "x.csv"], ["--out", "x.csv", ".npz or .parquet"]),
+    (["simulate", "seed002_rv", "--program", "seed002_run", "--out", "x.parquet"], ["--out", "x.parquet", ".npz"]),
 ])
 def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
@@ -129,7 +162,7 @@ def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys
     assert "Traceback" not in err
     for w in words:
         assert w in err, (w, err)
-    assert not (tmp_path / "x.npz").exists()
+    assert list(tmp_path.iterdir()) == []  # nothing written (x.npz, x.csv.npz)
 
 
 @pytest.mark.parametrize("text, value", [("-412", -412.0), ("-0.5", -0.5), ("-1e3", -1000.0), ("-4.12E2", -412.0),

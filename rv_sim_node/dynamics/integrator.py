@@ -26,7 +26,7 @@ from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import forces_at, iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
-from rv_sim_node.dynamics.outputs import ElementOutputs, element_outputs
+from rv_sim_node.dynamics.outputs import ANGLE_SUFFIXES, ElementOutputs, element_outputs
 from rv_sim_node.params import ParameterError, Problem
 from rv_sim_node.params.schema import check_fields, range_problems, spec
 
@@ -228,17 +228,65 @@ class RunResult:
         return dynamic_torsional_stiffness_nm_per_rad(self.torque_out_nm, self.theta_in_rad, self.theta_out_rad,
                                                       self.model.ratio)
 
+    def series(self) -> dict[str, np.ndarray]:
+        """The derived per-sample series that both writers carry (SI units, named with them)."""
+        return {"theta_in_rad": self.theta_in_rad, "theta_out_rad": self.theta_out_rad, "twist_rad": self.twist_rad,
+                "te_rad": self.te_rad, "torque_in_nm": self.torque_in_nm, "torque_out_nm": self.torque_out_nm,
+                "housing_torque_nm": self.housing_torque_nm,
+                "dynamic_stiffness_nm_per_rad": self.dynamic_stiffness_nm_per_rad}
+
     def to_npz(self, path: str, extra: dict | None = None) -> None:
         """Write the time series (SI units) and the channel names to an .npz file."""
         np.savez_compressed(
             path, t_s=self.t_s, q=self.q, v=self.v, a=self.a, f=self.f, dof_names=np.array(self.model.dof_names),
             ratio=self.model.ratio, preset=self.model.reducer.name, fidelity=self.model.fidelity.value,
-            theta_in_rad=self.theta_in_rad, theta_out_rad=self.theta_out_rad, twist_rad=self.twist_rad,
-            te_rad=self.te_rad, torque_in_nm=self.torque_in_nm, torque_out_nm=self.torque_out_nm,
-            housing_torque_nm=self.housing_torque_nm, dynamic_stiffness_nm_per_rad=self.dynamic_stiffness_nm_per_rad,
-            h_s=self.plan.h_s, element_names=np.array(self.elements.names), element_kinds=np.array(self.elements.kinds),
-            element_deformation=self.elements.deformation, element_force=self.elements.force,
-            element_extra=self.elements.extra, **(extra or {}))
+            **self.series(), h_s=self.plan.h_s, element_names=np.array(self.elements.names),
+            element_kinds=np.array(self.elements.kinds), element_deformation=self.elements.deformation,
+            element_force=self.elements.force, element_extra=self.elements.extra, **(extra or {}))
+
+    def to_parquet(self, path: str, extra: dict | None = None) -> None:
+        """Write the time series to a Parquet file as one table of one row per sample, for pandas or polars:
+        t_s, the derived series (`series`), then per DOF q[name], v[name], a[name], f[name] (its internal
+        generalized force; the reaction at a held DOF) and per element deformation[name], force[name], extra[name]
+        (none for springs, whose extra is always 0). Each column's unit (and for elements what it is) is in its
+        field metadata ("unit", "what"); the run (preset, fidelity, ratio, h_s, and `extra`) is in the schema
+        metadata under "rv_rig", as JSON."""
+        import json
+
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        cols: dict[str, tuple[np.ndarray, str, str]] = {"t_s": (self.t_s, "s", "sample time")}
+        for name, x in self.series().items():
+            cols[name] = (x, _unit_of_series(name), "")
+        for i, dof in enumerate(self.model.dof_names):
+            angle = dof.endswith(ANGLE_SUFFIXES)
+            units = ("rad", "rad/s", "rad/s^2", "N.m") if angle else ("m", "m/s", "m/s^2", "N")
+            whats = ("coordinate", "velocity", "acceleration", "internal generalized force (reaction where held)")
+            for key, arr, unit, what in zip("qvaf", (self.q, self.v, self.a, self.f), units, whats):
+                cols[f"{key}[{dof}]"] = (arr[:, i], unit, what)
+        el = self.elements
+        for j, name in enumerate(el.names):
+            parts = zip(("deformation", "force", "extra"), (el.deformation, el.force, el.extra), el.units(name),
+                        el.describe(name))
+            for key, arr, unit, what in parts:
+                if key == "extra" and el.kinds[j] == "spring":
+                    continue
+                cols[f"{key}[{name}]"] = (arr[:, j], unit, what)
+        fields = [pa.field(k, pa.float64(), metadata={"unit": u, "what": w}) for k, (_, u, w) in cols.items()]
+        run = {"preset": self.model.reducer.name, "fidelity": self.model.fidelity.value, "ratio": self.model.ratio,
+               "h_s": self.plan.h_s, **(extra or {})}
+        schema = pa.schema(fields, metadata={"rv_rig": json.dumps(run)})
+        table = pa.table([np.ascontiguousarray(x, dtype=float) for x, _, _ in cols.values()], schema=schema)
+        pq.write_table(table, path, compression="zstd")
+
+
+def _unit_of_series(name: str) -> str:
+    """The unit a series' name ends in: _rad, _nm, _nm_per_rad."""
+    for suffix, unit in (("_nm_per_rad", "N.m/rad"), ("_nm", "N.m"), ("_rad", "rad")):
+        if name.endswith(suffix):
+            return unit
+    raise ValueError(f"series {name!r}: no unit suffix")
 
 
 HeldFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
