@@ -70,16 +70,16 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     context_file.write_text(json.dumps(context, default=str, indent=1))
     procs = {
         "recorder": subprocess.Popen([py, "-m", "rv_rig.recorder", *_params(
-            output=str(bag), namespace=namespace, context_file=str(context_file))], env=env),
+            output=str(bag), namespace=namespace, context_file=str(context_file))], env=env, stdout=log),
         "analysis": subprocess.Popen([py, "-m", "rv_analysis.node", *_params(
             namespace=namespace, ratio=reduction_ratio(red), rated_torque_nm=red.rated.torque_nm,
             teeth=[teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid], summary_file=str(summary_file),
-            use_sim_time=(pacing == "fast"))], env=env),
+            use_sim_time=(pacing == "fast"))], env=env, stdout=log),
     }
     # the sim starts its program once the recorder and the analysis are subscribed to every block topic
     procs["sim"] = subprocess.Popen([py, "-m", "rv_sim_node.node", *_params(
         preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=seed, namespace=namespace,
-        exit_when_done=True, wait_for_subscribers=2)], env=env)
+        exit_when_done=True, wait_for_subscribers=2)], env=env, stdout=log)
     code = 1
     try:
         time.sleep(0.5)
@@ -104,7 +104,8 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 p.kill()
-    return _summary(bag, summary_file, code, json_out)
+    return _summary(bag, summary_file, code, json_out,
+                    {name: procs[name].returncode for name in ("analysis", "recorder")})
 
 
 def _watch(procs, namespace, env, segs, log) -> int:
@@ -174,8 +175,9 @@ def _watch(procs, namespace, env, segs, log) -> int:
                 t_prog = num(st, 't_end_s') - t_origin(st)  # the window's end, s from the program's start
                 step = step_at(segs, t_prog) if t_prog == t_prog else None
                 print(f"{t_prog:10.3f} {step.describe() if step else '':28.28s} "
-                      f"{num(st, 'mean_nm_per_arcmin'):9.2f} {num(st, 'peak_to_peak_nm_per_arcmin'):8.3f} "
-                      f"{num(te, 'peak_to_peak_arcsec'):9.3f} {num(vib, 'rms_g'):9.4f} "
+                      f"{_cell(num(st, 'mean_nm_per_arcmin'), 9, 2)} "
+                      f"{_cell(num(st, 'peak_to_peak_nm_per_arcmin'), 8, 3)} "
+                      f"{_cell(num(te, 'peak_to_peak_arcsec'), 9, 3)} {_cell(num(vib, 'rms_g'), 9, 4)} "
                       f"{vib.get('iso_zone', '').strip(chr(39)):>3} {s.get('overruns', ''):>8}", file=log)
         return procs["sim"].returncode
     finally:
@@ -183,7 +185,15 @@ def _watch(procs, namespace, env, segs, log) -> int:
         rclpy.try_shutdown()
 
 
-def _summary(bag: Path, summary_file: Path, code: int, json_out: bool) -> int:
+def _cell(value: float, width: int, decimals: int) -> str:
+    """A live figure in its column, or "-" while the analysis has none yet (e.g. TE before its window is long
+    enough): not "nan", which reads as a fault."""
+    return f"{value:{width}.{decimals}f}" if math.isfinite(value) else f"{'-':>{width}}"
+
+
+def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_codes: dict[str, int | None]) -> int:
+    """Print the bag's topics and the analysis's counts and last figures; 0 only if the sim, the analysis and the
+    recorder all ended cleanly, the bag reads back and no sample was lost."""
     counts = {}
     try:
         from rosbags.rosbag2 import Reader
@@ -195,13 +205,24 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool) -> int:
     analysis = {}
     if summary_file.exists():
         analysis = json.loads(summary_file.read_text())
-    summary = {"bag": str(bag), "sim_exit_code": code, "bag_message_counts": counts,
-               "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures")}
+    lost = sum(c["missing"] for c in (analysis.get("counts") or {}).values())
+    failures = [f"the {name} exited with code {rc}" for name, rc in exit_codes.items() if rc != 0]
+    if code != 0:
+        failures.insert(0, f"the sim exited with code {code}")
+    if "error" in counts:
+        failures.append(f"the bag does not read back: {counts['error']}")
+    if not analysis:
+        failures.append("the analysis wrote no summary")
+    if lost:
+        failures.append(f"{lost} sample(s) lost")
+    summary = {"bag": str(bag), "sim_exit_code": code, "exit_codes": exit_codes, "bag_message_counts": counts,
+               "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures"),
+               "failures": failures}
     if json_out:
         print(json.dumps(summary, indent=2, default=float))
     else:
         print(f"\nbag: {bag}")
-        for t, n in sorted(counts.items()):
+        for t, n in sorted(counts.items()) if "error" not in counts else ():
             print(f"  {t}: {n} messages")
         for s, c in (analysis.get("counts") or {}).items():
             print(f"  analysis received {s}: {c['samples']} samples in {c['messages']} blocks, {c['missing']} lost, "
@@ -213,5 +234,6 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool) -> int:
                        else f"TE n/a ({te.get('reason') or 'no valid samples'})")
             print(f"  last window: dynamic stiffness {fig['stiffness']['mean_nm_per_arcmin']:.2f} Nm/arcmin, "
                   f"{te_text}, vibration {fig['vibration']['rms_g']:.4f} g (ISO zone {fig['vibration']['iso_zone']})")
-    lost = sum(c["missing"] for c in (analysis.get("counts") or {}).values())
-    return 0 if code == 0 and lost == 0 else 1
+    for f in failures:
+        print(f"rv-rig run: {f}", file=sys.stderr)
+    return 0 if not failures else 1

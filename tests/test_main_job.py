@@ -1,0 +1,57 @@
+"""The main job, README command 1: `rv-rig run` as a user starts it (its own process, which starts the sim node, the
+analysis node and the recorder in theirs), over real DDS on localhost and a test-chosen domain."""
+
+import json
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("rclpy")
+
+
+def test_rv_rig_run_prints_live_figures_and_writes_a_bag_that_reads_back(ros_env, tmp_path, seed002):
+    from rv_msgs_py.units import RAD_PER_ARCMIN
+    from rv_sim_node.statics import static_twist_rad
+
+    proc = subprocess.run([sys.executable, "-m", "rv_rig.cli", "run", "--bags", str(tmp_path), "--json"], env=ros_env,
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads(proc.stdout)
+    assert summary["failures"] == [] and summary["exit_codes"] == {"analysis": 0, "recorder": 0}
+
+    # the live table on stderr: a row per analysis window, the program's step named, no "nan" for a figure not
+    # there yet (TE before its window is long enough shows "-")
+    rows = [line for line in proc.stderr.splitlines() if re.match(r"^\s*\d+\.\d{3}\s+[a-z_]+\(", line)]
+    assert rows and rows[-1].split()[1].startswith("hold("), proc.stderr[-3000:]
+    assert not any("nan" in r for r in rows), rows
+    last = rows[-1].split()
+    assert float(last[0]) == pytest.approx(0.8, abs=0.011)  # seed002_run: 0.2 s of ramps, then a 0.6 s hold
+
+    # the bag: every block of the 0.8 s program (10 ms blocks), as the recorder's rosbag2 metadata counts them too
+    counts = summary["bag_message_counts"]
+    for stream in ("encoders", "torque", "accel"):
+        assert counts[f"/rv/blocks/{stream}"] == 80, counts
+    assert counts["/rv/joint_states"] > 0 and counts["/rv/figures"] > 0
+    meta = yaml.safe_load((next(tmp_path.glob("seed002_rv_seed002_run_*")) / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    assert {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]} == counts
+
+    # what the analysis received: every sample (0.8 s at 10 kHz and 25.6 kHz, both ends), none lost
+    received = summary["analysis_counts"]
+    assert received["encoders"]["samples"] == 8001 and received["accel"]["samples"] == 20481
+    assert all(c["missing"] == 0 and c["gaps"] == 0 for c in received.values()), received
+
+    # the last window's figures: at rated load the secant stiffness T / twist is the statics' within 3 % (the
+    # running mean carries the time-varying mesh stiffness); TE and vibration are there and finite
+    fig = summary["final_figures"]
+    rated = seed002.rated.torque_nm
+    static_k = rated / (static_twist_rad(seed002, np.array([rated]))[0] / RAD_PER_ARCMIN)
+    assert fig["stiffness"]["mean_nm_per_arcmin"] == pytest.approx(static_k, rel=0.03)
+    assert float(last[2]) == pytest.approx(fig["stiffness"]["mean_nm_per_arcmin"], abs=0.01)
+    assert math.isfinite(fig["te"]["peak_to_peak_arcsec"]) and fig["te"]["peak_to_peak_arcsec"] > 0
+    assert 0 < fig["vibration"]["rms_g"] < 1 and fig["vibration"]["iso_zone"] in "ABCD"
