@@ -90,7 +90,8 @@ def load_blocks_npz(path: str) -> tuple[dict[str, SampleBlock], dict]:
 
     with np.load(path, allow_pickle=False) as z:
         if "streams" not in z.files:
-            raise ValueError(f"{path}: not an rv-rig sample file (no 'streams' entry)")
+            raise ValueError(f"{path}: not an rv-rig sensor-stream file (no 'streams' entry): `rv-rig simulate "
+                             f"--program` writes one; a constant case's file holds the model's series instead")
         out = {}
         for name in z["streams"].tolist():
             t0, period, seq0 = z[f"{name}.header"].tolist()

@@ -331,8 +331,13 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
             recorded = run_context(src).get("preset")
             bag_preset = recorded if isinstance(recorded, str) else None
             meta = {"preset": bag_preset} if bag_preset else {}
-        else:
+        elif src.suffix.lower() == ".npz" or not src.exists():
             streams, meta = load_blocks_npz(source)
+        else:
+            raise SourceError(f"{src}: not a source analyze reads: a rosbag2 bag (its directory, an .mcap or a .db3), "
+                              f"an .npz of `rv-rig simulate --program`, or a .csv/.txt with --mapping")
+    except SourceError:
+        raise
     except (BagError, MappingError) as exc:
         raise SourceError(str(exc)) from None
     except (OSError, ValueError, KeyError, EOFError) as exc:

@@ -171,7 +171,7 @@ def test_bag_killed_with_sigkill_recovers_95_percent(tmp_path):
     assert n >= 0.95 * written
 
 
-@pytest.mark.parametrize("kind", ["truncated", "corrupt", "empty", "foreign", "missing"])
+@pytest.mark.parametrize("kind", ["truncated", "corrupt", "empty", "foreign", "missing", "other_suffix"])
 def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind):
     import subprocess
     import sys
@@ -189,12 +189,17 @@ def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind):
     elif kind == "foreign":
         src = tmp_path / "f.npz"
         np.savez(src, x=np.zeros(3))
+    elif kind == "other_suffix":  # e.g. a constant case's Parquet table: not read as an npz (numpy's pickle error)
+        src = tmp_path / "run.parquet"
+        src.write_bytes(b"PAR1" + b"\0" * 100 + b"PAR1")
     else:
         src = tmp_path / "nothing.mcap"
     p = subprocess.run([sys.executable, "-m", "rv_rig.cli", "analyze", str(src), "--preset", "seed002_rv"],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     assert "Traceback" not in p.stderr and p.stderr.startswith("rv-rig analyze:")
+    said = {"foreign": "simulate --program", "other_suffix": "rosbag2 bag"}
+    assert said.get(kind, "") in p.stderr
 
 
 def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig_blocks, capsys):
