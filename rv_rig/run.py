@@ -26,6 +26,15 @@ def ros_env(domain_id: int | None = None) -> dict[str, str]:
     return env
 
 
+def _stderr_fd() -> int | None:
+    """This process's stderr as a file descriptor for the child processes' stdout (None, their own stdout, where
+    stderr is no file: e.g. in a notebook)."""
+    try:
+        return sys.stderr.fileno()
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
 def _params(**kw) -> list[str]:
     out = ["--ros-args"]
     for k, v in kw.items():
@@ -55,6 +64,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     summary_file = Path(tempfile.mkdtemp(prefix="rv-rig-run-")) / "analysis.json"
     py = sys.executable
     log = sys.stderr
+    out = _stderr_fd()  # the nodes' own prints go with the live table, so that stdout holds the summary alone
     print(f"rv-rig run: {prog.name} on {preset} ({fidelity}, {pacing}), ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} "
           f"(localhost only), bag {bag}", file=log)
     import dataclasses
@@ -70,16 +80,16 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     context_file.write_text(json.dumps(context, default=str, indent=1))
     procs = {
         "recorder": subprocess.Popen([py, "-m", "rv_rig.recorder", *_params(
-            output=str(bag), namespace=namespace, context_file=str(context_file))], env=env, stdout=log),
+            output=str(bag), namespace=namespace, context_file=str(context_file))], env=env, stdout=out),
         "analysis": subprocess.Popen([py, "-m", "rv_analysis.node", *_params(
             namespace=namespace, ratio=reduction_ratio(red), rated_torque_nm=red.rated.torque_nm,
             teeth=[teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid], summary_file=str(summary_file),
-            use_sim_time=(pacing == "fast"))], env=env, stdout=log),
+            use_sim_time=(pacing == "fast"))], env=env, stdout=out),
     }
     # the sim starts its program once the recorder and the analysis are subscribed to every block topic
     procs["sim"] = subprocess.Popen([py, "-m", "rv_sim_node.node", *_params(
         preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=seed, namespace=namespace,
-        exit_when_done=True, wait_for_subscribers=2)], env=env, stdout=log)
+        exit_when_done=True, wait_for_subscribers=2)], env=env, stdout=out)
     code = 1
     try:
         time.sleep(0.5)
