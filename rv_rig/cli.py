@@ -212,6 +212,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     write = res.to_parquet if out.suffix.lower() == ".parquet" else res.to_npz
     write(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load})
     k = res.dynamic_stiffness_nm_per_rad * RAD_PER_ARCMIN
+    finite_k = bool(np.isfinite(k).any())
     summary = {"out": str(out), "preset": args.preset, "fidelity": model.fidelity.value, "samples": len(res.t_s),
                "step_s": res.plan.h_s, "resolved_hz": res.plan.resolved_hz,
                "stiffness_harmonics_hz": res.plan.stiffness_harmonics_hz,
@@ -219,16 +220,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                "unconverged_steps": res.stats["unconverged_steps"],
                "mean_twist_arcmin": float(np.mean(res.twist_rad) / RAD_PER_ARCMIN),
                "te_peak_to_peak_arcsec": float(np.ptp(res.te_rad) / RAD_PER_ARCSEC),
-               "dynamic_stiffness_mean_nm_per_arcmin": float(np.nanmean(k)),
-               "dynamic_stiffness_pp_nm_per_arcmin": float(np.nanmax(k) - np.nanmin(k)),
+               # seed 000's K = T / twist is undefined where both are zero (no load): none then, not numpy's nan
+               "dynamic_stiffness_mean_nm_per_arcmin": float(np.mean(k[np.isfinite(k)])) if finite_k else None,
+               "dynamic_stiffness_pp_nm_per_arcmin": float(np.ptp(k[np.isfinite(k)])) if finite_k else None,
                "output_torque_mean_nm": float(np.mean(res.torque_out_nm)),
                "input_torque_mean_nm": float(np.mean(res.torque_in_nm)),
                "peak_element_forces": _peak_element_forces(res.elements)}
     text = "\n".join([f"wrote {out} ({len(res.t_s)} samples at {args.output_rate:g} Hz, "
                       f"step {res.plan.h_s * 1e6:.2f} us resolving {res.plan.resolved_hz:.4g} Hz, "
                       f"{res.stats['realtime_factor']:.2f} x real time)"] +
-                     [f"  {k_}: {v:.6g}" if isinstance(v, float) else f"  {k_}: {v}" for k_, v in summary.items()
-                      if k_ not in ("out", "peak_element_forces")] +
+                     [f"  {k_}: {v:.6g}" if isinstance(v, float) else
+                      f"  {k_}: n/a (no twist and no torque: K = T / twist undefined)" if v is None else
+                      f"  {k_}: {v}" for k_, v in summary.items() if k_ not in ("out", "peak_element_forces")] +
                      [f"  peak {kind} {'torque' if kind == 'ring' else 'force'}: {p['force']:.6g} {p['unit']} "
                       f"({p['element']})"
                       for kind, p in summary["peak_element_forces"].items()])

@@ -4,6 +4,7 @@ traceback. The rclpy-using subcommands (run, play) are exercised by the ROS inte
 
 import json
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -103,6 +104,21 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
         assert np.allclose(z["element_force"][:, names.index("output_coupling")], z["torque_out_nm"], rtol=1e-12)
     # rated load on seed002_rv's static rigidity twists the output by a fraction of an arcmin to a few arcmin
     assert 0.01 < summary["mean_twist_arcmin"] < 10.0
+
+
+def test_simulate_at_rest_reports_no_dynamic_stiffness_rather_than_nan(tmp_path, capsys):
+    # no speed, no load: twist and torque are both 0, and K = T / twist (seed 000 eq. 8) is undefined
+    argv = ["simulate", "seed002_rv", "--input-rpm", "0", "--load-nm", "0", "--duration", "0.005", "--quiet", "--out",
+            str(tmp_path / "rest.npz")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's "Mean of empty slice" on the way was the symptom
+        assert main(argv + ["--json"]) == 0
+        summary = _json(capsys)
+        assert main(argv) == 0
+    assert summary["mean_twist_arcmin"] == 0.0 and summary["output_torque_mean_nm"] == 0.0
+    assert summary["dynamic_stiffness_mean_nm_per_arcmin"] is None
+    assert summary["dynamic_stiffness_pp_nm_per_arcmin"] is None
+    assert "dynamic_stiffness_mean_nm_per_arcmin: n/a" in capsys.readouterr().out
 
 
 def test_simulate_constant_case_as_parquet_carries_the_npz_s_series_with_units(tmp_path, capsys):
