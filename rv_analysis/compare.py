@@ -24,6 +24,11 @@ METRICS = [("stiffness", "mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/ar
            ("efficiency", "efficiency", "efficiency", "")]
 
 
+def figure_text(value: float, spec: str) -> str:
+    """A metric as text, "-" where a side has none (an invalid figure is NaN)."""
+    return format(value, spec) if math.isfinite(value) else "-"
+
+
 def metrics_table(a: AnalysisReport, b: AnalysisReport) -> tuple[list[dict], list[str]]:
     rows, missing = [], []
     for fam, key, label, unit in METRICS:
@@ -91,8 +96,9 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a, streams_b, rat
     lines = [f"# Comparison: {labels[0]} (A) vs {labels[1]} (B)", "",
              "| metric | unit | A | B | B - A | relative | both valid |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['metric']} | {r['unit']} | {r['A']:.5g} | {r['B']:.5g} | {r['difference']:.4g} | "
-                     f"{r['relative']:.2%} | {'yes' if r['valid'] else 'no'} |")
+        lines.append(f"| {r['metric']} | {r['unit']} | {figure_text(r['A'], '.5g')} | {figure_text(r['B'], '.5g')} | "
+                     f"{figure_text(r['difference'], '.4g')} | {figure_text(r['relative'], '.2%')} | "
+                     f"{'yes' if r['valid'] else 'no'} |")
     lines += ["", "## Could not compare", ""] + ([f"- {m}" for m in missing] or ["- (nothing)"])
     lines += ["", "## Plots", ""] + [f"![{p}]({p})" for p in plots]
     text = "\n".join(lines) + "\n"

@@ -9,7 +9,6 @@ only through its parameters (ratio, rated torque, teeth).
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 
@@ -20,6 +19,7 @@ from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 
 from rv_analysis.figures import ReducerInfo
+from rv_analysis.results import dumps_strict
 from rv_analysis.streaming import StreamingFigures
 from rv_msgs_py import codec
 from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_figures, topic
@@ -134,8 +134,8 @@ class AnalysisNode(Node):
             lat = sorted(self.latency_s)
             pct = {f"p{q}": lat[min(len(lat) - 1, int(q / 100 * len(lat)))] for q in (50, 99)} if lat else {}
             with open(self.summary_file, "w", encoding="utf-8") as f:
-                json.dump({"counts": self.counts, "figures": self.last_report, "block_latency_s": pct}, f,
-                          default=float, indent=1)
+                f.write(dumps_strict({"counts": self.counts, "figures": self.last_report, "block_latency_s": pct},
+                                     indent=1))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -40,7 +40,31 @@ class Result:
         return out
 
     def to_json(self, arrays: bool = False) -> str:
-        return json.dumps(self.to_dict(arrays), default=_default)
+        return dumps_strict(self.to_dict(arrays))
+
+
+def json_safe(obj):
+    """obj for strict JSON (RFC 8259 has no NaN or infinity; jq and JSON.parse reject the NaN that json.dumps writes
+    by default): every non-finite float, a figure the analysis has not got, as None (null); numpy scalars and arrays
+    and dataclasses as Python values; dicts, lists and tuples converted throughout."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_safe(obj.tolist())
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return json_safe(dataclasses.asdict(obj))
+    return obj
+
+
+def dumps_strict(obj, **kwargs) -> str:
+    """json.dumps of json_safe(obj), refusing any NaN left (allow_nan=False)."""
+    return json.dumps(json_safe(obj), allow_nan=False, default=_default, **kwargs)
 
 
 def _default(o):

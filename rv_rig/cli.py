@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import sys
@@ -48,7 +47,9 @@ def _positive_int(text: str) -> int:
 
 
 def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
-    print(json.dumps(data, indent=2, default=float) if args.json else text)
+    from rv_analysis.results import dumps_strict
+
+    print(dumps_strict(data, indent=2) if args.json else text)
 
 
 def cmd_presets(args: argparse.Namespace) -> int:
@@ -253,7 +254,8 @@ def _peak_element_forces(el) -> dict:
 
 
 def _fmt(v, unit=""):
-    if v is None:
+    """A report's figure with its unit; "-" for one the analysis has not got (None, or NaN in an invalid section)."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
     if isinstance(v, float):
         return f"{v:.5g}{(' ' + unit) if unit else ''}"
@@ -376,7 +378,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from rv_analysis.compare import write_report
+    from rv_analysis.compare import figure_text, write_report
     from rv_analysis.figures import analyze
     from rv_msgs_py.blocks import concatenate
 
@@ -392,8 +394,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         sts.append({k: concatenate(v) if isinstance(v, list) else v for k, v in streams.items()})
     path, rows, missing = write_report(reps[0], reps[1], sts[0], sts[1], info.ratio, args.out,
                                        (Path(args.a).name, Path(args.b).name), args.format)
-    text = "\n".join([f"{r['metric']:26s} A {r['A']:.5g}  B {r['B']:.5g}  B-A {r['difference']:.4g} "
-                      f"({r['relative']:.2%}) {r['unit']}" for r in rows] +
+    text = "\n".join([f"{r['metric']:26s} A {figure_text(r['A'], '.5g')}  B {figure_text(r['B'], '.5g')}  B-A "
+                      f"{figure_text(r['difference'], '.4g')} ({figure_text(r['relative'], '.2%')}) {r['unit']}"
+                      for r in rows] +
                      [f"could not compare: {m}" for m in missing] + [f"report: {path}"])
     _emit(args, {"report": str(path), "metrics": rows, "not_compared": missing}, text)
     return 0

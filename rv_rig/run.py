@@ -229,7 +229,9 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
                "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures"),
                "failures": failures}
     if json_out:
-        print(json.dumps(summary, indent=2, default=float))
+        from rv_analysis.results import dumps_strict
+
+        print(dumps_strict(summary, indent=2))
     else:
         print(f"\nbag: {bag}")
         for t, n in sorted(counts.items()) if "error" not in counts else ():
@@ -240,7 +242,8 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
         fig = analysis.get("figures") or {}
         if fig.get("stiffness"):
             te = fig["te"]
-            te_text = (f"TE p-p {te['peak_to_peak_arcsec']:.3f} arcsec" if math.isfinite(te["peak_to_peak_arcsec"])
+            te_pp = te.get("peak_to_peak_arcsec")  # null (None) where the window had no valid TE
+            te_text = (f"TE p-p {te_pp:.3f} arcsec" if te_pp is not None and math.isfinite(te_pp)
                        else f"TE n/a ({te.get('reason') or 'no valid samples'})")
             print(f"  last window: dynamic stiffness {fig['stiffness']['mean_nm_per_arcmin']:.2f} Nm/arcmin, "
                   f"{te_text}, vibration {fig['vibration']['rms_g']:.4f} g (ISO zone {fig['vibration']['iso_zone']})")

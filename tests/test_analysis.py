@@ -337,3 +337,16 @@ def test_nan_marks_the_window_invalid_and_missing_channels_reported():
     rep = analyze(no_acc, INFO)
     assert rep.vibration is None and "accel" in rep.missing_channels
     assert rep.to_json()
+
+
+def test_json_safe_turns_every_non_finite_figure_into_null():
+    import json
+
+    from rv_analysis.results import dumps_strict, json_safe
+
+    doc = {"a": np.float64("nan"), "b": [1.0, float("inf"), (np.int64(3), -np.inf)], "c": np.array([0.5, np.nan]),
+           "d": {"e": np.bool_(True), "f": "nan"}}
+    safe = json_safe(doc)
+    assert safe == {"a": None, "b": [1.0, None, [3, None]], "c": [0.5, None], "d": {"e": True, "f": "nan"}}
+    assert type(safe["b"][2][0]) is int and type(safe["d"]["e"]) is bool
+    assert json.loads(dumps_strict(doc)) == safe  # and nothing left that allow_nan=False refuses

@@ -223,3 +223,36 @@ def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig
     assert main(["analyze", str(tmp_path / "elsewhere"), "--ratio", "81", "--rated-torque-nm", "412", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["streams"]["encoders"]["samples"] > 0
     assert run_context(tmp_path / "no_such_bag") == {}
+
+
+def _strict_json(text: str):
+    """json.loads that refuses NaN and Infinity, as RFC 8259, jq and JSON.parse do."""
+    import json
+
+    def refuse(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_reports_are_strict_json_with_null_for_figures_not_there(tmp_path, capsys):
+    """rv40e_hysteresis has no accelerometer and no steady running: its TE and efficiency are invalid. In --json they
+    are null (Python's json.dumps would write NaN, which no strict parser reads), in the text report "-"."""
+    from rv_rig.cli import main
+
+    assert main(["analyze", "bags/rv40e_hysteresis", "--json"]) == 0
+    d = _strict_json(capsys.readouterr().out)
+    assert d["te"]["valid"] is False and d["te"]["peak_to_peak_arcsec"] is None
+    assert d["efficiency"]["efficiency"] is None
+    assert d["hysteresis"]["valid"] and 100.0 < d["hysteresis"]["rigidity_nm_per_arcmin"] < 130.0
+    assert main(["analyze", "bags/rv40e_hysteresis"]) == 0
+    text = capsys.readouterr().out
+    assert "nan" not in text.lower().replace("nan_samples", "")
+    assert main(["compare", "bags/rv40e_hysteresis", "bags/rv40e_hysteresis", "--out", str(tmp_path / "cmp"),
+                 "--json"]) == 0
+    rows = {r["metric"]: r for r in _strict_json(capsys.readouterr().out)["metrics"]}
+    assert rows["TE peak-to-peak"]["A"] is None and rows["torsional rigidity"]["difference"] == 0.0
+    report = (tmp_path / "cmp" / "report.md").read_text()
+    assert "| TE peak-to-peak | arcsec | - | - | - | - | no |" in report and "nan" not in report
+    assert main(["compare", "bags/rv40e_hysteresis", "bags/rv40e_hysteresis", "--out", str(tmp_path / "cmp")]) == 0
+    assert "nan" not in capsys.readouterr().out

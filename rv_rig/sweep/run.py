@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import scipy.stats
 
+from rv_analysis.results import dumps_strict
 from rv_rig.sweep.executors import Executor
 from rv_rig.sweep.study import Case, Study, cases as make_cases
 
@@ -64,7 +65,7 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor, progress: b
     summary = summarize(study, all_cases, rows)
     summary.update({"cases": len(all_cases), "computed_now": n_new, "resumed": len(all_cases) - len(todo),
                     "executor": executor.name, "wall_s": time.perf_counter() - t0, "table": table})
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    (out / "summary.json").write_text(dumps_strict(summary, indent=1))  # strict JSON: a figure not there is null
     (out / "summary.md").write_text(summary_markdown(study, summary))
     summary["plots"] = [str(p) for p in write_plots(study, rows, summary, out)]
     return summary
