@@ -40,6 +40,8 @@ SMALL = {"name": "small", "preset": "seed002_rv",
     ({"integrator": {"points_per_period": 1}}, "integrator.points_per_period = 1"),
     ({"integrator": {"tol": 1e-9}}, "unknown setting"),
     ({"integrator": 16000}, "must be a mapping"),
+    ({"preset": None}, "preset = None: required: a preset name"),  # was read as the directory "."
+    ({"preset": "rv9000"}, "preset = 'rv9000': unknown preset; shipped:"),
 ])
 def test_bad_study_fails_before_any_case(patch, fragment):
     data = json.loads(json.dumps(SMALL))
@@ -49,6 +51,14 @@ def test_bad_study_fails_before_any_case(patch, fragment):
     with pytest.raises(ParameterError) as exc:
         parse_study(data, "bad.yaml")
     assert fragment in str(exc.value)
+
+
+def test_a_study_without_its_preset_still_names_every_other_problem():
+    data = {k: v for k, v in SMALL.items() if k != "preset"}
+    data["reducer"] = "seed002_rv"  # a natural slip for "preset"
+    with pytest.raises(ParameterError) as exc:
+        parse_study(data, "bad.yaml")
+    assert [p.field for p in exc.value.problems] == ["reducer", "preset"]
 
 
 def test_seed000_study_ships_and_has_the_five_sweeps():

@@ -153,10 +153,16 @@ def parse_study(data: object, source: str) -> Study:
              "specs", "paper_slopes", "paper_slopes_figure", "stiffness_lowpass_hz", "integrator"}
     for k in sorted(set(data) - known):
         problems.append(Problem(k, data[k], f"unknown field (known: {', '.join(sorted(known))})"))
+    preset = data.get("preset")
+    if not isinstance(preset, str) or not preset.strip():
+        problems.append(Problem("preset", preset, "required: a preset name (rv-rig presets) or a reducer YAML file"))
+        raise ParameterError(source, problems)
     try:
-        reducer = load_reducer(str(data.get("preset", "")))
-    except ParameterError as exc:
-        raise ParameterError(source, [Problem("preset", data.get("preset"), str(exc).splitlines()[0])]) from None
+        reducer = load_reducer(preset)
+    except ParameterError as exc:  # the preset's own problems, each named, with the study's found so far
+        problems += [Problem("preset", preset, p.reason if p.field == "preset" else f"{p.field} = {p.value!r}: {p.reason}")
+                     for p in exc.problems]
+        raise ParameterError(source, problems) from None
     op = data.get("operating_point") or {}
     rpm = _num(problems, "operating_point.input_rpm", op.get("input_rpm"), positive=True)
     if "load_nm" in op:
