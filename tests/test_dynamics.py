@@ -530,6 +530,24 @@ def test_rv40e_class_static_figures_in_catalogue_class():
     assert 0.3 <= fig.lost_motion_arcmin <= 0.6
 
 
+@pytest.mark.parametrize("preset", list_presets())
+def test_bending_torsional_is_never_stiffer_and_differs_by_the_crank_support_bearings(preset):
+    """Freeing DOFs cannot stiffen an assembly (Rayleigh): the bending-torsional twist at rated load, input locked, is
+    at least the torsional one. For an RV reducer the difference is the cranks' support bearings in the carrier,
+    rigid in the torsional model (the cranks turn about fixed centres there): made rigid (1e11 N/m) in
+    bending-torsional fidelity, its twist is the torsional one within 1 %."""
+    from rv_sim_node.statics import static_twist_rad
+
+    red = load_reducer(preset)
+    load = np.array([red.rated.torque_nm])
+    tors = static_twist_rad(red, load, "torsional")[0]
+    bend = static_twist_rad(red, load, "bending_torsional")[0]
+    assert bend > tors > 0.0
+    if red.second_stage.type == "cycloid":
+        rigid = dataclasses.replace(red, cranks=dataclasses.replace(red.cranks, support_bearing_stiffness_n_m=1e11))
+        assert static_twist_rad(rigid, load, "bending_torsional")[0] == pytest.approx(tors, rel=0.01)
+
+
 def test_table_pin_form_equals_full_pin_loop(seed002):
     """The reduced pin form (torsional, no clearance) gives the forces of the explicit loop over every pin."""
     import copy
