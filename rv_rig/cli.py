@@ -444,7 +444,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from rv_rig.sweep.executors import DaskExecutor, LocalExecutor
+    from rv_rig.sweep.executors import DaskExecutor, ExecutorError, LocalExecutor
     from rv_rig.sweep.run import run_study
     from rv_rig.sweep.study import load_study
 
@@ -456,6 +456,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"rv-rig sweep: {exc}", file=sys.stderr)
         return 2
+    except ExecutorError as exc:
+        print(f"rv-rig sweep: {exc}", file=sys.stderr)
+        return 1
     text = (Path(out) / "summary.md").read_text() + f"\ntable: {s['table']['csv']}, {s['table']['parquet']}\n" \
         f"plots: {', '.join(s['plots'])}"
     _emit(args, s, text)

@@ -149,3 +149,17 @@ def test_monte_carlo_study_end_to_end(tmp_path):
     assert s["ranking"]["te_pp_arcsec"] == ["errors.e_theta_eg_deg"]
     assert any(p.endswith("te_pp_arcsec_histogram.png") for p in s["plots"])
     assert (tmp_path / "summary.md").read_text().count("|") > 10
+
+
+def test_an_unreachable_dask_scheduler_is_one_clear_error():
+    import socket
+
+    from rv_rig.sweep.executors import ExecutorError
+
+    with socket.socket() as s:  # a local port nobody listens on (bound, then freed)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    study = parse_study(json.loads(json.dumps(SMALL)), "small.yaml")
+    ex = DaskExecutor(f"tcp://127.0.0.1:{port}", connect_timeout_s=2.0)
+    with pytest.raises(ExecutorError, match=f"no Dask scheduler answers at tcp://127.0.0.1:{port}"):
+        next(ex.run(study, []))

@@ -12,6 +12,10 @@ from rv_rig.sweep.evaluate import evaluate_case
 from rv_rig.sweep.study import Case, Study
 
 
+class ExecutorError(RuntimeError):
+    """The executor could not start: e.g. no Dask scheduler answers at the address given."""
+
+
 class Executor(Protocol):
     name: str
 
@@ -44,20 +48,26 @@ class LocalExecutor:
 
 
 class DaskExecutor:
-    """A dask.distributed cluster at `address`, or a LocalCluster of `workers` single-threaded worker processes."""
+    """A dask.distributed cluster at `address`, or a LocalCluster of `workers` single-threaded worker processes.
+    A scheduler that does not answer within connect_timeout_s is an ExecutorError naming the address."""
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, workers: int = 2):
+    def __init__(self, address: str | None = None, workers: int = 2, connect_timeout_s: float = 20.0):
         self.address = address
         self.workers = workers
+        self.connect_timeout_s = connect_timeout_s
 
     def run(self, study: Study, cases: list[Case]) -> Iterator[dict]:
         from dask.distributed import Client, LocalCluster, as_completed as dask_completed
 
         cluster = None
         if self.address:
-            client = Client(self.address)
+            try:
+                client = Client(self.address, timeout=self.connect_timeout_s)
+            except Exception as exc:  # noqa: BLE001 - dask raises OSError, TimeoutError, or worse for a non-scheduler
+                raise ExecutorError(f"no Dask scheduler answers at {self.address} (within "
+                                    f"{self.connect_timeout_s:g} s): {type(exc).__name__}: {exc}") from None
         else:
             cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, host="127.0.0.1")
