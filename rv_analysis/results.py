@@ -64,17 +64,7 @@ def json_safe(obj):
 
 def dumps_strict(obj, **kwargs) -> str:
     """json.dumps of json_safe(obj), refusing any NaN left (allow_nan=False)."""
-    return json.dumps(json_safe(obj), allow_nan=False, default=_default, **kwargs)
-
-
-def _default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if dataclasses.is_dataclass(o):
-        return dataclasses.asdict(o)
-    raise TypeError(type(o).__name__)
+    return json.dumps(json_safe(obj), allow_nan=False, **kwargs)
 
 
 def invalid(cls, reason: str, t0: float = math.nan, t1: float = math.nan, **kw):

@@ -15,7 +15,6 @@ after each block for use_sim_time consumers.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 import sys
@@ -344,13 +343,12 @@ class SimNode(Node):
             self._publish_blocks(out)
 
     def _warm_up(self) -> None:
-        """Advance a throwaway copy of the rig two blocks (as Rig.warm_up does, the rig's own state untouched):
-        the kernel code its stepping runs is compiled or loaded from the cache, and each stream's first two blocks
-        are serialized once (BlockMessages builds a template per stream and block length, a few ms each; the first
-        block has one sample more than the rest)."""
-        rig = copy.deepcopy(self.rig)
-        for _ in range(2):
-            for b in rig.advance(self.block_s):
+        """Serialize the first two blocks of each stream of a throwaway copy of the rig (Rig.throwaway_blocks, the
+        rig's own state untouched): the kernel code its stepping runs is compiled or loaded from the cache, and
+        BlockMessages builds a template per stream and block length (a few ms each; the first block has one sample
+        more than the rest)."""
+        for blocks in self.rig.throwaway_blocks(2 * self.block_s, self.block_s):
+            for b in blocks:
                 self.block_msgs.block(b)
 
     def _publish_blocks(self, blocks) -> None:

@@ -154,8 +154,16 @@ class Rig:
         for duration_s; this rig's state, noise streams and program position stay as they were. Returns the wall
         time it took, s (about two minutes on a cold cache, milliseconds on a warm one)."""
         t0 = time.perf_counter()
-        copy.deepcopy(self).advance(duration_s)
+        for _ in self.throwaway_blocks(duration_s, duration_s):
+            pass
         return time.perf_counter() - t0
+
+    def throwaway_blocks(self, duration_s: float, block_s: float) -> Iterator[list[SampleBlock]]:
+        """Each block_s interval's sensor blocks of a throwaway copy of this rig advanced for duration_s; this rig's
+        state, noise streams and program position stay as they were (warm_up; the sim node's templates)."""
+        rig = copy.deepcopy(self)
+        for _ in range(max(1, round(duration_s / block_s))):
+            yield rig.advance(block_s)
 
     def program_duration_s(self) -> float:
         return sum(s.duration_s for s in self.segments)
