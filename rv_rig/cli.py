@@ -88,6 +88,7 @@ def _preparing(args: argparse.Namespace) -> None:
 
 
 def _simulate_program(args: argparse.Namespace) -> int:
+    from rv_analysis.streamtables import save_stream_tables
     from rv_msgs_py.blocks import save_blocks_npz
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import Rig, load_program
@@ -123,13 +124,19 @@ def _simulate_program(args: argparse.Namespace) -> int:
     meta = {"preset": args.preset, "program": prog.name, "fidelity": args.fidelity, "seed": rig.config.seed,
             "ratio": rig.model.ratio, "rated_torque_nm": red.rated.torque_nm, "step_log": run.step_log,
             "variant": prog.variants[args.variant] if args.variant is not None else None}
-    save_blocks_npz(str(out), run.streams, meta)
-    summary = {"out": str(out), "preset": args.preset, "program": prog.name, "sim_s": run.stats["sim_s"],
+    files = None
+    if out.suffix.lower() == ".npz":
+        save_blocks_npz(str(out), run.streams, meta)
+    else:
+        files = [str(p) for p in save_stream_tables(out, run.streams, meta)]
+    summary = {"out": str(out), **({"files": files} if files else {}), "preset": args.preset, "program": prog.name,
+               "sim_s": run.stats["sim_s"],
                "realtime_factor": run.stats["realtime_factor"], "step_s": run.stats["h_s"],
                "unconverged_steps": run.stats["unconverged_steps"],
                "streams": {k: {"samples": b.n, "rate_hz": b.rate_hz, "channels": list(b.channels)}
                            for k, b in run.streams.items()}}
-    text = "\n".join([f"wrote {out}: {prog.name} on {args.preset}, {run.stats['sim_s']:.3f} s at "
+    where = f"{out}/ ({', '.join(Path(f).name for f in files)})" if files else str(out)
+    text = "\n".join([f"wrote {where}: {prog.name} on {args.preset}, {run.stats['sim_s']:.3f} s at "
                       f"{run.stats['realtime_factor']:.2f} x real time"] +
                      [f"  {k}: {v['samples']} samples at {v['rate_hz']:g} Hz ({', '.join(v['channels'])})"
                       for k, v in summary["streams"].items()])
@@ -171,9 +178,12 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
-# what `simulate --out` writes, by its suffix: a program's sensor streams have a sample rate each (one .npz holds
-# them all, and `rv-rig analyze` reads it); a constant case's series share one, so they also fit one Parquet table
-SIMULATE_OUT_SUFFIXES = {"program": (".npz",), "constant": (".npz", ".parquet")}
+# what `simulate --out` writes, by its suffix: a program's sensor streams have a sample rate each, so they go into
+# one .npz or, with no suffix, a directory of one Parquet table per stream (`rv-rig analyze` reads both); a constant
+# case's series share one rate, so they fit one .npz or one Parquet table
+SIMULATE_OUT_SUFFIXES = {"program": (".npz", ""), "constant": (".npz", ".parquet")}
+SIMULATE_OUT_RULES = {"program": "must end in .npz, or name a directory (no suffix) for Parquet tables (a test program)",
+                      "constant": "must end in .npz or .parquet (a constant case)"}
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -181,9 +191,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     case = "program" if args.program is not None else "constant"
     allowed = SIMULATE_OUT_SUFFIXES[case]
-    if Path(args.out).suffix.lower() not in allowed:  # np.savez would append .npz to any other name
-        raise ParameterError("simulate", [Problem("--out", args.out, f"must end in {' or '.join(allowed)} ("
-                                                  f"{'a test program' if case == 'program' else 'a constant case'})")])
+    suffix = Path(args.out).suffix.lower()
+    if suffix not in allowed:  # np.savez would append .npz to any other name
+        raise ParameterError("simulate", [Problem("--out", args.out, SIMULATE_OUT_RULES[case])])
+    if suffix == "":
+        from rv_analysis.streamtables import target_problem
+
+        problem = target_problem(args.out)
+        if problem:
+            raise ParameterError("simulate", [Problem("--out", args.out, problem)])
     if args.program is not None:
         return _simulate_program(args)
     if args.duration is None:
@@ -319,6 +335,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     from rv_analysis.bagreader import BagError, blocks_from_bag, run_context
     from rv_analysis.csvsource import MappingError, load_mapping, read_csv
     from rv_analysis.figures import ReducerInfo
+    from rv_analysis.streamtables import StreamTableError, is_stream_table_directory, load_stream_tables
     from rv_msgs_py.blocks import load_blocks_npz
 
     src = Path(source)
@@ -331,6 +348,8 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
             m = load_mapping(mapping)
             streams = read_csv(src, m)
             meta = {k: m[k] for k in ("ratio", "rated_torque_nm") if k in m}
+        elif is_stream_table_directory(src):
+            streams, meta = load_stream_tables(src)
         elif src.is_dir() or src.suffix in (".mcap", ".db3"):
             streams = blocks_from_bag(src)
             recorded = run_context(src).get("preset")
@@ -340,10 +359,11 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
             streams, meta = load_blocks_npz(source)
         else:
             raise SourceError(f"{src}: not a source analyze reads: a rosbag2 bag (its directory, an .mcap or a .db3), "
-                              f"an .npz of `rv-rig simulate --program`, or a .csv/.txt with --mapping")
+                              f"an .npz or a directory of Parquet tables of `rv-rig simulate --program`, or a "
+                              f".csv/.txt with --mapping")
     except SourceError:
         raise
-    except (BagError, MappingError) as exc:
+    except (BagError, MappingError, StreamTableError) as exc:
         raise SourceError(str(exc)) from None
     except (OSError, ValueError, KeyError, EOFError) as exc:
         raise SourceError(f"cannot read {source}: {exc}") from None
@@ -617,8 +637,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--bags", default="bags", help="directory for the bag (default bags/)")
     sp.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
     sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
-    sp = add("simulate", cmd_simulate, "run a test program on the virtual rig (sensor streams, npz), or a plain "
-                                       "constant-speed, constant-load case (model time series, npz)")
+    sp = add("simulate", cmd_simulate, "run a test program on the virtual rig (sensor streams: npz or Parquet "
+                                       "tables), or a plain constant-speed, constant-load case (model time "
+                                       "series: npz or Parquet)")
     sp.add_argument("preset", help="preset name or YAML file")
     sp.add_argument("--program", default=None, help="test program name or YAML file (rig with sensors)")
     sp.add_argument("--variant", type=int, default=None, help="index of the program's reducer variant")
@@ -632,8 +653,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
     sp.add_argument("--resolve-hz", type=float, default=None,
                     help="highest frequency resolved by the step (default 2000 torsional, 5000 bending-torsional)")
-    sp.add_argument("--out", required=True, help="output file: .npz; a constant case also .parquet (one table, a "
-                                                 "column per series, DOF and element figure, units in its metadata)")
+    sp.add_argument("--out", required=True, help="output: .npz; a program also a directory (no suffix) of one "
+                                                 "Parquet table per sensor stream; a constant case also .parquet (one "
+                                                 "table, a column per series, DOF and element figure); units in the "
+                                                 "Parquet field metadata")
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     sp = add("sweep", cmd_sweep, "a tolerance study (grid or Monte Carlo) on a process pool or a Dask cluster; "
                                  "resumable")
@@ -646,7 +669,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     sp = add("compare", cmd_compare, "the same analysis on two runs (e.g. simulated vs real rig data): metrics table, "
                                      "overlay plots, report")
-    sp.add_argument("a", help="run A: bag directory / .mcap / .db3, run file (.npz), or a rig's CSV")
+    sp.add_argument("a", help="run A: bag directory / .mcap / .db3, run file (.npz) or directory of Parquet stream "
+                              "tables, or a rig's CSV")
     sp.add_argument("b", help="run B, the same kinds")
     sp.add_argument("--mapping", default=None, help="mapping YAML for CSV sources")
     sp.add_argument("--preset", default=None,
@@ -680,7 +704,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "subscribers on every topic before the first message")
     sp = add("analyze", cmd_analyze, "all figures of a recorded run: a rosbag2 bag (MCAP or sqlite3) carrying the "
                                      "contract's block topics, or a file written by rv-rig simulate --program")
-    sp.add_argument("source", help="bag directory / .mcap / .db3, run file (.npz), or a rig's CSV (with --mapping)")
+    sp.add_argument("source", help="bag directory / .mcap / .db3, run file (.npz) or directory of Parquet stream "
+                                   "tables, or a rig's CSV (with --mapping)")
     sp.add_argument("--preset", default=None, help="the reducer (ratio, rating, teeth for peak labels; default: "
                                                    "the preset in the source's recorded context, if any)")
     sp.add_argument("--mapping", default=None, help="mapping YAML for a CSV source")

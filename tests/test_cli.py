@@ -151,6 +151,89 @@ def test_simulate_constant_case_as_parquet_carries_the_npz_s_series_with_units(t
     assert "extra[output_coupling]" not in col and "extra[sun_planet1]" in col
 
 
+def test_simulate_program_as_parquet_tables_reads_back_as_its_npz(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    from rv_msgs_py.blocks import load_blocks_npz
+
+    argv = ["simulate", "seed002_rv", "--program", "seed002_run", "--duration", "0.05", "--quiet", "--out"]
+    assert main(argv + [str(tmp_path / "run.npz")]) == 0
+    capsys.readouterr()
+    assert main(argv + [str(tmp_path / "tables"), "--json"]) == 0
+    summary = _json(capsys)
+    files = sorted((tmp_path / "tables").iterdir())
+    assert [f.name for f in files] == ["accel.parquet", "encoders.parquet", "torque.parquet"]
+    assert summary["files"] == [str(f) for f in files]
+    ref, ref_meta = load_blocks_npz(str(tmp_path / "run.npz"))
+    for f in files:
+        table = pq.read_table(f)
+        layout = json.loads(table.schema.metadata[b"rv_rig"])
+        b = ref[layout["stream"]]
+        assert layout["run"] == json.loads(json.dumps(ref_meta)) and layout["run"]["preset"] == "seed002_rv"
+        assert table.schema.names == ["t_s", "seq", *b.channels] and table.num_rows == b.n > 0
+        assert np.array_equal(table.column("t_s").to_numpy(), b.times_s())
+        assert np.array_equal(table.column("seq").to_numpy(), b.seq())
+        for k, (c, u) in enumerate(zip(b.channels, b.units)):
+            assert np.array_equal(table.column(c).to_numpy(), b.data[:, k]), c
+            assert table.schema.field(c).metadata[b"unit"].decode() == u
+    # analyze reads the directory as it reads the .npz: the same report
+    assert main(["analyze", str(tmp_path / "tables"), "--json"]) == 0
+    from_tables = _json(capsys)
+    assert main(["analyze", str(tmp_path / "run.npz"), "--json"]) == 0
+    assert from_tables == _json(capsys)
+    # a second run into the directory replaces its tables; a directory holding anything else is refused up front
+    (tmp_path / "tables" / "old_stream.parquet").write_bytes((tmp_path / "tables" / "accel.parquet").read_bytes())
+    assert main(argv + [str(tmp_path / "tables")]) == 0
+    assert sorted(f.name for f in (tmp_path / "tables").iterdir()) == [f.name for f in files]
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "readme.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(argv + [str(tmp_path / "notes")]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "readme.txt" in err and sorted((tmp_path / "notes").iterdir()) == [
+        tmp_path / "notes" / "readme.txt"]
+
+
+def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_path, capsys):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from rv_analysis.streamtables import StreamTableError, load_stream_tables, save_stream_tables
+    from rv_msgs_py.blocks import SampleBlock
+
+    data = np.column_stack([np.linspace(0.0, 1.0, 50), np.linspace(0.0, 1.0 / 81, 50)])
+    block = SampleBlock("encoders", 2.0, 1e-4, 7, ("input_angle_rad", "output_angle_rad"), ("rad", "rad"), data)
+    save_stream_tables(tmp_path / "ok", {"encoders": block}, {"preset": "seed002_rv"})
+    streams, run = load_stream_tables(tmp_path / "ok")
+    got = streams["encoders"]
+    assert run == {"preset": "seed002_rv"} and np.array_equal(got.data, data)
+    assert (got.t0_s, got.period_s, got.seq0, got.units) == (2.0, 1e-4, 7, ("rad", "rad"))
+    table = pq.read_table(tmp_path / "ok" / "encoders.parquet")
+    cases = {
+        "filtered": (table.filter(pa.compute.greater(table.column("seq"), 20)), "contiguous run seq 7"),
+        "reordered": (table.take(list(range(49, -1, -1))), "contiguous"),
+        "no layout": (table.replace_schema_metadata({}), "no rv-rig stream layout"),
+        "bad layout": (table.replace_schema_metadata({"rv_rig": "{\"stream\": 1"}), "malformed"),
+        "no channels": (table.select(["t_s", "seq"]), "at least one channel"),
+    }
+    for name, (bad, words) in cases.items():
+        d = tmp_path / name.replace(" ", "_")
+        d.mkdir()
+        pq.write_table(bad, d / "encoders.parquet")
+        with pytest.raises(StreamTableError, match=words):
+            load_stream_tables(d)
+    trunc = tmp_path / "truncated"
+    trunc.mkdir()
+    whole = (tmp_path / "ok" / "encoders.parquet").read_bytes()
+    (trunc / "encoders.parquet").write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(StreamTableError, match="not a readable Parquet table"):
+        load_stream_tables(trunc)
+    # through analyze: one line naming the file, exit code 2
+    assert main(["analyze", str(trunc), "--preset", "seed002_rv"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rv-rig analyze:") and "encoders.parquet" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize("argv, words", [
     (["kinematics", "no_such_preset"], ["no_such_preset"]),
     (["kinematics", "seed002_rv", "--input-rpm", "nan"], ["--input-rpm", "nan"]),
@@ -165,7 +248,9 @@ def test_simulate_constant_case_as_parquet_carries_the_npz_s_series_with_units(t
     (["bench", "nothing"], ["nothing"]),
     # np.savez would have written x.csv.npz, and the report named x.csv
     (["simulate", "seed002_rv", "--duration", "0.01", "--out", "x.csv"], ["--out", "x.csv", ".npz or .parquet"]),
-    (["simulate", "seed002_rv", "--program", "seed002_run", "--out", "x.parquet"], ["--out", "x.parquet", ".npz"]),
+    (["simulate", "seed002_rv", "--program", "seed002_run", "--out", "x.parquet"],
+     ["--out", "x.parquet", ".npz, or name a directory (no suffix)"]),
+    (["simulate", "seed002_rv", "--duration", "0.01", "--out", "x"], ["--out", "x", ".npz or .parquet"]),
 ])
 def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
