@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from rv_rig.qos import QOS_MODES
+from rv_rig.run import BACKGROUND_NICE, MAX_NICE
 
 
 class _Throttle:
@@ -43,6 +44,13 @@ def _positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _nice_increment(text: str) -> int:
+    value = int(text)
+    if not 0 <= value <= MAX_NICE:
+        raise argparse.ArgumentTypeError(f"must be 0-{MAX_NICE}, got {value}")
     return value
 
 
@@ -182,8 +190,9 @@ def cmd_modes(args: argparse.Namespace) -> int:
 # one .npz or, with no suffix, a directory of one Parquet table per stream (`rv-rig analyze` reads both); a constant
 # case's series share one rate, so they fit one .npz or one Parquet table
 SIMULATE_OUT_SUFFIXES = {"program": (".npz", ""), "constant": (".npz", ".parquet")}
-SIMULATE_OUT_RULES = {"program": "must end in .npz, or name a directory (no suffix) for Parquet tables (a test program)",
-                      "constant": "must end in .npz or .parquet (a constant case)"}
+SIMULATE_OUT_RULES = {
+    "program": "must end in .npz, or name a directory (no suffix) for Parquet tables (a test program)",
+    "constant": "must end in .npz or .parquet (a constant case)"}
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -446,7 +455,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from rv_rig.run import run
 
-    return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json)
+    return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json,
+               args.background_nice)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -637,6 +647,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--bags", default="bags", help="directory for the bag (default bags/)")
     sp.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
     sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
+    sp.add_argument("--background-nice", type=_nice_increment, default=BACKGROUND_NICE,
+                    help="how much lower (nice, 0-19) the recorder's and the analysis node's CPU priority is than the "
+                         "sim node's, so that the sim's realtime periods come first on a busy host (default 10; 0: "
+                         "the same)")
     sp = add("simulate", cmd_simulate, "run a test program on the virtual rig (sensor streams: npz or Parquet "
                                        "tables), or a plain constant-speed, constant-load case (model time "
                                        "series: npz or Parquet)")

@@ -35,6 +35,28 @@ def _stderr_fd() -> int | None:
         return None
 
 
+# How much lower the recorder's and the analysis node's CPU priority (nice) is than the sim node's: on a busy host
+# (the three nodes and this process share two cores here) the sim's 1 ms periods then come first, as a rig
+# controller's realtime loop does, and the others catch up in its idle time from their queues. Measured on
+# seed002_run (2026-12-21), 6 runs each way by turns: a period's work p99 1.05-1.93 ms, 0-9 overruns at +10, against
+# 1.70-4.64 ms, 0-106 overruns at the same priority; every sample received either way.
+BACKGROUND_NICE = 10
+MAX_NICE = 19
+
+
+def lower_priority(pid: int, increment: int) -> int | None:
+    """Raise process pid's nice value by increment (at most to 19), as an unprivileged user may; returns its new
+    nice value, or None where the platform has no priorities or refuses (the run then goes on without)."""
+    if increment <= 0 or not hasattr(os, "setpriority"):
+        return None
+    try:
+        new = min(MAX_NICE, os.getpriority(os.PRIO_PROCESS, pid) + increment)
+        os.setpriority(os.PRIO_PROCESS, pid, new)
+        return new
+    except OSError:
+        return None
+
+
 def _params(**kw) -> list[str]:
     out = ["--ros-args"]
     for k, v in kw.items():
@@ -49,7 +71,9 @@ def _params(**kw) -> list[str]:
 
 
 def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, seed: int, namespace: str,
-        json_out: bool) -> int:
+        json_out: bool, background_nice: int = BACKGROUND_NICE) -> int:
+    """Run the main job; background_nice: the niceness the recorder and the analysis node get above the sim node's
+    (0: the same priority). Returns the exit code (0: every node ended cleanly, the bag reads back, nothing lost)."""
     from rv_sim_node.kinematics import reduction_ratio, stage_teeth
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import load_program
@@ -67,6 +91,8 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     out = _stderr_fd()  # the nodes' own prints go with the live table, so that stdout holds the summary alone
     print(f"rv-rig run: {prog.name} on {preset} ({fidelity}, {pacing}), ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} "
           f"(localhost only), bag {bag}", file=log)
+    if not 0 <= background_nice <= MAX_NICE:
+        raise ValueError(f"background_nice = {background_nice}: must be 0-{MAX_NICE}")
     import dataclasses
 
     from rv_sim_node import __version__
@@ -86,6 +112,11 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
             teeth=[teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid], summary_file=str(summary_file),
             use_sim_time=(pacing == "fast"))], env=env, stdout=out),
     }
+    niced = {name: lower_priority(p.pid, background_nice) for name, p in procs.items()}
+    if background_nice:
+        print("rv-rig run: recorder and analysis node at " + (
+            ", ".join(f"nice {n}" for n in sorted(set(v for v in niced.values() if v is not None))) or
+            "their own priority (this host refused a lower one)") + ", the sim node at this process's", file=log)
     # the sim starts its program once the recorder and the analysis are subscribed to every block topic
     procs["sim"] = subprocess.Popen([py, "-m", "rv_sim_node.node", *_params(
         preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=seed, namespace=namespace,

@@ -251,6 +251,8 @@ def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_
     (["simulate", "seed002_rv", "--program", "seed002_run", "--out", "x.parquet"],
      ["--out", "x.parquet", ".npz, or name a directory (no suffix)"]),
     (["simulate", "seed002_rv", "--duration", "0.01", "--out", "x"], ["--out", "x", ".npz or .parquet"]),
+    (["run", "--background-nice", "25"], ["--background-nice", "0-19", "25"]),
+    (["run", "--background-nice", "-1"], ["--background-nice", "0-19", "-1"]),
 ])
 def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
@@ -264,6 +266,24 @@ def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys
     for w in words:
         assert w in err, (w, err)
     assert list(tmp_path.iterdir()) == []  # nothing written (x.npz, x.csv.npz)
+
+
+def test_the_main_job_lowers_the_background_nodes_priority_as_far_as_allowed():
+    import subprocess
+    import sys
+
+    from rv_rig.run import MAX_NICE, lower_priority
+
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        base = os.getpriority(os.PRIO_PROCESS, child.pid)
+        assert lower_priority(child.pid, 0) is None and os.getpriority(os.PRIO_PROCESS, child.pid) == base
+        assert lower_priority(child.pid, 3) == min(MAX_NICE, base + 3) == os.getpriority(os.PRIO_PROCESS, child.pid)
+        assert lower_priority(child.pid, 100) == MAX_NICE == os.getpriority(os.PRIO_PROCESS, child.pid)
+    finally:
+        child.kill()
+        child.wait()
+    assert lower_priority(child.pid, 5) is None  # gone: the run goes on without
 
 
 @pytest.mark.parametrize("text, value", [("-412", -412.0), ("-0.5", -0.5), ("-1e3", -1000.0), ("-4.12E2", -412.0),

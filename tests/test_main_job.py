@@ -26,6 +26,8 @@ def test_rv_rig_run_prints_live_figures_and_writes_a_bag_that_reads_back(ros_env
 
     # the live table on stderr: a row per analysis window, the program's step named, no "nan" for a figure not
     # there yet (TE before its window is long enough shows "-")
+    # the recorder and the analysis node run at a lower CPU priority than the sim (its realtime periods come first)
+    assert "recorder and analysis node at nice" in proc.stderr
     rows = [line for line in proc.stderr.splitlines() if re.match(r"^\s*\d+\.\d{3}\s+[a-z_]+\(", line)]
     assert rows and rows[-1].split()[1].startswith("hold("), proc.stderr[-3000:]
     assert not any("nan" in r for r in rows), rows
