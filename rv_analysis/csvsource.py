@@ -1,4 +1,5 @@
-"""Real rig data from a DAQ's CSV export, through a small mapping YAML, into the same sample blocks as the rig's.
+"""Real rig data from a DAQ's CSV (or Parquet) export, through a small mapping YAML, into the same sample blocks as
+the rig's.
 
 A mapping (see examples/rig_csv_mapping.yaml):
 
@@ -18,7 +19,8 @@ A mapping (see examples/rig_csv_mapping.yaml):
 Channels: input_angle, output_angle, input_speed, te, input_torque, output_torque, housing_accel (or housing_accel_x/
 _y/_z). Units: rad, deg, arcmin, arcsec; rpm, rad/s; Nm, kNm; m/s^2, g. Extra columns (oil temperature...) are kept
 out. Angles: the input from input_angle, else from (output_angle - te) * i, else by integrating input_speed; the
-output from output_angle, else from te + input / i.
+output from output_angle, else from te + input / i. A Parquet export (read_parquet) takes the same mapping, its
+columns by name or index; delimiter, decimal and header_rows do not apply.
 """
 
 from __future__ import annotations
@@ -106,6 +108,46 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
             raise MappingError(f"{p}: no column {c!r} (columns: {', '.join(names)})")
         return table[:, names.index(c)]
 
+    return _blocks_from_columns(p, mapping, col, len(table))
+
+
+def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
+    """A DAQ's Parquet export, through the same mapping as a CSV (columns by name or index; delimiter, decimal and
+    header_rows do not apply): the same blocks as read_csv. Only the mapped columns are read; each must be numeric
+    (a null is NaN)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    p = Path(path)
+    try:
+        pf = pq.ParquetFile(p)
+        names = list(pf.schema_arrow.names)
+    except (OSError, pa.ArrowException) as exc:
+        raise MappingError(f"{p}: not a readable Parquet file ({exc})") from None
+    if pf.metadata.num_rows == 0:
+        raise MappingError(f"{p}: no data rows")
+
+    def col(spec) -> np.ndarray:
+        c = spec["column"]
+        if isinstance(c, int):
+            if not 0 <= c < len(names):
+                raise MappingError(f"{p}: no column {c} (it has {len(names)})")
+            c = names[c]
+        if c not in names:
+            raise MappingError(f"{p}: no column {c!r} (columns: {', '.join(names)})")
+        try:
+            arr = pf.read(columns=[c]).column(0)
+        except (OSError, pa.ArrowException) as exc:
+            raise MappingError(f"{p}: column {c!r} cannot be read ({exc})") from None
+        if not (pa.types.is_integer(arr.type) or pa.types.is_floating(arr.type)):
+            raise MappingError(f"{p}: column {c!r} is {arr.type}, not numbers")
+        return arr.to_numpy(zero_copy_only=False).astype(float)
+
+    return _blocks_from_columns(p, mapping, col, pf.metadata.num_rows)
+
+
+def _blocks_from_columns(p: Path, mapping: dict, col, n: int) -> dict[str, SampleBlock]:
+    """The mapped channels as whole-run blocks; col(spec) gives a mapped column's values, n rows."""
     if "time" in mapping:
         t = col(mapping["time"]) * UNITS[mapping["time"].get("unit", "s")]
         dt = np.diff(t)
@@ -120,7 +162,6 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
         period, t0 = 1.0 / float(mapping["sample_rate_hz"]), 0.0
     ch = {k: col(v) * UNITS[v.get("unit", CHANNEL_UNITS[k][0])] for k, v in mapping["channels"].items()}
     ratio = mapping.get("ratio")
-    n = len(table)
     out: dict[str, SampleBlock] = {}
     r = float(ratio) if ratio else None
     th_in, th_out = ch.get("input_angle"), ch.get("output_angle")

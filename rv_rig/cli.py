@@ -342,7 +342,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
                  rated: float | None):
     """(streams, ReducerInfo, time of the first sample) from a bag, a simulate file or a CSV with its mapping."""
     from rv_analysis.bagreader import BagError, blocks_from_bag, run_context
-    from rv_analysis.csvsource import MappingError, load_mapping, read_csv
+    from rv_analysis.csvsource import MappingError, load_mapping, read_csv, read_parquet
     from rv_analysis.figures import ReducerInfo
     from rv_analysis.streamtables import StreamTableError, is_stream_table_directory, load_stream_tables
     from rv_msgs_py.blocks import load_blocks_npz
@@ -351,11 +351,14 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     meta: dict = {}
     bag_preset: str | None = None  # the preset a bag's recorded context names
     try:
-        if src.suffix.lower() in (".csv", ".txt"):
+        if src.suffix.lower() in (".csv", ".txt", ".parquet"):
             if not mapping:
-                raise SourceError(f"{src}: a CSV source needs --mapping (see examples/rig_csv_mapping.yaml)")
+                kind = "a rig's Parquet export" if src.suffix.lower() == ".parquet" else "a CSV source"
+                raise SourceError(f"{src}: {kind} needs --mapping (see examples/rig_csv_mapping.yaml)" + (
+                    "; a constant case's Parquet table (`rv-rig simulate --out X.parquet`) holds the model's series, "
+                    "no sensor streams" if src.suffix.lower() == ".parquet" else ""))
             m = load_mapping(mapping)
-            streams = read_csv(src, m)
+            streams = read_parquet(src, m) if src.suffix.lower() == ".parquet" else read_csv(src, m)
             meta = {k: m[k] for k in ("ratio", "rated_torque_nm") if k in m}
         elif is_stream_table_directory(src):
             streams, meta = load_stream_tables(src)
@@ -369,7 +372,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
         else:
             raise SourceError(f"{src}: not a source analyze reads: a rosbag2 bag (its directory, an .mcap or a .db3), "
                               f"an .npz or a directory of Parquet tables of `rv-rig simulate --program`, or a "
-                              f".csv/.txt with --mapping")
+                              f".csv/.txt/.parquet with --mapping")
     except SourceError:
         raise
     except (BagError, MappingError, StreamTableError) as exc:
@@ -684,9 +687,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("compare", cmd_compare, "the same analysis on two runs (e.g. simulated vs real rig data): metrics table, "
                                      "overlay plots, report")
     sp.add_argument("a", help="run A: bag directory / .mcap / .db3, run file (.npz) or directory of Parquet stream "
-                              "tables, or a rig's CSV")
+                              "tables, or a rig's CSV or Parquet export (with --mapping)")
     sp.add_argument("b", help="run B, the same kinds")
-    sp.add_argument("--mapping", default=None, help="mapping YAML for CSV sources")
+    sp.add_argument("--mapping", default=None, help="mapping YAML for CSV or Parquet rig exports")
     sp.add_argument("--preset", default=None,
                     help="the reducer (default: the preset in the sources' recorded context, if any)")
     sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the sources do not say)")
@@ -719,10 +722,10 @@ def build_parser() -> argparse.ArgumentParser:
     sp = add("analyze", cmd_analyze, "all figures of a recorded run: a rosbag2 bag (MCAP or sqlite3) carrying the "
                                      "contract's block topics, or a file written by rv-rig simulate --program")
     sp.add_argument("source", help="bag directory / .mcap / .db3, run file (.npz) or directory of Parquet stream "
-                                   "tables, or a rig's CSV (with --mapping)")
+                                   "tables, or a rig's CSV or Parquet export (with --mapping)")
     sp.add_argument("--preset", default=None, help="the reducer (ratio, rating, teeth for peak labels; default: "
                                                    "the preset in the source's recorded context, if any)")
-    sp.add_argument("--mapping", default=None, help="mapping YAML for a CSV source")
+    sp.add_argument("--mapping", default=None, help="mapping YAML for a CSV or Parquet rig export")
     sp.add_argument("--t-start", type=float, default=0.0, help="start of the window, s from the first sample")
     sp.add_argument("--t-end", type=float, default=None, help="end of the window, s from the first sample")
     sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the source does not say)")

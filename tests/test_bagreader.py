@@ -189,9 +189,9 @@ def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind):
     elif kind == "foreign":
         src = tmp_path / "f.npz"
         np.savez(src, x=np.zeros(3))
-    elif kind == "other_suffix":  # e.g. a constant case's Parquet table: not read as an npz (numpy's pickle error)
-        src = tmp_path / "run.parquet"
-        src.write_bytes(b"PAR1" + b"\0" * 100 + b"PAR1")
+    elif kind == "other_suffix":  # e.g. an HDF5 export: not read as an npz (numpy's pickle error)
+        src = tmp_path / "run.h5"
+        src.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 100)
     else:
         src = tmp_path / "nothing.mcap"
     p = subprocess.run([sys.executable, "-m", "rv_rig.cli", "analyze", str(src), "--preset", "seed002_rv"],

@@ -1,4 +1,4 @@
-"""Real rig data from CSV (a mapping YAML) and the comparison of a simulated run with it."""
+"""Real rig data from CSV or Parquet (a mapping YAML) and the comparison of a simulated run with it."""
 
 import math
 import subprocess
@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from rv_analysis.csvsource import MappingError, load_mapping, read_csv
+from rv_analysis.csvsource import MappingError, load_mapping, read_csv, read_parquet
 from rv_msgs_py.blocks import save_blocks_npz
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
@@ -64,6 +64,65 @@ def test_compare_sim_with_rig_csv_reports_metrics_and_what_is_missing(sim_run, t
     assert any("vibration" in m or "acceleration" in m for m in res["not_compared"])
     report = (out / "report.md").read_text()
     assert "| TE peak-to-peak |" in report and (out / "te_one_revolution.png").exists()
+
+
+def _csv_as_parquet(csv_path, parquet_path, **changes):
+    """The CSV's table as a DAQ's Parquet export would hold it: the same column names, float64 (changes: a column
+    replaced by another array, e.g. of another type)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    lines = csv_path.read_text().splitlines()
+    names = lines[0].split(";")
+    rows = np.array([[float(c.replace(",", ".")) for c in line.split(";")] for line in lines[1:]])
+    cols = {n: changes.get(n, rows[:, k]) for k, n in enumerate(names)}
+    pq.write_table(pa.table(cols), parquet_path)
+
+
+def test_a_rig_s_parquet_export_reads_as_its_csv(sim_run, tmp_path, capsys):
+    import pyarrow as pa
+
+    from rv_rig.cli import main
+
+    d, run = sim_run
+    _rig_csv(d / "rig.csv", run)
+    _csv_as_parquet(d / "rig.csv", tmp_path / "rig.parquet")
+    mapping = load_mapping("examples/rig_csv_mapping.yaml")
+    from_csv, from_parquet = read_csv(d / "rig.csv", mapping), read_parquet(tmp_path / "rig.parquet", mapping)
+    assert sorted(from_csv) == sorted(from_parquet) == ["encoders", "torque"]
+    for k, b in from_csv.items():
+        q = from_parquet[k]
+        assert (q.t0_s, q.period_s, q.channels, q.units) == (b.t0_s, b.period_s, b.channels, b.units)
+        assert np.array_equal(q.data, b.data), k
+    # columns by index too (t_ms is column 0)
+    by_index = dict(mapping, time={"column": 0, "unit": "ms"})
+    assert read_parquet(tmp_path / "rig.parquet", by_index)["encoders"].t0_s == from_csv["encoders"].t0_s
+    # analyze: the same report from either file
+    argv = ["--mapping", "examples/rig_csv_mapping.yaml", "--json"]
+    assert main(["analyze", str(d / "rig.csv"), *argv]) == 0
+    csv_report = capsys.readouterr().out
+    assert main(["analyze", str(tmp_path / "rig.parquet"), *argv]) == 0
+    assert capsys.readouterr().out == csv_report
+    # bad exports: a missing or non-numeric column, an index past the end, no rows, not Parquet, no mapping
+    n = len(from_csv["encoders"].data)
+    _csv_as_parquet(d / "rig.csv", tmp_path / "text.parquet", T_out_Nm=pa.array(["411,8"] * n))
+    with pytest.raises(MappingError, match="'T_out_Nm' is string, not numbers"):
+        read_parquet(tmp_path / "text.parquet", mapping)
+    with pytest.raises(MappingError, match="no column 'phi_out'"):
+        read_parquet(tmp_path / "rig.parquet", dict(mapping, channels={"output_angle": {"column": "phi_out"}}))
+    with pytest.raises(MappingError, match="no column 9"):
+        read_parquet(tmp_path / "rig.parquet", dict(mapping, time={"column": 9, "unit": "ms"}))
+    import pyarrow.parquet as pq
+
+    pq.write_table(pq.read_table(tmp_path / "rig.parquet").slice(0, 0), tmp_path / "empty.parquet")
+    with pytest.raises(MappingError, match="no data rows"):
+        read_parquet(tmp_path / "empty.parquet", mapping)
+    (tmp_path / "junk.parquet").write_bytes(b"PAR1" + b"\0" * 64)
+    with pytest.raises(MappingError, match="not a readable Parquet file"):
+        read_parquet(tmp_path / "junk.parquet", mapping)
+    assert main(["analyze", str(tmp_path / "rig.parquet")]) == 2
+    err = capsys.readouterr().err
+    assert "needs --mapping" in err and "constant case" in err and "Traceback" not in err
 
 
 @pytest.mark.parametrize("text, fragment", [
