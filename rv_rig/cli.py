@@ -186,6 +186,42 @@ def cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_statics(args: argparse.Namespace) -> int:
+    from rv_msgs_py.units import RAD_PER_ARCMIN
+    from rv_sim_node.params import ParameterError, Problem, load_reducer
+    from rv_sim_node.statics import static_figures, static_twist_rad
+
+    problems = []
+    if not (math.isfinite(args.band) and 0.0 < args.band <= 0.5):
+        problems.append(Problem("--band", args.band, "must be in (0, 0.5], a fraction of rated torque"))
+    if args.points < 3:
+        problems.append(Problem("--points", args.points, "must be >= 3"))
+    if problems:
+        raise ParameterError("the command line", problems)
+    red = load_reducer(args.preset)
+    rated = red.rated.torque_nm
+    fig = static_figures(red, args.fidelity, args.band)
+    # the lost-motion band's ends are on the curve too: below them the contacts take up their clearance
+    torques = np.union1d(np.linspace(-rated, rated, args.points), [-args.band * rated, args.band * rated])
+    twist = static_twist_rad(red, torques, args.fidelity) / RAD_PER_ARCMIN
+    tangent = np.gradient(torques, twist)  # N.m/arcmin along the curve
+    data = {"preset": args.preset, "fidelity": args.fidelity, "rated_torque_nm": rated, "band": args.band,
+            "torsional_rigidity_nm_per_arcmin": fig.torsional_rigidity_nm_per_arcmin,
+            "lost_motion_arcmin": fig.lost_motion_arcmin, "twist_at_rated_arcmin": fig.twist_at_rated_arcmin,
+            "curve": {"torque_nm": torques, "twist_arcmin": twist, "tangent_stiffness_nm_per_arcmin": tangent}}
+    lines = [f"{args.preset} ({args.fidelity}), input locked, static solutions (no friction: loading and unloading "
+             f"follow one curve)",
+             f"  torsional rigidity {fig.torsional_rigidity_nm_per_arcmin:.2f} N.m/arcmin (slope between 50 % and "
+             f"100 % of rated {rated:g} N.m, both directions)",
+             f"  lost motion {fig.lost_motion_arcmin:.3f} arcmin (twist at +{args.band:.0%} less twist at "
+             f"-{args.band:.0%} of rated)",
+             f"  twist at rated torque {fig.twist_at_rated_arcmin:.3f} arcmin",
+             f"  {'torque N.m':>12s} {'twist arcmin':>14s} {'tangent N.m/arcmin':>20s}"]
+    lines += [f"  {t:12.1f} {w:14.4f} {k:20.2f}" for t, w, k in zip(torques, twist, tangent)]
+    _emit(args, data, "\n".join(lines))
+    return 0
+
+
 # what `simulate --out` writes, by its suffix: a program's sensor streams have a sample rate each, so they go into
 # one .npz or, with no suffix, a directory of one Parquet table per stream (`rv-rig analyze` reads both); a constant
 # case's series share one rate, so they fit one .npz or one Parquet table
@@ -637,6 +673,14 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
     sp.add_argument("--load-nm", type=float, default=None, help="static load for the contact state (default rated)")
     sp.add_argument("--count", type=_positive_int, default=12, help="how many modes to print")
+    sp = add("statics", cmd_statics, "the static torque-twist curve with the input locked: torsional rigidity, lost "
+                                     "motion, twist at rated torque (the catalogue figures)")
+    sp.add_argument("preset", help="preset name or YAML file")
+    sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
+    sp.add_argument("--points", type=int, default=21,
+                    help="torques on the curve, -rated to +rated evenly (default 21), and the lost-motion band's ends")
+    sp.add_argument("--band", type=float, default=0.03,
+                    help="lost motion's torque band, a fraction of rated torque (default 0.03: +-3 %%)")
     add("programs", cmd_programs, "list the shipped test programs")
     sp = add("run", cmd_run, "the main job: sim node + analysis node + recorder over ROS 2 (private domain, localhost "
                              "only), live figures, MCAP bag under bags/")

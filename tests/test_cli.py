@@ -79,6 +79,32 @@ def test_modes_json_ascending_positive_with_energy_shares(capsys):
         assert sum(m["strain_share"].values()) == pytest.approx(1.0, abs=1e-9)
 
 
+def test_statics_gives_the_catalogue_figures_and_the_curve_through_the_lost_motion_band(capsys):
+    from rv_sim_node.params import load_reducer
+    from rv_sim_node.statics import static_figures
+
+    assert main(["statics", "rv40e_class", "--points", "9", "--json"]) == 0
+    d = _json(capsys)
+    ref = static_figures(load_reducer("rv40e_class"))
+    assert d["torsional_rigidity_nm_per_arcmin"] == ref.torsional_rigidity_nm_per_arcmin
+    assert d["lost_motion_arcmin"] == ref.lost_motion_arcmin and d["twist_at_rated_arcmin"] == ref.twist_at_rated_arcmin
+    # the calibrated preset sits in its catalogue class (100-130 N.m/arcmin, 0.3-0.6 arcmin)
+    assert 100 < d["torsional_rigidity_nm_per_arcmin"] < 130 and 0.3 < d["lost_motion_arcmin"] < 0.6
+    t = np.array(d["curve"]["torque_nm"])
+    w = np.array(d["curve"]["twist_arcmin"])
+    k = np.array(d["curve"]["tangent_stiffness_nm_per_arcmin"])
+    assert len(t) == 11 and {-0.03 * 412.0, 0.03 * 412.0} <= set(t.tolist()) and t[0] == -412.0 and t[-1] == 412.0
+    assert np.all(np.diff(w) > 0)  # twist rises with torque
+    assert np.allclose(w, -w[::-1], atol=1e-6)  # the same both ways (symmetric preset, no friction)
+    i3 = int(np.flatnonzero(t == 0.03 * 412.0)[0])
+    assert w[i3] - w[len(t) - 1 - i3] == pytest.approx(d["lost_motion_arcmin"], rel=1e-6)
+    # softer inside the band (the pins take up their clearance), the rigidity's slope near rated
+    assert k[len(t) // 2] < k[-1] and k[-1] == pytest.approx(d["torsional_rigidity_nm_per_arcmin"], rel=0.02)
+    assert main(["statics", "seed002_rv"]) == 0
+    out = capsys.readouterr().out
+    assert "torsional rigidity 224.89 N.m/arcmin" in out and "lost motion" in out and "412.0" in out
+
+
 def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     out = tmp_path / "run.npz"
     rc = main(["simulate", "seed002_rv", "--duration", "0.01", "--output-rate", "10000", "--out", str(out), "--json"])
@@ -251,6 +277,8 @@ def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_
     (["simulate", "seed002_rv", "--program", "seed002_run", "--out", "x.parquet"],
      ["--out", "x.parquet", ".npz, or name a directory (no suffix)"]),
     (["simulate", "seed002_rv", "--duration", "0.01", "--out", "x"], ["--out", "x", ".npz or .parquet"]),
+    (["statics", "seed002_rv", "--band", "0"], ["--band", "0", "(0, 0.5]"]),
+    (["statics", "seed002_rv", "--band", "nan", "--points", "2"], ["--band = nan", "--points = 2", ">= 3"]),
     (["run", "--background-nice", "25"], ["--background-nice", "0-19", "25"]),
     (["run", "--background-nice", "-1"], ["--background-nice", "0-19", "-1"]),
 ])
