@@ -5,13 +5,18 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, AnalysisReport
 from rv_analysis.plots import available, plot_reports
+from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.definitions import transmission_error_rad
 from rv_msgs_py.units import RAD_PER_ARCSEC
+
+if TYPE_CHECKING:  # matplotlib is imported where the plots are drawn
+    from matplotlib.figure import Figure
 
 METRICS = [("stiffness", "mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/arcmin"),
            ("stiffness", "peak_to_peak_nm_per_arcmin", "dynamic stiffness p-p", "N.m/arcmin"),
@@ -46,7 +51,7 @@ def metrics_table(a: AnalysisReport, b: AnalysisReport) -> tuple[list[dict], lis
     return rows, missing
 
 
-def _te_over_one_rev(streams) -> tuple[np.ndarray, np.ndarray] | None:
+def _te_over_one_rev(streams: dict[str, SampleBlock]) -> tuple[np.ndarray, np.ndarray] | None:
     if ENC not in streams:
         return None
     s = streams[ENC]
@@ -54,7 +59,8 @@ def _te_over_one_rev(streams) -> tuple[np.ndarray, np.ndarray] | None:
     return th_in, th_out
 
 
-def write_report(a: AnalysisReport, b: AnalysisReport, streams_a, streams_b, ratio: float, out_dir: str | Path,
+def write_report(a: AnalysisReport, b: AnalysisReport, streams_a: dict[str, SampleBlock],
+                 streams_b: dict[str, SampleBlock], ratio: float, out_dir: str | Path,
                  labels: tuple[str, str] = ("A", "B"), fmt: str = "md") -> tuple[Path, list[dict], list[str]]:
     """report.md (or .html) with the metrics table and PNG overlays in out_dir: (report path, metrics rows, what
     could not be compared)."""
@@ -68,7 +74,7 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a, streams_b, rat
     rows, missing = metrics_table(a, b)
     plots = []
 
-    def save(fig, name):
+    def save(fig: Figure, name: str) -> None:
         fig.tight_layout()
         fig.savefig(out / name, dpi=100)
         plt.close(fig)

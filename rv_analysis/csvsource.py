@@ -26,6 +26,7 @@ columns by name or index; delimiter, decimal and header_rows do not apply.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -100,7 +101,7 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
         raise MappingError(f"{p}: line {bad + skip + 1}: {len(rows[bad])} fields, expected {width}")
     table = np.array(rows, float)
 
-    def col(spec) -> np.ndarray:
+    def col(spec: dict) -> np.ndarray:
         c = spec["column"]
         if isinstance(c, int):
             return table[:, c]
@@ -127,7 +128,7 @@ def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     if pf.metadata.num_rows == 0:
         raise MappingError(f"{p}: no data rows")
 
-    def col(spec) -> np.ndarray:
+    def col(spec: dict) -> np.ndarray:
         c = spec["column"]
         if isinstance(c, int):
             if not 0 <= c < len(names):
@@ -146,7 +147,7 @@ def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     return _blocks_from_columns(p, mapping, col, pf.metadata.num_rows)
 
 
-def _blocks_from_columns(p: Path, mapping: dict, col, n: int) -> dict[str, SampleBlock]:
+def _blocks_from_columns(p: Path, mapping: dict, col: Callable[[dict], np.ndarray], n: int) -> dict[str, SampleBlock]:
     """The mapped channels as whole-run blocks; col(spec) gives a mapped column's values, n rows."""
     if "time" in mapping:
         t = col(mapping["time"]) * UNITS[mapping["time"].get("unit", "s")]

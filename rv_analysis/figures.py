@@ -252,7 +252,8 @@ def _te_at_steady_load(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: n
     return res
 
 
-def _te_longest_run(t, th_in, th_out, ok, ratio, chars) -> TEResult:
+def _te_longest_run(t: np.ndarray, th_in: np.ndarray, th_out: np.ndarray, ok: np.ndarray, ratio: float,
+                    chars: dict[str, float]) -> TEResult:
     """TE over the longest run of valid samples (a spectrum needs equally spaced samples), marked invalid."""
     idx = np.nonzero(ok)[0]
     if len(idx) == 0:

@@ -5,12 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from rv_analysis.figures import AnalysisReport
 
 KINDS = ("te_spectrum", "te_orders", "vibration_psd", "hysteresis")
 
 
-def _series(rep: AnalysisReport, kind: str):
+def _series(rep: AnalysisReport, kind: str) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float, str]]] | None:
     """(x, y, peaks) of a report for a plot kind, or None when the report has no such data."""
     te, vib, hy = rep.te, rep.vibration, rep.hysteresis
     if kind == "te_spectrum" and te is not None and len(te.freq_hz):
@@ -51,7 +53,8 @@ LABELS = {"te_spectrum": ("frequency (Hz)", "TE amplitude (arcsec)"),
           "hysteresis": ("twist (arcmin)", "output torque (N.m)")}
 
 
-def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, kinds=KINDS, title: str = "",
+def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, kinds: tuple[str, ...] = KINDS,
+                 title: str = "",
                  dpi: int = 110) -> list[Path]:
     """One PNG per kind that a run has data for (overlaid, with a legend, for several runs; peak labels for one)."""
     import matplotlib

@@ -6,8 +6,11 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
+
+R = TypeVar("R")  # a result dataclass
 
 
 @dataclass
@@ -43,7 +46,7 @@ class Result:
         return dumps_strict(self.to_dict(arrays))
 
 
-def json_safe(obj):
+def json_safe(obj: object) -> object:
     """obj for strict JSON (RFC 8259 has no NaN or infinity; jq and JSON.parse reject the NaN that json.dumps writes
     by default): every non-finite float, a figure the analysis has not got, as None (null); numpy scalars and arrays
     and dataclasses as Python values; dicts, lists and tuples converted throughout."""
@@ -62,12 +65,12 @@ def json_safe(obj):
     return obj
 
 
-def dumps_strict(obj, **kwargs) -> str:
+def dumps_strict(obj: object, **kwargs: object) -> str:
     """json.dumps of json_safe(obj), refusing any NaN left (allow_nan=False)."""
     return json.dumps(json_safe(obj), allow_nan=False, **kwargs)
 
 
-def invalid(cls, reason: str, t0: float = math.nan, t1: float = math.nan, **kw):
+def invalid(cls: type[R], reason: str, t0: float = math.nan, t1: float = math.nan, **kw: object) -> R:
     """A result of type cls marked invalid, its figures NaN."""
     vals = {}
     for f in dataclasses.fields(cls):

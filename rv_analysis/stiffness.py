@@ -186,7 +186,7 @@ def hysteresis_figures(torque_nm: np.ndarray, twist_rad_: np.ndarray, rated_torq
         return invalid(HysteresisResult, f"the cycle spans {np.min(tq):.4g} to {np.max(tq):.4g} N.m and does not reach "
                                          f"+-{max(rigidity_points) * tr:.4g} N.m", t0, t1_, units=units)
 
-    def mid(level):
+    def mid(level: float) -> float:
         return _mid_twist(tq, tw, level)
 
     pa, pb = rigidity_points

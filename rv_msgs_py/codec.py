@@ -8,12 +8,18 @@ import math
 import os
 import struct
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import FRAMES, JOINTS
+
+if TYPE_CHECKING:  # the message packages are imported where a message is built
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
 
 FLOAT64 = 8  # sensor_msgs/PointField.FLOAT64
 
@@ -28,12 +34,13 @@ def split_stamp(t_s: float) -> tuple[int, int]:
     return int(sec), nsec
 
 
-def set_stamp(msg_stamp, t_s: float) -> None:
+def set_stamp(msg_stamp: Time, t_s: float) -> None:
     """Set a builtin_interfaces/Time from seconds."""
     msg_stamp.sec, msg_stamp.nanosec = split_stamp(t_s)
 
 
-def stamp_to_s(stamp) -> float:
+def stamp_to_s(stamp: Time) -> float:
+    """A builtin_interfaces/Time in seconds."""
     return stamp.sec + stamp.nanosec * 1e-9
 
 
@@ -48,7 +55,7 @@ def block_layout(block: SampleBlock) -> tuple[tuple[str, ...], bytes]:
     return names, table.tobytes()
 
 
-def block_to_pointcloud2(block: SampleBlock):
+def block_to_pointcloud2(block: SampleBlock) -> PointCloud2:
     """A SampleBlock as a sensor_msgs/PointCloud2 (layout in contract.py)."""
     from sensor_msgs.msg import PointCloud2, PointField
 
@@ -71,7 +78,7 @@ class BlockDecodeError(ValueError):
     """A PointCloud2 that does not follow the block layout."""
 
 
-def pointcloud2_to_block(msg, stream: str) -> SampleBlock:
+def pointcloud2_to_block(msg: PointCloud2, stream: str) -> SampleBlock:
     """Decode a block message (an rclpy message or a rosbags one: the same attributes); raises BlockDecodeError
     (never a bare exception) when it does not fit the layout."""
     names = [f.name for f in msg.fields]
@@ -126,7 +133,7 @@ class _SerializedTemplate:
 
     SEC_MARK, NSEC_MARK = 0x7A3B5C1D, 0x1D5C3B7A  # int32, and uint32 below 1e9
 
-    def __init__(self, msg, markers: list[float], data_marker: bytes | None = None) -> None:
+    def __init__(self, msg: object, markers: list[float], data_marker: bytes | None = None) -> None:
         """msg holds SEC_MARK/NSEC_MARK (set here), a marker double per entry of `markers` and, where given,
         data_marker at the start of its uint8 data (data_offset: where it starts in the bytes)."""
         from rclpy.serialization import deserialize_message, serialize_message
@@ -159,7 +166,8 @@ class _SerializedTemplate:
             raise RuntimeError(f"serialized template: marker {pattern.hex()} found {0 if at < 0 else 'twice'}")
         return at
 
-    def fill(self, t_s: float, values=(), data: bytes = b"", after_data: int | None = None) -> bytes:
+    def fill(self, t_s: float, values: Sequence[float] = (), data: bytes = b"", after_data: int | None = None
+             ) -> bytes:
         """The message's bytes at stamp t_s with `values` in the marked doubles and, for a template with a data
         marker, `data` at data_offset (its marked length) and `after_data` in the byte after it."""
         self.stamp_fmt.pack_into(self.buf, self.stamp_offset, *split_stamp(t_s))
@@ -228,7 +236,8 @@ class DisplayMessages:
         self._wrench_type = WrenchStamped
         self._wrenches: dict[str, _SerializedTemplate] = {}
 
-    def joint_state(self, t_s: float, position_rad, velocity_rad_s, effort_nm) -> bytes:
+    def joint_state(self, t_s: float, position_rad: Sequence[float], velocity_rad_s: Sequence[float],
+                    effort_nm: Sequence[float]) -> bytes:
         """The shafts' angles (rad), speeds (rad/s) and torques (N.m), input then output, at t_s."""
         p, v, e = position_rad, velocity_rad_s, effort_nm
         return self._js.fill(t_s, (float(p[0]), float(p[1]), float(v[0]), float(v[1]), float(e[0]), float(e[1])))
@@ -243,12 +252,12 @@ class DisplayMessages:
             tpl = self._wrenches[frame] = _SerializedTemplate(msg, [1.0e-250])
         return tpl.fill(t_s, (float(torque_nm),))
 
-    def imu(self, t_s: float, accel_m_s2) -> bytes:
+    def imu(self, t_s: float, accel_m_s2: Sequence[float]) -> bytes:
         """The housing acceleration (m/s^2, x radial, y tangential, z axial) at t_s."""
         return self._imu.fill(t_s, (float(accel_m_s2[0]), float(accel_m_s2[1]), float(accel_m_s2[2])))
 
 
-def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv_rig"):
+def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv_rig") -> DiagnosticArray:
     """Live figures as a DiagnosticArray: one status per figure family, keys 'name [unit]', values as text."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -283,7 +292,7 @@ def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv
     return arr
 
 
-def diagnostics_to_figures(arr) -> dict[str, dict[str, str]]:
+def diagnostics_to_figures(arr: DiagnosticArray) -> dict[str, dict[str, str]]:
     """The inverse of figures_to_diagnostics, as text: {family: {key: value}}."""
     out = {}
     for st in arr.status:

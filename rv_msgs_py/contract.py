@@ -31,6 +31,11 @@ a table of any length in one message; MultiArray has no header, and the audio_co
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # rclpy only where a QoS is asked for: the contract's names import without ROS
+    from rclpy.qos import QoSProfile
+
 DEFAULT_NAMESPACE = "/rv"
 BLOCK_STREAMS = ("encoders", "torque", "accel")
 FRAMES = {"encoders": "rv_shafts", "torque": "rv_flanges", "accel": "rv_housing_accelerometer"}
@@ -63,7 +68,7 @@ TOPICS = {
 }
 
 
-def qos_blocks():
+def qos_blocks() -> QoSProfile:
     """Lossless full-rate blocks: reliable, keep the last 500 blocks (5 s at 10 ms blocks)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -71,28 +76,28 @@ def qos_blocks():
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def qos_display():
+def qos_display() -> QoSProfile:
     """Per-sample display topics for plotting tools: best effort, shallow."""
     from rclpy.qos import qos_profile_sensor_data
 
     return qos_profile_sensor_data
 
 
-def qos_commands():
+def qos_commands() -> QoSProfile:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def qos_figures():
+def qos_figures() -> QoSProfile:
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-def qos_clock():
+def qos_clock() -> QoSProfile:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     return QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)

@@ -12,19 +12,21 @@ Sign conventions (the rig's contract):
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def transmission_error_rad(theta_in_rad, theta_out_rad, ratio: float):
+def transmission_error_rad(theta_in_rad: ArrayLike, theta_out_rad: ArrayLike, ratio: float) -> np.ndarray:
     """TE = theta_out - theta_in / i (seed 002), rad at the output."""
     return np.asarray(theta_out_rad) - np.asarray(theta_in_rad) / ratio
 
 
-def twist_rad(theta_in_rad, theta_out_rad, ratio: float):
+def twist_rad(theta_in_rad: ArrayLike, theta_out_rad: ArrayLike, ratio: float) -> np.ndarray:
     """Torsional twist at the output, theta_in / i - theta_out (rad)."""
     return np.asarray(theta_in_rad) / ratio - np.asarray(theta_out_rad)
 
 
-def dynamic_torsional_stiffness_nm_per_rad(torque_out_nm, theta_in_rad, theta_out_rad, ratio: float):
+def dynamic_torsional_stiffness_nm_per_rad(torque_out_nm: ArrayLike, theta_in_rad: ArrayLike, theta_out_rad: ArrayLike,
+                                           ratio: float) -> np.ndarray:
     """Seed 000 eq. (8): K = i*T / (theta_in - i*theta_out), in Nm/rad.
 
     Samples with (numerically) zero twist give NaN rather than inf, so that a caller's NaN handling marks them.

@@ -12,8 +12,15 @@ import socket
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
+
+    from rv_msgs_py.blocks import SampleBlock
+
 
 def qos_yaml(q: dict) -> list[dict]:
     """rosbag2's offered_qos_profiles entry for one publisher; q holds the rmw enum values (history, depth,
@@ -26,7 +33,7 @@ def qos_yaml(q: dict) -> list[dict]:
              "liveliness_lease_duration": inf, "avoid_ros_namespace_conventions": False}]
 
 
-def block_to_cdr(store, block) -> bytes:
+def block_to_cdr(store: Typestore, block: SampleBlock) -> bytes:
     """A sample block as the contract's PointCloud2, CDR-serialized with a rosbags typestore: the way to write block
     messages into a bag without a ROS installation (layout and stamp from rv_msgs_py.codec)."""
     import numpy as np
@@ -47,11 +54,11 @@ def block_to_cdr(store, block) -> bytes:
 
 
 class _NoAliases(yaml.SafeDumper):
-    def ignore_aliases(self, data):  # plain YAML for rosbag2's parser: no &anchors
+    def ignore_aliases(self, data: object) -> bool:  # plain YAML for rosbag2's parser: no &anchors
         return True
 
 
-def _dump(obj) -> str:
+def _dump(obj: object) -> str:
     return yaml.dump(obj, Dumper=_NoAliases, sort_keys=False)
 
 

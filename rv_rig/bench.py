@@ -11,8 +11,12 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rv_sim_node.rig import Rig
 
 FIRST_STEP_SCRIPT = (
     "import time; t0=time.perf_counter();"
@@ -74,7 +78,7 @@ def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_i
     return out
 
 
-def _rig_run(rig, period_s: float, sim_s: float) -> tuple[float, float, int]:
+def _rig_run(rig: Rig, period_s: float, sim_s: float) -> tuple[float, float, int]:
     """(sim s, wall s, channel samples) of a stretch of sim_s, the rig advanced period_s at a time."""
     t0, wall0 = rig.t, time.perf_counter()
     samples = 0

@@ -6,12 +6,18 @@ import argparse
 import math
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rv_rig.qos import QOS_MODES
 from rv_rig.run import BACKGROUND_NICE, MAX_NICE
+
+if TYPE_CHECKING:  # the analysis and the model are imported by the commands that use them (start-up time)
+    from rv_analysis.figures import ReducerInfo
+    from rv_sim_node.dynamics.outputs import ElementOutputs
 
 
 class _Throttle:
@@ -301,7 +307,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _peak_element_forces(el) -> dict:
+def _peak_element_forces(el: ElementOutputs) -> dict:
     """Per element kind (bearing, mesh, ring): the element with the largest |force| over the run, and that force."""
     out = {}
     for kind in ("bearing", "mesh", "ring"):
@@ -314,7 +320,7 @@ def _peak_element_forces(el) -> dict:
     return out
 
 
-def _fmt(v, unit=""):
+def _fmt(v: object, unit: str = "") -> str:
     """A report's figure with its unit; "-" for one the analysis has not got (None, or NaN in an invalid section)."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
@@ -375,7 +381,7 @@ class SourceError(ValueError):
 
 
 def _load_source(source: str, mapping: str | None, preset: str | None, ratio: float | None,
-                 rated: float | None):
+                 rated: float | None) -> tuple[dict, ReducerInfo, float]:
     """(streams, ReducerInfo, time of the first sample) from a bag, a simulate file or a CSV with its mapping."""
     from rv_analysis.bagreader import BagError, blocks_from_bag, run_context
     from rv_analysis.csvsource import MappingError, load_mapping, read_csv, read_parquet
@@ -658,7 +664,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="rv-rig", description="Virtual test rig for RV precision reducers.")
     sub = p.add_subparsers(dest="command", required=True)
 
-    def add(name: str, fn, help_: str) -> argparse.ArgumentParser:
+    def add(name: str, fn: Callable[[argparse.Namespace], int], help_: str) -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help_, description=help_)
         sp.add_argument("--json", action="store_true", help="print JSON instead of a report")
         sp.set_defaults(fn=fn)

@@ -17,8 +17,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
+
+if TYPE_CHECKING:  # rclpy only where a profile is converted: the QoS planning runs without ROS
+    import rclpy.qos
 
 # rmw enum values (rmw/types.h), as rosbag2 writes them and rclpy's policies take them
 HISTORY = {"system_default": 0, "keep_last": 1, "keep_all": 2}
@@ -62,24 +66,25 @@ class QosChoice:
     note: str = ""  # why the contract's profile was used where the mode asked for the recorded one
 
 
-def _enum_value(x) -> int:
+def _enum_value(x: object) -> int:
     """An rmw enum value from a rosbags enum member, an int or a numeric string."""
     return int(getattr(x, "value", x))
 
 
-def profile_from_offer(offer) -> QosProfile:
+def profile_from_offer(offer: object) -> QosProfile:
     """A recorded offer (a rosbags Qos, or a dict as in metadata.yaml) as a QosProfile."""
     get = (lambda k: offer[k]) if isinstance(offer, dict) else (lambda k: getattr(offer, k))
     return QosProfile(_enum_value(get("history")), int(get("depth")), _enum_value(get("reliability")),
                       _enum_value(get("durability")))
 
 
-def from_rclpy(qos) -> QosProfile:
+def from_rclpy(qos: rclpy.qos.QoSProfile) -> QosProfile:
     """An rclpy QoSProfile (the contract's, or one a discovered publisher offers) as a QosProfile."""
     return QosProfile(int(qos.history.value), int(qos.depth), int(qos.reliability.value), int(qos.durability.value))
 
 
-def to_rclpy(p: QosProfile):
+def to_rclpy(p: QosProfile) -> rclpy.qos.QoSProfile:
+    """A QosProfile as an rclpy QoSProfile (depth at least 1)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(history=HistoryPolicy(p.history), depth=max(1, p.depth),
@@ -114,13 +119,13 @@ def choose_qos(topic: str, offers: list, contract: QosProfile, mode: str = "reco
     return QosChoice(prof, "recorded") if prof is not None else QosChoice(contract, "contract", why)
 
 
-def _policy(source: str, topic: str, field: str, value, table: dict[str, int]) -> int:
+def _policy(source: str, topic: str, field: str, value: object, table: dict[str, int]) -> int:
     if isinstance(value, str) and value.lower() in table:
         return table[value.lower()]
     raise QosOverrideError(f"{source}: {topic}: {field} = {value!r}, allowed: {', '.join(table)}")
 
 
-def parse_qos_overrides(data, defaults: dict[str, QosProfile], source: str = "QoS overrides") \
+def parse_qos_overrides(data: object, defaults: dict[str, QosProfile], source: str = "QoS overrides") \
         -> dict[str, QosProfile]:
     """Per-topic overrides in the layout of `ros2 bag play --qos-profile-overrides-path`:
     {topic: {history, depth, reliability, durability}} (policy names as in `ros2 topic pub --help`: keep_last,

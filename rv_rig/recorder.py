@@ -22,6 +22,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
@@ -45,7 +46,7 @@ def contract_topics(ns: str) -> list[tuple[str, str, object]]:
     return out
 
 
-def message_class(rtype: str):
+def message_class(rtype: str) -> type:
     """'sensor_msgs/msg/PointCloud2' -> the Python message class."""
     import importlib
 
@@ -92,7 +93,7 @@ class RecorderNode(Node):
         self.create_timer(OFFER_POLL_S, self._follow_offers)
         self.get_logger().info(f"recording {len(self.writer.topics)} topics to {out}")
 
-    def _subscribe(self, name: str, rtype: str, qos) -> None:
+    def _subscribe(self, name: str, rtype: str, qos: QoSProfile) -> None:
         sub = self.create_subscription(message_class(rtype), name, lambda data, n=name: self._write(n, data), qos,
                                        raw=True)
         self.subs[name] = (sub, rtype, qos)

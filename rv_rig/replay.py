@@ -13,12 +13,16 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rv_msgs_py.contract import qos_clock, qos_display
 from rv_rig.qos import QosOverrideError, from_rclpy, plan_qos, to_rclpy
 
+if TYPE_CHECKING:
+    from rclpy.qos import QoSProfile
 
-def _qos_for(topic: str):
+
+def _qos_for(topic: str) -> QoSProfile:
     """The contract's QoS for a topic under any namespace (the recorder's table, rv_rig.recorder.contract_topics);
     a topic the contract does not define gets the display QoS."""
     from rv_rig.recorder import contract_topics
@@ -85,7 +89,7 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
         pubs[c.id] = by_topic[c.topic]
     pub_clock = node.create_publisher(Clock, "/clock", qos_clock()) if clock else None
     paused = {"on": False}
-    def toggle(*_):
+    def toggle(*_: object) -> None:
         paused["on"] = not paused["on"]
         print(f"rv-rig replay: {'paused' if paused['on'] else 'resumed'}", file=sys.stderr, flush=True)
 

@@ -14,6 +14,7 @@ import tempfile
 import time
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TextIO
 
 
 def ros_env(domain_id: int | None = None) -> dict[str, str]:
@@ -149,7 +150,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
                     {name: procs[name].returncode for name in ("analysis", "recorder")})
 
 
-def _watch(procs, namespace, env, segs, log) -> int:
+def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, str], segs: list, log: TextIO) -> int:
     """Print a live table from <ns>/figures until the sim node exits (rclpy in this process too, same domain); each
     row names the program step its window ends in (segs: the program's segments)."""
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
@@ -164,10 +165,10 @@ def _watch(procs, namespace, env, segs, log) -> int:
     node = rclpy.create_node("rv_rig_run")
     state: dict = {"fig": {}, "sim": {}}
 
-    def on_fig(msg):
+    def on_fig(msg: DiagnosticArray) -> None:
         state["fig"] = diagnostics_to_figures(msg)
 
-    def on_diag(msg):
+    def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
             if st.name == "rv_sim_node":
                 state["sim"] = {kv.key: kv.value for kv in st.values}
@@ -181,7 +182,7 @@ def _watch(procs, namespace, env, segs, log) -> int:
     last = 0.0
     origin: list[float] = []
 
-    def t_origin(d) -> float:
+    def t_origin(d: dict[str, str]) -> float:
         try:
             t0 = float(d.get("t_start_s", "nan"))
         except ValueError:
@@ -208,7 +209,7 @@ def _watch(procs, namespace, env, segs, log) -> int:
                 te = f.get("te", {})
                 vib = f.get("vibration", {})
 
-                def num(d, k):
+                def num(d: dict[str, str], k: str) -> float:
                     try:
                         return float(d.get(k, "nan"))
                     except ValueError:

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,12 @@ from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.kinematics import characteristic_frequencies
 from rv_sim_node.params import load_reducer
+from rv_sim_node.rig.program import Program
+
+if TYPE_CHECKING:
+    from rv_rig.sweep.study import Study
+
+Progress = Callable[[str], None]  # a line of progress for the user
 
 SEED002_TABLE4_HZ = {"input_shaft_hz": 20.25, "output_hz": 0.25, "crank_rotation_hz": 10.0,
                      "first_stage_mesh_hz": 320.0, "second_stage_mesh_hz": 390.0, "pin_pass_hz": 400.0}
@@ -73,7 +81,7 @@ def seed001_table2(fidelity: str = "torsional") -> dict:
                     "(with the rotors free, mode 1 is the load inertia on its coupling)."}
 
 
-def seed000_sweeps(progress=None) -> dict:
+def seed000_sweeps(progress: Progress | None = None) -> dict:
     """Seed 000's five sweeps, run as the shipped study studies/seed000_errors.yaml (rv-rig sweep's machinery): K of
     eq. (8) in the full band and below the study's low-pass cut-off, beside the paper's figures."""
     import tempfile
@@ -135,7 +143,7 @@ def seed000_sweeps(progress=None) -> dict:
                     "integrator block; README). Steps at the iteration limit are counted."}
 
 
-def _seed000_full_band_ripple(study) -> dict:
+def _seed000_full_band_ripple(study: Study) -> dict:
     """Where the full-band K ripple of the nominal PRVT comes from: the output torque's largest spectral line in the
     study's window, named after the characteristic frequencies, and the natural frequency nearest to it."""
     from rv_analysis.spectra import amplitude_spectrum, find_peaks
@@ -162,7 +170,7 @@ SEED001_TABLE5_G = {500: 0.12, 800: 0.24, 1000: 0.59, 1200: 1.21, 1500: 1.60}
 HOLD_S = 0.4
 
 
-def _speed_program(speeds_rpm, load_percent=100.0):
+def _speed_program(speeds_rpm: list[float], load_percent: float = 100.0) -> Program:
     from rv_sim_node.rig.program import parse_program
 
     steps = [{"ramp_load": {"to_percent_rated": load_percent, "over_s": 0.05}}]
@@ -171,7 +179,7 @@ def _speed_program(speeds_rpm, load_percent=100.0):
     return parse_program({"name": "validate_speeds", "steps": steps}, "validate")
 
 
-def _hold_windows(speeds_rpm):
+def _hold_windows(speeds_rpm: list[float]) -> list[tuple[float, float]]:
     t, out = 0.05, []
     for _ in speeds_rpm:
         t += 0.2
@@ -180,7 +188,7 @@ def _hold_windows(speeds_rpm):
     return out
 
 
-def seed001_vibration(fidelity: str = "bending_torsional", progress=None) -> dict:
+def seed001_vibration(fidelity: str = "bending_torsional", progress: Progress | None = None) -> dict:
     """Housing vibration of rv320e at seed 001's speeds, damping 0.03 and 0.06: RMS trend (Table 4's trend) and
     peak acceleration beside Table 5."""
     from rv_analysis.figures import ReducerInfo, analyze
@@ -209,7 +217,7 @@ def seed001_vibration(fidelity: str = "bending_torsional", progress=None) -> dic
                     "peak acceleration on a real RV320E."}
 
 
-def seed002_te_peaks(progress=None) -> dict:
+def seed002_te_peaks(progress: Progress | None = None) -> dict:
     """TE spectrum of seed002_run on seed002_rv in steady state (0.2-0.8 s), without and with a machining error,
     peaks beside seed 002 Table 4."""
     import math
@@ -238,7 +246,7 @@ def seed002_te_peaks(progress=None) -> dict:
                     "case). Lines above ~2 kHz are above the torsional fidelity's resolved band."}
 
 
-def rv40e_hysteresis(progress=None) -> dict:
+def rv40e_hysteresis(progress: Progress | None = None) -> dict:
     from rv_analysis.figures import ReducerInfo, analyze
     from rv_sim_node.rig import Rig, load_program
 
@@ -253,7 +261,7 @@ def rv40e_hysteresis(progress=None) -> dict:
             "in_class": 100 <= h.rigidity_nm_per_arcmin <= 130 and 0.3 <= h.lost_motion_arcmin <= 0.6}
 
 
-def run_all(progress=None) -> dict:
+def run_all(progress: Progress | None = None) -> dict:
     return {"seed002_table4": seed002_table4(), "seed001_table2": seed001_table2(),
             "seed000_sweeps": seed000_sweeps(progress), "rv40e_hysteresis": rv40e_hysteresis(progress),
             "seed002_te_peaks": seed002_te_peaks(progress), "seed001_vibration": seed001_vibration(progress=progress)}

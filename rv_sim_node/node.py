@@ -34,6 +34,7 @@ from std_srvs.srv import Trigger
 from geometry_msgs.msg import WrenchStamped
 
 from rv_msgs_py import codec
+from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
                                  qos_commands, qos_display, qos_figures, topic)
@@ -180,7 +181,7 @@ class SimNode(Node):
         self.end_s = self.duration_s or (self.rig.program_duration_s() if self.program else math.inf)
 
     # commands and services
-    def _cmd(self, name: str, value) -> None:
+    def _cmd(self, name: str, value: float | bool) -> None:
         # held until the first control period that starts after its arrival (on the current schedule), as a real
         # rig's controller samples its setpoints at a period boundary: a command never acts before it arrived
         self.pending_cmds.append((self.get_clock().now().nanoseconds * 1e-9, name, value))
@@ -205,17 +206,17 @@ class SimNode(Node):
                 self.cmd_offsets_s.append(start_s + self.rig.h - arrival_s)
         self.pending_cmds = keep
 
-    def _srv_start(self, req, resp):
+    def _srv_start(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         self.running, self.wall0 = True, None
         resp.success, resp.message = True, f"running from t = {self.rig.t:.4f} s"
         return resp
 
-    def _srv_stop(self, req, resp):
+    def _srv_stop(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         self.running = False
         resp.success, resp.message = True, f"stopped at t = {self.rig.t:.4f} s"
         return resp
 
-    def _srv_reset(self, req, resp):
+    def _srv_reset(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         self._collect([], flush=True)  # the old run's last, partial block goes out first
         self._new_rig()
         self.done, self.wall0, self.failure = False, None, ""
@@ -323,7 +324,7 @@ class SimNode(Node):
             return True
         return False
 
-    def _collect(self, blocks, flush: bool = False) -> None:
+    def _collect(self, blocks: list[SampleBlock], flush: bool = False) -> None:
         """Publish a control period's display samples at once (a controller closing a loop on joint_states sees them
         within the period), and gather its sensor samples into blocks of block_s (one message per stream per
         block)."""
@@ -351,7 +352,7 @@ class SimNode(Node):
             for b in blocks:
                 self.block_msgs.block(b)
 
-    def _publish_blocks(self, blocks) -> None:
+    def _publish_blocks(self, blocks: list[SampleBlock]) -> None:
         for b in blocks:
             b = dataclasses.replace(b, t0_s=b.t0_s + self.time_offset_s) if self.time_offset_s else b
             self.pub_blocks[b.stream].publish(self.block_msgs.block(b))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -97,7 +98,10 @@ def apply(reducer: Reducer, values_si: list[tuple[ParamRef, float]]) -> Reducer:
                                            for s, kw in by_section.items()})
 
 
-def _num(problems, path, v, positive=False, nonneg=False):
+def _num(problems: list[Problem], path: str, v: object, positive: bool = False, nonneg: bool = False
+         ) -> float | None:
+    """v as a float; None, with a problem at path, when it is not a finite number (a problem too where positive or
+    nonneg asks for a sign it lacks)."""
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         problems.append(Problem(path, v, "must be a finite number"))
         return None
@@ -108,7 +112,8 @@ def _num(problems, path, v, positive=False, nonneg=False):
     return float(v)
 
 
-def _parameters(reducer: Reducer, section: str, block: object, shape: str, problems: list[Problem]):
+def _parameters(reducer: Reducer, section: str, block: object, shape: str, problems: list[Problem]
+                ) -> Iterator[tuple[str, str, ParamRef, object]]:
     """(name, path, ParamRef, spec) for each entry of <section>.parameters that names a known parameter; a missing
     or empty mapping and an unknown parameter become problems."""
     mapping = block.get("parameters") if isinstance(block, dict) else None
@@ -160,7 +165,8 @@ def parse_study(data: object, source: str) -> Study:
     try:
         reducer = load_reducer(preset)
     except ParameterError as exc:  # the preset's own problems, each named, with the study's found so far
-        problems += [Problem("preset", preset, p.reason if p.field == "preset" else f"{p.field} = {p.value!r}: {p.reason}")
+        problems += [Problem("preset", preset,
+                             p.reason if p.field == "preset" else f"{p.field} = {p.value!r}: {p.reason}")
                      for p in exc.problems]
         raise ParameterError(source, problems) from None
     op = data.get("operating_point") or {}

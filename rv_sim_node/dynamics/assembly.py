@@ -376,7 +376,8 @@ def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL)
 PIN_TABLE_POINTS = 2048
 
 
-def _pin_normals(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: float, points: int):
+def _pin_normals(ecc: float, z_disc: int, z_ring: int, pin_circle_radius: float, points: int
+                 ) -> tuple[np.ndarray, ...]:
     """The pins' unit normals over one pin pitch of orbit angle (seed 001's cycloid geometry, the full pin loop's):
     row j, slot s is the pin at angle alpha = (s - j / points) pitch from the disc centre's direction u, seen from the
     pitch point at r_p' = e z_p/dz on u; returns (alpha, |w|, n_x, n_y, r_p'): w = pin - pitch point and its unit

@@ -492,7 +492,7 @@ class Simulator:
         v_held = np.zeros(len(held_idx))
         v_held[list(held_idx).index(m.drive)] = omega
 
-        def held_fn(t: np.ndarray):
+        def held_fn(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             hq = q_held0[None, :] + v_held[None, :] * t[:, None]
             return hq, np.broadcast_to(v_held, hq.shape).copy(), np.zeros_like(hq)
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from rv_sim_node.dynamics.assembly import Model
+from rv_sim_node.dynamics.assembly import Model, Tables
 from rv_sim_node.dynamics.kernel import force_work, internal_forces
 
 
 def forces(model: Model, q: np.ndarray, v: np.ndarray, mean_only: bool = False,
-           tables=None) -> tuple[np.ndarray, float]:
+           tables: Tables | None = None) -> tuple[np.ndarray, float]:
     """Internal generalized forces and potential energy at (q, v)."""
     out = np.zeros(model.n)
     tables = tables or model.tables
@@ -23,8 +23,8 @@ def fd_steps(model: Model) -> np.ndarray:
     return np.array([1e-9 if name.endswith((".theta", ".psi")) else 1e-11 for name in model.dof_names])
 
 
-def tangent(model: Model, q: np.ndarray, v: np.ndarray | None = None, mean_only: bool = True, tables=None
-            ) -> tuple[np.ndarray, np.ndarray]:
+def tangent(model: Model, q: np.ndarray, v: np.ndarray | None = None, mean_only: bool = True,
+            tables: Tables | None = None) -> tuple[np.ndarray, np.ndarray]:
     """K = -dF/dq and C = -dF/dv by central differences of the compiled element forces.
 
     Not symmetrized: the contact laws neglect the second-order geometric terms (the change of the pins' lever arms

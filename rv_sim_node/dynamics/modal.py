@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from rv_sim_node.dynamics.assembly import Model, pack
+from rv_sim_node.dynamics.assembly import Model, Tables, pack
 from rv_sim_node.dynamics.linearize import static_equilibrium, tangent
 
 
@@ -56,7 +56,8 @@ def _group(name: str) -> str:
     return name
 
 
-def _group_tables(model: Model, group: str):
+def _group_tables(model: Model, group: str) -> Tables:
+    """The tables of the elements of one group (e.g. 'crank bearings') alone, for its share of the strain energy."""
     sub = copy.copy(model)
     sub.springs = [e for e in model.springs if _group(e.name) == group]
     sub.bearings = [e for e in model.bearings if _group(e.name) == group]

@@ -29,9 +29,11 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 import yaml
 
 from rv_sim_node.params.errors import ParameterError, Problem
+from rv_sim_node.params.reducer import Reducer
 
 RPM = 2.0 * math.pi / 60.0
 
@@ -250,7 +252,7 @@ def segments(program: Program, rated_torque_nm: float, ratio: float) -> list[Seg
             period = 4.0 * quarter
             base = load
 
-            def cycle(t, amp=amp, period=period, base=base):
+            def cycle(t: ArrayLike, amp: float = amp, period: float = period, base: float = base) -> np.ndarray:
                 x = np.mod(np.asarray(t), period) / period  # triangle 0 -> +1 -> 0 -> -1 -> 0
                 tri = np.where(x < 0.25, 4 * x, np.where(x < 0.75, 2 - 4 * x, 4 * x - 4))
                 return base + amp * tri
@@ -296,7 +298,7 @@ def _move(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarray], n
     """Trapezoidal-speed move of `delta` over `total` seconds with ramps of ramp_t (position profile)."""
     w = delta / (total - ramp_t)
 
-    def pos(t):
+    def pos(t: ArrayLike) -> np.ndarray:
         t = np.clip(np.asarray(t, float), 0.0, total)
         acc = w / ramp_t
         p1 = 0.5 * acc * np.minimum(t, ramp_t) ** 2
@@ -310,7 +312,7 @@ def _move(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarray], n
 def _move_speed(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarray], np.ndarray]:
     w = delta / (total - ramp_t)
 
-    def vel(t):
+    def vel(t: ArrayLike) -> np.ndarray:
         t = np.asarray(t, float)
         up = np.clip(t / ramp_t, 0.0, 1.0)
         down = np.clip((total - t) / ramp_t, 0.0, 1.0)
@@ -318,7 +320,7 @@ def _move_speed(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarr
     return vel
 
 
-def apply_variant(reducer, variant: dict):
+def apply_variant(reducer: Reducer, variant: dict) -> Reducer:
     """A program variant's reducer overrides. Supported: damping_ratio (every element damping ratio of the reducer,
     as seed 001's damping coefficient 0.03 / 0.06)."""
     import dataclasses

@@ -228,11 +228,11 @@ class Rig:
         ext_load = -np.clip(load_nm, -lim, lim) if load == "torque" else np.zeros(1)
         lock = self.lock_angle
 
-        def held_fn(t):
+        def held_fn(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             k = len(st.held)
             return np.full((len(t), k), lock), np.zeros((len(t), k)), np.zeros((len(t), k))
 
-        def ext_fn(t):  # one row per step, or one for all
+        def ext_fn(t: np.ndarray) -> np.ndarray:  # one row per step, or one for all
             e = np.zeros((len(ext_load), m.n))
             e[:, m.load] = ext_load
             return e
