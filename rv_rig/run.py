@@ -39,8 +39,9 @@ def _stderr_fd() -> int | None:
 # How much lower the recorder's and the analysis node's CPU priority (nice) is than the sim node's: on a busy host
 # (the three nodes and this process share two cores here) the sim's 1 ms periods then come first, as a rig
 # controller's realtime loop does, and the others catch up in its idle time from their queues. Measured on
-# seed002_run (2026-12-21), 6 runs each way by turns: a period's work p99 1.05-1.93 ms, 0-9 overruns at +10, against
-# 1.70-4.64 ms, 0-106 overruns at the same priority; every sample received either way.
+# seed002_run (2026-12-21, bench/bench_priorities.py and by hand), 10 runs each way by turns: a period's work p99
+# 1.05-1.93 ms, 0-9 overruns at +10, against 1.70-4.72 ms, 0-129 overruns at the same priority; every sample received
+# either way.
 BACKGROUND_NICE = 10
 MAX_NICE = 19
 
