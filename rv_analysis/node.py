@@ -13,7 +13,6 @@ import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
@@ -23,27 +22,33 @@ from rv_analysis.results import dumps_strict
 from rv_analysis.streaming import StreamingFigures
 from rv_msgs_py import codec
 from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_figures, topic
+from rv_msgs_py.ros import param_descriptor
 
 
 class AnalysisNode(Node):
     def __init__(self) -> None:
         super().__init__("rv_analysis_node")
-        d = lambda text: ParameterDescriptor(description=text, read_only=True)  # noqa: E731
-        self.declare_parameter("namespace", DEFAULT_NAMESPACE, d("topic namespace"))
-        self.declare_parameter("ratio", 81.0, d("reduction ratio"))
-        self.declare_parameter("rated_torque_nm", 412.0, d("rated output torque, N.m"))
-        self.declare_parameter("teeth", [16, 32, 40, 39], d("z_sun, z_planet, z_pin, z_cycloid (peak labels)"))
-        self.declare_parameter("window_s", 1.0, d("analysis window, s"))
-        self.declare_parameter("figures_rate_hz", 2.0, d("figures publication rate, Hz"))
-        self.declare_parameter("vibration_warn_g", 0.5, d("acceleration RMS warning threshold, g"))
-        self.declare_parameter("vibration_error_g", 2.0, d("acceleration RMS error threshold, g"))
-        self.declare_parameter("summary_file", "", d("write the final counts and figures here (JSON) on shutdown"))
+        p, d = self.declare_parameter, param_descriptor
+        p("namespace", DEFAULT_NAMESPACE, d("topic namespace"))
+        p("ratio", 81.0, d("reduction ratio, 1 + (z_planet/z_sun) z_pin/(z_pin - z_cycloid) for an RV", 1.0, 1e4))
+        p("rated_torque_nm", 412.0, d("rated output torque, N.m", 1e-3, 1e7))
+        p("teeth", [16, 32, 40, 39], d("z_sun, z_planet, z_pin, z_cycloid (peak labels)"))
+        p("window_s", 1.0, d("analysis window, s", 0.01, 3600.0))
+        p("figures_rate_hz", 2.0, d("figures publication rate, Hz", 0.01, 100.0))
+        p("vibration_warn_g", 0.5, d("acceleration RMS warning threshold, g", 0.0, 1e3))
+        p("vibration_error_g", 2.0, d("acceleration RMS error threshold, g", 0.0, 1e3))
+        p("summary_file", "", d("write the final counts and figures here (JSON) on shutdown"))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         ratio, rated = float(g("ratio")), float(g("rated_torque_nm"))
         teeth = tuple(int(x) for x in g("teeth"))
-        if not (ratio > 1 and rated > 0 and len(teeth) == 4 and float(g("window_s")) > 0 and g("figures_rate_hz") > 0):
-            raise ValueError(f"bad parameters: ratio {ratio}, rated_torque_nm {rated}, teeth {teeth}, window_s "
-                             f"{g('window_s')}, figures_rate_hz {g('figures_rate_hz')}")
+        if ratio <= 1.0:
+            raise ValueError(f"parameter ratio = {ratio:g}: must be above 1 (a reduction)")
+        if len(teeth) != 4 or min(teeth) < 1:
+            raise ValueError(f"parameter teeth = {list(teeth)}: must be 4 tooth counts of at least 1 (z_sun, z_planet, "
+                             f"z_pin, z_cycloid)")
+        if g("vibration_error_g") < g("vibration_warn_g"):
+            raise ValueError(f"parameter vibration_error_g = {g('vibration_error_g'):g}: must not be below "
+                             f"vibration_warn_g = {g('vibration_warn_g'):g}")
         self.ns = g("namespace")
         self.live = StreamingFigures(ReducerInfo(ratio, rated, teeth), float(g("window_s")))
         self.warn_g, self.error_g = float(g("vibration_warn_g")), float(g("vibration_error_g"))

@@ -16,6 +16,26 @@ import signal
 import sys
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rcl_interfaces.msg import ParameterDescriptor
+
+
+def param_descriptor(text: str, lo: float | None = None, hi: float | None = None, integer: bool = False
+                     ) -> ParameterDescriptor:
+    """A read-only parameter's descriptor: its description and, where given, its allowed range [lo, hi], which
+    rclpy enforces at declaration (a value outside it: the node refuses to start, naming the parameter, its value
+    and the range) and `ros2 param describe` shows."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    d = ParameterDescriptor(description=text, read_only=True)
+    if lo is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return d
 
 
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,

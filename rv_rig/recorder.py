@@ -26,6 +26,7 @@ from rclpy.qos import QoSProfile
 
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
+from rv_msgs_py.ros import param_descriptor
 from rv_rig.qos import from_rclpy
 
 OFFER_POLL_S = 0.5  # s between looks at each topic's publishers and their offered QoS
@@ -57,13 +58,16 @@ def message_class(rtype: str) -> type:
 class RecorderNode(Node):
     def __init__(self) -> None:
         super().__init__("rv_recorder")
-        self.declare_parameter("output", "bags/run")
-        self.declare_parameter("namespace", DEFAULT_NAMESPACE)
-        self.declare_parameter("split_size_mb", 0.0)
-        self.declare_parameter("split_duration_s", 0.0)
-        self.declare_parameter("min_free_mb", 200.0)
-        self.declare_parameter("context_file", "", )
-        self.declare_parameter("offer_grace_s", 2.0)
+        p, d = self.declare_parameter, param_descriptor
+        p("output", "bags/run", d("the bag's directory (rosbag2 layout; must not exist yet)"))
+        p("namespace", DEFAULT_NAMESPACE, d("topic namespace of the contract's topics"))
+        p("split_size_mb", 0.0, d("start a new .mcap file past this size, MiB (0: never)", 0.0, 1e7))
+        p("split_duration_s", 0.0, d("start a new .mcap file past this much recorded time, s (0: never)", 0.0, 1e7))
+        p("min_free_mb", 200.0, d("stop cleanly (exit code 3) when the disk's free space falls below this, MiB", 0.0,
+                                  1e15))
+        p("context_file", "", d("JSON of the run's context (preset, program, ...) for the bag's MCAP metadata"))
+        p("offer_grace_s", 2.0, d("hold a topic's first messages at most this long for its publishers' QoS offers, s",
+                                  0.0, 60.0))
         from rv_rig.bag import Rosbag2Writer
 
         g = lambda n: self.get_parameter(n).value  # noqa: E731
@@ -74,8 +78,6 @@ class RecorderNode(Node):
                                     min_free_bytes=int(g("min_free_mb") * 2 ** 20))
         self.path = out
         self.offer_grace_s = float(g("offer_grace_s"))
-        if not 0.0 <= self.offer_grace_s <= 60.0:
-            raise ValueError(f"parameter offer_grace_s = {self.offer_grace_s}: must be in [0, 60] s")
         self.held: dict[str, list[tuple[int, bytes]]] = {}  # topic: its messages while its publishers are unknown
         self.held_since: dict[str, float] = {}  # topic: monotonic time of its first held message, s
         self.next_seq: dict[str, int] = {}

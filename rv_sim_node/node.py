@@ -24,7 +24,6 @@ from collections import deque
 import numpy as np
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -34,6 +33,7 @@ from std_srvs.srv import Trigger
 from geometry_msgs.msg import WrenchStamped
 
 from rv_msgs_py import codec
+from rv_msgs_py.ros import param_descriptor as _desc
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
@@ -45,16 +45,6 @@ from rv_sim_node.rig import Rig, load_program
 
 
 LAG_SAMPLES = 5000
-
-
-def _desc(text: str, lo: float | None = None, hi: float | None = None, integer: bool = False) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=True)
-    if lo is not None:
-        if integer:
-            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-    return d
 
 
 class SimNode(Node):

@@ -88,6 +88,13 @@ def test_bad_startup_parameters_refuse_to_start(ros_env):
     p = start("rv_sim_node.node", ros_env, block_s=5.0)
     out = wait(p, 60)
     assert p.returncode == 2 and "refusing to start" in out
+    # the analysis node's and the recorder's parameters: the field, its value and what it must be
+    for module, params, words in (("rv_analysis.node", {"ratio": 0.5}, ["ratio", "0.5", "Min: 1.0"]),
+                                  ("rv_analysis.node", {"teeth": [16, 32]}, ["teeth = [16, 32]", "4 tooth counts"]),
+                                  ("rv_rig.recorder", {"split_size_mb": -1.0}, ["split_size_mb", "-1.0", "Min: 0.0"])):
+        p = start(module, ros_env, **params)
+        out = wait(p, 60)
+        assert p.returncode == 2 and "refusing to start" in out and all(w in out for w in words), out
 
 
 def test_nan_command_and_malformed_block_are_logged_and_survived(ros_env, tmp_path):
@@ -159,19 +166,43 @@ def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
     assert live["figures"]["angle_tare"]["tared"] and replayed["figures"]["angle_tare"] == live["figures"]["angle_tare"]
 
 
-def test_sim_node_loads_a_params_file(ros_env, tmp_path):
-    params = yaml.safe_load(Path("examples/sim_node_params.yaml").read_text()) if Path(
-        "examples/sim_node_params.yaml").exists() else None
-    assert params is not None
-    p = params["rv_sim_node"]["ros__parameters"]
-    p.update(pacing="fast", duration_s=0.05, exit_when_done=True, rig_config="examples/rig_config.yaml")
-    f = tmp_path / "params.yaml"
+def _params_file(tmp: Path, example: str, node: str, **changes) -> str:
+    """examples/<example> with `changes` made to node's parameters, written to tmp."""
+    params = yaml.safe_load((Path("examples") / example).read_text())
+    params[node]["ros__parameters"].update(changes)
+    f = tmp / example
     f.write_text(yaml.safe_dump(params))
-    proc = subprocess.Popen([sys.executable, "-m", "rv_sim_node.node", "--ros-args", "--params-file", str(f)],
-                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    out = wait(proc, 60)
-    assert proc.returncode == 0, out
-    assert "rv40e_class, program hysteresis" in out and "done at t = 0.0500 s" in out
+    return str(f)
+
+
+def test_every_node_runs_from_its_example_params_file(ros_env, tmp_path):
+    """The three nodes as a ROS user starts them: `--ros-args --params-file` with the files in examples/ (the sim in
+    fast pacing for 0.3 s of rv40e_class's hysteresis program, the analysis on its /clock)."""
+    import json
+
+    def run(module: str, params_file: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", module, "--ros-args", "--params-file", params_file],
+                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+    summary, bag = tmp_path / "summary.json", tmp_path / "bag"
+    rec = run("rv_rig.recorder", _params_file(tmp_path, "recorder_params.yaml", "rv_recorder", output=str(bag)))
+    ana = run("rv_analysis.node", _params_file(tmp_path, "analysis_node_params.yaml", "rv_analysis_node",
+                                               summary_file=str(summary), use_sim_time=True))
+    sim = run("rv_sim_node.node", _params_file(tmp_path, "sim_node_params.yaml", "rv_sim_node", pacing="fast",
+                                               duration_s=0.3, exit_when_done=True, wait_for_subscribers=2,
+                                               rig_config="examples/rig_config.yaml"))
+    try:
+        sim_out = wait(sim, 120)
+        time.sleep(1.0)
+    finally:
+        ana_out, rec_out = stop(ana), stop(rec)
+    assert sim.returncode == 0, sim_out
+    assert "rv40e_class, program hysteresis" in sim_out and "done at t = 0.3000 s" in sim_out
+    assert "ratio 81, rated 412 N.m, window 1.0 s, under /rv" in ana_out, ana_out
+    assert f"recording 13 topics to {bag}" in rec_out and "samples lost upstream: none" in rec_out, rec_out
+    counts = json.loads(summary.read_text())["counts"]
+    assert counts["encoders"]["samples"] == 3001 and counts["accel"]["samples"] == 7681, counts
+    assert (bag / "metadata.yaml").exists()
 
 
 def test_recorder_sigterm_closes_the_bag_and_disk_floor_stops_cleanly(ros_env, tmp_path):
