@@ -124,13 +124,15 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=seed, namespace=namespace,
         exit_when_done=True, wait_for_subscribers=2)], env=env, stdout=out)
     code = 1
+    sim_health: dict[str, str] = {}
     try:
         time.sleep(0.5)
         for name in ("recorder", "analysis"):
             if procs[name].poll() is not None:
                 raise RuntimeError(f"the {name} exited at start (code {procs[name].returncode}): "
                                    "see its messages above")
-        code = _watch(procs, namespace, env, segments(prog, red.rated.torque_nm, reduction_ratio(red)), log)
+        code, sim_health = _watch(procs, namespace, env, segments(prog, red.rated.torque_nm, reduction_ratio(red)),
+                                  log)
     except RuntimeError as exc:
         print(f"rv-rig run: {exc}", file=log)
         for p in procs.values():
@@ -148,12 +150,14 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
             except subprocess.TimeoutExpired:
                 p.kill()
     return _summary(bag, summary_file, code, json_out,
-                    {name: procs[name].returncode for name in ("analysis", "recorder")})
+                    {name: procs[name].returncode for name in ("analysis", "recorder")}, sim_health)
 
 
-def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, str], segs: list, log: TextIO) -> int:
+def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, str], segs: list, log: TextIO
+           ) -> tuple[int | None, dict[str, str]]:
     """Print a live table from <ns>/figures until the sim node exits (rclpy in this process too, same domain); each
-    row names the program step its window ends in (segs: the program's segments)."""
+    row names the program step its window ends in (segs: the program's segments). Returns the sim's exit code and
+    its last /diagnostics values (overruns, lag, a period's work: its own account of its schedule)."""
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -222,10 +226,23 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
                       f"{_cell(num(st, 'peak_to_peak_nm_per_arcmin'), 8, 3)} "
                       f"{_cell(num(te, 'peak_to_peak_arcsec'), 9, 3)} {_cell(num(vib, 'rms_g'), 9, 4)} "
                       f"{vib.get('iso_zone', '').strip(chr(39)):>3} {s.get('overruns', ''):>8}", file=log)
-        return procs["sim"].returncode
+        return procs["sim"].returncode, state["sim"]
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+SIM_SCHEDULE_KEYS = ("overruns", "max_lag_s", "period_work_p50_s", "period_work_p99_s", "period_work_max_s")
+
+
+def _sim_schedule(values: dict[str, str]) -> dict[str, float] | None:
+    """The sim's schedule figures from its /diagnostics values (overruns, s), or None where it sent none."""
+    try:
+        out: dict[str, float] = {k: float(values[k]) for k in SIM_SCHEDULE_KEYS}
+    except (KeyError, ValueError):
+        return None
+    out["overruns"] = int(out["overruns"])
+    return out
 
 
 def _cell(value: float, width: int, decimals: int) -> str:
@@ -234,9 +251,11 @@ def _cell(value: float, width: int, decimals: int) -> str:
     return f"{value:{width}.{decimals}f}" if math.isfinite(value) else f"{'-':>{width}}"
 
 
-def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_codes: dict[str, int | None]) -> int:
-    """Print the bag's topics and the analysis's counts and last figures; 0 only if the sim, the analysis and the
-    recorder all ended cleanly, the bag reads back and no sample was lost."""
+def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_codes: dict[str, int | None],
+             sim_health: dict[str, str] | None = None) -> int:
+    """Print the bag's topics, the sim's account of its schedule (sim_health: its last /diagnostics values) and the
+    analysis's counts and last figures; 0 only if the sim, the analysis and the recorder all ended cleanly, the bag
+    reads back and no sample was lost."""
     counts = {}
     try:
         from rosbags.rosbag2 import Reader
@@ -258,8 +277,9 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
         failures.append("the analysis wrote no summary")
     if lost:
         failures.append(f"{lost} sample(s) lost")
+    sim = _sim_schedule(sim_health or {})
     summary = {"bag": str(bag), "sim_exit_code": code, "exit_codes": exit_codes, "bag_message_counts": counts,
-               "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures"),
+               "sim_schedule": sim, "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures"),
                "failures": failures}
     if json_out:
         from rv_analysis.results import dumps_strict
@@ -269,6 +289,10 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
         print(f"\nbag: {bag}")
         for t, n in sorted(counts.items()) if "error" not in counts else ():
             print(f"  {t}: {n} messages")
+        if sim:
+            print(f"  sim: {sim['overruns']} overruns, max lag {sim['max_lag_s'] * 1e3:.1f} ms, a period's work p50 "
+                  f"{sim['period_work_p50_s'] * 1e3:.3f} ms, p99 {sim['period_work_p99_s'] * 1e3:.3f} ms, max "
+                  f"{sim['period_work_max_s'] * 1e3:.3f} ms")
         for s, c in (analysis.get("counts") or {}).items():
             print(f"  analysis received {s}: {c['samples']} samples in {c['messages']} blocks, {c['missing']} lost, "
                   f"{c['gaps']} gap(s)")

@@ -28,6 +28,10 @@ def test_rv_rig_run_prints_live_figures_and_writes_a_bag_that_reads_back(ros_env
     # there yet (TE before its window is long enough shows "-")
     # the recorder and the analysis node run at a lower CPU priority than the sim (its realtime periods come first)
     assert "recorder and analysis node at nice" in proc.stderr
+    # the sim's own account of its schedule, from its last /diagnostics
+    sched = summary["sim_schedule"]
+    assert isinstance(sched["overruns"], int) and sched["overruns"] >= 0 and sched["max_lag_s"] >= 0
+    assert 0 < sched["period_work_p50_s"] <= sched["period_work_p99_s"] <= sched["period_work_max_s"] < 1.0
     rows = [line for line in proc.stderr.splitlines() if re.match(r"^\s*\d+\.\d{3}\s+[a-z_]+\(", line)]
     assert rows and rows[-1].split()[1].startswith("hold("), proc.stderr[-3000:]
     assert not any("nan" in r for r in rows), rows
