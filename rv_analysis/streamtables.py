@@ -117,10 +117,16 @@ def _read_table(path: Path) -> tuple[SampleBlock, dict]:
                                f"`rv-rig simulate --program`")
     try:
         layout = json.loads(raw)
-        stream, t0, period, seq0 = layout["stream"], float(layout["t0_s"]), float(layout["period_s"]), \
+    except ValueError as exc:
+        raise StreamTableError(f"{path}: its stream layout is malformed ({exc})") from None
+    if not isinstance(layout, dict) or "stream" not in layout:
+        raise StreamTableError(f"{path}: not a stream table (its 'rv_rig' metadata names no stream; a constant "
+                               f"case's table of model series is none)")
+    try:
+        stream, t0, period, seq0 = str(layout["stream"]), float(layout["t0_s"]), float(layout["period_s"]), \
             int(layout["seq0"])
     except (ValueError, KeyError, TypeError) as exc:
-        raise StreamTableError(f"{path}: its stream layout is malformed ({exc})") from None
+        raise StreamTableError(f"{path}: its stream layout is malformed (missing or bad {exc})") from None
     names = table.schema.names
     if names[:2] != ["t_s", "seq"] or len(names) < 3:
         raise StreamTableError(f"{path}: expected columns t_s, seq and at least one channel, found {names}")

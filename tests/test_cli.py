@@ -240,6 +240,10 @@ def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_
         "reordered": (table.take(list(range(49, -1, -1))), "contiguous"),
         "no layout": (table.replace_schema_metadata({}), "no rv-rig stream layout"),
         "bad layout": (table.replace_schema_metadata({"rv_rig": "{\"stream\": 1"}), "malformed"),
+        "no period": (table.replace_schema_metadata({"rv_rig": json.dumps({"stream": "encoders", "t0_s": 0.0,
+                                                                           "seq0": 0})}), "missing or bad 'period_s'"),
+        "model table": (table.replace_schema_metadata({"rv_rig": json.dumps({"preset": "seed002_rv"})}),
+                        "not a stream table"),
         "no channels": (table.select(["t_s", "seq"]), "at least one channel"),
     }
     for name, (bad, words) in cases.items():
