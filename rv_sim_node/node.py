@@ -93,7 +93,6 @@ class SimNode(Node):
         self.exit_when_done = bool(g("exit_when_done"))
         self.wait_for = int(g("wait_for_subscribers"))
         self.wait_timeout_s = float(g("wait_timeout_s"))
-        self.wait_started = time.monotonic()
         self.rates = (float(g("encoder_rate_hz")), float(g("torque_rate_hz")), float(g("accel_rate_hz")))
         self.display_every = max(1, round(self.rates[0] / float(g("display_rate_hz"))))
         prepare_t0 = time.monotonic()
@@ -102,6 +101,8 @@ class SimNode(Node):
         self.block_msgs = codec.BlockMessages()
         self._warm_up()  # so that the first periods, and the schedule's start, wait for neither
         prepare_s = time.monotonic() - prepare_t0
+        # the wait for subscribers counts from here: a cold kernel compile (minutes) must not use up its timeout
+        self.wait_started = time.monotonic()
         self.running = bool(g("autostart"))
         qb, qd = qos_blocks(), qos_display()
         self.pub_blocks = {s: self.create_publisher(PointCloud2, block_topic(self.ns, s), qb) for s in BLOCK_STREAMS}

@@ -78,6 +78,27 @@ def test_fast_pacing_with_clock_gives_the_realtime_figures(ros_env, tmp_path):
         assert a == pytest.approx(b, rel=1e-6), (fam, key)
 
 
+def test_the_wait_for_subscribers_times_out_from_when_the_model_is_ready(ros_env):
+    """With nobody subscribed the sim starts anyway after wait_timeout_s, counted from when its model is ready: a
+    cold kernel compile (minutes) must not use up the wait (it used to count from the node's start)."""
+    import re
+
+    p = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", duration_s=0.05, exit_when_done=True,
+              wait_for_subscribers=1, wait_timeout_s=1.0)
+    out = wait(p, 300)
+    assert p.returncode == 0, out
+    stamp = {}
+    for line in out.splitlines():
+        m = re.match(r"\[(?:INFO|WARN)\] \[(\d+\.\d+)\]", line)
+        if m and "model ready" in line:
+            stamp["ready"] = float(m[1])
+        elif m and "starting anyway" in line:
+            stamp["start"] = float(m[1])
+    assert "only [0, 0, 0] subscriber(s) after 1.0 s: starting anyway" in out, out
+    assert stamp["start"] - stamp["ready"] >= 0.9, (stamp, out)
+    assert "done at t = 0.0500 s" in out
+
+
 def test_bad_startup_parameters_refuse_to_start(ros_env):
     p = start("rv_sim_node.node", ros_env, preset="rv9000")
     out = wait(p, 60)
