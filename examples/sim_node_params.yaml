@@ -15,5 +15,7 @@ rv_sim_node:
     torque_rate_hz: 10000.0
     accel_rate_hz: 25600.0
     duration_s: 0.0              # 0 = the program's length
+    autostart: true              # start the program at once (else on the sim/start service)
     exit_when_done: false
-    wait_for_subscribers: 0
+    wait_for_subscribers: 0      # start only when every block topic has this many subscribers (0-100)
+    wait_timeout_s: 30.0         # ...or this long after the model is ready, s

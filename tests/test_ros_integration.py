@@ -196,6 +196,33 @@ def _params_file(tmp: Path, example: str, node: str, **changes) -> str:
     return str(f)
 
 
+def test_the_example_params_files_list_every_parameter_each_node_declares(ros_env, tmp_path):
+    import rclpy
+
+    from rv_analysis.node import AnalysisNode
+    from rv_rig.recorder import RecorderNode
+    from rv_sim_node.node import SimNode
+
+    rclpy.init(args=["--ros-args", "-p", f"output:={tmp_path / 'bag'}"])
+    try:
+        for cls, example in ((SimNode, "sim_node_params.yaml"), (AnalysisNode, "analysis_node_params.yaml"),
+                             (RecorderNode, "recorder_params.yaml")):
+            node = cls()
+            try:
+                listed = yaml.safe_load((Path("examples") / example).read_text())[node.get_name()]["ros__parameters"]
+                rclpy_own = {"use_sim_time", "start_type_description_service"}  # every rclpy node declares them
+                declared = {name for name in node._parameters if name not in rclpy_own}
+                assert set(listed) - rclpy_own == declared, (example, sorted(declared ^ set(listed)))
+                for name, value in listed.items():  # each example value is one the node takes
+                    assert type(node.get_parameter(name).value) is type(value), (example, name, value)
+            finally:
+                if hasattr(node, "close"):
+                    node.close()
+                node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 def test_every_node_runs_from_its_example_params_file(ros_env, tmp_path):
     """The three nodes as a ROS user starts them: `--ros-args --params-file` with the files in examples/ (the sim in
     fast pacing for 0.3 s of rv40e_class's hysteresis program, the analysis on its /clock)."""
