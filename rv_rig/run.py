@@ -232,6 +232,20 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
         rclpy.try_shutdown()
 
 
+def _last_sim_status(reader: object) -> dict[str, str]:
+    """The values of the last rv_sim_node status on /diagnostics in an open rosbags Reader ({} if none)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    last: dict[str, str] = {}
+    conns = [c for c in reader.connections if c.topic == "/diagnostics"]
+    for conn, _t, raw in reader.messages(connections=conns):
+        for st in store.deserialize_cdr(raw, conn.msgtype).status:
+            if st.name == "rv_sim_node":
+                last = {kv.key: kv.value for kv in st.values}
+    return last
+
+
 SIM_SCHEDULE_KEYS = ("overruns", "max_lag_s", "period_work_p50_s", "period_work_p99_s", "period_work_max_s")
 
 
@@ -257,11 +271,13 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
     analysis's counts and last figures; 0 only if the sim, the analysis and the recorder all ended cleanly, the bag
     reads back and no sample was lost."""
     counts = {}
+    recorded_health: dict[str, str] = {}
     try:
         from rosbags.rosbag2 import Reader
 
         with Reader(bag) as reader:
             counts = {c.topic: c.msgcount for c in reader.connections}
+            recorded_health = _last_sim_status(reader)
     except Exception as exc:  # noqa: BLE001 - reported, not raised: the summary still prints
         counts = {"error": str(exc)}
     analysis = {}
@@ -277,7 +293,9 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
         failures.append("the analysis wrote no summary")
     if lost:
         failures.append(f"{lost} sample(s) lost")
-    sim = _sim_schedule(sim_health or {})
+    # the sim's last status as the bag recorded it (the recorder subscribed before the sim started), else as this
+    # process saw it: a late-matched subscriber can miss a short program's only, final /diagnostics
+    sim = _sim_schedule(recorded_health) or _sim_schedule(sim_health or {})
     summary = {"bag": str(bag), "sim_exit_code": code, "exit_codes": exit_codes, "bag_message_counts": counts,
                "sim_schedule": sim, "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures"),
                "failures": failures}

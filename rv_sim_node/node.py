@@ -284,6 +284,10 @@ class SimNode(Node):
                 for pub in self.pub_blocks.values():
                     if not pub.wait_for_all_acked(Duration(seconds=5.0)):
                         self.get_logger().warn(f"{pub.topic_name}: the last blocks were not acknowledged within 5 s")
+                # and the final /diagnostics, the run's account of its schedule (`rv-rig run` reports it): a
+                # program shorter than the diagnostics period has no other
+                if not self.pub_diag.wait_for_all_acked(Duration(seconds=2.0)):
+                    self.get_logger().warn("/diagnostics: the final status was not acknowledged within 2 s")
                 raise SystemExit(0)
 
     def _advance(self) -> bool:

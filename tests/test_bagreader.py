@@ -256,3 +256,38 @@ def test_json_reports_are_strict_json_with_null_for_figures_not_there(tmp_path, 
     assert "| TE peak-to-peak | arcsec | - | - | - | - | no |" in report and "nan" not in report
     assert main(["compare", "bags/rv40e_hysteresis", "bags/rv40e_hysteresis", "--out", str(tmp_path / "cmp")]) == 0
     assert "nan" not in capsys.readouterr().out
+
+
+def test_the_run_summary_takes_the_sim_s_last_recorded_status_from_the_bag(tmp_path):
+    """`rv-rig run` reports the sim's schedule from the last rv_sim_node status the bag recorded on /diagnostics
+    (a live subscriber that matched late can miss a short program's only one); other nodes' statuses are not it."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from rv_rig.run import _last_sim_status, _sim_schedule
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    D = store.types
+    arr_t, st_t, kv_t = (D["diagnostic_msgs/msg/DiagnosticArray"], D["diagnostic_msgs/msg/DiagnosticStatus"],
+                         D["diagnostic_msgs/msg/KeyValue"])
+    hdr = D["std_msgs/msg/Header"](stamp=D["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="")
+
+    def status(name, **values):
+        return st_t(level=0, name=name, message="", hardware_id="",
+                    values=[kv_t(key=k, value=v) for k, v in values.items()])
+
+    sched = {"max_lag_s": "0.004000", "period_work_p50_s": "0.000350", "period_work_p99_s": "0.001500",
+             "period_work_max_s": "0.004000"}
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection("/diagnostics", arr_t.__msgtype__, typestore=store)
+        for k, msg in enumerate([[status("rv_sim_node", overruns="5", **sched)],
+                                 [status("rv_sim_node", overruns="7", **sched)],
+                                 [status("rv_analysis_node", overruns="99")]]):
+            w.write(conn, k, store.serialize_cdr(arr_t(header=hdr, status=msg), arr_t.__msgtype__))
+    with Reader(tmp_path / "bag") as r:
+        values = _last_sim_status(r)
+    assert values["overruns"] == "7"
+    got = _sim_schedule(values)
+    assert got == {"overruns": 7, "max_lag_s": 0.004, "period_work_p50_s": 0.00035, "period_work_p99_s": 0.0015,
+                   "period_work_max_s": 0.004}
+    assert _sim_schedule({"overruns": "1"}) is None  # a status without the schedule's figures
