@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rv_rig.qos import QOS_MODES
-from rv_rig.run import BACKGROUND_NICE, MAX_NICE
 
 if TYPE_CHECKING:  # the analysis and the model are imported by the commands that use them (start-up time)
     from rv_analysis.figures import ReducerInfo
@@ -54,6 +53,8 @@ def _positive_int(text: str) -> int:
 
 
 def _nice_increment(text: str) -> int:
+    from rv_rig.run import MAX_NICE  # here, not at the top: every command would pay for run's imports
+
     value = int(text)
     if not 0 <= value <= MAX_NICE:
         raise argparse.ArgumentTypeError(f"must be 0-{MAX_NICE}, got {value}")
@@ -498,10 +499,11 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from rv_rig.run import run
+    from rv_rig.run import BACKGROUND_NICE, run
 
+    nice = BACKGROUND_NICE if args.background_nice is None else args.background_nice
     return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json,
-               args.background_nice)
+               nice)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -700,7 +702,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--bags", default="bags", help="directory for the bag (default bags/)")
     sp.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
     sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
-    sp.add_argument("--background-nice", type=_nice_increment, default=BACKGROUND_NICE,
+    sp.add_argument("--background-nice", type=_nice_increment, default=None,
                     help="how much lower (nice, 0-19) the recorder's and the analysis node's CPU priority is than the "
                          "sim node's, so that the sim's realtime periods come first on a busy host (default 10; 0: "
                          "the same)")

@@ -316,6 +316,15 @@ def test_the_main_job_lowers_the_background_nodes_priority_as_far_as_allowed():
         child.kill()
         child.wait()
     assert lower_priority(child.pid, 5) is None  # gone: the run goes on without
+    # the CLI's help says the run's default and bound; the CLI itself does not import the run (every command's start)
+    from rv_rig.run import BACKGROUND_NICE
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    help_ = next(a.help for a in sub.choices["run"]._actions if a.dest == "background_nice")
+    assert f"default {BACKGROUND_NICE};" in help_ and f"0-{MAX_NICE}" in help_
+    loaded = subprocess.run([sys.executable, "-c", "import sys, rv_rig.cli; print('rv_rig.run' in sys.modules)"],
+                            capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == "False"
 
 
 @pytest.mark.parametrize("text, value", [("-412", -412.0), ("-0.5", -0.5), ("-1e3", -1000.0), ("-4.12E2", -412.0),
