@@ -102,14 +102,21 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     table = np.array(rows, float)
 
     def col(spec: dict) -> np.ndarray:
-        c = spec["column"]
-        if isinstance(c, int):
-            return table[:, c]
-        if c not in names:
-            raise MappingError(f"{p}: no column {c!r} (columns: {', '.join(names)})")
-        return table[:, names.index(c)]
+        return table[:, _column_index(p, spec["column"], names, width)]
 
     return _blocks_from_columns(p, mapping, col, len(table))
+
+
+def _column_index(p: Path, column: int | str, names: list[str], width: int) -> int:
+    """The index of a mapping's column (by index, or by name among the file's column names) in a table of width
+    columns; MappingError naming the file where there is none."""
+    if isinstance(column, int):
+        if not 0 <= column < width:
+            raise MappingError(f"{p}: no column {column} (it has {width})")
+        return column
+    if column not in names:
+        raise MappingError(f"{p}: no column {column!r} (columns: {', '.join(names)})")
+    return names.index(column)
 
 
 def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
@@ -129,13 +136,7 @@ def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
         raise MappingError(f"{p}: no data rows")
 
     def col(spec: dict) -> np.ndarray:
-        c = spec["column"]
-        if isinstance(c, int):
-            if not 0 <= c < len(names):
-                raise MappingError(f"{p}: no column {c} (it has {len(names)})")
-            c = names[c]
-        if c not in names:
-            raise MappingError(f"{p}: no column {c!r} (columns: {', '.join(names)})")
+        c = names[_column_index(p, spec["column"], names, len(names))]
         try:
             arr = pf.read(columns=[c]).column(0)
         except (OSError, pa.ArrowException) as exc:

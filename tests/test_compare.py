@@ -110,8 +110,9 @@ def test_a_rig_s_parquet_export_reads_as_its_csv(sim_run, tmp_path, capsys):
         read_parquet(tmp_path / "text.parquet", mapping)
     with pytest.raises(MappingError, match="no column 'phi_out'"):
         read_parquet(tmp_path / "rig.parquet", dict(mapping, channels={"output_angle": {"column": "phi_out"}}))
-    with pytest.raises(MappingError, match="no column 9"):
-        read_parquet(tmp_path / "rig.parquet", dict(mapping, time={"column": 9, "unit": "ms"}))
+    for read, f in ((read_parquet, tmp_path / "rig.parquet"), (read_csv, d / "rig.csv")):  # both: a clear error
+        with pytest.raises(MappingError, match="no column 9 \\(it has 6\\)"):
+            read(f, dict(mapping, time={"column": 9, "unit": "ms"}))
     import pyarrow.parquet as pq
 
     pq.write_table(pq.read_table(tmp_path / "rig.parquet").slice(0, 0), tmp_path / "empty.parquet")
