@@ -54,8 +54,7 @@ LABELS = {"te_spectrum": ("frequency (Hz)", "TE amplitude (arcsec)"),
 
 
 def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, kinds: tuple[str, ...] = KINDS,
-                 title: str = "",
-                 dpi: int = 110) -> list[Path]:
+                 title: str = "", dpi: int = 110) -> list[Path]:
     """One PNG per kind that a run has data for (overlaid, with a legend, for several runs; peak labels for one)."""
     import matplotlib
 

@@ -393,15 +393,16 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     src = Path(source)
     meta: dict = {}
     bag_preset: str | None = None  # the preset a bag's recorded context names
+    parquet = src.suffix.lower() == ".parquet"
     try:
-        if src.suffix.lower() in (".csv", ".txt", ".parquet"):
+        if parquet or src.suffix.lower() in (".csv", ".txt"):
             if not mapping:
-                kind = "a rig's Parquet export" if src.suffix.lower() == ".parquet" else "a CSV source"
+                kind = "a rig's Parquet export" if parquet else "a CSV source"
                 raise SourceError(f"{src}: {kind} needs --mapping (see examples/rig_csv_mapping.yaml)" + (
                     "; a constant case's Parquet table (`rv-rig simulate --out X.parquet`) holds the model's series, "
-                    "no sensor streams" if src.suffix.lower() == ".parquet" else ""))
+                    "no sensor streams" if parquet else ""))
             m = load_mapping(mapping)
-            streams = read_parquet(src, m) if src.suffix.lower() == ".parquet" else read_csv(src, m)
+            streams = read_parquet(src, m) if parquet else read_csv(src, m)
             meta = {k: m[k] for k in ("ratio", "rated_torque_nm") if k in m}
         elif is_stream_table_directory(src):
             streams, meta = load_stream_tables(src)

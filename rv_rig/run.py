@@ -76,6 +76,8 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         json_out: bool, background_nice: int = BACKGROUND_NICE) -> int:
     """Run the main job; background_nice: the niceness the recorder and the analysis node get above the sim node's
     (0: the same priority). Returns the exit code (0: every node ended cleanly, the bag reads back, nothing lost)."""
+    if not 0 <= background_nice <= MAX_NICE:
+        raise ValueError(f"background_nice = {background_nice}: must be 0-{MAX_NICE}")
     from rv_sim_node.kinematics import reduction_ratio, stage_teeth
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import load_program
@@ -93,8 +95,6 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     out = _stderr_fd()  # the nodes' own prints go with the live table, so that stdout holds the summary alone
     print(f"rv-rig run: {prog.name} on {preset} ({fidelity}, {pacing}), ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} "
           f"(localhost only), bag {bag}", file=log)
-    if not 0 <= background_nice <= MAX_NICE:
-        raise ValueError(f"background_nice = {background_nice}: must be 0-{MAX_NICE}")
     import dataclasses
 
     from rv_sim_node import __version__
@@ -174,9 +174,7 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
         state["fig"] = diagnostics_to_figures(msg)
 
     def on_diag(msg: DiagnosticArray) -> None:
-        for st in msg.status:
-            if st.name == "rv_sim_node":
-                state["sim"] = {kv.key: kv.value for kv in st.values}
+        state["sim"] = _sim_status(msg) or state["sim"]
 
     node.create_subscription(DiagnosticArray, topic(namespace, TOPICS["figures"]), on_fig, qos_figures())
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
@@ -232,6 +230,15 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
         rclpy.try_shutdown()
 
 
+def _sim_status(arr: object) -> dict[str, str]:
+    """The values of the rv_sim_node status in a DiagnosticArray (rclpy's or a rosbags one: the same attributes),
+    {} if it has none."""
+    for st in arr.status:
+        if st.name == "rv_sim_node":
+            return {kv.key: kv.value for kv in st.values}
+    return {}
+
+
 def _last_sim_status(reader: object) -> dict[str, str]:
     """The values of the last rv_sim_node status on /diagnostics in an open rosbags Reader ({} if none)."""
     from rosbags.typesys import Stores, get_typestore
@@ -240,9 +247,7 @@ def _last_sim_status(reader: object) -> dict[str, str]:
     last: dict[str, str] = {}
     conns = [c for c in reader.connections if c.topic == "/diagnostics"]
     for conn, _t, raw in reader.messages(connections=conns):
-        for st in store.deserialize_cdr(raw, conn.msgtype).status:
-            if st.name == "rv_sim_node":
-                last = {kv.key: kv.value for kv in st.values}
+        last = _sim_status(store.deserialize_cdr(raw, conn.msgtype)) or last
     return last
 
 
