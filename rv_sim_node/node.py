@@ -33,11 +33,11 @@ from std_srvs.srv import Trigger
 from geometry_msgs.msg import WrenchStamped
 
 from rv_msgs_py import codec
-from rv_msgs_py.ros import param_descriptor as _desc
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
                                  qos_commands, qos_display, qos_figures, topic)
+from rv_msgs_py.ros import param_descriptor as _desc
 from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import kernel_cache_note
 from rv_sim_node.params import load_reducer
