@@ -664,7 +664,10 @@ FIDELITY_HELP = ("torsional: rotations only (seed 001); bending_torsional: adds 
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from rv_sim_node import __version__
+
     p = _Parser(prog="rv-rig", description="Virtual test rig for RV precision reducers.")
+    p.add_argument("--version", action="version", version=f"rv-rig {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     def add(name: str, fn: Callable[[argparse.Namespace], int], help_: str) -> argparse.ArgumentParser:

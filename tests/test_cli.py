@@ -43,6 +43,17 @@ def test_every_subcommand_has_help(command, capsys):
     assert "--json" in out
 
 
+def test_version_is_the_installed_distribution_s(capsys):
+    import importlib.metadata
+
+    from rv_sim_node import __version__
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"rv-rig {__version__}"
+    assert importlib.metadata.version("rv-rig") == __version__  # pyproject takes its version from rv_sim_node
+
+
 def test_presets_json_lists_the_four_presets_with_their_sources(capsys):
     assert main(["presets", "--json"]) == 0
     presets = {p["name"]: p for p in _json(capsys)["presets"]}
