@@ -3,7 +3,7 @@
 Measures, for seed002_rv at 1215 rpm and rated load: sim-seconds per wall-second of the compiled kernel on one core
 for each fidelity; the same equations through scipy solve_ivp (LSODA, tangent Jacobian, rtol 1e-6) in the same run,
 and the speedup (each side the best of REPEATS runs); and the time from process start to the first step with a warm
-compile cache.
+compile cache, beside, by turns, numba's own floor: the same for a one-line cached function.
 """
 
 from __future__ import annotations
@@ -26,6 +26,11 @@ FIRST_STEP_SCRIPT = (
     "Simulator(m).run_steady(SteadyCase(1215,412,1e-3));"
     "print(time.perf_counter()-t0)")
 
+# The baseline of the start: what numba itself costs before any of our code runs, measured by turns with the first
+# step. A one-line compiled function, cached, first called in a new process: the interpreter's start, numba's (and
+# numpy's) import and numba's first dispatch (its typing and target registries), which every cached kernel pays.
+NUMBA_FLOOR_MODULE = "from numba import njit\n\n\n@njit(cache=True)\ndef one_more(x):\n    return x + 1.0\n"
+NUMBA_FLOOR_SCRIPT = "import numba_floor_probe; numba_floor_probe.one_more(1.0)"
 
 REPEATS = 5  # each speed is the best of this many runs: the machine is a shared VM whose neighbours come and go
 
@@ -67,15 +72,36 @@ def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_i
             "median_paired_speedup": float(np.median(paired)),
             "max_te_difference_arcsec": float(np.max(np.abs(
                 ref.te_rad(model) - res.te_rad[: len(t_eval)])) * 206264.806)}
-    walls = []
-    for _ in range(first_step_runs):
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-c", FIRST_STEP_SCRIPT], check=True, capture_output=True)
-        walls.append(time.perf_counter() - t0)
+    walls, floors = _start_walls(first_step_runs)
     out["process_start_to_first_step_s"] = min(walls)
+    out["numba_floor_s"] = min(floors)
     out["targets"] = {"torsional_sim_s_per_wall_s": 100.0, "bending_torsional_sim_s_per_wall_s": 30.0,
                       "speedup_over_solve_ivp": 500.0, "process_start_to_first_step_s": 1.5}
     return out
+
+
+def _start_walls(runs: int) -> tuple[list[float], list[float]]:
+    """Wall times (s) of `runs` new processes to the kernel's first step (warm cache), and by turns of as many to
+    numba's floor (NUMBA_FLOOR_SCRIPT, its cache warmed first in a temporary directory of its own)."""
+    import os
+    import tempfile
+
+    def wall(argv: list[str], env: dict[str, str] | None = None, cwd: str | None = None) -> float:
+        t0 = time.perf_counter()
+        subprocess.run(argv, check=True, capture_output=True, env=env, cwd=cwd)
+        return time.perf_counter() - t0
+
+    walls, floors = [], []
+    with tempfile.TemporaryDirectory(prefix="rv-rig-numba-floor-") as tmp:
+        with open(os.path.join(tmp, "numba_floor_probe.py"), "w", encoding="utf-8") as f:
+            f.write(NUMBA_FLOOR_MODULE)
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "cache"), PYTHONPATH=tmp)
+        floor = [sys.executable, "-c", NUMBA_FLOOR_SCRIPT]
+        wall(floor, env, tmp)  # compiles the probe into its cache
+        for _ in range(runs):
+            walls.append(wall([sys.executable, "-c", FIRST_STEP_SCRIPT]))
+            floors.append(wall(floor, env, tmp))
+    return walls, floors
 
 
 def _rig_run(rig: Rig, period_s: float, sim_s: float) -> tuple[float, float, int]:
@@ -137,7 +163,9 @@ def format_core(r: dict) -> str:
                      f"{e['median_paired_speedup']:.0f} x, {min(e['paired_speedups']):.0f}-"
                      f"{max(e['paired_speedups']):.0f}); "
                      f"TE difference {e['max_te_difference_arcsec']:.4f} arcsec")
-    lines.append(f"  process start to first step (warm cache): {r['process_start_to_first_step_s']:.2f} s")
+    lines.append(f"  process start to first step (warm cache): {r['process_start_to_first_step_s']:.2f} s; by turns, "
+                 f"numba's own floor (a new process, numba's import, a cached one-line function's first call): "
+                 f"{r['numba_floor_s']:.2f} s")
     t = r["targets"]
     lines.append(f"  targets: torsional >= {t['torsional_sim_s_per_wall_s']:g} x, bending-torsional >= "
                  f"{t['bending_torsional_sim_s_per_wall_s']:g} x, speedup >= {t['speedup_over_solve_ivp']:g} x, "

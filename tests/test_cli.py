@@ -370,6 +370,6 @@ def test_bench_core_reports_paired_rounds_and_the_accuracy(monkeypatch):
             e["sim_s_per_wall_s"] / max(e["all_solve_ivp_sim_s_per_wall_s"]))
         assert min(e["paired_speedups"]) <= e["median_paired_speedup"] <= max(e["paired_speedups"])
         assert e["max_te_difference_arcsec"] < 0.05
-    assert r["process_start_to_first_step_s"] > 0
+    assert r["process_start_to_first_step_s"] > 0 and r["numba_floor_s"] > 0
     text = format_core(r)
-    assert "paired rounds" in text and "torsional" in text
+    assert "paired rounds" in text and "torsional" in text and "numba's own floor" in text
