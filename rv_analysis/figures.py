@@ -7,6 +7,7 @@ load -> the figure functions.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -164,8 +165,21 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
                                           characteristic_hz=chars, input_angle_rad=ang)
         if gaps:
             rep.vibration.reason = "gap in the accelerometer stream inside the window"
+    if not math.isfinite(rep.t_end_s):  # no encoder stream: the report spans what the other streams hold
+        rep.t_start_s, rep.t_end_s = _span(streams.values(), t_range)
     rep.valid = all(r is None or r.valid for r in (rep.stiffness, rep.te, rep.vibration))
     return rep
+
+
+def _span(streams: Iterable[Stream], t_range: tuple[float, float] | None) -> tuple[float, float]:
+    """First and last sample time (s) of the streams inside t_range (default: all); NaN, NaN where there are none."""
+    starts, ends = [], []
+    for s in streams:
+        t = s.t_s if t_range is None else s.t_s[(s.t_s >= t_range[0]) & (s.t_s <= t_range[1])]
+        if len(t):
+            starts.append(float(t[0]))
+            ends.append(float(t[-1]))
+    return (min(starts), max(ends)) if starts else (math.nan, math.nan)
 
 
 def tare_from_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: ReducerInfo,

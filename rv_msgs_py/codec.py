@@ -26,7 +26,10 @@ FLOAT64 = 8  # sensor_msgs/PointField.FLOAT64
 
 def split_stamp(t_s: float) -> tuple[int, int]:
     """Seconds -> (sec, nanosec) of a builtin_interfaces/Time, to the nearest nanosecond: a time a hair below a
-    whole second (2.9999999999999996, as sums of sample periods give) is the next second, nanosec 0."""
+    whole second (2.9999999999999996, as sums of sample periods give) is the next second, nanosec 0. A time that is
+    not finite has no stamp: ValueError naming it."""
+    if not math.isfinite(t_s):
+        raise ValueError(f"a stamp needs a finite time, got {t_s!r} s")
     sec = math.floor(t_s)
     nsec = int(round((t_s - sec) * 1e9))
     if nsec >= 1_000_000_000:

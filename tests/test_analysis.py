@@ -245,6 +245,33 @@ def test_streaming_equals_batch_on_the_same_window():
     assert "first_stage_mesh_hz" in labels
 
 
+def test_live_figures_before_the_first_encoder_block_span_the_other_streams():
+    """The analysis node's figures timer can fire when the accelerometer's and the torque flanges' first blocks have
+    come in but not the encoders' (blocks of different streams arrive in any order): the report then spans what the
+    streams it has hold, so that its figures can be stamped (a NaN time crashed the node's timer)."""
+    from rv_msgs_py.codec import figures_to_diagnostics
+
+    blocks = [b for b in _rig_like_blocks(0.2) if b.stream != "encoders"]
+    live = StreamingFigures(INFO, window_s=0.5)
+    for b in sorted(blocks, key=lambda b: b.t0_s):
+        live.update(b)
+    rep = live.result()
+    accel = [b for b in blocks if b.stream == "accel"]
+    # the live window ends at the newest sample every stream has: the torque flanges' last one here
+    last_s = min(max(b.t0_s + (b.n - 1) * b.period_s for b in blocks if b.stream == s) for s in ("torque", "accel"))
+    assert last_s == live.window()[1] == pytest.approx(0.1999)
+    assert rep.t_start_s == 0.0 and rep.t_end_s == last_s
+    assert rep.stiffness is None and rep.te is None and "encoders.input_angle_rad, encoders.output_angle_rad" in \
+        rep.missing_channels
+    assert rep.vibration is not None and rep.vibration.rms_m_s2 == pytest.approx(0.1 / math.sqrt(2), rel=1e-2)
+    msg = figures_to_diagnostics(rep.t_end_s, rep.to_dict())
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, round(last_s * 1e9))
+    assert [st.name for st in msg.status][:1] == ["rv_analysis/vibration"]
+    window = analyze(_by_stream(accel), INFO, t_range=(0.05, 0.1))  # a window: the samples inside it
+    assert window.t_start_s == pytest.approx(0.05, abs=1 / 25600) and window.t_end_s == pytest.approx(0.1, abs=1 / 25600)
+    assert math.isnan(analyze(_by_stream(accel), INFO, t_range=(5.0, 6.0)).t_end_s)  # no samples: no span
+
+
 def test_steady_tail_starts_after_the_last_excursion():
     t = np.arange(3000) / 1e4
     x = np.where(t < 0.1, 0.0, np.where(t < 0.2, 4120.0 * (t - 0.1), 412.0)) + 3.0 * np.sin(2 * np.pi * 320 * t)

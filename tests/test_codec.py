@@ -16,6 +16,12 @@ def test_split_stamp_rounds_to_the_nearest_nanosecond(t_s, expected):
     assert (sec, nsec) == expected and 0 <= nsec < 1_000_000_000
 
 
+@pytest.mark.parametrize("t_s", [math.nan, math.inf, -math.inf])
+def test_split_stamp_refuses_a_time_that_is_not_finite(t_s):
+    with pytest.raises(ValueError, match="finite time"):
+        split_stamp(t_s)
+
+
 def test_stamps_of_sample_sums_never_jump_a_second():
     # sample periods summed, as a clock's times are: some land a hair below a whole second (0.9999999999999062);
     # their stamps ascend with the samples, never a second too few
