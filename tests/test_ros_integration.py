@@ -187,6 +187,31 @@ def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
     assert live["figures"]["angle_tare"]["tared"] and replayed["figures"]["angle_tare"] == live["figures"]["angle_tare"]
 
 
+def test_analysis_node_on_the_accelerometer_stream_alone_reports_vibration(ros_env, tmp_path):
+    """Block streams arrive in any order, and a rig may wire an accelerometer only: the node's figures timer must take
+    a window with no encoder samples (its report's time was NaN, and stamping it crashed the node: seen once in the
+    main job, when the first accelerometer block beat the first encoder block to a figures tick)."""
+    import json
+
+    summary = tmp_path / "accel_only.json"
+    analysis = start("rv_analysis.node", ros_env, summary_file=str(summary), figures_rate_hz=20.0)
+    try:
+        rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", "bags/seed002_run", "--topics",
+                              "/rv/blocks/accel", "--wait-for-subscribers", "1"], env=ros_env, capture_output=True,
+                             text=True, timeout=120)
+        assert rep.returncode == 0, rep.stderr
+        time.sleep(1.0)  # figures ticks after the last block too
+        alive = analysis.poll() is None
+    finally:
+        out = stop(analysis)
+    assert alive and analysis.returncode == 0, out
+    s = json.loads(summary.read_text())
+    assert s["counts"]["accel"]["samples"] == 20481 and s["counts"]["encoders"]["samples"] == 0
+    fig = s["figures"]
+    assert fig["stiffness"] is None and fig["te"] is None
+    assert fig["vibration"]["rms_m_s2"] > 0 and 0.7 < fig["t_end_s"] < 0.8
+
+
 def _params_file(tmp: Path, example: str, node: str, **changes) -> str:
     """examples/<example> with `changes` made to node's parameters, written to tmp."""
     params = yaml.safe_load((Path("examples") / example).read_text())
