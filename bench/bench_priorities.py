@@ -20,6 +20,7 @@ import tempfile
 
 from rv_rig.run import BACKGROUND_NICE, MAX_NICE, ros_env
 
+
 def one_run(nice: int, bags: str, env: dict[str, str]) -> dict:
     """One `rv-rig run` with the background nodes at +nice: the sim's figures and the exit code."""
     p = subprocess.run([sys.executable, "-m", "rv_rig.cli", "run", "--bags", bags, "--background-nice", str(nice),

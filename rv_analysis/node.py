@@ -105,9 +105,6 @@ class AnalysisNode(Node):
         except ValueError as exc:
             self.get_logger().debug(f"no figures yet: {exc}")
             return
-        if not math.isfinite(rep.t_end_s):  # blocks with no samples in the window yet: nothing to stamp figures with
-            self.get_logger().debug("no figures yet: no samples in the window")
-            return
         d = rep.to_dict()
         self.last_report = d
         self.pub_fig.publish(codec.figures_to_diagnostics(rep.t_end_s, d))

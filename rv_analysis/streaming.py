@@ -11,6 +11,7 @@ new one from the blocks that follow.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import replace
 
@@ -63,6 +64,7 @@ class StreamingFigures:
         return t1 - self.window_s, t1
 
     def result(self) -> AnalysisReport:
+        """The figures over the current window; ValueError before the first block, or with no samples in it."""
         if not self.buffers:
             raise ValueError("no data yet")
         tare = self.tare
@@ -78,4 +80,7 @@ class StreamingFigures:
             if tare.complete:
                 self.tare = tare
                 self._tare_blocks = {}
-        return analyze({k: list(v) for k, v in self.buffers.items()}, self.info, t_range=self.window(), tare=tare)
+        rep = analyze({k: list(v) for k, v in self.buffers.items()}, self.info, t_range=self.window(), tare=tare)
+        if not math.isfinite(rep.t_end_s):  # a report its consumers cannot place in time (nor stamp): none
+            raise ValueError("no samples in the window")
+        return rep

@@ -8,8 +8,10 @@ compile cache, beside, by turns, numba's own floor: the same for a one-line cach
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import tempfile
 import time
 from typing import TYPE_CHECKING
 
@@ -83,9 +85,6 @@ def bench_core(sim_s_torsional: float = 2.0, sim_s_bending: float = 0.5, sim_s_i
 def _start_walls(runs: int) -> tuple[list[float], list[float]]:
     """Wall times (s) of `runs` new processes to the kernel's first step (warm cache), and by turns of as many to
     numba's floor (NUMBA_FLOOR_SCRIPT, its cache warmed first in a temporary directory of its own)."""
-    import os
-    import tempfile
-
     def wall(argv: list[str], env: dict[str, str] | None = None, cwd: str | None = None) -> float:
         t0 = time.perf_counter()
         subprocess.run(argv, check=True, capture_output=True, env=env, cwd=cwd)

@@ -6,8 +6,8 @@ import dataclasses
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,10 +17,10 @@ from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.kinematics import characteristic_frequencies
 from rv_sim_node.params import load_reducer
-from rv_sim_node.rig.program import Program
 
 if TYPE_CHECKING:
     from rv_rig.sweep.study import Study
+    from rv_sim_node.rig.program import Program
 
 Progress = Callable[[str], None]  # a line of progress for the user
 
