@@ -37,7 +37,7 @@ from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
                                  qos_commands, qos_display, qos_figures, topic)
-from rv_msgs_py.ros import param_descriptor as _desc
+from rv_msgs_py.ros import param_descriptor
 from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import kernel_cache_note
 from rv_sim_node.params import load_reducer
@@ -50,29 +50,29 @@ LAG_SAMPLES = 5000
 class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("rv_sim_node")
-        p = self.declare_parameter
-        p("preset", "seed002_rv", _desc("reducer preset name or YAML file"))
-        p("program", "seed002_run", _desc("test program name or YAML file; empty: obey the command topics"))
-        p("fidelity", "torsional", _desc("torsional | bending_torsional"))
-        p("seed", 0, _desc("sensor noise seed", 0, 2 ** 31 - 1, integer=True))
-        p("rig_config", "", _desc("rig YAML (drive, load, sensors); the rate and seed parameters override its own"))
-        p("namespace", DEFAULT_NAMESPACE, _desc("topic namespace"))
-        p("pacing", "realtime", _desc("realtime | fast"))
-        p("block_s", DEFAULT_BLOCK_S, _desc("sample block length, s", 0.001, 0.1))
-        p("control_period_s", 0.001, _desc("the rig advances in chunks of this length and takes commands between "
-                                           "them (1 kHz: a command takes effect within one period), s", 0.0002, 0.1))
-        p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, _desc("per-sample display topics rate, Hz", 1.0,
-                                                          MAX_DISPLAY_RATE_HZ))
-        p("encoder_rate_hz", 10000.0, _desc("encoder sample rate, Hz", 100.0, 1e6))
-        p("torque_rate_hz", 10000.0, _desc("torque flange sample rate, Hz", 100.0, 1e6))
-        p("accel_rate_hz", 25600.0, _desc("accelerometer sample rate, Hz", 100.0, 1e6))
-        p("duration_s", 0.0, _desc("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
-        p("autostart", True, _desc("start the program at once"))
-        p("exit_when_done", False, _desc("shut down when the program (or duration) ends"))
-        p("wait_for_subscribers", 0, _desc("start only when every block topic has this many subscribers (reliable "
-                                           "topics lose what is published before a subscriber matches)", 0, 100,
-                                           integer=True))
-        p("wait_timeout_s", 30.0, _desc("give up waiting for subscribers after this long, s", 0.0, 3600.0))
+        p, d = self.declare_parameter, param_descriptor
+        p("preset", "seed002_rv", d("reducer preset name or YAML file"))
+        p("program", "seed002_run", d("test program name or YAML file; empty: obey the command topics"))
+        p("fidelity", "torsional", d("torsional | bending_torsional"))
+        p("seed", 0, d("sensor noise seed", 0, 2 ** 31 - 1, integer=True))
+        p("rig_config", "", d("rig YAML (drive, load, sensors); the rate and seed parameters override its own"))
+        p("namespace", DEFAULT_NAMESPACE, d("topic namespace"))
+        p("pacing", "realtime", d("realtime | fast"))
+        p("block_s", DEFAULT_BLOCK_S, d("sample block length, s", 0.001, 0.1))
+        p("control_period_s", 0.001, d("the rig advances in chunks of this length and takes commands between "
+                                       "them (1 kHz: a command takes effect within one period), s", 0.0002, 0.1))
+        p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, d("per-sample display topics rate, Hz", 1.0,
+                                                      MAX_DISPLAY_RATE_HZ))
+        p("encoder_rate_hz", 10000.0, d("encoder sample rate, Hz", 100.0, 1e6))
+        p("torque_rate_hz", 10000.0, d("torque flange sample rate, Hz", 100.0, 1e6))
+        p("accel_rate_hz", 25600.0, d("accelerometer sample rate, Hz", 100.0, 1e6))
+        p("duration_s", 0.0, d("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
+        p("autostart", True, d("start the program at once"))
+        p("exit_when_done", False, d("shut down when the program (or duration) ends"))
+        p("wait_for_subscribers", 0, d("start only when every block topic has this many subscribers (reliable "
+                                       "topics lose what is published before a subscriber matches)", 0, 100,
+                                       integer=True))
+        p("wait_timeout_s", 30.0, d("give up waiting for subscribers after this long, s", 0.0, 3600.0))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         self.ns = g("namespace")
         self.pacing = g("pacing")
