@@ -147,9 +147,7 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
                                                     info.rated_torque_nm, al.t_s)
     if ACC in streams:
         s = streams[ACC]
-        sel = np.ones(len(s.t_s), bool)
-        if t_range is not None:
-            sel = (s.t_s >= t_range[0]) & (s.t_s <= t_range[1])
+        sel = _in_range(s.t_s, t_range)
         a = s.data[sel]
         gaps = any(g.t_s >= s.t_s[sel][0] and g.t_s <= s.t_s[sel][-1] for g in s.report.gaps) if sel.any() else False
         ang = None
@@ -171,11 +169,16 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
     return rep
 
 
+def _in_range(t_s: np.ndarray, t_range: tuple[float, float] | None) -> np.ndarray:
+    """Mask of the sample times (s) inside t_range, its ends included (default: all of them)."""
+    return np.ones(len(t_s), bool) if t_range is None else (t_s >= t_range[0]) & (t_s <= t_range[1])
+
+
 def _span(streams: Iterable[Stream], t_range: tuple[float, float] | None) -> tuple[float, float]:
     """First and last sample time (s) of the streams inside t_range (default: all); NaN, NaN where there are none."""
     starts, ends = [], []
     for s in streams:
-        t = s.t_s if t_range is None else s.t_s[(s.t_s >= t_range[0]) & (s.t_s <= t_range[1])]
+        t = s.t_s[_in_range(s.t_s, t_range)]
         if len(t):
             starts.append(float(t[0]))
             ends.append(float(t[-1]))
