@@ -16,8 +16,8 @@ from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result, invalid
 from rv_analysis.signals import (Aligned, AngleTare, Stream, StreamReport, align, assemble, no_load_tare,
                                  steady_tail_start, unwrap_stream)
-from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, dynamic_stiffness,
-                                   hysteresis_figures)
+from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
+                                   dynamic_stiffness, hysteresis_figures, lost_motion_at_positions)
 from rv_analysis.te import TEResult, transmission_error
 from rv_analysis.vibration import VibrationResult, vibration_figures
 from rv_msgs_py.blocks import SampleBlock
@@ -41,6 +41,8 @@ STEADY_SPEED_FRACTION = 0.005
 MIN_EFFICIENCY_RPM = 1.0  # below this input speed no efficiency is reported (a clamped input, a hysteresis test)
 IN_ANGLE, OUT_ANGLE = "input_angle_rad", "output_angle_rad"
 IN_TQ, OUT_TQ = "input_torque_nm", "output_torque_nm"
+# the report's figure families, in the order the reports list them
+FAMILIES = ("stiffness", "hysteresis", "lost_motion", "te", "vibration", "efficiency")
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,7 @@ class AnalysisReport(Result):
     angle_tare: AngleTare = field(default_factory=AngleTare)
     stiffness: DynamicStiffnessResult | None = None
     hysteresis: HysteresisResult | None = None
+    lost_motion: LostMotionResult | None = None  # the clamped torque cycles' (a lost-motion test)
     te: TEResult | None = None
     vibration: VibrationResult | None = None
     efficiency: EfficiencyResult | None = None
@@ -78,7 +81,7 @@ class AnalysisReport(Result):
                                "duplicates": r.duplicates, "out_of_order_blocks": r.out_of_order,
                                "nan_samples": r.nan_samples, "max_stamp_jitter_s": r.max_stamp_jitter_s}
                            for k, r in self.streams.items()}}
-        for name in ("stiffness", "hysteresis", "te", "vibration", "efficiency"):
+        for name in FAMILIES:
             v = getattr(self, name)
             out[name] = v.to_dict(arrays) if v is not None else None
         return out
@@ -100,7 +103,8 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
             t_range: tuple[float, float] | None = None, hysteresis: bool | None = None,
             tare: AngleTare | None = None) -> AnalysisReport:
     """Every figure the available channels allow, over t_range (default: all). hysteresis=None detects a clamped
-    input (input speed below 0.1 rpm) with a torque cycle reaching half the rating.
+    input (input speed below 0.1 rpm) with a torque cycle reaching half the rating; lost_motion is there when the
+    data holds a torque cycle through +-3 % of rated with the input clamped (each one's, and over all of them).
 
     The encoder angles are unwrapped (single-turn encoders count modulo 2 pi) and tared: with `tare` if given, else
     from the no-load run that opens the data (not only t_range; see signals.no_load_tare). Without a torque stream,
@@ -145,6 +149,8 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
             if hysteresis or (hysteresis is None and clamped and np.nanmax(np.abs(t_out)) > 0.5 * info.rated_torque_nm):
                 rep.hysteresis = hysteresis_figures(t_out, twist_rad(th_in, th_out, info.ratio),
                                                     info.rated_torque_nm, al.t_s)
+            rep.lost_motion = lost_motion_at_positions(al.t_s, np.where(ok, th_in, np.nan), th_out, t_out,
+                                                       info.ratio, info.rated_torque_nm)
     if ACC in streams:
         s = streams[ACC]
         sel = _in_range(s.t_s, t_range)
@@ -225,8 +231,12 @@ def _efficiency_at_steady_running(al: Aligned, th_in: np.ndarray, th_out: np.nda
     w_in = np.gradient(th_in, t_all) if len(t_all) > 2 else np.zeros_like(t_all)
     w_in = np.where(ok, w_in, np.nan)
     w_end = w_in[ok][-1] if np.any(ok) else math.nan
-    if math.isfinite(w_end) and abs(rad_s_to_rpm(w_end)) >= MIN_EFFICIENCY_RPM:
-        start = max(start, steady_tail_start(t_all, w_in, STEADY_SPEED_FRACTION * abs(w_end)))
+    if not (math.isfinite(w_end) and abs(rad_s_to_rpm(w_end)) >= MIN_EFFICIENCY_RPM):
+        # the window ends at rest (a clamped input, a move or a run that has stopped): whatever turned before it
+        # is not steady running, and its stops would count as losses
+        return invalid(EfficiencyResult, f"the input turns at {rad_s_to_rpm(w_end):.3g} rpm at the window's end: no "
+                                         "efficiency without rotation", float(t_all[0]), float(t_all[-1]))
+    start = max(start, steady_tail_start(t_all, w_in, STEADY_SPEED_FRACTION * abs(w_end)))
     sel = np.arange(len(t_all)) >= start
     span = float(t_all[-1] - t_all[min(start, len(t_all) - 1)])
     if start > 0 and span < min(MIN_STEADY_S, 0.5 * float(t_all[-1] - t_all[0])):

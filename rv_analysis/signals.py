@@ -136,6 +136,33 @@ def _centred_mean(x: np.ndarray, w: int) -> np.ndarray:
     return mean
 
 
+def _smoothed(t_s: np.ndarray, x: np.ndarray, smooth_s: float) -> tuple[np.ndarray, int]:
+    """x smoothed by a centred moving mean over smooth_s taken twice (a triangular window 2 smooth_s wide), and the
+    mean's length in samples."""
+    t = np.asarray(t_s, float)
+    x = np.asarray(x, float)
+    n = len(x)
+    dt = (t[-1] - t[0]) / (n - 1) if n > 1 else 1.0
+    w = max(1, min(n, int(round(smooth_s / dt)) if dt > 0 else 1))
+    return _centred_mean(_centred_mean(x, w), w), w
+
+
+def held_stretches(t_s: np.ndarray, angle_rad: np.ndarray, max_speed_rad_s: float, min_s: float,
+                   smooth_s: float = 0.01) -> list[tuple[int, int]]:
+    """Index ranges [i0, i1) over which a shaft is held: its speed (the angle's central differences, smoothed as
+    steady_tail_start smooths, so that encoder counts do not count) stays within +-max_speed_rad_s for at least
+    min_s. A NaN sample ends a stretch. For a clamped input, whose static torque cycles give lost motion."""
+    t = np.asarray(t_s, float)
+    th = np.asarray(angle_rad, float)
+    if len(t) < 3:
+        return []
+    speed, _ = _smoothed(t, np.gradient(th, t), smooth_s)
+    held = np.abs(speed) <= max_speed_rad_s  # NaN counts as not held
+    edges = np.diff(np.concatenate([[0], held.astype(np.int8), [0]]))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    return [(int(a), int(b)) for a, b in zip(starts, ends) if t[b - 1] - t[a] >= min_s]
+
+
 def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: float = 0.01) -> int:
     """Index where the trailing stretch of x begins over which x, smoothed over smooth_s (a centred moving mean
     taken twice: a triangular window 2 smooth_s wide, so that mesh-frequency ripple and sensor noise do not count),
@@ -143,14 +170,10 @@ def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: flo
     len(x) when not even the last sample is. Twice, because one mean's sidelobes let a strong line through:
     seed000_prvt's output torque carries a 111 N.m line at 1560 Hz (its internal mesh's second harmonic beside mode
     2), which one 10 ms mean leaves as a 5.8 N.m ripple, 1.9 % of rated, so that its TE was never reported."""
-    t = np.asarray(t_s, float)
-    x = np.asarray(x, float)
     n = len(x)
     if n == 0:
         return 0
-    dt = (t[-1] - t[0]) / (n - 1) if n > 1 else 1.0
-    w = max(1, min(n, int(round(smooth_s / dt)) if dt > 0 else 1))
-    mean = _centred_mean(_centred_mean(x, w), w)
+    mean, w = _smoothed(t_s, x, smooth_s)
     # judged against the last value both windows cover whole (its triangle reaches the last sample), over the
     # samples up to it: nearer the end the windows are one-sided and the ripple no longer averages out (one-sided,
     # seed000_prvt's last value was 1.25 N.m off its steady mean)

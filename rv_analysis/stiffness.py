@@ -1,5 +1,6 @@
-"""Torsional stiffness figures: the dynamic torsional stiffness of seed 000 eq. (8) over a window, and the static
-hysteresis figures of a torque cycle with the input clamped (rigidity, lost motion, hysteresis loss, K1/K2/K3)."""
+"""Torsional stiffness figures: the dynamic torsional stiffness of seed 000 eq. (8) over a window, the static
+hysteresis figures of a torque cycle with the input clamped (rigidity, lost motion, hysteresis loss, K1/K2/K3), and
+the lost motion of each clamped torque cycle of a multi-position lost-motion test."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rv_analysis.results import Result, invalid
-from rv_analysis.signals import lowpass
+from rv_analysis.signals import held_stretches, lowpass
 from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, twist_rad
 from rv_msgs_py.units import RAD_PER_ARCMIN
 
@@ -137,6 +138,17 @@ def _mid_twist(torque: np.ndarray, twist: np.ndarray, level: float) -> float:
     return float(np.mean(up or down))
 
 
+def _loop_width_at_zero(torque: np.ndarray, twist: np.ndarray, rated_torque_nm: float) -> float:
+    """Loop width at zero torque (the hysteresis loss, in twist's unit): the mean of the widths at +-1 % of rated,
+    just above and just below zero (a cycle that starts and ends at zero torque crosses zero on one branch only)."""
+    widths = []
+    for level in (0.01 * rated_torque_nm, -0.01 * rated_torque_nm):
+        up0, down0 = _branch_crossings(torque, twist, level)
+        if up0 and down0:
+            widths.append(abs(float(np.mean(down0)) - float(np.mean(up0))))
+    return float(np.mean(widths)) if widths else math.nan
+
+
 @dataclass
 class HysteresisResult(Result):
     """Static figures of a torque cycle with the input clamped (twist at the output)."""
@@ -194,14 +206,7 @@ def hysteresis_figures(torque_nm: np.ndarray, twist_rad_: np.ndarray, rated_torq
     k_neg = (pb - pa) * tr / (mid(-pa * tr) - mid(-pb * tr * 0.999))
     band = lost_motion_band * tr
     lm = mid(band) - mid(-band)
-    # loop width at zero torque: the mean of the widths just above and just below zero (a cycle that starts and
-    # ends at zero torque crosses zero on one branch only)
-    widths = []
-    for level in (0.01 * tr, -0.01 * tr):
-        up0, down0 = _branch_crossings(tq, tw, level)
-        if up0 and down0:
-            widths.append(abs(float(np.mean(down0)) - float(np.mean(up0))))
-    loss = float(np.mean(widths)) if widths else math.nan
+    loss = _loop_width_at_zero(tq, tw, tr)
     b1, b2 = hd_breaks[0] * tr, hd_breaks[1] * tr
     th0 = 0.5 * (mid(0.01 * tr) + mid(-0.01 * tr))
     th1p, th2p, thrp = mid(b1), mid(b2), mid(0.999 * tr)
@@ -215,3 +220,72 @@ def hysteresis_figures(torque_nm: np.ndarray, twist_rad_: np.ndarray, rated_torq
                             twist_at_rated_arcmin=0.5 * (thrp - thrn), k1_nm_per_arcmin=k1, k2_nm_per_arcmin=k2,
                             k3_nm_per_arcmin=k3, t1_nm=b1, t2_nm=b2, rated_torque_nm=tr, loop_torque_nm=tq,
                             loop_twist_arcmin=tw)
+
+
+# The input counts as clamped for a static lost-motion cycle while its smoothed speed stays below this (rad/s; 0.1 rpm:
+# a clamp holds it to encoder counts, a move at the slowest programs' 5 rpm output runs the input at 405 rpm)
+HELD_INPUT_RAD_S = 0.1 * 2.0 * math.pi / 60.0
+MIN_HELD_S = 0.2  # shortest clamped stretch searched for a torque cycle
+
+
+@dataclass
+class LostMotionPosition:
+    """One clamped torque cycle of a lost-motion test."""
+
+    t_start_s: float
+    t_end_s: float
+    output_position_deg: float  # the output's (tared) angle where the cycle was taken, 0-360
+    lost_motion_arcmin: float  # mid-curve twist at +band minus at -band
+    hysteresis_loss_arcmin: float  # loop width at zero torque
+
+
+@dataclass
+class LostMotionResult(Result):
+    """Lost motion at +-band of rated torque from every torque cycle taken with the input clamped (a static
+    lost-motion test at several output positions, as the lost_motion program runs it), and over all of them."""
+
+    band_fraction: float = 0.03
+    lost_motion_max_arcmin: float = math.nan
+    lost_motion_mean_arcmin: float = math.nan
+    lost_motion_min_arcmin: float = math.nan
+    positions: list[LostMotionPosition] = field(default_factory=list)
+
+
+def lost_motion_at_positions(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray,
+                             torque_out_nm: np.ndarray, ratio: float, rated_torque_nm: float, band: float = 0.03,
+                             held_rad_s: float = HELD_INPUT_RAD_S, min_held_s: float = MIN_HELD_S
+                             ) -> LostMotionResult | None:
+    """The lost motion of each stretch with the input held (signals.held_stretches) whose output torque cycles
+    through +-band x rated (rising and falling through both levels): the mid-curve twist at +band less that at
+    -band, as hysteresis_figures takes it, with the output position (deg) where it was taken; their maximum (what a
+    catalogue's lost-motion limit bounds), mean and minimum. None when no such cycle is in the data."""
+    t = np.asarray(t_s, float)
+    th_in, th_out = np.asarray(theta_in_rad, float), np.asarray(theta_out_rad, float)
+    tq = np.asarray(torque_out_nm, float)
+    if not (math.isfinite(rated_torque_nm) and rated_torque_nm > 0.0):
+        return None
+    level = band * rated_torque_nm
+    tw = twist_rad(th_in, th_out, ratio) / RAD_PER_ARCMIN
+    found = []
+    for i0, i1 in held_stretches(t, th_in, held_rad_s, min_held_s):
+        q, w = tq[i0:i1], tw[i0:i1]
+        if not np.all(np.isfinite(q) & np.isfinite(w)):
+            continue
+        crossings = [_branch_crossings(q, w, lv) for lv in (level, -level)]
+        if not all(up and down for up, down in crossings):
+            continue  # the torque does not cycle through the band here (a hold under constant load)
+        found.append(LostMotionPosition(
+            t_start_s=float(t[i0]), t_end_s=float(t[i1 - 1]),
+            output_position_deg=float(np.degrees(th_out[i0])) % 360.0,
+            lost_motion_arcmin=_mid_twist(q, w, level) - _mid_twist(q, w, -level),
+            hysteresis_loss_arcmin=_loop_width_at_zero(q, w, rated_torque_nm)))
+    if not found:
+        return None
+    lm = np.array([p.lost_motion_arcmin for p in found])
+    return LostMotionResult(t_start_s=found[0].t_start_s, t_end_s=found[-1].t_end_s,
+                            units={k: "arcmin" for k in ("lost_motion_max_arcmin", "lost_motion_mean_arcmin",
+                                                         "lost_motion_min_arcmin")},
+                            reason=f"{len(found)} clamped torque cycle(s) through +-{band:.0%} of rated",
+                            band_fraction=band, lost_motion_max_arcmin=float(np.max(lm)),
+                            lost_motion_mean_arcmin=float(np.mean(lm)), lost_motion_min_arcmin=float(np.min(lm)),
+                            positions=found)

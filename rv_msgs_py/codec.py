@@ -266,7 +266,7 @@ def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv
 
     arr = DiagnosticArray()
     set_stamp(arr.header.stamp, t_s)
-    for family in ("stiffness", "te", "vibration", "efficiency", "hysteresis"):
+    for family in ("stiffness", "te", "vibration", "efficiency", "hysteresis", "lost_motion"):
         r = report_dict.get(family)
         if r is None:
             continue

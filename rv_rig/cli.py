@@ -353,6 +353,9 @@ def format_report(d: dict) -> str:
                        ("hysteresis_loss_arcmin", "hysteresis loss", "arcmin"),
                        ("k1_nm_per_arcmin", "K1", "N.m/arcmin"), ("k2_nm_per_arcmin", "K2", "N.m/arcmin"),
                        ("k3_nm_per_arcmin", "K3", "N.m/arcmin")],
+        "lost_motion": [("lost_motion_max_arcmin", "lost motion, max", "arcmin"),
+                        ("lost_motion_mean_arcmin", "lost motion, mean", "arcmin"),
+                        ("lost_motion_min_arcmin", "lost motion, min", "arcmin")],
         "te": [("peak_to_peak_arcsec", "TE peak-to-peak", "arcsec"), ("rms_arcsec", "TE RMS", "arcsec")],
         "vibration": [("rms_m_s2", "acceleration RMS", "m/s^2"), ("rms_g", "acceleration RMS", "g"),
                       ("peak_g", "acceleration peak", "g"), ("crest_factor", "crest factor", ""),
@@ -369,6 +372,10 @@ def format_report(d: dict) -> str:
             (f"  ({r['reason']})" if r["valid"] and r["reason"] else "")
         lines.append(head)
         lines += [f"    {label:28s} {_fmt(r.get(key), unit)}" for key, label, unit in rows]
+        for p in r.get("positions") or []:  # a lost-motion test's cycles
+            lines.append(f"    at output {p['output_position_deg']:7.2f} deg  {_fmt(p['lost_motion_arcmin'], 'arcmin')}"
+                         f"  (t = {p['t_start_s'] - t0:.4g}-{p['t_end_s'] - t0:.4g} s; loop width at zero torque "
+                         f"{_fmt(p['hysteresis_loss_arcmin'], 'arcmin')})")
         for key in ("peaks", "order_peaks"):
             if r.get(key):
                 unit = "Hz" if key == "peaks" else "orders"

@@ -8,7 +8,7 @@ import pytest
 from rv_analysis.figures import STEADY_LOAD_FRACTION, ReducerInfo, analyze
 from rv_analysis.signals import align, assemble, lowpass, steady_tail_start
 from rv_analysis.spectra import amplitude_spectrum, order_spectrum
-from rv_analysis.stiffness import dynamic_stiffness, hysteresis_figures
+from rv_analysis.stiffness import dynamic_stiffness, hysteresis_figures, lost_motion_at_positions
 from rv_analysis.streaming import StreamingFigures
 from rv_analysis.te import transmission_error
 from rv_analysis.vibration import iso_zone, vibration_figures
@@ -119,6 +119,52 @@ def test_synthetic_hysteresis_loop_gives_rigidity_and_lost_motion_within_one_per
     assert r.lost_motion_arcmin == pytest.approx(expected_lm, rel=0.01)
     assert r.hysteresis_loss_arcmin == pytest.approx(width, rel=0.01)
     assert r.k3_nm_per_arcmin == pytest.approx(k, rel=0.01)
+
+
+def test_lost_motion_at_each_clamped_position_and_nothing_where_the_load_only_holds():
+    """A lost-motion test as the lost_motion program runs it: at three output positions the input is clamped and
+    the output torque cycles through +-5 % of rated, each position with its own lost motion; between them the output
+    turns on (input at 400 rpm), and a last clamped stretch only holds a constant load (no cycle: no position)."""
+    fs, rated, k = 1000.0, 412.0, 115.0
+    lms = (0.40, 0.45, 0.52)
+    parts_t, parts_in, parts_tw, parts_tq = [], [], [], []
+    t0, th_in = 0.0, 0.0
+    for i, lm in enumerate(lms + (None,)):
+        n = 4000
+        if lm is None:  # clamped under a constant 10 % load
+            tq = np.full(n, 0.1 * rated)
+            tw = tq / k + 0.5 * 0.45
+        else:
+            tq, tw_rad = _loop(k, lm, 0.01, rated=0.05 * rated, n=n)
+            tw = tw_rad / RAD_PER_ARCMIN
+        parts_t.append(t0 + np.arange(n) / fs)
+        parts_in.append(np.full(n, th_in))
+        parts_tw.append(tw)
+        parts_tq.append(tq)
+        t0 += n / fs
+        if i < len(lms):  # turn the output on by 90 deg: 81 x 90 deg of input at 400 rpm
+            move = 81 * math.pi / 2
+            m = int(round(move / (400 * 2 * math.pi / 60) * fs))
+            parts_t.append(t0 + np.arange(m) / fs)
+            parts_in.append(th_in + move * np.arange(1, m + 1) / m)
+            parts_tw.append(np.full(m, 0.5 * 0.45))
+            parts_tq.append(np.zeros(m))
+            t0 += m / fs
+            th_in += move
+    t, th_in_all, tw, tq = (np.concatenate(x) for x in (parts_t, parts_in, parts_tw, parts_tq))
+    th_out = th_in_all / RATIO - tw * RAD_PER_ARCMIN
+    r = lost_motion_at_positions(t, th_in_all, th_out, tq, RATIO, rated)
+    assert r is not None and r.valid and len(r.positions) == 3, r
+    for p, lm, deg in zip(r.positions, lms, (0.0, 90.0, 180.0)):
+        expected = lm * np.tanh(0.03 / 0.005 / 0.05) + 2 * 0.03 * rated / k  # _loop's mid-curve at +-3 % rated
+        assert p.lost_motion_arcmin == pytest.approx(expected, rel=0.01)
+        assert (p.output_position_deg - deg + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=0.05)
+        assert p.hysteresis_loss_arcmin == pytest.approx(0.01, rel=0.05)
+    assert r.lost_motion_max_arcmin == max(p.lost_motion_arcmin for p in r.positions)
+    assert r.lost_motion_min_arcmin < r.lost_motion_mean_arcmin < r.lost_motion_max_arcmin
+    # no clamped cycle reaching the band: no result (a run at speed; a cycle through +-2 % only)
+    assert lost_motion_at_positions(t, 100.0 * t, 100.0 * t / RATIO, tq, RATIO, rated) is None
+    assert lost_motion_at_positions(t, th_in_all, th_out, tq * 0.4, RATIO, rated) is None
 
 
 def test_hysteresis_refuses_cycle_not_reaching_rated_and_nan():

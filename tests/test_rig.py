@@ -144,6 +144,50 @@ def test_rv40e_class_hysteresis_in_catalogue_class():
     assert stats["iterations"] / rig.stepper.step_count < 1.2
 
 
+def test_te_accuracy_turns_the_output_a_revolution_each_way_and_holds_between():
+    """The te_accuracy program (10 % rated load, +360 deg of output at 5 rpm, a 0.2 s hold, -360 deg): each move
+    lands on its target, the hold keeps the position the first move reached (a step after a move has no profile
+    of its own: it crashed the rig before), and the analysis gives the TE over the loaded moves and no efficiency,
+    the run ending at rest."""
+    rig = Rig(load_reducer("seed002_rv"), load_program("te_accuracy"))
+    run = rig.collect()
+    assert rig.t == pytest.approx(rig.program_duration_s()) and rig.program_done
+    enc = run.streams["encoders"]
+    t, th_out = enc.times_s(), enc.channel("output_angle_rad")
+    starts = {desc.split("(")[0] + ("+" if "=360" in desc else "-" if "=-360" in desc else ""): t0
+              for t0, desc in run.step_log}
+
+    def out_deg(at_s: float) -> float:
+        return math.degrees(th_out[np.searchsorted(t, at_s - 1e-9)])
+
+    first, hold, back = starts["rotate_output+"], starts["hold"], starts["rotate_output-"]
+    assert out_deg(hold) - out_deg(first) == pytest.approx(360.0, abs=0.01)
+    assert out_deg(t[-1]) - out_deg(back) == pytest.approx(-360.0, abs=0.01)
+    held = (t >= hold) & (t < back)
+    assert math.degrees(np.ptp(th_out[held])) * 3600.0 < 20.0  # arcsec: settling after the stop, no drift
+    rep = analyze(run.streams, ReducerInfo(81.0, 412.0))
+    assert rep.te.valid and 0.1 < rep.te.peak_to_peak_arcsec < 1.5
+    assert rep.te.t_start_s >= back - 0.5
+    assert not rep.efficiency.valid and "at the window's end" in rep.efficiency.reason
+
+
+def test_lost_motion_program_gives_the_lost_motion_at_four_output_positions():
+    """rv40e_class through the lost_motion program (input clamped, +-5 % rated cycles at four output positions 90
+    deg apart): rv-rig analyze's lost-motion section has four positions, each with the static lost motion the
+    statics solver gives (0.451 arcmin; the nominal reducer is the same at every position)."""
+    from rv_sim_node.statics import static_figures
+
+    red = load_reducer("rv40e_class")
+    run = Rig(red, load_program("lost_motion")).collect()
+    lm = analyze(run.streams, ReducerInfo(81.0, 412.0)).lost_motion
+    assert lm is not None and lm.valid and len(lm.positions) == 4
+    ref = static_figures(red).lost_motion_arcmin
+    for p, deg in zip(lm.positions, (0.0, 90.0, 180.0, 270.0)):
+        assert p.lost_motion_arcmin == pytest.approx(ref, rel=0.01)
+        assert p.output_position_deg == pytest.approx(deg, abs=0.05)
+    assert 0.3 <= lm.lost_motion_max_arcmin <= 0.6
+
+
 def test_rv320e_vibration_rises_with_speed_and_falls_with_damping():
     red = load_reducer("rv320e")
     prog = load_program("seed001_speeds")

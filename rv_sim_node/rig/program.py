@@ -185,7 +185,8 @@ class Segment:
     duration_s: float
     drive: str  # "speed" | "position" | "locked"
     speed_rad_s: Callable[[np.ndarray], np.ndarray] | None = None
-    position_delta_rad: Callable[[np.ndarray], np.ndarray] | None = None  # from the segment's start angle
+    # from the segment's start angle; None in position drive: hold where the last move left the input
+    position_delta_rad: Callable[[np.ndarray], np.ndarray] | None = None
     load: str = "torque"  # "torque" | "brake" | "free"
     load_nm: Callable[[np.ndarray], np.ndarray] | None = None
     brake_nm: float = 0.0

@@ -200,8 +200,11 @@ class Rig:
             seg = self.segments[self.seg_index]
             tau = t_end - self.seg_t0
             spd = seg.speed_rad_s(tau) if seg.speed_rad_s is not None else np.zeros_like(tau)
-            if seg.drive == "position":
+            if seg.drive == "position" and seg.position_delta_rad is not None:
                 pos = self.seg_angle0 + seg.position_delta_rad(tau)
+            elif seg.drive == "position":  # a step after a move (hold, ramp_load): hold the move's target
+                c = self.cmd
+                pos = np.full_like(tau, c.position_rad if c.position_rad is not None else self.seg_angle0)
             else:
                 pos = np.zeros_like(tau)
             load = seg.load_nm(tau) if seg.load_nm is not None else np.zeros_like(tau)
