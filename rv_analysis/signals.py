@@ -268,12 +268,26 @@ DEFAULT_TARE_BAND = 0.02  # |output torque| <= 2 % rated counts as no load
 DEFAULT_TARE_MAX_S = 1.0  # the tare averages at most the first second of the no-load run
 
 
+def _twist_at_zero_torque(twist: np.ndarray, torque_nm: np.ndarray) -> float:
+    """The twist a run's samples give at zero torque: the intercept of their least-squares line on the torque
+    (their mean where the torque does not vary). A run that opens as the load starts to rise holds torques up to
+    the no-load band (2 % of rated): its mean twist would be the elastic twist of their mean torque (te_accuracy on
+    seed002_rv: 0.012 arcmin, its dynamic stiffness at 10 % rated 7 % high). Where the torque is sensor noise about
+    zero the line's slope is noise too, and the intercept the mean to within slope x mean torque."""
+    var = float(np.var(torque_nm))
+    if len(twist) < 3 or not var > 0.0:
+        return float(np.mean(twist))
+    slope = float(np.mean((torque_nm - np.mean(torque_nm)) * (twist - np.mean(twist)))) / var
+    return float(np.mean(twist) - slope * np.mean(torque_nm))
+
+
 def no_load_tare(theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_out_nm: np.ndarray, ratio: float,
                  rated_torque_nm: float, t_s: np.ndarray, band: float = DEFAULT_TARE_BAND,
                  max_s: float = DEFAULT_TARE_MAX_S) -> AngleTare:
     """The tare a test engineer takes before loading: from the run of no-load samples (|T_out| <= band * rated,
     all three finite) that opens the data, at most max_s long. The output angle is zeroed at its first sample and
-    the input angle so that the mean twist theta_in / i - theta_out over the run is zero. Data that opens loaded
+    the input angle so that the twist theta_in / i - theta_out at zero torque over the run is zero (the run's mean
+    twist, corrected for the torques it holds: _twist_at_zero_torque). Data that opens loaded
     is left as read (tared=False, source says why): a torque zero crossing later on (a hysteresis cycle, a
     reversal) sits inside the lost motion and is no tare."""
     th_in = np.asarray(theta_in_rad, float)
@@ -291,7 +305,7 @@ def no_load_tare(theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_out
         return AngleTare(source=f"not tared: the data opens loaded (|T_out| > {band * 100:g} % rated)")
     run = slice(i0, i0 + n)
     out0 = float(th_out[run][0])
-    in0 = float(np.mean(th_in[run] - ratio * th_out[run])) + ratio * out0
+    in0 = _twist_at_zero_torque(th_in[run] - ratio * th_out[run], tq[run]) + ratio * out0
     return AngleTare(in0, out0, f"no-load run at the start (|T_out| <= {band * 100:g} % rated): {n} samples, "
                                 f"t = {t[run][0]:.4f} to {t[run][-1]:.4f} s", True, complete=n < len(ok))
 

@@ -78,6 +78,26 @@ def test_no_load_tare_zeroes_the_mean_twist_over_the_opening_no_load_run():
     assert not loaded.tared and "opens loaded" in loaded.source
 
 
+def test_a_run_opening_on_a_load_ramp_is_tared_at_zero_torque_not_at_its_mean():
+    """The load ramps from zero at the first sample (te_accuracy does), so the no-load run holds torques up to 2 %
+    of rated: their mean twist is the elastic twist of ~1 % rated, which a mean tare would take for zero (seed002_rv's
+    dynamic stiffness at 10 % rated read 7 % high). The tare is the twist at zero torque, and the stiffness exact."""
+    rng = np.random.default_rng(7)
+    fs = 10000.0
+    t = np.arange(5000) / fs
+    th_in = 2 * np.pi * 400 / 60 * t + 1.3
+    tq = 41.2 * np.clip(t / 0.2, 0.0, 1.0)
+    th_out = th_in / RATIO - tq / K_TRUE * RAD_PER_ARCMIN - 0.4
+    tare = no_load_tare(th_in, th_out, tq + rng.normal(0.0, 0.05, t.size), RATIO, 412.0, t)
+    assert tare.tared and "no-load run" in tare.source
+    a, b = tare.apply(th_in, th_out)
+    assert (a[0] / RATIO - b[0]) / RAD_PER_ARCMIN == pytest.approx(0.0, abs=5e-4)  # arcmin, at zero torque (the mean: -0.036)
+    run = {"encoders": _blocks("encoders", ("input_angle_rad", "output_angle_rad"), np.column_stack([th_in, th_out]),
+                               fs),
+           "torque": _blocks("torque", ("input_torque_nm", "output_torque_nm"), np.column_stack([tq / RATIO, tq]), fs)}
+    assert analyze(run, INFO).stiffness.mean_nm_per_arcmin == pytest.approx(K_TRUE, rel=1e-3)
+
+
 def test_analyze_unwraps_and_tares_arbitrary_encoder_zeros():
     run = _loaded_run()
     rep = analyze(run, INFO, t_range=(0.5, 1.0))
