@@ -91,7 +91,8 @@ def test_a_run_opening_on_a_load_ramp_is_tared_at_zero_torque_not_at_its_mean():
     tare = no_load_tare(th_in, th_out, tq + rng.normal(0.0, 0.05, t.size), RATIO, 412.0, t)
     assert tare.tared and "no-load run" in tare.source
     a, b = tare.apply(th_in, th_out)
-    assert (a[0] / RATIO - b[0]) / RAD_PER_ARCMIN == pytest.approx(0.0, abs=5e-4)  # arcmin, at zero torque (the mean: -0.036)
+    # the twist at zero torque, arcmin (a mean tare leaves -0.036)
+    assert (a[0] / RATIO - b[0]) / RAD_PER_ARCMIN == pytest.approx(0.0, abs=5e-4)
     run = {"encoders": _blocks("encoders", ("input_angle_rad", "output_angle_rad"), np.column_stack([th_in, th_out]),
                                fs),
            "torque": _blocks("torque", ("input_torque_nm", "output_torque_nm"), np.column_stack([tq / RATIO, tq]), fs)}
