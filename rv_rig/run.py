@@ -246,6 +246,8 @@ def _last_sim_status(reader: object) -> dict[str, str]:
     store = get_typestore(Stores.ROS2_JAZZY)
     last: dict[str, str] = {}
     conns = [c for c in reader.connections if c.topic == "/diagnostics"]
+    if not conns:  # rosbags reads every connection when given none
+        return last
     for conn, _t, raw in reader.messages(connections=conns):
         last = _sim_status(store.deserialize_cdr(raw, conn.msgtype)) or last
     return last
@@ -268,6 +270,20 @@ def _cell(value: float, width: int, decimals: int) -> str:
     """A live figure in its column, or "-" while the analysis has none yet (e.g. TE before its window is long
     enough): not "nan", which reads as a fault."""
     return f"{value:{width}.{decimals}f}" if math.isfinite(value) else f"{'-':>{width}}"
+
+
+def _figure_text(figures: dict, family: str, key: str, text: str) -> str:
+    """One figure of the analysis node's summary as text (`text` formats its value), or why it is not there: the
+    family is missing (no such stream), or its figure is null (an invalid window: a hysteresis cycle below the
+    dynamic stiffness's load floor, a run with no steady load for its TE)."""
+    label = text.split(" {")[0]
+    r = figures.get(family)
+    if r is None:
+        return f"{label} n/a (no {family} figures)"
+    v = r.get(key)
+    if v is None or not math.isfinite(v):
+        return f"{label} n/a ({r.get('reason') or 'no valid samples'})"
+    return text.format(v)
 
 
 def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_codes: dict[str, int | None],
@@ -320,13 +336,13 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
             print(f"  analysis received {s}: {c['samples']} samples in {c['messages']} blocks, {c['missing']} lost, "
                   f"{c['gaps']} gap(s)")
         fig = analysis.get("figures") or {}
-        if fig.get("stiffness"):
-            te = fig["te"]
-            te_pp = te.get("peak_to_peak_arcsec")  # null (None) where the window had no valid TE
-            te_text = (f"TE p-p {te_pp:.3f} arcsec" if te_pp is not None and math.isfinite(te_pp)
-                       else f"TE n/a ({te.get('reason') or 'no valid samples'})")
-            print(f"  last window: dynamic stiffness {fig['stiffness']['mean_nm_per_arcmin']:.2f} Nm/arcmin, "
-                  f"{te_text}, vibration {fig['vibration']['rms_g']:.4f} g (ISO zone {fig['vibration']['iso_zone']})")
+        if fig:
+            print("  last window: " + ", ".join((
+                _figure_text(fig, "stiffness", "mean_nm_per_arcmin", "dynamic stiffness {:.2f} Nm/arcmin"),
+                _figure_text(fig, "te", "peak_to_peak_arcsec", "TE p-p {:.3f} arcsec"),
+                _figure_text(fig, "vibration", "rms_g", "vibration {:.4f} g")
+                + (f" (ISO zone {fig['vibration']['iso_zone']})" if (fig.get("vibration") or {}).get("iso_zone")
+                   else ""))))
     for f in failures:
         print(f"rv-rig run: {f}", file=sys.stderr)
     return 0 if not failures else 1

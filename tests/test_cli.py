@@ -5,6 +5,7 @@ traceback. The rclpy-using subcommands (run, play) are exercised by the ROS inte
 import json
 import os
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -336,6 +337,33 @@ def test_the_main_job_lowers_the_background_nodes_priority_as_far_as_allowed():
     loaded = subprocess.run([sys.executable, "-c", "import sys, rv_rig.cli; print('rv_rig.run' in sys.modules)"],
                             capture_output=True, text=True, check=True).stdout.strip()
     assert loaded == "False"
+
+
+def test_the_main_job_s_text_summary_says_why_a_last_figure_is_missing(tmp_path, capsys):
+    """A program that ends in a small clamped torque cycle (lost_motion) leaves its last window without a dynamic
+    stiffness (below the load floor) or a TE (no steady load); the summary said nothing of it and crashed on the
+    null figure. It prints each figure or why it is not there, from the analysis node's summary file. The sample
+    bag has no /diagnostics: it still reads back (rosbags reads every connection when given none, and the sim's
+    status was looked for in the block messages)."""
+    from rv_rig.run import _summary
+
+    figures = {"stiffness": {"valid": False, "mean_nm_per_arcmin": None,
+                             "reason": "fewer than 3 valid samples with non-zero twist and |torque| >= 41.2 N.m"},
+               "te": {"valid": False, "peak_to_peak_arcsec": None, "reason": "the load is not steady"},
+               "vibration": {"valid": True, "rms_g": 0.0035, "iso_zone": "A", "reason": ""}}
+    counts = {s: {"samples": 8001, "messages": 80, "missing": 0, "gaps": 0} for s in ("encoders", "torque")}
+    summary_file = tmp_path / "analysis.json"
+    summary_file.write_text(json.dumps({"counts": counts, "figures": figures}))
+    code = _summary(Path("bags/rv40e_hysteresis"), summary_file, 0, False, {"analysis": 0, "recorder": 0})
+    out = capsys.readouterr().out
+    assert code == 0
+    line = next(x for x in out.splitlines() if x.startswith("  last window:"))
+    assert "dynamic stiffness n/a (fewer than 3 valid samples" in line and "TE p-p n/a (the load is not steady)" in line
+    assert "vibration 0.0035 g (ISO zone A)" in line
+    del figures["vibration"]  # no accelerometer stream
+    summary_file.write_text(json.dumps({"counts": counts, "figures": figures}))
+    _summary(Path("bags/rv40e_hysteresis"), summary_file, 0, False, {"analysis": 0, "recorder": 0})
+    assert "vibration n/a (no vibration figures)" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("text, value", [("-412", -412.0), ("-0.5", -0.5), ("-1e3", -1000.0), ("-4.12E2", -412.0),
