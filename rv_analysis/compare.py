@@ -24,8 +24,8 @@ METRICS = [("stiffness", "mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/ar
            ("hysteresis", "rigidity_nm_per_arcmin", "torsional rigidity", "N.m/arcmin"),
            ("hysteresis", "lost_motion_arcmin", "lost motion", "arcmin"),
            ("hysteresis", "hysteresis_loss_arcmin", "hysteresis loss", "arcmin"),
-           ("lost_motion", "lost_motion_max_arcmin", "lost motion, max over positions", "arcmin"),
-           ("lost_motion", "lost_motion_mean_arcmin", "lost motion, mean over positions", "arcmin"),
+           ("lost_motion", "lost_motion_max_arcmin", "lost motion, max", "arcmin"),
+           ("lost_motion", "lost_motion_mean_arcmin", "lost motion, mean", "arcmin"),
            ("te", "peak_to_peak_arcsec", "TE peak-to-peak", "arcsec"), ("te", "rms_arcsec", "TE RMS", "arcsec"),
            ("vibration", "rms_g", "acceleration RMS", "g"), ("vibration", "velocity_rms_mm_s", "velocity RMS", "mm/s"),
            ("efficiency", "efficiency", "efficiency", "")]

@@ -245,6 +245,10 @@ def test_json_reports_are_strict_json_with_null_for_figures_not_there(tmp_path, 
     assert d["te"]["valid"] is False and d["te"]["peak_to_peak_arcsec"] is None
     assert d["efficiency"]["efficiency"] is None
     assert d["hysteresis"]["valid"] and 100.0 < d["hysteresis"]["rigidity_nm_per_arcmin"] < 130.0
+    # its clamped cycle is also a lost-motion test's single position, with the hysteresis figure's lost motion
+    (pos,) = d["lost_motion"]["positions"]
+    assert pos["lost_motion_arcmin"] == d["lost_motion"]["lost_motion_max_arcmin"] == pytest.approx(
+        d["hysteresis"]["lost_motion_arcmin"], rel=1e-12)
     assert main(["analyze", "bags/rv40e_hysteresis"]) == 0
     text = capsys.readouterr().out
     assert "nan" not in text.lower().replace("nan_samples", "")
@@ -252,6 +256,7 @@ def test_json_reports_are_strict_json_with_null_for_figures_not_there(tmp_path, 
                  "--json"]) == 0
     rows = {r["metric"]: r for r in _strict_json(capsys.readouterr().out)["metrics"]}
     assert rows["TE peak-to-peak"]["A"] is None and rows["torsional rigidity"]["difference"] == 0.0
+    assert rows["lost motion, max"]["A"] == pos["lost_motion_arcmin"] and rows["lost motion, max"]["valid"]
     report = (tmp_path / "cmp" / "report.md").read_text()
     assert "| TE peak-to-peak | arcsec | - | - | - | - | no |" in report and "nan" not in report
     assert main(["compare", "bags/rv40e_hysteresis", "bags/rv40e_hysteresis", "--out", str(tmp_path / "cmp")]) == 0
