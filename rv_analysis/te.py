@@ -28,10 +28,16 @@ class TEResult(Result):
     order_peaks: list[Peak] = field(default_factory=list)
 
 
+# TE is the output's deviation from the ideal kinematics as the shafts turn: over a stretch at rest it is only the
+# constant twist and the noise about it. A quarter input revolution holds 4 first-stage mesh cycles of a 16-tooth sun.
+MIN_INPUT_TURN_RAD = 0.5 * math.pi
+
+
 def transmission_error(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, ratio: float,
                        characteristic_hz: dict[str, float] | None = None, n_peaks: int = 10) -> TEResult:
-    """TE figures over the given samples (equally spaced in time). The order spectrum is computed when the output
-    turns by at least a quarter revolution (resampled to a uniform output-angle grid)."""
+    """TE figures over the given samples (equally spaced in time), invalid when the input turns less than a quarter
+    revolution over them. The order spectrum is computed when the output turns by at least a quarter revolution
+    (resampled to a uniform output-angle grid)."""
     t = np.asarray(t_s, float)
     units = {"peak_to_peak_arcsec": "arcsec", "rms_arcsec": "arcsec", "mean_arcsec": "arcsec",
              "output_speed_rpm": "rpm", "spectrum_arcsec": "arcsec (amplitude)",
@@ -43,6 +49,11 @@ def transmission_error(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad:
     if not np.all(np.isfinite(te)):
         return invalid(TEResult, f"{int(np.sum(~np.isfinite(te)))} NaN sample(s)", float(t[0]), float(t[-1]),
                        units=units)
+    in_span = float(np.asarray(theta_in_rad)[-1] - np.asarray(theta_in_rad)[0])
+    if abs(in_span) < MIN_INPUT_TURN_RAD:
+        return invalid(TEResult, f"the input turns {math.degrees(in_span):.3g} deg over the samples: TE needs the "
+                                 f"shafts turning (at least {math.degrees(MIN_INPUT_TURN_RAD):g} deg of input); at "
+                                 "rest it would be the twist's noise", float(t[0]), float(t[-1]), units=units)
     fs = (len(t) - 1) / (t[-1] - t[0])
     f, amp = amplitude_spectrum(te, fs)
     out_span = float(np.asarray(theta_out_rad)[-1] - np.asarray(theta_out_rad)[0])

@@ -194,6 +194,20 @@ def test_sine_rms_exact_and_spectral_peak_at_frequency_and_order():
     assert top_o.frequency == pytest.approx(f0 / f_out, rel=0.01)
 
 
+def test_no_te_with_the_shafts_at_rest():
+    """A loaded reducer at rest (a program that ends holding its position under load): theta_out - theta_in / i is
+    its constant twist plus vibration and noise, which is no TE; with the input turning a quarter revolution it is."""
+    fs = 10000.0
+    t = np.arange(2000) / fs
+    ripple = 0.2 * RAD_PER_ARCSEC * np.sin(2 * np.pi * 170.0 * t)
+    twist = 0.3 * RAD_PER_ARCMIN
+    rest = transmission_error(t, np.full_like(t, 1.0), 1.0 / RATIO - twist + ripple, RATIO)
+    assert not rest.valid and "TE needs the shafts turning" in rest.reason and math.isnan(rest.peak_to_peak_arcsec)
+    theta_in = 1.0 + 0.52 * math.pi * t / t[-1]  # 94 deg of input
+    turning = transmission_error(t, theta_in, theta_in / RATIO - twist + ripple, RATIO)
+    assert turning.valid and turning.peak_to_peak_arcsec == pytest.approx(0.4, rel=1e-3)
+
+
 def test_amplitude_spectrum_and_order_spectrum_of_a_sine():
     fs = 2000.0
     t = np.arange(20000) / fs
