@@ -280,18 +280,32 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     write = res.to_parquet if out.suffix.lower() == ".parquet" else res.to_npz
     write(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load})
+    from rv_analysis.stiffness import LOW_LOAD_FRACTION
+    from rv_analysis.te import MIN_INPUT_TURN_RAD
+
+    # the analysis's rules on the model's own series: seed 000's K = T / twist only where the output carries at least
+    # LOW_LOAD_FRACTION of rated (below it the twist is lost motion and roundoff: at no load K read anything from -258
+    # to 7809 N.m/arcmin), and no TE unless the input turns a quarter revolution (at rest it is the constant twist)
+    floor_nm = LOW_LOAD_FRACTION * red.rated.torque_nm
     k = res.dynamic_stiffness_nm_per_rad * RAD_PER_ARCMIN
-    finite_k = bool(np.isfinite(k).any())
+    k = k[np.isfinite(k) & (np.abs(res.torque_out_nm) >= floor_nm)]
+    finite_k = bool(len(k))
+    turning = abs(float(res.theta_in_rad[-1] - res.theta_in_rad[0])) >= MIN_INPUT_TURN_RAD
+    why = {"dynamic_stiffness_mean_nm_per_arcmin": f"|output torque| below {floor_nm:.4g} N.m ({LOW_LOAD_FRACTION:.0%} "
+                                                   "of rated) throughout: K = T / twist is lost motion and roundoff "
+                                                   "there",
+           "te_peak_to_peak_arcsec": "the input turns less than a quarter revolution: at rest TE is the constant "
+                                     "twist"}
+    why["dynamic_stiffness_pp_nm_per_arcmin"] = why["dynamic_stiffness_mean_nm_per_arcmin"]
     summary = {"out": str(out), "preset": args.preset, "fidelity": model.fidelity.value, "samples": len(res.t_s),
                "step_s": res.plan.h_s, "resolved_hz": res.plan.resolved_hz,
                "stiffness_harmonics_hz": res.plan.stiffness_harmonics_hz,
                "realtime_factor": res.stats["realtime_factor"],
                "unconverged_steps": res.stats["unconverged_steps"],
                "mean_twist_arcmin": float(np.mean(res.twist_rad) / RAD_PER_ARCMIN),
-               "te_peak_to_peak_arcsec": float(np.ptp(res.te_rad) / RAD_PER_ARCSEC),
-               # seed 000's K = T / twist is undefined where both are zero (no load): none then, not numpy's nan
-               "dynamic_stiffness_mean_nm_per_arcmin": float(np.mean(k[np.isfinite(k)])) if finite_k else None,
-               "dynamic_stiffness_pp_nm_per_arcmin": float(np.ptp(k[np.isfinite(k)])) if finite_k else None,
+               "te_peak_to_peak_arcsec": float(np.ptp(res.te_rad) / RAD_PER_ARCSEC) if turning else None,
+               "dynamic_stiffness_mean_nm_per_arcmin": float(np.mean(k)) if finite_k else None,
+               "dynamic_stiffness_pp_nm_per_arcmin": float(np.ptp(k)) if finite_k else None,
                "output_torque_mean_nm": float(np.mean(res.torque_out_nm)),
                "input_torque_mean_nm": float(np.mean(res.torque_in_nm)),
                "peak_element_forces": _peak_element_forces(res.elements)}
@@ -299,7 +313,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                       f"step {res.plan.h_s * 1e6:.2f} us resolving {res.plan.resolved_hz:.4g} Hz, "
                       f"{res.stats['realtime_factor']:.2f} x real time)"] +
                      [f"  {k_}: {v:.6g}" if isinstance(v, float) else
-                      f"  {k_}: n/a (no twist and no torque: K = T / twist undefined)" if v is None else
+                      f"  {k_}: n/a ({why.get(k_, 'not available')})" if v is None else
                       f"  {k_}: {v}" for k_, v in summary.items() if k_ not in ("out", "peak_element_forces")] +
                      [f"  peak {kind} {'torque' if kind == 'ring' else 'force'}: {p['force']:.6g} {p['unit']} "
                       f"({p['element']})"

@@ -156,7 +156,18 @@ def test_simulate_at_rest_reports_no_dynamic_stiffness_rather_than_nan(tmp_path,
     assert summary["mean_twist_arcmin"] == 0.0 and summary["output_torque_mean_nm"] == 0.0
     assert summary["dynamic_stiffness_mean_nm_per_arcmin"] is None
     assert summary["dynamic_stiffness_pp_nm_per_arcmin"] is None
-    assert "dynamic_stiffness_mean_nm_per_arcmin: n/a" in capsys.readouterr().out
+    assert summary["te_peak_to_peak_arcsec"] is None  # at rest TE is the constant twist
+    out = capsys.readouterr().out
+    assert "dynamic_stiffness_mean_nm_per_arcmin: n/a (|output torque| below 41.2 N.m" in out
+    assert "te_peak_to_peak_arcsec: n/a (the input turns less than a quarter revolution" in out
+    # turning at no load: a TE, but no K (T / twist of roundoff read -14.6 N.m/arcmin here); loaded at rest: K
+    idle = argv[:3] + ["1215", "--load-nm", "0", "--duration", "0.02"] + argv[8:]
+    assert main(idle + ["--json"]) == 0
+    summary = _json(capsys)
+    assert summary["dynamic_stiffness_mean_nm_per_arcmin"] is None and summary["te_peak_to_peak_arcsec"] >= 0.0
+    held = argv[:5] + ["100"] + argv[6:]
+    assert main(held + ["--json"]) == 0
+    assert _json(capsys)["dynamic_stiffness_mean_nm_per_arcmin"] == pytest.approx(225.0, rel=0.01)
 
 
 def test_simulate_constant_case_as_parquet_carries_the_npz_s_series_with_units(tmp_path, capsys):
