@@ -196,6 +196,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
 def cmd_statics(args: argparse.Namespace) -> int:
     from rv_msgs_py.units import RAD_PER_ARCMIN
     from rv_sim_node.params import ParameterError, Problem, load_reducer
+    from rv_sim_node.kinematics import reduction_ratio
     from rv_sim_node.statics import static_figures, static_twist_rad
 
     problems = []
@@ -203,21 +204,29 @@ def cmd_statics(args: argparse.Namespace) -> int:
         problems.append(Problem("--band", args.band, "must be in (0, 0.5], a fraction of rated torque"))
     if args.points < 3:
         problems.append(Problem("--points", args.points, "must be >= 3"))
+    pos = args.output_position_deg
+    if pos is not None and not (math.isfinite(pos) and abs(pos) <= 360.0):
+        problems.append(Problem("--output-position-deg", pos, "must be a finite angle in [-360, 360] deg"))
     if problems:
         raise ParameterError("the command line", problems)
     red = load_reducer(args.preset)
     rated = red.rated.torque_nm
-    fig = static_figures(red, args.fidelity, args.band)
+    # at an output position: the input locked at ratio x that angle, each mesh at its phase there
+    angle = None if pos is None else math.radians(pos) * reduction_ratio(red)
+    fig = static_figures(red, args.fidelity, args.band, angle)
     # the lost-motion band's ends are on the curve too: below them the contacts take up their clearance
     torques = np.union1d(np.linspace(-rated, rated, args.points), [-args.band * rated, args.band * rated])
-    twist = static_twist_rad(red, torques, args.fidelity) / RAD_PER_ARCMIN
+    twist = static_twist_rad(red, torques, args.fidelity, angle) / RAD_PER_ARCMIN
     tangent = np.gradient(torques, twist)  # N.m/arcmin along the curve
     data = {"preset": args.preset, "fidelity": args.fidelity, "rated_torque_nm": rated, "band": args.band,
+            "output_position_deg": pos,
             "torsional_rigidity_nm_per_arcmin": fig.torsional_rigidity_nm_per_arcmin,
             "lost_motion_arcmin": fig.lost_motion_arcmin, "twist_at_rated_arcmin": fig.twist_at_rated_arcmin,
             "curve": {"torque_nm": torques, "twist_arcmin": twist, "tangent_stiffness_nm_per_arcmin": tangent}}
+    where = "the meshes at their mean stiffness (the average over their cycles)" if pos is None else \
+        f"at output position {pos:g} deg (the meshes at their phase there)"
     lines = [f"{args.preset} ({args.fidelity}), input locked, static solutions (no friction: loading and unloading "
-             f"follow one curve)",
+             f"follow one curve), {where}",
              f"  torsional rigidity {fig.torsional_rigidity_nm_per_arcmin:.2f} N.m/arcmin (slope between 50 % and "
              f"100 % of rated {rated:g} N.m, both directions)",
              f"  lost motion {fig.lost_motion_arcmin:.3f} arcmin (twist at +{args.band:.0%} less twist at "
@@ -714,6 +723,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="torques on the curve, -rated to +rated evenly (default 21), and the lost-motion band's ends")
     sp.add_argument("--band", type=float, default=0.03,
                     help="lost motion's torque band, a fraction of rated torque (default 0.03: +-3 %%)")
+    sp.add_argument("--output-position-deg", type=float, default=None,
+                    help="take the curve at this output position (deg from the nominal configuration, the input "
+                         "locked at ratio x it), each mesh at its stiffness there; default: every mesh at its mean "
+                         "stiffness")
     add("programs", cmd_programs, "list the shipped test programs")
     sp = add("run", cmd_run, "the main job: sim node + analysis node + recorder over ROS 2 (private domain, localhost "
                              "only), live figures, MCAP bag under bags/")

@@ -20,13 +20,21 @@ from rv_sim_node.dynamics.linearize import static_equilibrium
 from rv_sim_node.params.reducer import Reducer
 
 
-def static_twist_rad(reducer: Reducer, torques_nm: np.ndarray, fidelity: Fidelity | str = Fidelity.TORSIONAL
-                     ) -> np.ndarray:
+def static_twist_rad(reducer: Reducer, torques_nm: np.ndarray, fidelity: Fidelity | str = Fidelity.TORSIONAL,
+                     input_angle_rad: float | None = None) -> np.ndarray:
     """Output twist (theta_in/i - theta_out, rad) at each output torque with the input locked, solved in the given
-    order by continuation from the previous solution."""
+    order by continuation from the previous solution.
+
+    input_angle_rad None: every mesh at its mean stiffness, without static-TE excitation (the twist averaged over
+    the mesh cycles, the catalogue's figure of a reducer); an angle: with the input locked there, after a rigid
+    rotation from the nominal configuration, each mesh at the stiffness and static TE of its phase there (what a
+    static test at that position measures; seed000_prvt's internal mesh makes its rigidity 292 N.m/arcmin at 0 deg
+    against 243 at the mean, the RV presets' differ by 0.1 %)."""
     model = build_model(reducer, fidelity)
     tight = build_model(_without_clearances(reducer), fidelity)
     held = [model.drive] + model.held
+    mean_only = input_angle_rad is None
+    q0 = model.q_nominal if mean_only else model.rigid_configuration(float(input_angle_rad))
     q = None
     last_sign = 0.0
     out = []
@@ -36,11 +44,11 @@ def static_twist_rad(reducer: Reducer, torques_nm: np.ndarray, fidelity: Fidelit
         if q is None or np.sign(t) != last_sign:
             # start each load direction from the clearance-free solution, so that the contacts are engaged, then
             # open the clearances in steps (continuation), which keeps Newton inside one contact pattern at a time
-            q = static_equilibrium(tight, ext, held=held, q_start=model.q_nominal)
+            q = static_equilibrium(tight, ext, held=held, q_start=q0, mean_only=mean_only)
             for frac in (0.25, 0.5, 0.75):
                 q = static_equilibrium(build_model(_scaled_clearances(reducer, frac), fidelity), ext, held=held,
-                                       q_start=q)
-        q = static_equilibrium(model, ext, held=held, q_start=q)
+                                       q_start=q, mean_only=mean_only)
+        q = static_equilibrium(model, ext, held=held, q_start=q, mean_only=mean_only)
         last_sign = np.sign(t)
         out.append(float(twist_rad(q[model.sun], q[model.carrier], model.ratio)))
     return np.array(out)
@@ -70,13 +78,14 @@ class StaticFigures:
     twist_at_rated_arcmin: float
 
 
-def static_figures(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL, band: float = 0.03
-                   ) -> StaticFigures:
+def static_figures(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL, band: float = 0.03,
+                   input_angle_rad: float | None = None) -> StaticFigures:
     """Rigidity (slope between 50 % and 100 % of rated torque, both directions averaged) and lost motion (twist
-    difference between +band and -band of rated torque) from static solutions."""
+    difference between +band and -band of rated torque) from static solutions, at the meshes' mean stiffness or at
+    an input angle (static_twist_rad)."""
     tr = reducer.rated.torque_nm
     torques = np.array([tr, 0.5 * tr, band * tr, -band * tr, -0.5 * tr, -tr])
-    tw = static_twist_rad(reducer, torques, fidelity) / RAD_PER_ARCMIN
+    tw = static_twist_rad(reducer, torques, fidelity, input_angle_rad) / RAD_PER_ARCMIN
     k_pos = 0.5 * tr / (tw[0] - tw[1])
     k_neg = 0.5 * tr / (tw[4] - tw[5])
     return StaticFigures(0.5 * (k_pos + k_neg), tw[2] - tw[3], tw[0])

@@ -115,6 +115,16 @@ def test_statics_gives_the_catalogue_figures_and_the_curve_through_the_lost_moti
     assert main(["statics", "seed002_rv"]) == 0
     out = capsys.readouterr().out
     assert "torsional rigidity 224.89 N.m/arcmin" in out and "lost motion" in out and "412.0" in out
+    assert "the meshes at their mean stiffness" in out
+    # at an output position: the input locked at 81 x it, each mesh at its phase there (seed000_prvt: 17 % stiffer
+    # at 0 deg than its mean)
+    assert main(["statics", "seed000_prvt", "--points", "5", "--output-position-deg", "0", "--json"]) == 0
+    d = _json(capsys)
+    at_zero = static_figures(load_reducer("seed000_prvt"), input_angle_rad=0.0)
+    assert d["output_position_deg"] == 0.0
+    assert d["torsional_rigidity_nm_per_arcmin"] == at_zero.torsional_rigidity_nm_per_arcmin
+    assert main(["statics", "seed000_prvt", "--output-position-deg", "inf"]) == 2
+    assert "--output-position-deg = inf: must be a finite angle" in capsys.readouterr().err
 
 
 def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):

@@ -188,6 +188,24 @@ def test_lost_motion_program_gives_the_lost_motion_at_four_output_positions():
     assert 0.3 <= lm.lost_motion_max_arcmin <= 0.6
 
 
+def test_hysteresis_program_measures_the_static_rigidity_at_its_output_position():
+    """seed000_prvt's internal mesh stiffness varies along its cycle, so its rigidity depends on the output
+    position: the hysteresis program, run from the nominal configuration (output position 0), measures the statics'
+    curve at that position, not the mean-stiffness catalogue figure, which lies 17 % below it."""
+    from rv_sim_node.statics import static_figures
+
+    red = load_reducer("seed000_prvt")
+    h = analyze(Rig(red, load_program("hysteresis")).collect().streams, ReducerInfo(81.0, 300.0)).hysteresis
+    at_zero, mean = static_figures(red, input_angle_rad=0.0), static_figures(red)
+    assert h.valid and h.rigidity_nm_per_arcmin == pytest.approx(at_zero.torsional_rigidity_nm_per_arcmin, rel=0.005)
+    assert h.lost_motion_arcmin == pytest.approx(at_zero.lost_motion_arcmin, rel=0.01)
+    assert mean.torsional_rigidity_nm_per_arcmin < 0.9 * at_zero.torsional_rigidity_nm_per_arcmin
+    # the RV presets' meshes barely vary: their mean figure is every position's
+    rv = load_reducer("seed002_rv")
+    assert static_figures(rv, input_angle_rad=math.radians(90.0 * 81)).torsional_rigidity_nm_per_arcmin == \
+        pytest.approx(static_figures(rv).torsional_rigidity_nm_per_arcmin, rel=0.002)
+
+
 def test_rv320e_vibration_rises_with_speed_and_falls_with_damping():
     red = load_reducer("rv320e")
     prog = load_program("seed001_speeds")
