@@ -240,6 +240,10 @@ def parse_study(data: object, source: str) -> Study:
                 problems.append(Problem(f"{path}.dist", d.get("dist") if isinstance(d, dict) else d,
                                         "must be normal (mean, tolerance = 3 sigma) or uniform (low, high)"))
                 continue
+            keys = {"dist", "mean", "tolerance"} if d["dist"] == "normal" else {"dist", "low", "high"}
+            for k in sorted(set(d) - keys, key=str):
+                problems.append(Problem(f"{path}.{k}", d[k], f"unknown key of a {d['dist']} distribution "
+                                                             f"(known: {', '.join(sorted(keys))})"))
             if d["dist"] == "normal":
                 mean = _num(problems, f"{path}.mean", d.get("mean", 0.0))
                 tol = _num(problems, f"{path}.tolerance", d.get("tolerance"), nonneg=True)
