@@ -97,7 +97,8 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a: dict[str, Samp
     else:
         missing.append("TE over one revolution: " + " and ".join(l for l, x in zip(labels, te_ab) if x is None)
                        + " has no encoder data")
-    both = [k for k in ("te_orders", "hysteresis", "vibration_psd") if available(a, k) and available(b, k)]
+    both = [k for k in ("te_orders", "hysteresis", "lost_motion", "vibration_psd")
+            if available(a, k) and available(b, k)]
     if a.te is not None and b.te is not None and "te_orders" not in both:
         missing.append("TE order spectra: the output turns less than a quarter revolution in one of the runs")
     plots += [p.name for p in plot_reports([(labels[0], a), (labels[1], b)], out, both, dpi=100)]

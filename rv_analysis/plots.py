@@ -9,7 +9,7 @@ import numpy as np
 
 from rv_analysis.figures import AnalysisReport
 
-KINDS = ("te_spectrum", "te_orders", "vibration_psd", "hysteresis")
+KINDS = ("te_spectrum", "te_orders", "vibration_psd", "hysteresis", "lost_motion")
 
 
 def _series(rep: AnalysisReport, kind: str) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float, str]]] | None:
@@ -25,6 +25,9 @@ def _series(rep: AnalysisReport, kind: str) -> tuple[np.ndarray, np.ndarray, lis
                                                             p.label or f"{p.frequency:.0f} Hz") for p in vib.peaks]
     if kind == "hysteresis" and hy is not None and len(hy.loop_torque_nm):
         return hy.loop_twist_arcmin, hy.loop_torque_nm, []
+    lm = rep.lost_motion
+    if kind == "lost_motion" and lm is not None and len(lm.loop_torque_nm):
+        return lm.loop_twist_arcmin, lm.loop_torque_nm, []
     return None
 
 
@@ -35,7 +38,8 @@ def available(rep: AnalysisReport, kind: str) -> bool:
 def _title(kind: str, runs: list[tuple[str, AnalysisReport]], title: str) -> str:
     if len(runs) > 1:
         return {"te_spectrum": "TE spectra", "te_orders": "TE order spectra", "vibration_psd":
-                "housing vibration spectra", "hysteresis": "hysteresis loops"}[kind]
+                "housing vibration spectra", "hysteresis": "hysteresis loops",
+                "lost_motion": "lost-motion cycles"}[kind]
     rep = runs[0][1]
     if kind == "te_spectrum":
         return f"{title} transmission error spectrum"
@@ -43,6 +47,10 @@ def _title(kind: str, runs: list[tuple[str, AnalysisReport]], title: str) -> str
         return f"{title} TE order spectrum"
     if kind == "vibration_psd":
         return f"{title} housing acceleration (RMS {rep.vibration.rms_g:.3g} g, ISO zone {rep.vibration.iso_zone})"
+    if kind == "lost_motion":
+        lm = rep.lost_motion
+        return (f"{title} lost motion at {len(lm.positions)} position(s): max {lm.lost_motion_max_arcmin:.3f}', "
+                f"mean {lm.lost_motion_mean_arcmin:.3f}'")
     h = rep.hysteresis
     return f"{title} hysteresis: {h.rigidity_nm_per_arcmin:.1f} N.m/arcmin, LM {h.lost_motion_arcmin:.3f}'"
 
@@ -50,7 +58,8 @@ def _title(kind: str, runs: list[tuple[str, AnalysisReport]], title: str) -> str
 LABELS = {"te_spectrum": ("frequency (Hz)", "TE amplitude (arcsec)"),
           "te_orders": ("order of the output revolution", "TE amplitude (arcsec)"),
           "vibration_psd": ("frequency (Hz)", "PSD ((m/s^2)^2/Hz)"),
-          "hysteresis": ("twist (arcmin)", "output torque (N.m)")}
+          "hysteresis": ("twist (arcmin)", "output torque (N.m)"),
+          "lost_motion": ("twist (arcmin)", "output torque (N.m)")}
 
 
 def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, kinds: tuple[str, ...] = KINDS,
@@ -68,9 +77,10 @@ def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, ki
         have = [(label, rep, _series(rep, kind)) for label, rep in runs if _series(rep, kind) is not None]
         if not have:
             continue
-        fig, ax = plt.subplots(figsize=(6, 5) if kind == "hysteresis" else (9, 4))
+        loops = kind in ("hysteresis", "lost_motion")
+        fig, ax = plt.subplots(figsize=(6, 5) if loops else (9, 4))
         for label, _rep, (x, y, peaks) in have:
-            (ax.plot if kind == "hysteresis" else ax.semilogy)(x, y, lw=0.8, label=label or None)
+            (ax.plot if loops else ax.semilogy)(x, y, lw=0.8, label=label or None)
             if len(runs) == 1:
                 for px, py, text in peaks:
                     ax.annotate(text, (px, py), fontsize=7, rotation=60)
@@ -87,5 +97,6 @@ def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, ki
 
 
 def write_plots(rep: AnalysisReport, out_dir: str | Path, title: str = "") -> list[Path]:
-    """te_spectrum.png, te_orders.png, vibration_psd.png, hysteresis.png for what one report holds."""
+    """te_spectrum.png, te_orders.png, vibration_psd.png, hysteresis.png, lost_motion.png for what one report
+    holds."""
     return plot_reports([("", rep)], out_dir, KINDS, title)

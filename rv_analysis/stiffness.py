@@ -249,6 +249,9 @@ class LostMotionResult(Result):
     lost_motion_mean_arcmin: float = math.nan
     lost_motion_min_arcmin: float = math.nan
     positions: list[LostMotionPosition] = field(default_factory=list)
+    # the cycles' loops one after the other, each ended by a NaN (the plots draw them apart; arrays=True only)
+    loop_torque_nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    loop_twist_arcmin: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def lost_motion_at_positions(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray,
@@ -266,7 +269,7 @@ def lost_motion_at_positions(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_ou
         return None
     level = band * rated_torque_nm
     tw = twist_rad(th_in, th_out, ratio) / RAD_PER_ARCMIN
-    found = []
+    found, loops = [], []
     for i0, i1 in held_stretches(t, th_in, held_rad_s, min_held_s):
         q, w = tq[i0:i1], tw[i0:i1]
         if not np.all(np.isfinite(q) & np.isfinite(w)):
@@ -279,6 +282,7 @@ def lost_motion_at_positions(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_ou
             output_position_deg=float(np.degrees(th_out[i0])) % 360.0,
             lost_motion_arcmin=_mid_twist(q, w, level) - _mid_twist(q, w, -level),
             hysteresis_loss_arcmin=_loop_width_at_zero(q, w, rated_torque_nm)))
+        loops.append((q, w))
     if not found:
         return None
     lm = np.array([p.lost_motion_arcmin for p in found])
@@ -288,4 +292,5 @@ def lost_motion_at_positions(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_ou
                             reason=f"{len(found)} clamped torque cycle(s) through +-{band:.0%} of rated",
                             band_fraction=band, lost_motion_max_arcmin=float(np.max(lm)),
                             lost_motion_mean_arcmin=float(np.mean(lm)), lost_motion_min_arcmin=float(np.min(lm)),
-                            positions=found)
+                            positions=found, loop_torque_nm=np.concatenate([np.append(q, np.nan) for q, _ in loops]),
+                            loop_twist_arcmin=np.concatenate([np.append(w, np.nan) for _, w in loops]))
