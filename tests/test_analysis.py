@@ -121,16 +121,18 @@ def test_synthetic_hysteresis_loop_gives_rigidity_and_lost_motion_within_one_per
     assert r.k3_nm_per_arcmin == pytest.approx(k, rel=0.01)
 
 
-def test_lost_motion_at_each_clamped_position_and_nothing_where_the_load_only_holds():
+LOST_MOTION_TEST_LMS = (0.40, 0.45, 0.52)  # arcmin, per position
+
+
+def _lost_motion_test(fs=1000.0, rated=412.0, k=115.0):
     """A lost-motion test as the lost_motion program runs it: at three output positions the input is clamped and
     the output torque cycles through +-5 % of rated, each position with its own lost motion; between them the output
-    turns on (input at 400 rpm), and a last clamped stretch only holds a constant load (no cycle: no position)."""
-    fs, rated, k = 1000.0, 412.0, 115.0
-    lms = (0.40, 0.45, 0.52)
+    turns on by 90 deg (input at 400 rpm), and a last clamped stretch only holds a constant 10 % load. (t, theta_in,
+    theta_out, torque_out)."""
     parts_t, parts_in, parts_tw, parts_tq = [], [], [], []
     t0, th_in = 0.0, 0.0
-    for i, lm in enumerate(lms + (None,)):
-        n = 4000
+    for i, lm in enumerate(LOST_MOTION_TEST_LMS + (None,)):
+        n = int(4 * fs)
         if lm is None:  # clamped under a constant 10 % load
             tq = np.full(n, 0.1 * rated)
             tw = tq / k + 0.5 * 0.45
@@ -142,8 +144,8 @@ def test_lost_motion_at_each_clamped_position_and_nothing_where_the_load_only_ho
         parts_tw.append(tw)
         parts_tq.append(tq)
         t0 += n / fs
-        if i < len(lms):  # turn the output on by 90 deg: 81 x 90 deg of input at 400 rpm
-            move = 81 * math.pi / 2
+        if i < len(LOST_MOTION_TEST_LMS):  # turn the output on by 90 deg: 81 x 90 deg of input at 400 rpm
+            move = RATIO * math.pi / 2
             m = int(round(move / (400 * 2 * math.pi / 60) * fs))
             parts_t.append(t0 + np.arange(m) / fs)
             parts_in.append(th_in + move * np.arange(1, m + 1) / m)
@@ -152,19 +154,42 @@ def test_lost_motion_at_each_clamped_position_and_nothing_where_the_load_only_ho
             t0 += m / fs
             th_in += move
     t, th_in_all, tw, tq = (np.concatenate(x) for x in (parts_t, parts_in, parts_tw, parts_tq))
-    th_out = th_in_all / RATIO - tw * RAD_PER_ARCMIN
-    r = lost_motion_at_positions(t, th_in_all, th_out, tq, RATIO, rated)
+    return t, th_in_all, th_in_all / RATIO - tw * RAD_PER_ARCMIN, tq
+
+
+def test_lost_motion_at_each_clamped_position_and_nothing_where_the_load_only_holds():
+    """Each clamped torque cycle gives its position's lost motion, the mid-curve's at +-3 % of rated; the clamped
+    stretch under a constant load gives none, and neither a run at speed nor a cycle inside the band does."""
+    rated, k = 412.0, 115.0
+    t, th_in, th_out, tq = _lost_motion_test(rated=rated, k=k)
+    r = lost_motion_at_positions(t, th_in, th_out, tq, RATIO, rated)
     assert r is not None and r.valid and len(r.positions) == 3, r
-    for p, lm, deg in zip(r.positions, lms, (0.0, 90.0, 180.0)):
+    for p, lm, deg in zip(r.positions, LOST_MOTION_TEST_LMS, (0.0, 90.0, 180.0)):
         expected = lm * np.tanh(0.03 / 0.005 / 0.05) + 2 * 0.03 * rated / k  # _loop's mid-curve at +-3 % rated
         assert p.lost_motion_arcmin == pytest.approx(expected, rel=0.01)
         assert (p.output_position_deg - deg + 180.0) % 360.0 - 180.0 == pytest.approx(0.0, abs=0.05)
         assert p.hysteresis_loss_arcmin == pytest.approx(0.01, rel=0.05)
     assert r.lost_motion_max_arcmin == max(p.lost_motion_arcmin for p in r.positions)
     assert r.lost_motion_min_arcmin < r.lost_motion_mean_arcmin < r.lost_motion_max_arcmin
+    assert np.sum(np.isnan(r.loop_torque_nm)) == 3 and len(r.loop_torque_nm) == len(r.loop_twist_arcmin)
     # no clamped cycle reaching the band: no result (a run at speed; a cycle through +-2 % only)
     assert lost_motion_at_positions(t, 100.0 * t, 100.0 * t / RATIO, tq, RATIO, rated) is None
-    assert lost_motion_at_positions(t, th_in_all, th_out, tq * 0.4, RATIO, rated) is None
+    assert lost_motion_at_positions(t, th_in, th_out, tq * 0.4, RATIO, rated) is None
+
+
+def test_live_lost_motion_equals_batch_on_the_same_window():
+    """The live analysis with a window that holds the whole test finds the same positions as the batch."""
+    t, th_in, th_out, tq = _lost_motion_test()
+    fs = 1000.0
+    blocks = _blocks("encoders", ("input_angle_rad", "output_angle_rad"), np.column_stack([th_in, th_out]), fs) + \
+        _blocks("torque", ("input_torque_nm", "output_torque_nm"), np.column_stack([tq / RATIO, tq]), fs)
+    live = StreamingFigures(INFO, window_s=60.0)
+    for b in sorted(blocks, key=lambda b: (b.t0_s, b.stream)):
+        live.update(b)
+    a, b = live.result().lost_motion, analyze(_by_stream(blocks), INFO, t_range=live.window()).lost_motion
+    assert a is not None and b is not None and len(a.positions) == len(b.positions) == 3
+    assert [p.lost_motion_arcmin for p in a.positions] == pytest.approx([p.lost_motion_arcmin for p in b.positions],
+                                                                        rel=1e-12)
 
 
 def test_hysteresis_refuses_cycle_not_reaching_rated_and_nan():
