@@ -175,6 +175,12 @@ def test_lost_motion_at_each_clamped_position_and_nothing_where_the_load_only_ho
     # no clamped cycle reaching the band: no result (a run at speed; a cycle through +-2 % only)
     assert lost_motion_at_positions(t, 100.0 * t, 100.0 * t / RATIO, tq, RATIO, rated) is None
     assert lost_motion_at_positions(t, th_in, th_out, tq * 0.4, RATIO, rated) is None
+    # a NaN inside a cycle drops that cycle (its halves hold neither loop whole), not misreads it
+    holed_in, holed_tq = th_in.copy(), tq.copy()
+    holed_in[2000] = holed_tq[2000] = np.nan
+    for holed in (lost_motion_at_positions(t, holed_in, th_out, tq, RATIO, rated),
+                  lost_motion_at_positions(t, th_in, th_out, holed_tq, RATIO, rated)):
+        assert [p.lost_motion_arcmin for p in holed.positions] == [p.lost_motion_arcmin for p in r.positions[1:]]
 
 
 def test_live_lost_motion_equals_batch_on_the_same_window():
