@@ -281,6 +281,9 @@ def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv
                 if k in ("peaks", "order_peaks") and v:
                     st.values.append(KeyValue(key=k, value="; ".join(
                         f"{p['frequency']:.6g} {p['label']}".strip() for p in v)))
+                elif k == "positions" and v:  # a lost-motion test's cycles: output angle and lost motion each
+                    st.values.append(KeyValue(key="positions [deg: arcmin]", value="; ".join(
+                        f"{p['output_position_deg']:.6g}: {p['lost_motion_arcmin']:.6g}" for p in v)))
                 continue
             unit = units.get(k, "")
             st.values.append(KeyValue(key=f"{k} [{unit}]" if unit else k, value=repr(v)))

@@ -196,6 +196,15 @@ def test_live_lost_motion_equals_batch_on_the_same_window():
     assert a is not None and b is not None and len(a.positions) == len(b.positions) == 3
     assert [p.lost_motion_arcmin for p in a.positions] == pytest.approx([p.lost_motion_arcmin for p in b.positions],
                                                                         rel=1e-12)
+    # on /rv/figures: the family with its max, mean, min, and each position's angle and lost motion
+    pytest.importorskip("diagnostic_msgs")
+    from rv_msgs_py.codec import diagnostics_to_figures, figures_to_diagnostics
+
+    fig = diagnostics_to_figures(figures_to_diagnostics(1.0, live.result().to_dict()))["lost_motion"]
+    assert float(fig["lost_motion_max_arcmin"]) == a.lost_motion_max_arcmin
+    pairs = [x.split(": ") for x in fig["positions"].split("; ")]
+    assert [float(d) for d, _ in pairs] == pytest.approx([p.output_position_deg for p in a.positions], rel=1e-5)
+    assert [float(m) for _, m in pairs] == pytest.approx([p.lost_motion_arcmin for p in a.positions], rel=1e-5)
 
 
 def test_hysteresis_refuses_cycle_not_reaching_rated_and_nan():
