@@ -130,7 +130,11 @@ def _branch_crossings(torque: np.ndarray, twist: np.ndarray, level: float) -> tu
 
 def _mid_twist(torque: np.ndarray, twist: np.ndarray, level: float) -> float:
     """Twist at `level` on the loop's mid-curve: the mean of the rising- and the falling-branch crossings."""
-    up, down = _branch_crossings(torque, twist, level)
+    return _mid_of(*_branch_crossings(torque, twist, level))
+
+
+def _mid_of(up: list[float], down: list[float]) -> float:
+    """The mid-curve twist from one level's rising- and falling-branch crossings (_branch_crossings)."""
     if not up and not down:
         return math.nan
     if up and down:
@@ -274,13 +278,13 @@ def lost_motion_at_positions(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_ou
         q, w = tq[i0:i1], tw[i0:i1]
         if not np.all(np.isfinite(q) & np.isfinite(w)):
             continue
-        crossings = [_branch_crossings(q, w, lv) for lv in (level, -level)]
-        if not all(up and down for up, down in crossings):
+        above, below = (_branch_crossings(q, w, lv) for lv in (level, -level))
+        if not all(up and down for up, down in (above, below)):
             continue  # the torque does not cycle through the band here (a hold under constant load)
         found.append(LostMotionPosition(
             t_start_s=float(t[i0]), t_end_s=float(t[i1 - 1]),
             output_position_deg=float(np.degrees(th_out[i0])) % 360.0,
-            lost_motion_arcmin=_mid_twist(q, w, level) - _mid_twist(q, w, -level),
+            lost_motion_arcmin=_mid_of(*above) - _mid_of(*below),
             hysteresis_loss_arcmin=_loop_width_at_zero(q, w, rated_torque_nm)))
         loops.append((q, w))
     if not found:

@@ -272,18 +272,17 @@ def _cell(value: float, width: int, decimals: int) -> str:
     return f"{value:{width}.{decimals}f}" if math.isfinite(value) else f"{'-':>{width}}"
 
 
-def _figure_text(figures: dict, family: str, key: str, text: str) -> str:
-    """One figure of the analysis node's summary as text (`text` formats its value), or why it is not there: the
-    family is missing (no such stream), or its figure is null (an invalid window: a hysteresis cycle below the
-    dynamic stiffness's load floor, a run with no steady load for its TE)."""
-    label = text.split(" {")[0]
+def _figure_text(figures: dict, family: str, key: str, label: str, value_text: str) -> str:
+    """One figure of the analysis node's summary as "label value" (value_text formats the value), or "label n/a"
+    with why it is not there: the family is missing (no such stream), or its figure is null (an invalid window: a
+    hysteresis cycle below the dynamic stiffness's load floor, a run with no steady load for its TE)."""
     r = figures.get(family)
     if r is None:
         return f"{label} n/a (no {family} figures)"
     v = r.get(key)
     if v is None or not math.isfinite(v):
         return f"{label} n/a ({r.get('reason') or 'no valid samples'})"
-    return text.format(v)
+    return f"{label} {value_text.format(v)}"
 
 
 def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_codes: dict[str, int | None],
@@ -338,9 +337,9 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
         fig = analysis.get("figures") or {}
         if fig:
             print("  last window: " + ", ".join((
-                _figure_text(fig, "stiffness", "mean_nm_per_arcmin", "dynamic stiffness {:.2f} Nm/arcmin"),
-                _figure_text(fig, "te", "peak_to_peak_arcsec", "TE p-p {:.3f} arcsec"),
-                _figure_text(fig, "vibration", "rms_g", "vibration {:.4f} g")
+                _figure_text(fig, "stiffness", "mean_nm_per_arcmin", "dynamic stiffness", "{:.2f} Nm/arcmin"),
+                _figure_text(fig, "te", "peak_to_peak_arcsec", "TE p-p", "{:.3f} arcsec"),
+                _figure_text(fig, "vibration", "rms_g", "vibration", "{:.4f} g")
                 + (f" (ISO zone {fig['vibration']['iso_zone']})" if (fig.get("vibration") or {}).get("iso_zone")
                    else ""))))
     for f in failures:
