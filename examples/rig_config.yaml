@@ -1,7 +1,11 @@
 # Rig configuration (every field optional; what is left out takes the default shown, and the torque flanges and
 # machine torque limits scale with the reducer's rating). Used by:
 #   rv-rig simulate rv40e_class --program hysteresis --rig-config examples/rig_config.yaml --out run.npz
-#   rv_sim_node --ros-args -p rig_config:=examples/rig_config.yaml   (its rate and seed parameters override these)
+#   rv-rig run rv40e_class --program hysteresis --rig-config examples/rig_config.yaml
+#   rv_sim_node --ros-args -p rig_config:=examples/rig_config.yaml   (its rate and seed parameters, where set,
+#                                                                    override these)
+# The two encoders share one rate, and so do the two torque flanges (each pair samples on one clock, in one block
+# stream); the accelerometer's anti-alias bandwidth must lie below 0.45 x its rate.
 drive:
   speed_bandwidth_hz: 40.0        # speed PI loop
   position_bandwidth_hz: 8.0      # position P loop around it

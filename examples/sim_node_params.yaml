@@ -5,15 +5,15 @@ rv_sim_node:
     program: hysteresis          # '' = obey the cmd/* topics (hardware in the loop)
     fidelity: torsional          # torsional | bending_torsional
     pacing: realtime             # realtime | fast (publishes /clock)
-    seed: 0                      # sensor noise seed
+    seed: -1                     # sensor noise seed (-1: the rig config's, default 0)
     rig_config: ''               # rig YAML (drive, load, sensors), e.g. examples/rig_config.yaml
     namespace: /rv
     block_s: 0.01                # sample block length (one message per stream per block)
     control_period_s: 0.001      # commands take effect within one control period
     display_rate_hz: 200.0       # joint_states / torque / imu display topics (<= 1 kHz)
-    encoder_rate_hz: 10000.0
-    torque_rate_hz: 10000.0
-    accel_rate_hz: 25600.0
+    encoder_rate_hz: 0.0         # both encoders, Hz (0: the rig config's, default 10000; else 100-1e6)
+    torque_rate_hz: 0.0          # both torque flanges, Hz (0: the rig config's, default 10000)
+    accel_rate_hz: 0.0           # accelerometer, Hz (0: the rig config's, default 25600)
     duration_s: 0.0              # 0 = the program's length
     autostart: true              # start the program at once (else on the sim/start service)
     exit_when_done: false

@@ -534,7 +534,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     nice = BACKGROUND_NICE if args.background_nice is None else args.background_nice
     return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json,
-               nice)
+               nice, rig_config=args.rig_config)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -738,7 +738,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="realtime: sim time follows the wall clock, as on the real rig; fast: as fast as the sim "
                          "goes, publishing /clock, the analysis on use_sim_time (default realtime)")
     sp.add_argument("--bags", default="bags", help="directory for the bag (default bags/)")
-    sp.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    sp.add_argument("--rig-config", default=None, help="rig YAML (drive, load, sensors: their rates, resolutions, "
+                                                       "noise; see examples/rig_config.yaml)")
+    sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0, or the rig config's)")
     sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
     sp.add_argument("--background-nice", type=_nice_increment, default=None,
                     help="how much lower (nice, 0-19) the recorder's and the analysis node's CPU priority is than the "

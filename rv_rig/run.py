@@ -72,10 +72,12 @@ def _params(**kw) -> list[str]:
     return out
 
 
-def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, seed: int, namespace: str,
-        json_out: bool, background_nice: int = BACKGROUND_NICE) -> int:
-    """Run the main job; background_nice: the niceness the recorder and the analysis node get above the sim node's
-    (0: the same priority). Returns the exit code (0: every node ended cleanly, the bag reads back, nothing lost)."""
+def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, seed: int | None, namespace: str,
+        json_out: bool, background_nice: int = BACKGROUND_NICE, rig_config: str | None = None) -> int:
+    """Run the main job; seed: the sensors' noise seed (None: the rig config's, default 0); rig_config: a rig YAML
+    (drive, load, sensors; None: the defaults); background_nice: the niceness the recorder and the analysis node
+    get above the sim node's (0: the same priority). Returns the exit code (0: every node ended cleanly, the bag
+    reads back, nothing lost)."""
     if not 0 <= background_nice <= MAX_NICE:
         raise ValueError(f"background_nice = {background_nice}: must be 0-{MAX_NICE}")
     from rv_sim_node.kinematics import reduction_ratio, stage_teeth
@@ -83,8 +85,13 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     from rv_sim_node.rig import load_program
     from rv_sim_node.rig.program import segments
 
+    from rv_sim_node.rig.config import default_rig_config, load_rig_config
+
     red = load_reducer(preset)
     prog = load_program(program)
+    # loaded here as the sim node will load it, so that a bad file fails before any node starts and the bag's
+    # context records the sensors the run has
+    rig_cfg = default_rig_config(red, load_rig_config(rig_config, red) if rig_config else None, seed=seed)
     teeth = stage_teeth(red)
     env = ros_env()
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
@@ -98,11 +105,11 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     import dataclasses
 
     from rv_sim_node import __version__
-    from rv_sim_node.rig.config import default_rig_config
 
     context = {"preset": preset, "reducer": dataclasses.asdict(red), "program": prog.name,
                "program_steps": [s.describe() for s in prog.steps], "fidelity": fidelity, "pacing": pacing,
-               "seed": seed, "sensors": dataclasses.asdict(default_rig_config(red, seed=seed).sensors),
+               "seed": rig_cfg.seed, "sensors": dataclasses.asdict(rig_cfg.sensors),
+               "rig_config": str(Path(rig_config).resolve()) if rig_config else "",
                "rv_rig_version": __version__, "namespace": namespace}
     context_file = summary_file.parent / "context.json"
     context_file.write_text(json.dumps(context, default=str, indent=1))
@@ -121,8 +128,9 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
             "their own priority (this host refused a lower one)") + ", the sim node at this process's", file=log)
     # the sim starts its program once the recorder and the analysis are subscribed to every block topic
     procs["sim"] = subprocess.Popen([py, "-m", "rv_sim_node.node", *_params(
-        preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=seed, namespace=namespace,
-        exit_when_done=True, wait_for_subscribers=2)], env=env, stdout=out)
+        preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=rig_cfg.seed, namespace=namespace,
+        rig_config=str(Path(rig_config).resolve()) if rig_config else "", exit_when_done=True,
+        wait_for_subscribers=2)], env=env, stdout=out)
     code = 1
     sim_health: dict[str, str] = {}
     try:

@@ -45,6 +45,7 @@ from rv_sim_node.rig import Rig, load_program
 
 
 LAG_SAMPLES = 5000
+MIN_SENSOR_RATE_HZ = 100.0  # a sample in every 10 ms block at the least
 
 
 class SimNode(Node):
@@ -54,8 +55,9 @@ class SimNode(Node):
         p("preset", "seed002_rv", d("reducer preset name or YAML file"))
         p("program", "seed002_run", d("test program name or YAML file; empty: obey the command topics"))
         p("fidelity", "torsional", d("torsional | bending_torsional"))
-        p("seed", 0, d("sensor noise seed", 0, 2 ** 31 - 1, integer=True))
-        p("rig_config", "", d("rig YAML (drive, load, sensors); the rate and seed parameters override its own"))
+        p("seed", -1, d("sensor noise seed (-1: the rig config's, default 0)", -1, 2 ** 31 - 1, integer=True))
+        p("rig_config", "", d("rig YAML (drive, load, sensors); the rate and seed parameters, where set, override "
+                              "its own"))
         p("namespace", DEFAULT_NAMESPACE, d("topic namespace"))
         p("pacing", "realtime", d("realtime | fast"))
         p("block_s", DEFAULT_BLOCK_S, d("sample block length, s", 0.001, 0.1))
@@ -63,9 +65,9 @@ class SimNode(Node):
                                        "them (1 kHz: a command takes effect within one period), s", 0.0002, 0.1))
         p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, d("per-sample display topics rate, Hz", 1.0,
                                                       MAX_DISPLAY_RATE_HZ))
-        p("encoder_rate_hz", 10000.0, d("encoder sample rate, Hz", 100.0, 1e6))
-        p("torque_rate_hz", 10000.0, d("torque flange sample rate, Hz", 100.0, 1e6))
-        p("accel_rate_hz", 25600.0, d("accelerometer sample rate, Hz", 100.0, 1e6))
+        for stream, default in (("encoder", "10000"), ("torque", "10000"), ("accel", "25600")):
+            p(f"{stream}_rate_hz", 0.0, d(f"{stream} sample rate, Hz, both channels' (0: the rig config's, default "
+                                          f"{default}; else {MIN_SENSOR_RATE_HZ:g}-1e6)", 0.0, 1e6))
         p("duration_s", 0.0, d("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
         p("autostart", True, d("start the program at once"))
         p("exit_when_done", False, d("shut down when the program (or duration) ends"))
@@ -93,8 +95,12 @@ class SimNode(Node):
         self.exit_when_done = bool(g("exit_when_done"))
         self.wait_for = int(g("wait_for_subscribers"))
         self.wait_timeout_s = float(g("wait_timeout_s"))
-        self.rates = (float(g("encoder_rate_hz")), float(g("torque_rate_hz")), float(g("accel_rate_hz")))
-        self.display_every = max(1, round(self.rates[0] / float(g("display_rate_hz"))))
+        self.rates = tuple(float(g(f"{stream}_rate_hz")) for stream in ("encoder", "torque", "accel"))
+        for stream, rate in zip(("encoder", "torque", "accel"), self.rates):
+            if 0.0 < rate < MIN_SENSOR_RATE_HZ:
+                raise ValueError(f"parameter {stream}_rate_hz = {rate:g}: must be 0 (the rig config's rate) or "
+                                 f"{MIN_SENSOR_RATE_HZ:g}-1e6 Hz")
+        self.display_rate_hz = float(g("display_rate_hz"))
         prepare_t0 = time.monotonic()
         self.get_logger().info(f"preparing the model ({self.reducer.name}, {self.fidelity}): {kernel_cache_note()}")
         self._new_rig()
@@ -150,21 +156,18 @@ class SimNode(Node):
             f"under {self.ns}; model ready in {prepare_s:.1f} s")
 
     def _new_rig(self) -> None:
-        import dataclasses
-
         from rv_sim_node.rig.config import default_rig_config, load_rig_config
 
         base = load_rig_config(self.rig_config_file, self.reducer) if self.rig_config_file else None
-        cfg = default_rig_config(self.reducer, base, seed=self.seed)
+        cfg = default_rig_config(self.reducer, base, seed=self.seed if self.seed >= 0 else None)
         s = cfg.sensors
-        s = dataclasses.replace(
-            s, input_encoder=dataclasses.replace(s.input_encoder, rate_hz=self.rates[0]),
-            output_encoder=dataclasses.replace(s.output_encoder, rate_hz=self.rates[0]),
-            input_torque=dataclasses.replace(s.input_torque, rate_hz=self.rates[1]),
-            output_torque=dataclasses.replace(s.output_torque, rate_hz=self.rates[1]),
-            accelerometer=dataclasses.replace(s.accelerometer, rate_hz=self.rates[2]))
+        channels = (("input_encoder", "output_encoder"), ("input_torque", "output_torque"), ("accelerometer",))
+        s = dataclasses.replace(s, **{name: dataclasses.replace(getattr(s, name), rate_hz=rate)
+                                      for names, rate in zip(channels, self.rates) if rate for name in names})
         self.rig = Rig(self.reducer, self.program, config=dataclasses.replace(cfg, sensors=s),
                        fidelity=self.fidelity)
+        # display samples are taken from the input encoder's stream, every display_every-th
+        self.display_every = max(1, round(s.input_encoder.rate_hz / self.display_rate_hz))
         self.time_offset_s = 0.0  # stamp time - sim time, s (realtime pacing; 0: not started)
         self.schedule_offset_s = 0.0  # ROS time - sim time on the current schedule, s
         self.last_encoder_sample = None  # for the display velocity across control periods

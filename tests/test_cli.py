@@ -318,6 +318,7 @@ def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_
     (["statics", "seed002_rv", "--band", "nan", "--points", "2"], ["--band = nan", "--points = 2", ">= 3"]),
     (["run", "--background-nice", "25"], ["--background-nice", "0-19", "25"]),
     (["run", "--background-nice", "-1"], ["--background-nice", "0-19", "-1"]),
+    (["run", "--rig-config", "no_rig.yaml"], ["no_rig.yaml", "cannot read rig config"]),
 ])
 def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)

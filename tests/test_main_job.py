@@ -61,3 +61,24 @@ def test_rv_rig_run_prints_live_figures_and_writes_a_bag_that_reads_back(ros_env
     assert float(last[2]) == pytest.approx(fig["stiffness"]["mean_nm_per_arcmin"], abs=0.01)
     assert math.isfinite(fig["te"]["peak_to_peak_arcsec"]) and fig["te"]["peak_to_peak_arcsec"] > 0
     assert 0 < fig["vibration"]["rms_g"] < 1 and fig["vibration"]["iso_zone"] in "ABCD"
+
+
+def test_rv_rig_run_on_a_rig_config_samples_at_its_rates_and_records_them(ros_env, tmp_path):
+    """`rv-rig run --rig-config`: the sim node samples at the file's rates (its rate parameters left to the file;
+    they used to override it with their defaults), and the bag's context records the sensors the run had."""
+    from rv_analysis.bagreader import run_context
+
+    rig = {"sensors": {"input_encoder": {"rate_hz": 5000.0}, "output_encoder": {"rate_hz": 5000.0},
+                       "accelerometer": {"rate_hz": 51200.0}}, "seed": 4}
+    (tmp_path / "rig.yaml").write_text(yaml.safe_dump(rig))
+    proc = subprocess.run([sys.executable, "-m", "rv_rig.cli", "run", "--bags", str(tmp_path), "--pacing", "fast",
+                           "--rig-config", str(tmp_path / "rig.yaml"), "--json"], env=ros_env, capture_output=True,
+                          text=True, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    received = json.loads(proc.stdout)["analysis_counts"]
+    assert received["encoders"]["samples"] == 4001 and received["torque"]["samples"] == 8001
+    assert received["accel"]["samples"] == 40961
+    context = run_context(next(tmp_path.glob("seed002_rv_seed002_run_*")))
+    assert context["seed"] == 4 and context["rig_config"] == str(tmp_path / "rig.yaml")
+    assert context["sensors"]["output_encoder"]["rate_hz"] == 5000.0
+    assert context["sensors"]["accelerometer"]["rate_hz"] == 51200.0

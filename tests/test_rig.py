@@ -357,6 +357,47 @@ def test_example_rig_config_loads_and_reaches_the_sensors():
     assert rig.acc.true_v_per_m_s2 / (rig.acc.nominal_m_s2_per_v ** -1) == pytest.approx(1.02)
 
 
+@pytest.mark.parametrize("sensors, field, words", [
+    ({"output_encoder": {"rate_hz": 5000.0}}, "sensors.output_encoder.rate_hz", ["5000", "input_encoder.rate_hz"]),
+    ({"input_torque": {"range_nm": 20.0, "noise_rms_nm": 0.01, "rate_hz": 2000.0},
+      "output_torque": {"range_nm": 1236.0, "noise_rms_nm": 0.2}}, "sensors.output_torque.rate_hz", ["10000"]),
+    ({"accelerometer": {"rate_hz": 12800.0}}, "sensors.accelerometer.bandwidth_hz", ["10000", "5760"]),
+])
+def test_rig_config_ties_the_sensor_rates_together(tmp_path, sensors, field, words):
+    """The encoders share a clock and a block stream, so do the torque flanges: a pair at two rates is refused (it
+    was silently sampled at the input channel's rate); an accelerometer whose anti-alias filter lies above 0.45 x its
+    rate is refused (its filter was dropped and the samples aliased)."""
+    import yaml
+
+    from rv_sim_node.rig.config import load_rig_config
+
+    f = tmp_path / "rig.yaml"
+    f.write_text(yaml.safe_dump({"sensors": sensors}))
+    with pytest.raises(ParameterError) as e:
+        load_rig_config(f, load_reducer("seed002_rv"))
+    assert len(e.value.problems) == 1 and e.value.problems[0].field == field, str(e.value)
+    assert all(w in str(e.value) for w in words), str(e.value)
+
+
+def test_rig_config_rates_reach_the_streams_and_a_missing_flange_takes_the_others():
+    import dataclasses
+
+    from rv_sim_node.rig.config import RigConfig, SensorsConfig, TorqueSensorConfig
+
+    red = load_reducer("seed002_rv")
+    out_tq = TorqueSensorConfig(range_nm=1236.0, noise_rms_nm=0.2, rate_hz=5000.0)
+    acc = dataclasses.replace(SensorsConfig().accelerometer, rate_hz=12800.0, bandwidth_hz=5000.0)
+    rig = Rig(red, load_program("seed002_run"),
+              config=RigConfig(sensors=SensorsConfig(output_torque=out_tq, accelerometer=acc)))
+    assert rig.config.sensors.input_torque.rate_hz == 5000.0
+    period = {b.stream: b.period_s for group in rig.blocks(0.01, duration_s=0.02) for b in group}
+    assert period == pytest.approx({"encoders": 1e-4, "torque": 2e-4, "accel": 1 / 12800.0})
+    # built in code, a config meets the same rules as a file's
+    bad = SensorsConfig(accelerometer=dataclasses.replace(acc, bandwidth_hz=6000.0))
+    with pytest.raises(ParameterError, match="accelerometer.bandwidth_hz = 6000"):
+        Rig(red, config=RigConfig(sensors=bad))
+
+
 def test_rig_step_resolves_the_stiffness_harmonics_of_its_program_and_rated_speed():
     """The rig plans its step for the highest input speed its program commands, or the rated input speed if that is
     higher (it obeys commands after the program): seed002_rv's run-up to 2000 rpm resolves 5 x 320 Hz x 2000/1215

@@ -109,6 +109,12 @@ def test_bad_startup_parameters_refuse_to_start(ros_env):
     p = start("rv_sim_node.node", ros_env, block_s=5.0)
     out = wait(p, 60)
     assert p.returncode == 2 and "refusing to start" in out
+    # a sensor rate: below a sample per block, or one the accelerometer's anti-alias filter (10 kHz) would alias at
+    for params, words in (({"encoder_rate_hz": 50.0}, ["encoder_rate_hz = 50", "100-1e6"]),
+                          ({"accel_rate_hz": 12800.0}, ["accelerometer.bandwidth_hz = 10000.0", "5760"])):
+        p = start("rv_sim_node.node", ros_env, **params)
+        out = wait(p, 120)
+        assert p.returncode == 2 and "refusing to start" in out and all(w in out for w in words), out
     # the analysis node's and the recorder's parameters: the field, its value and what it must be
     for module, params, words in (("rv_analysis.node", {"ratio": 0.5}, ["ratio", "0.5", "Min: 1.0"]),
                                   ("rv_analysis.node", {"teeth": [16, 32]}, ["teeth = [16, 32]", "4 tooth counts"]),
@@ -258,12 +264,18 @@ def test_every_node_runs_from_its_example_params_file(ros_env, tmp_path):
                                 env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
     summary, bag = tmp_path / "summary.json", tmp_path / "bag"
+    # the example rig config at other rates: the node's rate parameters, left at 0, take the file's
+    rig = yaml.safe_load(Path("examples/rig_config.yaml").read_text())
+    for name in ("input_encoder", "output_encoder"):
+        rig["sensors"][name]["rate_hz"] = 5000.0
+    rig["sensors"]["accelerometer"].update(rate_hz=12800.0, bandwidth_hz=5000.0)
+    (tmp_path / "rig.yaml").write_text(yaml.safe_dump(rig))
     rec = run("rv_rig.recorder", _params_file(tmp_path, "recorder_params.yaml", "rv_recorder", output=str(bag)))
     ana = run("rv_analysis.node", _params_file(tmp_path, "analysis_node_params.yaml", "rv_analysis_node",
                                                summary_file=str(summary), use_sim_time=True))
     sim = run("rv_sim_node.node", _params_file(tmp_path, "sim_node_params.yaml", "rv_sim_node", pacing="fast",
                                                duration_s=0.3, exit_when_done=True, wait_for_subscribers=2,
-                                               rig_config="examples/rig_config.yaml"))
+                                               rig_config=str(tmp_path / "rig.yaml")))
     try:
         sim_out = wait(sim, 300)  # run alone on a cold cache, the sim compiles the kernel first (2-3 min)
         time.sleep(1.0)
@@ -274,7 +286,8 @@ def test_every_node_runs_from_its_example_params_file(ros_env, tmp_path):
     assert "ratio 81, rated 412 N.m, window 1.0 s, under /rv" in ana_out, ana_out
     assert f"recording 13 topics to {bag}" in rec_out and "samples lost upstream: none" in rec_out, rec_out
     counts = json.loads(summary.read_text())["counts"]
-    assert counts["encoders"]["samples"] == 3001 and counts["accel"]["samples"] == 7681, counts
+    assert counts["encoders"]["samples"] == 1501 and counts["accel"]["samples"] == 3841, counts
+    assert counts["torque"]["samples"] == 3001, counts
     assert (bag / "metadata.yaml").exists()
 
 

@@ -76,13 +76,44 @@ class AccelerometerConfig:
     resonance_q: float = spec(15.0, lo=0.5, hi=1000.0)
 
 
+# an anti-alias filter must cut off below the Nyquist frequency; a 24-bit delta-sigma DAQ's own passes up to about
+# 0.45 of its sample rate, which is also where the sensors' discrete filters stop being representable
+ANTI_ALIAS_MAX_FRACTION = 0.45
+
+
 @dataclass(frozen=True, kw_only=True)
 class SensorsConfig:
+    """The rig's sensors. The two encoders sample on one clock (one block stream, `encoders`), and so do the two
+    torque flanges (`torque`): each pair must share its rate_hz. A flange left out takes the other's rate."""
+
     input_encoder: EncoderConfig = spec(EncoderConfig(bits=20))
     output_encoder: EncoderConfig = spec(EncoderConfig(bits=23))
     input_torque: TorqueSensorConfig | None = None
     output_torque: TorqueSensorConfig | None = None
     accelerometer: AccelerometerConfig = spec(AccelerometerConfig())
+
+    def check(self, path: str, problems: list[Problem]) -> None:
+        problems.extend(sensor_rate_problems(self, path))
+
+
+def sensor_rate_problems(sensors: SensorsConfig, path: str = "sensors") -> list[Problem]:
+    """The rules that tie the sensors' rates together (see SensorsConfig); also for a config whose rates were
+    replaced after loading (the sim node's rate parameters)."""
+    problems = []
+    pre = f"{path}." if path else ""
+    pairs = (("input_encoder", "output_encoder", "the encoders"), ("input_torque", "output_torque", "the torque flanges"))
+    for a, b, what in pairs:
+        ca, cb = getattr(sensors, a), getattr(sensors, b)
+        if ca is not None and cb is not None and ca.rate_hz != cb.rate_hz:
+            problems.append(Problem(f"{pre}{b}.rate_hz", cb.rate_hz,
+                                    f"must equal {a}.rate_hz ({ca.rate_hz:g}): {what} sample on one clock, in one "
+                                    "block stream"))
+    acc = sensors.accelerometer
+    if acc.bandwidth_hz >= ANTI_ALIAS_MAX_FRACTION * acc.rate_hz:
+        problems.append(Problem(f"{pre}accelerometer.bandwidth_hz", acc.bandwidth_hz,
+                                f"the DAQ's anti-alias low-pass must cut off below {ANTI_ALIAS_MAX_FRACTION:g} x "
+                                f"rate_hz = {ANTI_ALIAS_MAX_FRACTION * acc.rate_hz:g} Hz (else the samples alias)"))
+    return problems
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -102,12 +133,14 @@ def default_rig_config(reducer: Reducer, base: RigConfig | None = None, seed: in
     rated = reducer.rated.torque_nm
     t_in = rated / reduction_ratio(reducer)
     sensors = cfg.sensors
+    given = sensors.input_torque or sensors.output_torque
+    rate = {"rate_hz": given.rate_hz} if given is not None else {}  # a flange left out samples with the other
     if sensors.input_torque is None:
         sensors = dataclasses.replace(sensors, input_torque=TorqueSensorConfig(
-            range_nm=4.0 * t_in, noise_rms_nm=2e-4 * 4.0 * t_in))
+            range_nm=4.0 * t_in, noise_rms_nm=2e-4 * 4.0 * t_in, **rate))
     if sensors.output_torque is None:
         sensors = dataclasses.replace(sensors, output_torque=TorqueSensorConfig(
-            range_nm=3.0 * rated, noise_rms_nm=2e-4 * 3.0 * rated))
+            range_nm=3.0 * rated, noise_rms_nm=2e-4 * 3.0 * rated, **rate))
     drive = cfg.drive
     if drive.torque_limit_nm is None:
         drive = dataclasses.replace(drive, torque_limit_nm=3.0 * t_in)

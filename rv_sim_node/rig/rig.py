@@ -25,7 +25,7 @@ from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.params.errors import ParameterError
 from rv_sim_node.params.schema import range_problems
 from rv_sim_node.params.reducer import Reducer
-from rv_sim_node.rig.config import RigConfig, default_rig_config
+from rv_sim_node.rig.config import RigConfig, default_rig_config, sensor_rate_problems
 from rv_sim_node.rig.program import Program, Segment, segments, top_input_speed_rad_s
 from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, TorqueSensor, true_signals
 
@@ -68,6 +68,9 @@ class Rig:
         self.reducer = reducer
         self.model = build_model(reducer, fidelity)
         self.config = default_rig_config(reducer, config, seed)
+        problems = sensor_rate_problems(self.config.sensors)  # a config built in code has not met its file's rules
+        if problems:
+            raise ParameterError("rig config", problems)
         m = self.model
         f_max = max(modal_analysis(m).frequencies_hz())
         enc_rate = self.config.sensors.input_encoder.rate_hz
