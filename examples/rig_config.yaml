@@ -5,7 +5,8 @@
 #   rv_sim_node --ros-args -p rig_config:=examples/rig_config.yaml   (its rate and seed parameters, where set,
 #                                                                    override these)
 # The two encoders share one rate, and so do the two torque flanges (each pair samples on one clock, in one block
-# stream); the accelerometer's anti-alias bandwidth must lie below 0.45 x its rate.
+# stream); a channel's bandwidth (the accelerometer's anti-alias filter, a torque flange's) must lie below 0.45 x its
+# rate.
 drive:
   speed_bandwidth_hz: 40.0        # speed PI loop
   position_bandwidth_hz: 8.0      # position P loop around it

@@ -308,7 +308,7 @@ def _accel(**kw):
     from rv_sim_node.rig.config import AccelerometerConfig
     from rv_sim_node.rig.sensors import Accelerometer
 
-    cfg = AccelerometerConfig(noise_density_g_per_sqrt_hz=0.0, bandwidth_hz=12000.0, mounted_resonance_hz=30000.0,
+    cfg = AccelerometerConfig(noise_density_g_per_sqrt_hz=0.0, bandwidth_hz=11000.0, mounted_resonance_hz=30000.0,
                               **kw)
     return Accelerometer(cfg, np.random.default_rng(0))
 
@@ -359,9 +359,11 @@ def test_example_rig_config_loads_and_reaches_the_sensors():
 
 @pytest.mark.parametrize("sensors, field, words", [
     ({"output_encoder": {"rate_hz": 5000.0}}, "sensors.output_encoder.rate_hz", ["5000", "input_encoder.rate_hz"]),
-    ({"input_torque": {"range_nm": 20.0, "noise_rms_nm": 0.01, "rate_hz": 2000.0},
+    ({"input_torque": {"range_nm": 20.0, "noise_rms_nm": 0.01, "rate_hz": 2000.0, "bandwidth_hz": 500.0},
       "output_torque": {"range_nm": 1236.0, "noise_rms_nm": 0.2}}, "sensors.output_torque.rate_hz", ["10000"]),
     ({"accelerometer": {"rate_hz": 12800.0}}, "sensors.accelerometer.bandwidth_hz", ["10000", "5760"]),
+    ({"output_torque": {"range_nm": 1236.0, "noise_rms_nm": 0.2, "rate_hz": 2000.0}},
+     "sensors.output_torque.bandwidth_hz", ["1000", "900"]),
 ])
 def test_rig_config_ties_the_sensor_rates_together(tmp_path, sensors, field, words):
     """The encoders share a clock and a block stream, so do the torque flanges: a pair at two rates is refused (it
@@ -389,7 +391,7 @@ def test_rig_config_rates_reach_the_streams_and_a_missing_flange_takes_the_other
     acc = dataclasses.replace(SensorsConfig().accelerometer, rate_hz=12800.0, bandwidth_hz=5000.0)
     rig = Rig(red, load_program("seed002_run"),
               config=RigConfig(sensors=SensorsConfig(output_torque=out_tq, accelerometer=acc)))
-    assert rig.config.sensors.input_torque.rate_hz == 5000.0
+    assert rig.config.sensors.input_torque.rate_hz == 5000.0 and rig.config.sensors.input_torque.bandwidth_hz == 1000
     period = {b.stream: b.period_s for group in rig.blocks(0.01, duration_s=0.02) for b in group}
     assert period == pytest.approx({"encoders": 1e-4, "torque": 2e-4, "accel": 1 / 12800.0})
     # built in code, a config meets the same rules as a file's

@@ -76,15 +76,17 @@ class AccelerometerConfig:
     resonance_q: float = spec(15.0, lo=0.5, hi=1000.0)
 
 
-# an anti-alias filter must cut off below the Nyquist frequency; a 24-bit delta-sigma DAQ's own passes up to about
-# 0.45 of its sample rate, which is also where the sensors' discrete filters stop being representable
+# a sampled channel's low-pass (the accelerometer's anti-alias filter, a torque flange's bandwidth) must cut off
+# below the Nyquist frequency, or the samples alias: a 24-bit delta-sigma DAQ's own filter passes up to about 0.45
+# of its sample rate, which is also where the channels' discrete filters stop being representable
 ANTI_ALIAS_MAX_FRACTION = 0.45
 
 
 @dataclass(frozen=True, kw_only=True)
 class SensorsConfig:
     """The rig's sensors. The two encoders sample on one clock (one block stream, `encoders`), and so do the two
-    torque flanges (`torque`): each pair must share its rate_hz. A flange left out takes the other's rate."""
+    torque flanges (`torque`): each pair must share its rate_hz. A flange left out takes the other's rate and
+    bandwidth."""
 
     input_encoder: EncoderConfig = spec(EncoderConfig(bits=20))
     output_encoder: EncoderConfig = spec(EncoderConfig(bits=23))
@@ -101,18 +103,21 @@ def sensor_rate_problems(sensors: SensorsConfig, path: str = "sensors") -> list[
     replaced after loading (the sim node's rate parameters)."""
     problems = []
     pre = f"{path}." if path else ""
-    pairs = (("input_encoder", "output_encoder", "the encoders"), ("input_torque", "output_torque", "the torque flanges"))
+    pairs = (("input_encoder", "output_encoder", "the encoders"),
+             ("input_torque", "output_torque", "the torque flanges"))
     for a, b, what in pairs:
         ca, cb = getattr(sensors, a), getattr(sensors, b)
         if ca is not None and cb is not None and ca.rate_hz != cb.rate_hz:
             problems.append(Problem(f"{pre}{b}.rate_hz", cb.rate_hz,
                                     f"must equal {a}.rate_hz ({ca.rate_hz:g}): {what} sample on one clock, in one "
                                     "block stream"))
-    acc = sensors.accelerometer
-    if acc.bandwidth_hz >= ANTI_ALIAS_MAX_FRACTION * acc.rate_hz:
-        problems.append(Problem(f"{pre}accelerometer.bandwidth_hz", acc.bandwidth_hz,
-                                f"the DAQ's anti-alias low-pass must cut off below {ANTI_ALIAS_MAX_FRACTION:g} x "
-                                f"rate_hz = {ANTI_ALIAS_MAX_FRACTION * acc.rate_hz:g} Hz (else the samples alias)"))
+    for name in ("input_torque", "output_torque", "accelerometer"):
+        c = getattr(sensors, name)
+        if c is not None and c.bandwidth_hz >= ANTI_ALIAS_MAX_FRACTION * c.rate_hz:
+            problems.append(Problem(f"{pre}{name}.bandwidth_hz", c.bandwidth_hz,
+                                    f"its low-pass, the channel's anti-alias filter, must cut off below "
+                                    f"{ANTI_ALIAS_MAX_FRACTION:g} x rate_hz = {ANTI_ALIAS_MAX_FRACTION * c.rate_hz:g} "
+                                    "Hz (else the samples alias)"))
     return problems
 
 
@@ -134,7 +139,8 @@ def default_rig_config(reducer: Reducer, base: RigConfig | None = None, seed: in
     t_in = rated / reduction_ratio(reducer)
     sensors = cfg.sensors
     given = sensors.input_torque or sensors.output_torque
-    rate = {"rate_hz": given.rate_hz} if given is not None else {}  # a flange left out samples with the other
+    # a flange left out samples with the other, through the same filter
+    rate = {"rate_hz": given.rate_hz, "bandwidth_hz": given.bandwidth_hz} if given is not None else {}
     if sensors.input_torque is None:
         sensors = dataclasses.replace(sensors, input_torque=TorqueSensorConfig(
             range_nm=4.0 * t_in, noise_rms_nm=2e-4 * 4.0 * t_in, **rate))

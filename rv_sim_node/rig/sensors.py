@@ -10,7 +10,7 @@ import scipy.signal
 from numba import njit
 
 from rv_msgs_py.units import STANDARD_GRAVITY_M_S2
-from rv_sim_node.rig.config import AccelerometerConfig, EncoderConfig, TorqueSensorConfig
+from rv_sim_node.rig.config import ANTI_ALIAS_MAX_FRACTION, AccelerometerConfig, EncoderConfig, TorqueSensorConfig
 
 
 class Clock:
@@ -101,9 +101,11 @@ class _Filtered:
             self.primed = True
 
 
-def _lowpass(order: int, cutoff_hz: float, rate_hz: float) -> np.ndarray | None:
-    if cutoff_hz >= 0.45 * rate_hz:
-        return None
+def _lowpass(order: int, cutoff_hz: float, rate_hz: float) -> np.ndarray:
+    """A Butterworth low-pass at cutoff_hz for samples at rate_hz; the config's rules keep the cutoff below 0.45
+    rate_hz (rv_sim_node.rig.config.sensor_rate_problems)."""
+    if cutoff_hz >= ANTI_ALIAS_MAX_FRACTION * rate_hz:
+        raise ValueError(f"a low-pass at {cutoff_hz:g} Hz cannot stop aliasing at {rate_hz:g} samples/s")
     return scipy.signal.butter(order, cutoff_hz, fs=rate_hz, output="sos")
 
 
@@ -155,11 +157,10 @@ class Accelerometer:
         self.cfg = cfg
         self.rng = rng
         sos = _lowpass(4, cfg.bandwidth_hz, cfg.rate_hz)
-        if cfg.mounted_resonance_hz < 0.45 * cfg.rate_hz:
+        if cfg.mounted_resonance_hz < ANTI_ALIAS_MAX_FRACTION * cfg.rate_hz:
             w = 2.0 * math.pi * cfg.mounted_resonance_hz
             b, a = scipy.signal.bilinear([w * w], [1.0, w / cfg.resonance_q, w * w], fs=cfg.rate_hz)
-            res = scipy.signal.tf2sos(b, a)
-            sos = res if sos is None else np.vstack([res, sos])
+            sos = np.vstack([scipy.signal.tf2sos(b, a), sos])
         self.filt = _Filtered(sos, 3)
         self.range_m_s2 = cfg.range_g * STANDARD_GRAVITY_M_S2
         nominal_v_per_m_s2 = cfg.sensitivity_mv_per_g * 1e-3 / STANDARD_GRAVITY_M_S2
