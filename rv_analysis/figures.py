@@ -14,8 +14,8 @@ import numpy as np
 
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result, invalid
-from rv_analysis.signals import (Aligned, AngleTare, Stream, StreamReport, align, assemble, no_load_tare,
-                                 steady_tail_start, unwrap_stream)
+from rv_analysis.signals import (STAMP_RESOLUTION_S, Aligned, AngleTare, Stream, StreamReport, align, assemble,
+                                 no_load_tare, steady_tail_start, unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
                                    dynamic_stiffness, hysteresis_figures, lost_motion_at_positions)
 from rv_analysis.te import TEResult, transmission_error
@@ -176,8 +176,10 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
 
 
 def _in_range(t_s: np.ndarray, t_range: tuple[float, float] | None) -> np.ndarray:
-    """Mask of the sample times (s) inside t_range, its ends included (default: all of them)."""
-    return np.ones(len(t_s), bool) if t_range is None else (t_s >= t_range[0]) & (t_s <= t_range[1])
+    """Mask of the sample times (s) inside t_range, its ends included to the stamps' resolution (default: all)."""
+    if t_range is None:
+        return np.ones(len(t_s), bool)
+    return (t_s >= t_range[0] - STAMP_RESOLUTION_S) & (t_s <= t_range[1] + STAMP_RESOLUTION_S)
 
 
 def _span(streams: Iterable[Stream], t_range: tuple[float, float] | None) -> tuple[float, float]:

@@ -88,7 +88,7 @@ class AnalysisNode(Node):
         self.next_seq[stream] = max(expected or 0, block.seq0 + block.n)
         c["samples"] += block.n
         now = self.get_clock().now().nanoseconds * 1e-9
-        self.latency_s.append(now - (block.t0_s + (block.n - 1) * block.period_s))
+        self.latency_s.append(now - block.t_last_s)
         self.live.update(block)
 
     def _srv_tare(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:

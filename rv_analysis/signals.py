@@ -70,13 +70,13 @@ def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream
         raise ValueError("no blocks")
     name = blocks[0].stream
     report = StreamReport(name)
-    period = blocks[0].period_s
+    period = _stream_period_s(blocks)
     seqs, ts, datas = [], [], []
     last_seq0 = None
     for b in blocks:
         if b.stream != name or b.channels != blocks[0].channels:
             raise ValueError(f"mixed streams: {name!r} and {b.stream!r}")
-        if abs(b.period_s - period) > 1e-12 * period:
+        if b.has_period and abs(b.period_s - period) > 1e-12 * period:
             raise ValueError(f"stream {name}: sample period changes from {period} to {b.period_s} s")
         if last_seq0 is not None and b.seq0 < last_seq0:
             report.out_of_order += 1
@@ -107,6 +107,25 @@ def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream
     report.nan_samples = int(np.sum(~valid))
     report.samples = len(seq)
     return Stream(name, blocks[0].channels, blocks[0].units, period, t, seq, data, valid, report)
+
+
+def _stream_period_s(blocks: list[SampleBlock]) -> float:
+    """A stream's sample period: its first block of more than one sample gives it. Blocks of one sample carry none
+    (a rig driver that publishes every sample alone, or a block's remainder): with only those, the period is the
+    median of their stamps' steps over their sequence numbers' steps. ValueError when neither gives one."""
+    period = next((b.period_s for b in blocks if b.has_period), None)
+    if period is not None:
+        return period
+    seq = np.array([b.seq0 for b in blocks], dtype=float)
+    t = np.array([b.t0_s for b in blocks])
+    order = np.argsort(seq, kind="stable")
+    dseq, dt = np.diff(seq[order]), np.diff(t[order])
+    steps = dt[dseq > 0] / dseq[dseq > 0]
+    steps = steps[np.isfinite(steps) & (steps > 0)]
+    if not len(steps):
+        raise ValueError(f"stream {blocks[0].stream}: no sample period (blocks of one sample, and no two of them "
+                         "with increasing sequence numbers and stamps)")
+    return float(np.median(steps))
 
 
 def lowpass(x: np.ndarray, fs_hz: float, cutoff_hz: float, order: int = 4) -> np.ndarray:
@@ -310,6 +329,11 @@ def no_load_tare(theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_out
                                 f"t = {t[run][0]:.4f} to {t[run][-1]:.4f} s", True, complete=n < len(ok))
 
 
+# stamps count nanoseconds: two streams' samples taken at one instant can differ by up to one in their times, so a
+# window's end (another stream's newest sample) takes the samples within it
+STAMP_RESOLUTION_S = 1e-9
+
+
 @dataclass
 class Aligned:
     """Several streams on one time base: arrays by 'stream.channel' name, a joint validity mask."""
@@ -340,7 +364,7 @@ def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tup
     if rate_hz is None:
         # the slowest stream's own sample instants: no interpolation for it, nor for streams on the same clock
         rate = 1.0 / base.period_s
-        t = base.t_s[(base.t_s >= lo) & (base.t_s <= hi)]
+        t = base.t_s[(base.t_s >= lo - STAMP_RESOLUTION_S) & (base.t_s <= hi + STAMP_RESOLUTION_S)]
     else:
         rate = rate_hz
         t = lo + np.arange(int(np.floor((hi - lo) * rate + 1e-9)) + 1) / rate

@@ -15,8 +15,6 @@ import math
 from collections import deque
 from dataclasses import replace
 
-import numpy as np
-
 from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, TQ, AnalysisReport, ReducerInfo, analyze, tare_from_streams
 from rv_analysis.signals import DEFAULT_TARE_MAX_S, AngleTare, AngleUnwrapper
 from rv_msgs_py.blocks import SampleBlock
@@ -43,7 +41,7 @@ class StreamingFigures:
     def update(self, block: SampleBlock) -> None:
         if block.stream == ENC and all(c in block.channels for c in self._unwrap):
             data = block.data.copy()
-            t = block.t0_s + block.period_s * np.arange(block.n)
+            t = block.times_s()
             for c, unwrapper in self._unwrap.items():
                 k = block.channels.index(c)
                 data[:, k] = unwrapper.feed(t, data[:, k])
@@ -52,12 +50,12 @@ class StreamingFigures:
             self._tare_blocks[block.stream].append(block)
         buf = self.buffers.setdefault(block.stream, deque())
         buf.append(block)
-        newest = block.t0_s + (block.n - 1) * block.period_s
+        newest = block.t_last_s
         while len(buf) > 1 and buf[1].t0_s <= newest - self.window_s:
             buf.popleft()
 
     def newest_time_s(self) -> float:
-        return min(b[-1].t0_s + (b[-1].n - 1) * b[-1].period_s for b in self.buffers.values())
+        return min(b[-1].t_last_s for b in self.buffers.values())
 
     def window(self) -> tuple[float, float]:
         t1 = self.newest_time_s()

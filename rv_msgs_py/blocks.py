@@ -8,6 +8,7 @@ sequence number seq0 + k: a consumer detects loss from the sequence numbers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,9 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SampleBlock:
-    """Equally spaced samples of one stream: data[k, c] is channel c at t0_s + k*period_s (SI units)."""
+    """Equally spaced samples of one stream: data[k, c] is channel c at t0_s + k*period_s (SI units). A block of
+    one sample read from a message carries no period (the layout's period is t_offset_s[1] - t_offset_s[0]): its
+    period_s is NaN, and the stream it joins gives it one (rv_analysis.signals.assemble)."""
 
     stream: str
     t0_s: float
@@ -31,7 +34,7 @@ class SampleBlock:
                              f"{len(self.channels)} channels")
         if len(self.units) != len(self.channels):
             raise ValueError(f"block {self.stream}: {len(self.units)} units for {len(self.channels)} channels")
-        if not self.period_s > 0.0:
+        if not (self.period_s > 0.0 or (math.isnan(self.period_s) and self.n <= 1)):
             raise ValueError(f"block {self.stream}: sample period must be positive, got {self.period_s}")
 
     @property
@@ -42,8 +45,20 @@ class SampleBlock:
     def rate_hz(self) -> float:
         return 1.0 / self.period_s
 
+    @property
+    def has_period(self) -> bool:
+        """False for a single sample read from a message, which carries no period."""
+        return not math.isnan(self.period_s)
+
     def times_s(self) -> np.ndarray:
+        if self.n <= 1:
+            return np.full(self.n, self.t0_s)
         return self.t0_s + self.period_s * np.arange(self.n)
+
+    @property
+    def t_last_s(self) -> float:
+        """Time of the last sample (t0_s for a block of one or none)."""
+        return self.t0_s + (self.n - 1) * self.period_s if self.n > 1 else self.t0_s
 
     def seq(self) -> np.ndarray:
         return self.seq0 + np.arange(self.n, dtype=np.int64)
@@ -65,7 +80,8 @@ def concatenate(blocks: list[SampleBlock]) -> SampleBlock:
     if not blocks:
         raise ValueError("no blocks to concatenate")
     b0 = blocks[0]
-    return SampleBlock(b0.stream, b0.t0_s, b0.period_s, b0.seq0, b0.channels, b0.units,
+    period = next((b.period_s for b in blocks if b.has_period), b0.period_s)
+    return SampleBlock(b0.stream, b0.t0_s, period, b0.seq0, b0.channels, b0.units,
                        np.concatenate([b.data for b in blocks]))
 
 

@@ -53,7 +53,7 @@ def block_layout(block: SampleBlock) -> tuple[tuple[str, ...], bytes]:
     names = ("seq", "t_offset_s") + tuple(block.channels)
     table = np.empty((block.n, len(names)), dtype="<f8")
     table[:, 0] = block.seq()
-    table[:, 1] = block.period_s * np.arange(block.n)
+    table[:, 1] = block.period_s * np.arange(block.n) if block.n > 1 else 0.0  # k x period exactly
     table[:, 2:] = block.data
     return names, table.tobytes()
 
@@ -95,13 +95,14 @@ def pointcloud2_to_block(msg: PointCloud2, stream: str) -> SampleBlock:
         raise BlockDecodeError(f"{stream}: empty block")
     table = np.frombuffer(bytes(msg.data), dtype=">f8" if msg.is_bigendian else "<f8").reshape(msg.width, n_fields)
     seq0 = int(table[0, 0])
+    # one sample carries no period (NaN): the stream it joins gives it one (rv_analysis.signals.assemble)
     period = float(table[1, 1] - table[0, 1]) if msg.width > 1 else math.nan
     if msg.width > 1 and not period > 0:
         raise BlockDecodeError(f"{stream}: sample period {period} is not positive")
     channels = tuple(names[2:])
     units = tuple(_unit_of(c) for c in channels)
-    return SampleBlock(stream, stamp_to_s(msg.header.stamp), period if msg.width > 1 else 1.0, seq0, channels,
-                       units, np.array(table[:, 2:], dtype=float))
+    return SampleBlock(stream, stamp_to_s(msg.header.stamp), period, seq0, channels, units,
+                       np.array(table[:, 2:], dtype=float))
 
 
 def _unit_of(channel: str) -> str:

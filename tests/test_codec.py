@@ -1,5 +1,6 @@
 """The contract's message encoding: stamps, and the display messages the sim node refills per sample."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -114,3 +115,64 @@ def test_block_messages_are_the_serialized_pointcloud2_of_each_block():
         back = pointcloud2_to_block(msg, "accel")
         assert back.seq0 == 256 * k and back.n == n and np.array_equal(back.data, data, equal_nan=True)
     assert len(bm._templates) == 4  # 256, 101, 7 and 0 samples
+
+
+def _one_sample_messages(block):
+    """Each sample of `block` as a message of its own, as a rig driver that publishes every sample alone does."""
+    from rv_msgs_py.blocks import SampleBlock
+    from rv_msgs_py.codec import block_to_pointcloud2
+
+    return [block_to_pointcloud2(SampleBlock(block.stream, float(t), block.period_s, block.seq0 + k,
+                                             block.channels, block.units, block.data[k:k + 1]))
+            for k, t in enumerate(block.times_s())]
+
+
+def test_a_block_of_one_sample_takes_its_period_from_its_stream():
+    """A message of one sample carries no period (t_offset_s[1] - t_offset_s[0]): it was decoded with a period of
+    1 s, so that a stream ending in such a block was refused as a whole ("sample period changes from 0.0001 to 1.0
+    s"), and one made of them alone had its times stretched to a second per sample. Such a block now carries no
+    period, and its stream gives it one: a longer block's, or the stamps' steps over the sequence numbers'."""
+    pytest.importorskip("rclpy")
+    from rv_analysis.bagreader import blocks_from_bag
+    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_analysis.signals import assemble
+    from rv_analysis.streaming import StreamingFigures
+    from rv_msgs_py.blocks import concatenate
+    from rv_msgs_py.codec import block_to_pointcloud2, pointcloud2_to_block
+
+    blocks = blocks_from_bag("bags/seed002_run")
+    info = ReducerInfo(81.0, 412.0)
+    ref = analyze(blocks, info)
+    # the torque stream's last sample in a message of its own
+    last = blocks["torque"][-1]
+    tail = pointcloud2_to_block(_one_sample_messages(last)[-1], "torque")
+    assert math.isnan(tail.period_s) and not tail.has_period and tail.t_last_s == tail.t0_s
+    head = pointcloud2_to_block(block_to_pointcloud2(dataclasses.replace(last, data=last.data[:-1])), "torque")
+    split = dict(blocks, torque=blocks["torque"][:-1] + [head, tail])
+    got = analyze(split, info)
+    assert got.stiffness.mean_nm_per_arcmin == ref.stiffness.mean_nm_per_arcmin
+    assert got.te.peak_to_peak_arcsec == ref.te.peak_to_peak_arcsec
+    # a torque stream of one-sample messages alone (its stamps as published, to the nanosecond)
+    whole = concatenate(blocks["torque"])
+    singles = [pointcloud2_to_block(m, "torque") for m in _one_sample_messages(whole)]
+    s = assemble(singles)
+    assert s.period_s == pytest.approx(whole.period_s, rel=1e-6) and s.report.gaps == []
+    assert np.allclose(s.t_s, whole.times_s(), atol=1e-9, rtol=0)
+    got = analyze(dict(blocks, torque=singles), info)
+    assert got.stiffness.mean_nm_per_arcmin == pytest.approx(ref.stiffness.mean_nm_per_arcmin, rel=1e-9)
+    # live: the streaming analysis takes them one by one. Its window ends at the newest sample all streams have,
+    # here the accelerometer's, whose stamp rounds 0.5 ns below the encoders' last sample at 0.8 s: the window
+    # takes the samples within a stamp's nanosecond of its end (it left that one out, and K 2e-5 N.m/arcmin off)
+    live = StreamingFigures(info, window_s=10.0)
+    for b in blocks["encoders"] + blocks["torque"] + blocks["accel"]:
+        live.update(b)
+    assert live.result().stiffness.mean_nm_per_arcmin == ref.stiffness.mean_nm_per_arcmin
+    live = StreamingFigures(info, window_s=10.0)
+    for b in blocks["encoders"] + singles[:-1000] + blocks["accel"]:
+        live.update(b)
+    for b in singles[-1000:]:
+        live.update(b)
+    assert live.result().stiffness.mean_nm_per_arcmin == pytest.approx(ref.stiffness.mean_nm_per_arcmin, rel=1e-9)
+    # one sample alone has no period
+    with pytest.raises(ValueError, match="no sample period"):
+        assemble(singles[:1])
