@@ -12,4 +12,5 @@ rv_analysis_node:
     vibration_warn_g: 0.5        # acceleration RMS above this: WARN in /diagnostics (0-1000 g)
     vibration_error_g: 2.0       # above this: ERROR (not below vibration_warn_g)
     summary_file: ''             # JSON of the final counts and figures, written on shutdown ('' = none)
+    block_reliability: reliable  # reliable (the contract's) | best_effort (a driver publishing blocks best effort)
     use_sim_time: false          # true on a replayed bag or the sim's fast pacing (/clock)

@@ -13,7 +13,9 @@ import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import QoSPolicyKind, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 
@@ -38,7 +40,12 @@ class AnalysisNode(Node):
         p("vibration_warn_g", 0.5, d("acceleration RMS warning threshold, g", 0.0, 1e3))
         p("vibration_error_g", 2.0, d("acceleration RMS error threshold, g", 0.0, 1e3))
         p("summary_file", "", d("write the final counts and figures here (JSON) on shutdown"))
+        p("block_reliability", "reliable", d("reliable (the contract's) | best_effort (a rig driver that publishes its "
+                                             "blocks best effort, which a reliable subscription does not match)"))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
+        reliability = g("block_reliability")
+        if reliability not in ("reliable", "best_effort"):
+            raise ValueError(f"parameter block_reliability = {reliability!r}: must be reliable or best_effort")
         ratio, rated = float(g("ratio")), float(g("rated_torque_nm"))
         teeth = tuple(int(x) for x in g("teeth"))
         if ratio <= 1.0:
@@ -58,9 +65,14 @@ class AnalysisNode(Node):
         self.next_seq: dict[str, int] = {}
         self.latency_s: list[float] = []  # receive time - stamp of the block's last sample (ROS time)
         self.last_report: dict | None = None
+        qos = qos_blocks()
+        if reliability == "best_effort":
+            qos.reliability = ReliabilityPolicy.BEST_EFFORT
         for s in BLOCK_STREAMS:
-            self.create_subscription(PointCloud2, block_topic(self.ns, s), lambda m, s=s: self._on_block(s, m),
-                                     qos_blocks())
+            self.create_subscription(
+                PointCloud2, block_topic(self.ns, s), lambda m, s=s: self._on_block(s, m), qos,
+                event_callbacks=SubscriptionEventCallbacks(
+                    incompatible_qos=lambda info, s=s: self._on_incompatible_qos(s, info, reliability)))
         self.pub_fig = self.create_publisher(DiagnosticArray, topic(self.ns, TOPICS["figures"]), qos_figures())
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
         self.create_timer(1.0 / float(g("figures_rate_hz")), self._publish_figures)
@@ -90,6 +102,14 @@ class AnalysisNode(Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         self.latency_s.append(now - block.t_last_s)
         self.live.update(block)
+
+    def _on_incompatible_qos(self, stream: str, info: object, reliability: str) -> None:
+        """A block publisher this node's subscription cannot match: say which policy, and what to set."""
+        policy = QoSPolicyKind(info.last_policy_kind)
+        hint = " (set block_reliability:=best_effort for a publisher that offers best effort)" \
+            if policy is QoSPolicyKind.RELIABILITY and reliability == "reliable" else ""
+        self.get_logger().error(f"{block_topic(self.ns, stream)}: a publisher offers a QoS this node's {reliability} "
+                                f"subscription cannot match ({policy.name}): none of its blocks arrive{hint}")
 
     def _srv_tare(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         self.live.reset_tare()

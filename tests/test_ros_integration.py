@@ -218,6 +218,38 @@ def test_analysis_node_on_the_accelerometer_stream_alone_reports_vibration(ros_e
     assert fig["vibration"]["rms_m_s2"] > 0 and 0.7 < fig["t_end_s"] < 0.8
 
 
+def test_analysis_node_on_best_effort_blocks_says_why_it_gets_none_and_takes_them_when_told(ros_env, tmp_path):
+    """A rig driver may publish its blocks best effort (sensor-data QoS), which the contract's reliable subscription
+    does not match: the node received nothing and said nothing of it. It now names the policy and the parameter
+    to set, and with block_reliability:=best_effort it takes them. The driver here: the sample bag replayed with
+    a ros2-bag-play-style override file making every block topic best effort."""
+    import json
+
+    topics = [f"/rv/blocks/{s}" for s in ("encoders", "torque", "accel")]
+    overrides = tmp_path / "best_effort.yaml"
+    overrides.write_text(yaml.safe_dump({t: {"reliability": "best_effort"} for t in topics}))
+    outs, summaries = {}, {}
+    for reliability in ("reliable", "best_effort"):
+        summary = tmp_path / f"{reliability}.json"
+        analysis = start("rv_analysis.node", ros_env, summary_file=str(summary), block_reliability=reliability)
+        try:
+            rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", "bags/seed002_run", "--topics",
+                                  *topics, "--qos-overrides", str(overrides), "--wait-for-subscribers", "1"],
+                                 env=ros_env, capture_output=True, text=True, timeout=120)
+            assert rep.returncode == 0, rep.stderr
+            time.sleep(1.0)
+        finally:
+            outs[reliability] = stop(analysis)
+        summaries[reliability] = json.loads(summary.read_text())
+    assert all(c["messages"] == 0 for c in summaries["reliable"]["counts"].values())
+    assert "/rv/blocks/encoders: a publisher offers a QoS this node's reliable subscription cannot match " \
+           "(RELIABILITY)" in outs["reliable"] and "block_reliability:=best_effort" in outs["reliable"]
+    got = summaries["best_effort"]
+    assert all(c["messages"] > 0 for c in got["counts"].values()), got["counts"]
+    assert "cannot match" not in outs["best_effort"]
+    assert got["figures"]["vibration"]["rms_m_s2"] > 0
+
+
 def _params_file(tmp: Path, example: str, node: str, **changes) -> str:
     """examples/<example> with `changes` made to node's parameters, written to tmp."""
     params = yaml.safe_load((Path("examples") / example).read_text())
