@@ -43,8 +43,20 @@ def run_context(path: str | Path) -> dict:
     return context
 
 
-def blocks_from_bag(path: str | Path, namespace: str = DEFAULT_NAMESPACE) -> dict[str, list[SampleBlock]]:
-    """{stream: blocks} for every contract block topic in the bag; BagError with a clear message otherwise."""
+def block_namespaces(topics: list[str]) -> list[str]:
+    """The namespaces under which `topics` hold any of the contract's block topics (<ns>/blocks/<stream>), sorted."""
+    found = set()
+    for t in topics:
+        for s in BLOCK_STREAMS:
+            suffix = block_topic("", s)  # /blocks/<stream>
+            if t.endswith(suffix):
+                found.add(t[: -len(suffix)] or "/")
+    return sorted(found)
+
+
+def blocks_from_bag(path: str | Path, namespace: str | None = None) -> dict[str, list[SampleBlock]]:
+    """{stream: blocks} for every contract block topic in the bag under `namespace` (None: the one namespace the
+    bag's block topics are under, /rv unless the run set another); BagError with a clear message otherwise."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     p = Path(path)
@@ -57,6 +69,12 @@ def blocks_from_bag(path: str | Path, namespace: str = DEFAULT_NAMESPACE) -> dic
         raise BagError(f"{p}: not a readable rosbag2 bag ({exc})") from None
     out: dict[str, list[SampleBlock]] = {}
     try:
+        if namespace is None:
+            found = block_namespaces([c.topic for c in reader.connections])
+            if len(found) > 1:
+                raise BagError(f"{p}: block topics under several namespaces ({', '.join(found)}): say which "
+                               "(--namespace)")
+            namespace = found[0] if found else DEFAULT_NAMESPACE
         wanted = {block_topic(namespace, s): s for s in BLOCK_STREAMS}
         conns = [c for c in reader.connections if c.topic in wanted]
         if not conns:

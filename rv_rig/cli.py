@@ -412,8 +412,9 @@ class SourceError(ValueError):
 
 
 def _load_source(source: str, mapping: str | None, preset: str | None, ratio: float | None,
-                 rated: float | None) -> tuple[dict, ReducerInfo, float]:
-    """(streams, ReducerInfo, time of the first sample) from a bag, a simulate file or a CSV with its mapping."""
+                 rated: float | None, namespace: str | None = None) -> tuple[dict, ReducerInfo, float]:
+    """(streams, ReducerInfo, time of the first sample) from a bag (its block topics under `namespace`; None: the
+    one they are under), a simulate file or a CSV with its mapping."""
     from rv_analysis.bagreader import BagError, blocks_from_bag, run_context
     from rv_analysis.csvsource import MappingError, load_mapping, read_csv, read_parquet
     from rv_analysis.figures import ReducerInfo
@@ -437,7 +438,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
         elif is_stream_table_directory(src):
             streams, meta = load_stream_tables(src)
         elif src.is_dir() or src.suffix in (".mcap", ".db3"):
-            streams = blocks_from_bag(src)
+            streams = blocks_from_bag(src, namespace)
             recorded = run_context(src).get("preset")
             bag_preset = recorded if isinstance(recorded, str) else None
             meta = {"preset": bag_preset} if bag_preset else {}
@@ -491,7 +492,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     reps, sts = [], []
     for src, win in ((args.a, args.window_a), (args.b, args.window_b)):
         try:
-            streams, info, first = _load_source(src, args.mapping, args.preset, args.ratio, args.rated_torque_nm)
+            streams, info, first = _load_source(src, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
+                                                args.namespace)
         except SourceError as exc:
             print(f"rv-rig compare: {exc}", file=sys.stderr)
             return 2
@@ -512,7 +514,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from rv_analysis.figures import analyze
 
     try:
-        streams, info, first = _load_source(args.source, args.mapping, args.preset, args.ratio, args.rated_torque_nm)
+        streams, info, first = _load_source(args.source, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
+                                            args.namespace)
     except SourceError as exc:
         print(f"rv-rig analyze: {exc}", file=sys.stderr)
         return 2
@@ -689,6 +692,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 FIDELITIES = ["torsional", "bending_torsional"]
+NAMESPACE_HELP = ("ROS namespace of a bag's block topics (default: the one they are under; /rv unless the run "
+                  "set another)")
 FIDELITY_HELP = ("torsional: rotations only (seed 001); bending_torsional: adds the translations of sun, cranks, "
                  "discs, carrier and housing (seed 000) (default torsional)")
 
@@ -782,6 +787,7 @@ def build_parser() -> argparse.ArgumentParser:
                               "tables, or a rig's CSV or Parquet export (with --mapping)")
     sp.add_argument("b", help="run B, the same kinds")
     sp.add_argument("--mapping", default=None, help="mapping YAML for CSV or Parquet rig exports")
+    sp.add_argument("--namespace", default=None, help=NAMESPACE_HELP)
     sp.add_argument("--preset", default=None,
                     help="the reducer (default: the preset in the sources' recorded context, if any)")
     sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the sources do not say)")
@@ -818,6 +824,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--preset", default=None, help="the reducer (ratio, rating, teeth for peak labels; default: "
                                                    "the preset in the source's recorded context, if any)")
     sp.add_argument("--mapping", default=None, help="mapping YAML for a CSV or Parquet rig export")
+    sp.add_argument("--namespace", default=None, help=NAMESPACE_HELP)
     sp.add_argument("--t-start", type=float, default=0.0, help="start of the window, s from the first sample")
     sp.add_argument("--t-end", type=float, default=None, help="end of the window, s from the first sample")
     sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the source does not say)")

@@ -8,7 +8,7 @@ from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 
 
-def _write_bag(path, blocks, storage="MCAP"):
+def _write_bag(path, blocks, storage="MCAP", namespace="/rv"):
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -19,8 +19,8 @@ def _write_bag(path, blocks, storage="MCAP"):
         conns = {}
         for b in blocks:
             if b.stream not in conns:
-                conns[b.stream] = w.add_connection(f"/rv/blocks/{b.stream}", "sensor_msgs/msg/PointCloud2",
-                                                   typestore=store)
+                conns[b.stream] = w.add_connection(f"{namespace}/blocks/{b.stream}",
+                                                   "sensor_msgs/msg/PointCloud2", typestore=store)
             w.write(conns[b.stream], int(b.t0_s * 1e9), block_to_cdr(store, b))
 
 
@@ -57,6 +57,39 @@ def test_bag_of_blocks_reads_back_exactly(tmp_path, rig_blocks, storage):
         for a, b in zip(got[stream], ref):
             assert a.seq0 == b.seq0 and a.channels == b.channels and np.array_equal(a.data, b.data)
             assert a.period_s == pytest.approx(b.period_s, rel=1e-12) and a.t0_s == pytest.approx(b.t0_s, abs=1e-9)
+
+
+def test_a_bag_under_another_namespace_is_read_under_it(tmp_path, rig_blocks, capsys):
+    """`rv-rig run --namespace /rig2` records /rig2/blocks/*: analyze and compare looked for /rv/blocks/* only and
+    refused the bag. The reader now takes the one namespace the block topics are under, or the one it is told."""
+    from rv_rig.cli import main
+
+    _write_bag(tmp_path / "rig2", rig_blocks, namespace="/rig2")
+    got = blocks_from_bag(tmp_path / "rig2")
+    assert {k: len(v) for k, v in got.items()} == {"encoders": 20, "torque": 20, "accel": 20}
+    assert blocks_from_bag(tmp_path / "rig2", "rig2/").keys() == got.keys()
+    with pytest.raises(BagError, match="none of the block topics"):
+        blocks_from_bag(tmp_path / "rig2", "/rv")
+    _write_bag(tmp_path / "root", rig_blocks, namespace="")
+    assert len(blocks_from_bag(tmp_path / "root")["encoders"]) == 20
+    assert main(["analyze", str(tmp_path / "rig2"), "--preset", "seed002_rv", "--json"]) == 0
+    assert '"samples": 2001' in capsys.readouterr().out
+    # two rigs' blocks in one bag: it must be told which
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from rv_rig.bag import block_to_cdr
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Writer(tmp_path / "two", version=9) as w:
+        for ns in ("/rig1", "/rig2"):
+            c = w.add_connection(f"{ns}/blocks/encoders", "sensor_msgs/msg/PointCloud2", typestore=store)
+            w.write(c, 1, block_to_cdr(store, rig_blocks[0]))
+    with pytest.raises(BagError, match=r"several namespaces \(/rig1, /rig2\)"):
+        blocks_from_bag(tmp_path / "two")
+    assert len(blocks_from_bag(tmp_path / "two", "/rig1")["encoders"]) == 1
+    assert main(["analyze", str(tmp_path / "two"), "--preset", "seed002_rv"]) == 2
+    assert "--namespace" in capsys.readouterr().err
 
 
 def test_bad_bags_give_clear_errors(tmp_path, rig_blocks):
