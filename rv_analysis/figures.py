@@ -79,7 +79,8 @@ class AnalysisReport(Result):
                               "tared": self.angle_tare.tared, "source": self.angle_tare.source},
                "streams": {k: {"samples": r.samples, "gaps": len(r.gaps), "missing_samples": r.missing,
                                "duplicates": r.duplicates, "out_of_order_blocks": r.out_of_order,
-                               "nan_samples": r.nan_samples, "max_stamp_jitter_s": r.max_stamp_jitter_s}
+                               "nan_samples": r.nan_samples, "max_stamp_jitter_s": r.max_stamp_jitter_s,
+                               "earlier_runs": r.earlier_runs, "earlier_run_samples": r.earlier_run_samples}
                            for k, r in self.streams.items()}}
         for name in FAMILIES:
             v = getattr(self, name)

@@ -60,8 +60,8 @@ class AnalysisNode(Node):
         self.live = StreamingFigures(ReducerInfo(ratio, rated, teeth), float(g("window_s")))
         self.warn_g, self.error_g = float(g("vibration_warn_g")), float(g("vibration_error_g"))
         self.summary_file = g("summary_file")
-        self.counts = {s: {"messages": 0, "samples": 0, "missing": 0, "gaps": 0, "duplicates": 0, "bad": 0}
-                       for s in BLOCK_STREAMS}
+        self.counts = {s: {"messages": 0, "samples": 0, "missing": 0, "gaps": 0, "duplicates": 0, "bad": 0,
+                           "restarts": 0} for s in BLOCK_STREAMS}
         self.next_seq: dict[str, int] = {}
         self.latency_s: list[float] = []  # receive time - stamp of the block's last sample (ROS time)
         self.last_report: dict | None = None
@@ -90,6 +90,11 @@ class AnalysisNode(Node):
             return
         c["messages"] += 1
         expected = self.next_seq.get(stream)
+        if self.live.update(block):  # a new run: the sim's reset, a driver's restart, a looped replay
+            c["restarts"] += 1
+            expected = None
+            self.get_logger().info(f"{stream}: sequence numbers restart at {block.seq0} (a new run): its figures "
+                                   "start again, the angle tare with the encoders' and torques' new run")
         if expected is not None:
             if block.seq0 > expected:
                 c["gaps"] += 1
@@ -101,7 +106,6 @@ class AnalysisNode(Node):
         c["samples"] += block.n
         now = self.get_clock().now().nanoseconds * 1e-9
         self.latency_s.append(now - block.t_last_s)
-        self.live.update(block)
 
     def _on_incompatible_qos(self, stream: str, info: object, reliability: str) -> None:
         """A block publisher this node's subscription cannot match: say which policy, and what to set."""

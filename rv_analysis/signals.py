@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.signal
 
-from rv_msgs_py.blocks import SampleBlock, channel_column
+from rv_msgs_py.blocks import SampleBlock, channel_column, starts_new_run
 
 
 @dataclass
@@ -36,6 +36,8 @@ class StreamReport:
     out_of_order: int = 0
     nan_samples: int = 0
     max_stamp_jitter_s: float = 0.0
+    earlier_runs: int = 0  # runs before the one assembled (the sequence numbers restarted: see runs_of)
+    earlier_run_samples: int = 0  # their samples, left out
 
     @property
     def missing(self) -> int:
@@ -63,13 +65,31 @@ class Stream:
         return channel_column(self.data, self.channels, name, self.name)
 
 
+def runs_of(blocks: list[SampleBlock]) -> list[list[SampleBlock]]:
+    """A stream's blocks, in the order they arrived (a bag's order), split into runs at each restart of their
+    sequence numbers (starts_new_run)."""
+    runs: list[list[SampleBlock]] = []
+    for b in blocks:
+        if not runs or starts_new_run(runs[-1][0].seq0, b.seq0):
+            runs.append([])
+        runs[-1].append(b)
+    return runs
+
+
 def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream:
     """Join one stream's blocks in sequence order; drop duplicates, record gaps (by sequence number) and stamp
-    jitter (a block's t0 against the time its sequence number implies), mark NaN samples invalid."""
+    jitter (a block's t0 against the time its sequence number implies), mark NaN samples invalid. Blocks whose
+    sequence numbers restart (runs_of) make several runs: the last is assembled, the earlier ones are counted in
+    the report and left out (their sequence numbers would interleave with its)."""
     if not blocks:
         raise ValueError("no blocks")
     name = blocks[0].stream
     report = StreamReport(name)
+    runs = runs_of(blocks)
+    if len(runs) > 1:
+        report.earlier_runs = len(runs) - 1
+        report.earlier_run_samples = sum(b.n for r in runs[:-1] for b in r)
+        blocks = runs[-1]
     period = _stream_period_s(blocks)
     seqs, ts, datas = [], [], []
     last_seq0 = None

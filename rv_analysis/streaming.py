@@ -17,7 +17,7 @@ from dataclasses import replace
 
 from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, TQ, AnalysisReport, ReducerInfo, analyze, tare_from_streams
 from rv_analysis.signals import DEFAULT_TARE_MAX_S, AngleTare, AngleUnwrapper
-from rv_msgs_py.blocks import SampleBlock
+from rv_msgs_py.blocks import SampleBlock, starts_new_run
 
 
 class StreamingFigures:
@@ -32,13 +32,30 @@ class StreamingFigures:
         self.tare: AngleTare | None = None  # complete tare, once the opening no-load run has ended
         self._tare_blocks: dict[str, list[SampleBlock]] = {ENC: [], TQ: []}
         self._unwrap = {IN_ANGLE: AngleUnwrapper(), OUT_ANGLE: AngleUnwrapper()}
+        self._run_first_seq0: dict[str, int] = {}  # each stream's current run's first sequence number
+        self.restarts: dict[str, int] = {}  # how often each stream's sequence numbers restarted
 
     def reset_tare(self) -> None:
         """Forget the angle tare: the no-load run that opens the blocks from now on sets a new one."""
         self.tare = None
         self._tare_blocks = {ENC: [], TQ: []}
 
-    def update(self, block: SampleBlock) -> None:
+    def update(self, block: SampleBlock) -> bool:
+        """Take the next block of its stream. Returns True when it starts a new run of the stream (its sequence
+        numbers restart: rv_msgs_py.blocks.starts_new_run): the stream's earlier blocks leave the window, the angles' unwrap
+        starts again with the encoders, and the tare is retaken from the new run with the encoders or torques."""
+        restart = starts_new_run(self._run_first_seq0.get(block.stream), block.seq0)
+        if restart:
+            self.restarts[block.stream] = self.restarts.get(block.stream, 0) + 1
+            self.buffers[block.stream].clear()
+            if block.stream == ENC:
+                self._unwrap = {IN_ANGLE: AngleUnwrapper(), OUT_ANGLE: AngleUnwrapper()}
+            if block.stream in (ENC, TQ):
+                self.tare = None
+                kept = {k: v for k, v in self._tare_blocks.items() if k != block.stream}
+                self._tare_blocks = {ENC: [], TQ: [], **kept}
+        if restart or block.stream not in self._run_first_seq0:
+            self._run_first_seq0[block.stream] = block.seq0
         if block.stream == ENC and all(c in block.channels for c in self._unwrap):
             data = block.data.copy()
             t = block.times_s()
@@ -53,6 +70,7 @@ class StreamingFigures:
         newest = block.t_last_s
         while len(buf) > 1 and buf[1].t0_s <= newest - self.window_s:
             buf.popleft()
+        return restart
 
     def newest_time_s(self) -> float:
         return min(b[-1].t_last_s for b in self.buffers.values())

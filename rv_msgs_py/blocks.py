@@ -3,7 +3,8 @@
 A block is a run of equally spaced samples of one stream (several channels sampled together): the simulator's sensors
 make them, the ROS contract turns them into messages and back, bags store those messages, readers turn bags and CSV
 files back into blocks, and the estimators consume them. Sample k of a block was taken at t0_s + k * period_s and has
-sequence number seq0 + k: a consumer detects loss from the sequence numbers.
+sequence number seq0 + k: a consumer detects loss from the sequence numbers, and a new run (the sim's reset, a
+rig driver's restart, a looped replay) from their going back to where the run began (starts_new_run).
 """
 
 from __future__ import annotations
@@ -65,6 +66,14 @@ class SampleBlock:
 
     def channel(self, name: str) -> np.ndarray:
         return channel_column(self.data, self.channels, name, self.stream)
+
+
+def starts_new_run(run_first_seq0: int | None, seq0: int) -> bool:
+    """Whether a block whose first sequence number is seq0 starts a new run of its stream, whose current run began
+    at run_first_seq0 (None: no block yet): its sequence numbers go back to or before that run's start, as after
+    the sim's reset, a rig driver's restart or a looped replay. A block going back less is a duplicate or out of
+    order, and stays in its run."""
+    return run_first_seq0 is not None and seq0 <= run_first_seq0
 
 
 def channel_column(data: np.ndarray, channels: tuple[str, ...], name: str, stream: str) -> np.ndarray:

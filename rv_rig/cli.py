@@ -361,6 +361,9 @@ def format_report(d: dict) -> str:
         flag = "ok" if not (s["gaps"] or s["duplicates"] or s["nan_samples"] or s["out_of_order_blocks"]) else \
             f"{s['gaps']} gap(s) ({s['missing_samples']} missing), {s['duplicates']} duplicate(s), " \
             f"{s['nan_samples']} NaN, {s['out_of_order_blocks']} out-of-order block(s)"
+        if s.get("earlier_runs"):
+            flag += (f"; the last of {s['earlier_runs'] + 1} runs (its sequence numbers restarted: a sim reset, a "
+                     f"driver restart or a looped replay), {s['earlier_run_samples']} earlier samples left out")
         lines.append(f"  stream {name}: {s['samples']} samples, {flag}")
     if d["missing_channels"]:
         lines.append("  not available: " + "; ".join(d["missing_channels"]))

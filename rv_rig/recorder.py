@@ -24,6 +24,7 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
+from rv_msgs_py.blocks import starts_new_run
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
 from rv_msgs_py.ros import param_descriptor
@@ -81,6 +82,7 @@ class RecorderNode(Node):
         self.held: dict[str, list[tuple[int, bytes]]] = {}  # topic: its messages while its publishers are unknown
         self.held_since: dict[str, float] = {}  # topic: monotonic time of its first held message, s
         self.next_seq: dict[str, int] = {}
+        self.run_first_seq0: dict[str, int] = {}  # each block topic's current run's first sequence number
         self.lost: dict[str, int] = {}
         from sensor_msgs.msg import PointCloud2
 
@@ -165,7 +167,11 @@ class RecorderNode(Node):
 
                 seq0 = int(struct.unpack_from("<d", bytes(msg.data[:8]))[0])
                 exp = self.next_seq.get(name)
-                if exp is not None and seq0 > exp:
+                if starts_new_run(self.run_first_seq0.get(name), seq0):  # a new run (the sim's reset): no loss
+                    exp = None
+                if exp is None:
+                    self.run_first_seq0[name] = seq0
+                elif seq0 > exp:
                     self.lost[name] = self.lost.get(name, 0) + seq0 - exp
                 self.next_seq[name] = max(exp or 0, seq0 + msg.width)
 

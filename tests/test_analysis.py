@@ -1,5 +1,6 @@
 """The analysis library on synthetic signals with known answers, and live (streaming) against batch."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -295,6 +296,41 @@ def test_gaps_duplicates_nan_reported():
     al = align({"s": s})
     assert not al.valid[(al.t_s > 0.3) & (al.t_s < 0.399)].any()  # no interpolation across the gap
     assert al.valid[(al.t_s > 0.1) & (al.t_s < 0.29)].all()
+
+
+def test_restarted_sequence_numbers_make_runs_and_the_last_is_assembled():
+    """After the sim's reset (or a driver's restart, a looped replay) a stream's sequence numbers start again: its
+    runs' samples were sorted together by sequence number, each duplicate of the other. Now the blocks split into
+    runs where the numbers go back to or before the run's first; the last run is assembled and the earlier ones
+    counted. A block going back less (a resent block) stays a duplicate in its run."""
+    from rv_analysis.signals import runs_of
+    from rv_msgs_py.blocks import starts_new_run
+
+    first = _blocks("s", ("v",), np.arange(500.0)[:, None], 1000.0)
+    second = _blocks("s", ("v",), -np.arange(300.0)[:, None], 1000.0, t0=2.0)
+    assert [len(r) for r in runs_of(first + second)] == [5, 3]
+    assert not starts_new_run(None, 0) and starts_new_run(0, 0) and not starts_new_run(0, 300)
+    s = assemble(first + second)
+    assert s.report.earlier_runs == 1 and s.report.earlier_run_samples == 500 and s.report.duplicates == 0
+    assert np.array_equal(s.data[:, 0], -np.arange(300.0)) and s.t_s[0] == 2.0
+    resent = assemble(first + [first[2]])
+    assert resent.report.earlier_runs == 0 and resent.report.duplicates == 100 and len(resent.seq) == 500
+    # live: the window holds the new run alone, with the same figures as the same run on its own
+    blocks = _rig_like_blocks(1.0)
+    live, alone = StreamingFigures(INFO, window_s=5.0), StreamingFigures(INFO, window_s=5.0)
+    again = [dataclasses.replace(b, t0_s=b.t0_s + 3.0) for b in blocks]
+    assert not any(live.update(b) for b in blocks)
+    assert [live.update(b) for b in again].count(True) == len({b.stream for b in blocks})
+    for b in again:
+        alone.update(b)
+    a, b = live.result(), alone.result()
+    assert a.stiffness.mean_nm_per_arcmin == b.stiffness.mean_nm_per_arcmin
+    assert a.angle_tare == b.angle_tare and a.te.peak_to_peak_arcsec == b.te.peak_to_peak_arcsec
+    # offline, both runs in one list: the last one's figures, the first counted
+    both = analyze(_by_stream(blocks + again), INFO)
+    assert both.stiffness.mean_nm_per_arcmin == pytest.approx(
+        analyze(_by_stream(again), INFO).stiffness.mean_nm_per_arcmin, rel=1e-12)
+    assert all(r.earlier_runs == 1 for r in both.streams.values())
 
 
 def _rig_like_blocks(seconds=2.0, nan_at=None, load_nm=None):

@@ -332,3 +332,17 @@ def test_the_run_summary_takes_the_sim_s_last_recorded_status_from_the_bag(tmp_p
     assert got == {"overruns": 7, "max_lag_s": 0.004, "period_work_p50_s": 0.00035, "period_work_p99_s": 0.0015,
                    "period_work_max_s": 0.004}
     assert _sim_schedule({"overruns": "1"}) is None  # a status without the schedule's figures
+
+
+def test_analyze_of_a_bag_holding_two_runs_reports_the_last_and_says_so(tmp_path, rig_blocks, capsys):
+    """A recording across the sim's reset holds two runs whose sequence numbers both start at 0."""
+    import dataclasses
+
+    from rv_rig.cli import main
+
+    second = [dataclasses.replace(b, t0_s=b.t0_s + 5.0) for b in rig_blocks]
+    _write_bag(tmp_path / "two_runs", rig_blocks + second)
+    assert main(["analyze", str(tmp_path / "two_runs"), "--preset", "seed002_rv"]) == 0
+    out = capsys.readouterr().out
+    assert "stream encoders: 2001 samples, ok; the last of 2 runs" in out and "2001 earlier samples left out" in out
+    assert "window 5 - 5.2 s" in out

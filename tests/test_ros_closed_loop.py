@@ -60,7 +60,11 @@ def test_external_controller_holds_output_setpoint_and_latency(ros_env):
         late[-5:], f"longest joint_states gap {gaps.max() * 1e3:.1f} ms at t = {arr[np.argmax(gaps), 0]:.3f} s")
 
 
-def test_start_stop_reset_and_tare_services(ros_env):
+def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
+    """The services, and the analysis node across a reset: the new run's sequence numbers restart, and its figures
+    are the new run's alone (they mixed both runs' samples in sequence order: K 0.08 N.m/arcmin)."""
+    import json
+
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import PointCloud2
@@ -68,7 +72,8 @@ def test_start_stop_reset_and_tare_services(ros_env):
     from rv_msgs_py.contract import qos_blocks, qos_figures
 
     sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", autostart=False)
-    analysis = start("rv_analysis.node", ros_env)
+    summary = tmp_path / "analysis.json"
+    analysis = start("rv_analysis.node", ros_env, summary_file=str(summary))
     rclpy.init()
     node = rclpy.create_node("rv_test_services")
     status = {}
@@ -109,11 +114,24 @@ def test_start_stop_reset_and_tare_services(ros_env):
         # every sample of the stopped run went out, its last partial block at the reset (samples 0 .. t * 10 kHz)
         assert sum(encoder_samples) == round(t_stopped * 1e4) + 1, (sum(encoder_samples), t_stopped)
         assert "tare cleared" in call("analysis/tare")
+        # the whole program after the reset: 0.8 s
+        assert "running" in call("sim/start")
+        end = time.monotonic() + 60.0
+        while status.get("message") != "done" and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert status.get("message") == "done", status
+        spin(1.0)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         stop(sim)
-        stop(analysis)
+        analysis_out = stop(analysis)
+    got = json.loads(summary.read_text())
+    assert all(c["restarts"] == 1 and c["missing"] == 0 for c in got["counts"].values()), got["counts"]
+    assert "sequence numbers restart at 0 (a new run)" in analysis_out
+    fig = got["figures"]
+    assert fig["stiffness"]["mean_nm_per_arcmin"] == pytest.approx(224.9, rel=0.01)  # the statics' 224.9
+    assert fig["angle_tare"]["tared"] and fig["streams"]["encoders"]["samples"] == 8001
 
 
 def test_commands_act_after_a_stop_and_restart(ros_env):
