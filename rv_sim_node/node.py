@@ -168,7 +168,8 @@ class SimNode(Node):
                        fidelity=self.fidelity)
         # display samples are taken from the input encoder's stream, every display_every-th
         self.display_every = max(1, round(s.input_encoder.rate_hz / self.display_rate_hz))
-        self.time_offset_s = 0.0  # stamp time - sim time, s (realtime pacing; 0: not started)
+        self.time_offset_s = 0.0  # stamp time - sim time, s (realtime: ROS time's, 0 until started; fast: the
+        # runs' before a reset, see _srv_reset)
         self.schedule_offset_s = 0.0  # ROS time - sim time on the current schedule, s
         self.last_encoder_sample = None  # for the display velocity across control periods
         self.warmup_display: dict = {}  # the first period's display samples, until the schedule gives their stamps
@@ -212,7 +213,11 @@ class SimNode(Node):
 
     def _srv_reset(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         self._collect([], flush=True)  # the old run's last, partial block goes out first
+        # in fast pacing the stamps and /clock are sim time: they go on across a reset, a control period after the
+        # old run's end (ROS time never goes back: a node on use_sim_time would stall its timers until it caught up)
+        epoch_s = self.time_offset_s + self.rig.t + self.chunk_s if self.pacing == "fast" else 0.0
         self._new_rig()
+        self.time_offset_s = epoch_s
         self.done, self.wall0, self.failure = False, None, ""
         resp.success, resp.message = True, "program reset to t = 0"
         return resp
@@ -357,7 +362,7 @@ class SimNode(Node):
             self.blocks_published += 1
         if self.pub_clock is not None:
             c = Clock()
-            codec.set_stamp(c.clock, self.rig.t)
+            codec.set_stamp(c.clock, self.rig.t + self.time_offset_s)
             self.pub_clock.publish(c)
 
     def _publish_display(self, by: dict) -> None:

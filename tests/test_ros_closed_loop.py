@@ -134,6 +134,64 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
     assert fig["angle_tare"]["tared"] and fig["streams"]["encoders"]["samples"] == 8001
 
 
+def test_fast_pacing_sim_time_goes_on_across_a_reset(ros_env, tmp_path):
+    """In fast pacing the stamps and /clock are sim time, which the reset took back to 0: ROS time went back, and
+    the analysis node on use_sim_time saw the new run at the old run's times. Now they go on from the old run's end;
+    the analysis node takes the new run as one (its sequence numbers restart) and gives its figures."""
+    import json
+
+    import rclpy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import PointCloud2
+
+    from rv_msgs_py.codec import stamp_to_s
+    from rv_msgs_py.contract import qos_blocks, qos_clock
+
+    summary = tmp_path / "analysis.json"
+    analysis = start("rv_analysis.node", ros_env, summary_file=str(summary), use_sim_time=True)
+    rclpy.init()
+    node = rclpy.create_node("rv_test_fast_reset")
+    clock: list[float] = []
+    stamps: list[tuple[float, int]] = []  # (first sample's stamp, its sequence number) of each encoder block
+    node.create_subscription(Clock, "/clock", lambda m: clock.append(stamp_to_s(m.clock)), qos_clock())
+
+    def on_block(m):
+        import struct
+
+        stamps.append((stamp_to_s(m.header.stamp), int(struct.unpack_from("<d", bytes(m.data[:8]))[0])))
+
+    node.create_subscription(PointCloud2, "/rv/blocks/encoders", on_block, qos_blocks())
+    # the sim starts once the analysis node and this one subscribed to every block topic
+    for s in ("torque", "accel"):
+        node.create_subscription(PointCloud2, f"/rv/blocks/{s}", lambda m: None, qos_blocks())
+    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", wait_for_subscribers=2)
+
+    def spin_until(pred, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not pred():
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+    try:
+        spin_until(lambda: len(stamps) >= 80, 120.0)
+        assert len(stamps) == 80, stop(sim)[-2000:]
+        assert "reset" in call_trigger(node, "/rv/sim/reset")
+        spin_until(lambda: len(stamps) >= 160, 60.0)
+        spin_until(lambda: False, 1.5)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop(sim)
+        stop(analysis)
+    assert len(stamps) == 160 and stamps[80][1] == 0
+    assert stamps[80][0] == pytest.approx(0.801, abs=1e-9)  # the old run's end, 0.8 s, and a control period
+    assert all(b[0] > a[0] for a, b in zip(stamps, stamps[1:]))
+    assert all(b >= a for a, b in zip(clock, clock[1:])) and clock[-1] == pytest.approx(1.601, abs=1e-9)
+    got = json.loads(summary.read_text())
+    assert got["counts"]["encoders"]["restarts"] == 1 and got["counts"]["encoders"]["samples"] == 16002
+    assert got["figures"]["stiffness"]["mean_nm_per_arcmin"] == pytest.approx(224.9, rel=0.01)
+    assert got["figures"]["t_end_s"] == pytest.approx(1.601, abs=1e-6)
+
+
 def test_commands_act_after_a_stop_and_restart(ros_env):
     """Stamps go on from where a stop left them, but commands are timed on the restarted schedule: a command sent
     after a 2 s pause acts within a few periods (held until the sim's stamps caught up with it, it would wait 2 s).
