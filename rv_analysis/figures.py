@@ -14,7 +14,7 @@ import numpy as np
 
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result, invalid
-from rv_analysis.signals import (STAMP_RESOLUTION_S, Aligned, AngleTare, Stream, StreamReport, align, assemble,
+from rv_analysis.signals import (SAME_INSTANT_FRACTION, Aligned, AngleTare, Stream, StreamReport, align, assemble,
                                  no_load_tare, steady_tail_start, unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
                                    dynamic_stiffness, hysteresis_figures, lost_motion_at_positions)
@@ -154,7 +154,7 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
                                                        info.ratio, info.rated_torque_nm)
     if ACC in streams:
         s = streams[ACC]
-        sel = _in_range(s.t_s, t_range)
+        sel = _in_range(s.t_s, t_range, s.period_s)
         a = s.data[sel]
         gaps = any(g.t_s >= s.t_s[sel][0] and g.t_s <= s.t_s[sel][-1] for g in s.report.gaps) if sel.any() else False
         ang = None
@@ -176,18 +176,20 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
     return rep
 
 
-def _in_range(t_s: np.ndarray, t_range: tuple[float, float] | None) -> np.ndarray:
-    """Mask of the sample times (s) inside t_range, its ends included to the stamps' resolution (default: all)."""
+def _in_range(t_s: np.ndarray, t_range: tuple[float, float] | None, period_s: float) -> np.ndarray:
+    """Mask of the sample times (s) inside t_range (default: all), its ends included to SAME_INSTANT_FRACTION of
+    the samples' period."""
     if t_range is None:
         return np.ones(len(t_s), bool)
-    return (t_s >= t_range[0] - STAMP_RESOLUTION_S) & (t_s <= t_range[1] + STAMP_RESOLUTION_S)
+    tol = SAME_INSTANT_FRACTION * period_s
+    return (t_s >= t_range[0] - tol) & (t_s <= t_range[1] + tol)
 
 
 def _span(streams: Iterable[Stream], t_range: tuple[float, float] | None) -> tuple[float, float]:
     """First and last sample time (s) of the streams inside t_range (default: all); NaN, NaN where there are none."""
     starts, ends = [], []
     for s in streams:
-        t = s.t_s[_in_range(s.t_s, t_range)]
+        t = s.t_s[_in_range(s.t_s, t_range, s.period_s)]
         if len(t):
             starts.append(float(t[0]))
             ends.append(float(t[-1]))

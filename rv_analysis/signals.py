@@ -349,9 +349,10 @@ def no_load_tare(theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_out
                                 f"t = {t[run][0]:.4f} to {t[run][-1]:.4f} s", True, complete=n < len(ok))
 
 
-# stamps count nanoseconds: two streams' samples taken at one instant can differ by up to one in their times, so a
-# window's end (another stream's newest sample) takes the samples within it
-STAMP_RESOLUTION_S = 1e-9
+# samples of two streams closer than this fraction of a sample period were taken at one instant: stamps count
+# nanoseconds, and times near ROS time's 1.8e9 s are rounded to 0.24 us, so a window's end (another stream's newest
+# sample) takes the samples within it of the period
+SAME_INSTANT_FRACTION = 0.01
 
 
 @dataclass
@@ -384,7 +385,8 @@ def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tup
     if rate_hz is None:
         # the slowest stream's own sample instants: no interpolation for it, nor for streams on the same clock
         rate = 1.0 / base.period_s
-        t = base.t_s[(base.t_s >= lo - STAMP_RESOLUTION_S) & (base.t_s <= hi + STAMP_RESOLUTION_S)]
+        tol = SAME_INSTANT_FRACTION * base.period_s
+        t = base.t_s[(base.t_s >= lo - tol) & (base.t_s <= hi + tol)]
     else:
         rate = rate_hz
         t = lo + np.arange(int(np.floor((hi - lo) * rate + 1e-9)) + 1) / rate
