@@ -226,7 +226,8 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
                     except ValueError:
                         return float("nan")
                 t_prog = num(st, 't_end_s') - t_origin(st)  # the window's end, s from the program's start
-                step = step_at(segs, t_prog) if t_prog == t_prog else None
+                # a difference of two ROS-time stamps (1.8e9 s, each rounded to 0.24 us): within a microsecond
+                step = step_at(segs, t_prog, tol_s=1e-6) if t_prog == t_prog else None
                 print(f"{t_prog:10.3f} {step.describe() if step else '':28.28s} "
                       f"{_cell(num(st, 'mean_nm_per_arcmin'), 9, 2)} "
                       f"{_cell(num(st, 'peak_to_peak_nm_per_arcmin'), 8, 3)} "

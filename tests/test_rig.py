@@ -43,6 +43,11 @@ def test_step_at_follows_the_program_s_durations(t_s, kind):
     segs = segments(load_program("seed002_run"), load_reducer("seed002_rv").rated.torque_nm, 81.0)
     step = step_at(segs, t_s)
     assert (step.kind if step else None) == kind
+    # a time from ROS-time stamps (rounded to 0.24 us at 1.8e9 s) a hair past the end is the last step's with a
+    # tolerance, and past the end without one
+    if t_s == 0.8:
+        assert step_at(segs, t_s + 2.4e-7) is None and step_at(segs, t_s + 2.4e-7, tol_s=1e-6).kind == "hold"
+        assert step_at(segs, 0.1 - 2.4e-7, tol_s=1e-6).kind == "ramp_load"
 
 
 def test_unknown_program():

@@ -285,14 +285,16 @@ def segments(program: Program, rated_torque_nm: float, ratio: float) -> list[Seg
     return out
 
 
-def step_at(segs: list[Segment], t_s: float) -> Step | None:
-    """The step that program time t_s (s from the program's start) falls in; None past the program's end."""
+def step_at(segs: list[Segment], t_s: float, tol_s: float = 0.0) -> Step | None:
+    """The step that program time t_s (s from the program's start) falls in; None past the program's end. A time
+    within tol_s (and 1e-9 relative) of a step's end counts as that step's (the last one's included)."""
     end = 0.0
     for seg in segs:
         end += seg.duration_s
-        if t_s < end - 1e-9 * max(1.0, end):
+        tol = max(tol_s, 1e-9 * max(1.0, end))
+        if t_s < end - tol:
             return seg.step
-    return segs[-1].step if segs and abs(t_s - end) <= 1e-9 * max(1.0, end) else None
+    return segs[-1].step if segs and abs(t_s - end) <= max(tol_s, 1e-9 * max(1.0, end)) else None
 
 
 def _move(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarray], np.ndarray]:
