@@ -3,7 +3,7 @@
 # The node knows the reducer only through these (it runs on a real rig's topics as on the sim's): here seed002_rv's.
 rv_analysis_node:
   ros__parameters:
-    namespace: /rv
+    namespace: ''                # the contract's topics under it ('': the node's ROS namespace, __ns; /rv at root)
     ratio: 81.0                  # 1 + (z_planet/z_sun) * z_pin/(z_pin - z_cycloid); above 1
     rated_torque_nm: 412.0       # 1e-3 to 1e7 N.m
     teeth: [16, 32, 40, 39]      # z_sun, z_planet, z_pin, z_cycloid: names the spectral peaks

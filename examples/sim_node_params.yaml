@@ -7,7 +7,7 @@ rv_sim_node:
     pacing: realtime             # realtime | fast (publishes /clock)
     seed: -1                     # sensor noise seed (-1: the rig config's, default 0)
     rig_config: ''               # rig YAML (drive, load, sensors), e.g. examples/rig_config.yaml
-    namespace: /rv
+    namespace: ''                # the contract's topics under it ('': the node's ROS namespace, __ns; /rv at root)
     block_s: 0.01                # sample block length (one message per stream per block)
     control_period_s: 0.001      # commands take effect within one control period
     display_rate_hz: 200.0       # joint_states / torque / imu display topics (<= 1 kHz)

@@ -23,15 +23,15 @@ from rv_analysis.figures import ReducerInfo
 from rv_analysis.results import dumps_strict
 from rv_analysis.streaming import StreamingFigures
 from rv_msgs_py import codec
-from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_figures, topic
-from rv_msgs_py.ros import param_descriptor
+from rv_msgs_py.contract import BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_figures, topic
+from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, param_descriptor, topic_namespace
 
 
 class AnalysisNode(Node):
     def __init__(self) -> None:
         super().__init__("rv_analysis_node")
         p, d = self.declare_parameter, param_descriptor
-        p("namespace", DEFAULT_NAMESPACE, d("topic namespace"))
+        p("namespace", "", d(NAMESPACE_PARAM_HELP))
         p("ratio", 81.0, d("reduction ratio, 1 + (z_planet/z_sun) z_pin/(z_pin - z_cycloid) for an RV", 1.0, 1e4))
         p("rated_torque_nm", 412.0, d("rated output torque, N.m", 1e-3, 1e7))
         p("teeth", [16, 32, 40, 39], d("z_sun, z_planet, z_pin, z_cycloid (peak labels)"))
@@ -56,7 +56,7 @@ class AnalysisNode(Node):
         if g("vibration_error_g") < g("vibration_warn_g"):
             raise ValueError(f"parameter vibration_error_g = {g('vibration_error_g'):g}: must not be below "
                              f"vibration_warn_g = {g('vibration_warn_g'):g}")
-        self.ns = g("namespace")
+        self.ns = topic_namespace(self, g("namespace"))
         self.live = StreamingFigures(ReducerInfo(ratio, rated, teeth), float(g("window_s")))
         self.warn_g, self.error_g = float(g("vibration_warn_g")), float(g("vibration_error_g"))
         self.summary_file = g("summary_file")

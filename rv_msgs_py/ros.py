@@ -38,6 +38,22 @@ def param_descriptor(text: str, lo: float | None = None, hi: float | None = None
     return d
 
 
+NAMESPACE_PARAM_HELP = ("namespace of the contract's topics ('': the node's own ROS namespace, as `--ros-args -r "
+                        "__ns:=/rig2` sets it, and /rv for a node in the root namespace)")
+
+
+def topic_namespace(node: object, value: str) -> str:
+    """The namespace of the contract's topics for `node`: the `namespace` parameter's value, or, left empty, the
+    node's own ROS namespace (`__ns`), /rv for a node in the root one (the contract's topics are never at the root,
+    where /diagnostics is)."""
+    from rv_msgs_py.contract import DEFAULT_NAMESPACE
+
+    if value:
+        return value
+    own = node.get_namespace()
+    return own if own and own != "/" else DEFAULT_NAMESPACE
+
+
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
              argv: list[str] | None = None, drain_s: float = 0.0) -> int:
     import rclpy

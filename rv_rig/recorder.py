@@ -25,9 +25,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from rv_msgs_py.blocks import starts_new_run
-from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_NAMESPACE, TOPICS, block_topic, qos_blocks, qos_commands,
+from rv_msgs_py.contract import (BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
-from rv_msgs_py.ros import param_descriptor
+from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, param_descriptor, topic_namespace
 from rv_rig.qos import from_rclpy
 
 OFFER_POLL_S = 0.5  # s between looks at each topic's publishers and their offered QoS
@@ -61,7 +61,7 @@ class RecorderNode(Node):
         super().__init__("rv_recorder")
         p, d = self.declare_parameter, param_descriptor
         p("output", "bags/run", d("the bag's directory (rosbag2 layout; must not exist yet)"))
-        p("namespace", DEFAULT_NAMESPACE, d("topic namespace of the contract's topics"))
+        p("namespace", "", d(NAMESPACE_PARAM_HELP))
         p("split_size_mb", 0.0, d("start a new .mcap file past this size, MiB (0: never)", 0.0, 1e7))
         p("split_duration_s", 0.0, d("start a new .mcap file past this much recorded time, s (0: never)", 0.0, 1e7))
         p("min_free_mb", 200.0, d("stop cleanly (exit code 3) when the disk's free space falls below this, MiB", 0.0,
@@ -89,7 +89,7 @@ class RecorderNode(Node):
         self._pc2 = PointCloud2
         self.subs: dict[str, tuple] = {}  # topic: (subscription, type, QoS)
         self.offers: dict[str, dict[bytes, dict]] = {}  # topic: {publisher gid: its offered QoS}
-        for name, rtype, qos in contract_topics(g("namespace")):
+        for name, rtype, qos in contract_topics(topic_namespace(self, g("namespace"))):
             # no offers until its publishers are discovered (a topic nobody published records none, as the replay
             # then says; it falls back to the contract's QoS)
             self.writer.add_topic(name, rtype, None, deferred=True)

@@ -34,10 +34,10 @@ from geometry_msgs.msg import WrenchStamped
 
 from rv_msgs_py import codec
 from rv_msgs_py.blocks import SampleBlock
-from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ, DEFAULT_NAMESPACE,
+from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ,
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
                                  qos_commands, qos_display, qos_figures, topic)
-from rv_msgs_py.ros import param_descriptor
+from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, param_descriptor, topic_namespace
 from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import kernel_cache_note
 from rv_sim_node.params import load_reducer
@@ -58,7 +58,7 @@ class SimNode(Node):
         p("seed", -1, d("sensor noise seed (-1: the rig config's, default 0)", -1, 2 ** 31 - 1, integer=True))
         p("rig_config", "", d("rig YAML (drive, load, sensors); the rate and seed parameters, where set, override "
                               "its own"))
-        p("namespace", DEFAULT_NAMESPACE, d("topic namespace"))
+        p("namespace", "", d(NAMESPACE_PARAM_HELP))
         p("pacing", "realtime", d("realtime | fast"))
         p("block_s", DEFAULT_BLOCK_S, d("sample block length, s", 0.001, 0.1))
         p("control_period_s", 0.001, d("the rig advances in chunks of this length and takes commands between "
@@ -76,7 +76,7 @@ class SimNode(Node):
                                        integer=True))
         p("wait_timeout_s", 30.0, d("give up waiting for subscribers after this long, s", 0.0, 3600.0))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
-        self.ns = g("namespace")
+        self.ns = topic_namespace(self, g("namespace"))
         self.pacing = g("pacing")
         if self.pacing not in ("realtime", "fast"):
             raise ValueError(f"parameter pacing = {self.pacing!r}: must be realtime or fast")

@@ -350,3 +350,35 @@ def test_recorder_sigterm_closes_the_bag_and_disk_floor_stops_cleanly(ros_env, t
     assert rec.returncode == 3 and "free space below" in out
     with AnyReader([tmp_path / "full"]) as r:  # closed properly: still a valid bag
         assert r.message_count >= 0
+
+
+def test_nodes_in_a_ros_namespace_put_the_contract_under_it(ros_env, tmp_path):
+    """`--ros-args -r __ns:=/rig2`, the ROS way to run a second rig: the topics followed the `namespace` parameter
+    alone (default /rv), so that the remap left them where they were. Left empty (the default), the parameter now
+    takes the node's namespace."""
+    import json
+
+    def run(module: str, *params: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", module, "--ros-args", "-r", "__ns:=/rig2",
+                                 *[x for p in params for x in ("-p", p)]],
+                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+    summary, bag = tmp_path / "summary.json", tmp_path / "bag"
+    rec = run("rv_rig.recorder", f"output:={bag}")
+    ana = run("rv_analysis.node", f"summary_file:={summary}", "use_sim_time:=true")
+    sim = run("rv_sim_node.node", "pacing:=fast", "duration_s:=0.2", "exit_when_done:=true",
+              "wait_for_subscribers:=2")
+    try:
+        sim_out = wait(sim, 300)
+        time.sleep(1.0)
+    finally:
+        ana_out, rec_out = stop(ana), stop(rec)
+    assert sim.returncode == 0 and "under /rig2" in sim_out, sim_out
+    assert "under /rig2" in ana_out, ana_out
+    assert json.loads(summary.read_text())["counts"]["encoders"]["samples"] == 2001
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as r:
+        topics = {c.topic for c in r.connections}
+    assert "/rig2/blocks/encoders" in topics and "/diagnostics" in topics and not any(
+        t.startswith("/rv/") for t in topics), topics
