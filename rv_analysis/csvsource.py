@@ -86,7 +86,7 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     if len(lines) <= skip:
         raise MappingError(f"{p}: no data rows after {skip} header row(s)")
     names = [c.strip() for c in lines[skip - 1].split(delim)] if skip else []
-    rows = []
+    rows, cells_text = [], []
     for i, line in enumerate(lines[skip:], start=skip + 1):
         if not line.strip():
             continue
@@ -95,6 +95,7 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
             rows.append([float(c.strip().replace(dec, ".")) if c.strip() else math.nan for c in cells])
         except ValueError:
             raise MappingError(f"{p}: line {i}: not numbers: {line[:80]!r}") from None
+        cells_text.append(cells)
     width = len(names) if names else len(rows[0])
     if any(len(r) != width for r in rows):
         bad = next(i for i, r in enumerate(rows) if len(r) != width)
@@ -104,7 +105,26 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     def col(spec: dict) -> np.ndarray:
         return table[:, _column_index(p, spec["column"], names, width)]
 
-    return _blocks_from_columns(p, mapping, col, len(table))
+    quantum = 0.0
+    if "time" in mapping:
+        k = _column_index(p, mapping["time"]["column"], names, width)
+        quantum = _printed_quantum([c[k] for c in cells_text], dec)
+    return _blocks_from_columns(p, mapping, col, len(table), time_quantum=quantum)
+
+
+def _printed_quantum(cells: list[str], decimal: str) -> float:
+    """The coarsest step in which a column's numbers are printed ('0.039' and '0.040': 0.001; '3.9e-05': 1e-06), in
+    the column's unit: a time column printed to microseconds steps by 39 or 40 us at 25.6 kHz."""
+    quantum = 0.0
+    for c in cells:
+        text = c.strip().lower()
+        mantissa, _, exponent = text.partition("e")
+        decimals = len(mantissa.partition(decimal)[2]) if decimal in mantissa else 0
+        try:
+            quantum = max(quantum, 10.0 ** (int(exponent or 0) - decimals))
+        except ValueError:
+            continue  # not a plain number (the parse above said which); no quantum from it
+    return quantum
 
 
 def _column_index(p: Path, column: int | str, names: list[str], width: int) -> int:
@@ -148,17 +168,27 @@ def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     return _blocks_from_columns(p, mapping, col, pf.metadata.num_rows)
 
 
-def _blocks_from_columns(p: Path, mapping: dict, col: Callable[[dict], np.ndarray], n: int) -> dict[str, SampleBlock]:
-    """The mapped channels as whole-run blocks; col(spec) gives a mapped column's values, n rows."""
+def _blocks_from_columns(p: Path, mapping: dict, col: Callable[[dict], np.ndarray], n: int,
+                         time_quantum: float = 0.0) -> dict[str, SampleBlock]:
+    """The mapped channels as whole-run blocks; col(spec) gives a mapped column's values, n rows; time_quantum: the
+    step the time column is printed in (its unit; 0: exact, as a Parquet export's floats)."""
     if "time" in mapping:
-        t = col(mapping["time"]) * UNITS[mapping["time"].get("unit", "s")]
+        unit = UNITS[mapping["time"].get("unit", "s")]
+        t = col(mapping["time"]) * unit
+        quantum_s = time_quantum * unit
         dt = np.diff(t)
         if len(t) < 2 or np.any(dt <= 0):
-            raise MappingError(f"{p}: time column is not strictly increasing")
-        period = float(np.median(dt))
-        if np.max(np.abs(dt - period)) > 0.01 * period:
+            coarse = f" (it is printed to {quantum_s:g} s, a sample's step or coarser: give sample_rate_hz)" \
+                if len(t) >= 2 and quantum_s > 0 and np.any(dt == 0) else ""
+            raise MappingError(f"{p}: time column is not strictly increasing{coarse}")
+        # equally spaced samples printed to a quantum: the span gives the period, each step is within a quantum of it
+        period = float((t[-1] - t[0]) / (len(t) - 1))
+        tol = max(0.01 * period, quantum_s * (1.0 + 1e-9))
+        if np.max(np.abs(dt - period)) > tol:
             raise MappingError(f"{p}: samples are not equally spaced (period {period:g} s, worst step "
-                               f"{dt[np.argmax(np.abs(dt - period))]:g} s): resample before import")
+                               f"{dt[np.argmax(np.abs(dt - period))]:g} s" +
+                               (f", the times printed to {quantum_s:g} s" if quantum_s else "") +
+                               "): resample before import")
         t0 = float(t[0])
     else:
         period, t0 = 1.0 / float(mapping["sample_rate_hz"]), 0.0

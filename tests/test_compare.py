@@ -143,3 +143,30 @@ def test_bad_mapping(tmp_path):
     f.write_text("channels: {output_angle: {column: a, unit: furlong}}\n")
     with pytest.raises(MappingError, match="allowed rad, deg"):
         load_mapping(f)
+
+
+@pytest.mark.parametrize("fmt, quantum_s", [("{:.3f}", 1e-6), ("{:.6e}", 1e-7), ("{:.6f}", 1e-9)])
+def test_a_csv_s_times_printed_to_a_quantum_read_as_equally_spaced(tmp_path, fmt, quantum_s):
+    """A DAQ export at 25.6 kHz with its time in ms printed to 3 decimals steps by 0.039 and 0.040 ms: the median
+    step (0.039 ms) was taken as the period, 2.5 % off, and the file refused as not equally spaced. The period is
+    now the span's, each step within the printed quantum of it; a missing row is still refused."""
+    rate = 25600.0
+    t_ms = np.arange(2560) / rate * 1e3
+    acc = np.sin(2 * np.pi * 640.0 * t_ms / 1e3)
+    rows = ["t_ms,acc"] + [f"{fmt.format(t)},{a:.6f}" for t, a in zip(t_ms, acc)]
+    mapping = tmp_path / "m.yaml"
+    mapping.write_text("time: {column: t_ms, unit: ms}\nchannels: {housing_accel: {column: acc, unit: g}}\n")
+    f = tmp_path / "acc.csv"
+    f.write_text("\n".join(rows) + "\n")
+    block = read_csv(f, load_mapping(mapping))["accel"]
+    assert block.period_s == pytest.approx(1 / rate, rel=quantum_s * rate / len(t_ms) + 1e-9)
+    assert block.n == 2560
+    del rows[1000]  # a lost sample: a step of two periods
+    f.write_text("\n".join(rows) + "\n")
+    with pytest.raises(MappingError, match="not equally spaced"):
+        read_csv(f, load_mapping(mapping))
+    # printed coarser than a sample (0.1 ms at 25.6 kHz): say so
+    coarse = ["t_ms,acc"] + [f"{t:.1f},{a:.6f}" for t, a in zip(t_ms, acc)]
+    f.write_text("\n".join(coarse) + "\n")
+    with pytest.raises(MappingError, match="printed to 0.0001 s, a sample's step or coarser: give sample_rate_hz"):
+        read_csv(f, load_mapping(mapping))
