@@ -155,7 +155,7 @@ def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     if pf.metadata.num_rows == 0:
         raise MappingError(f"{p}: no data rows")
 
-    def col(spec: dict) -> np.ndarray:
+    def column(spec: dict) -> tuple[np.ndarray, object]:
         c = names[_column_index(p, spec["column"], names, len(names))]
         try:
             arr = pf.read(columns=[c]).column(0)
@@ -163,9 +163,19 @@ def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
             raise MappingError(f"{p}: column {c!r} cannot be read ({exc})") from None
         if not (pa.types.is_integer(arr.type) or pa.types.is_floating(arr.type)):
             raise MappingError(f"{p}: column {c!r} is {arr.type}, not numbers")
-        return arr.to_numpy(zero_copy_only=False).astype(float)
+        return arr.to_numpy(zero_copy_only=False), arr.type
 
-    return _blocks_from_columns(p, mapping, col, pf.metadata.num_rows)
+    def col(spec: dict) -> np.ndarray:
+        return column(spec)[0].astype(float)
+
+    quantum = 0.0
+    if "time" in mapping:  # the step its numbers are stored in: an integer's 1, a float's spacing at its largest
+        t, kind = column(mapping["time"])
+        if pa.types.is_integer(kind):
+            quantum = 1.0
+        elif len(t):
+            quantum = float(np.spacing(np.max(np.abs(t[np.isfinite(t)]), initial=0.0).astype(t.dtype)))
+    return _blocks_from_columns(p, mapping, col, pf.metadata.num_rows, time_quantum=quantum)
 
 
 def _blocks_from_columns(p: Path, mapping: dict, col: Callable[[dict], np.ndarray], n: int,

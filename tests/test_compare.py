@@ -170,3 +170,21 @@ def test_a_csv_s_times_printed_to_a_quantum_read_as_equally_spaced(tmp_path, fmt
     f.write_text("\n".join(coarse) + "\n")
     with pytest.raises(MappingError, match="printed to 0.0001 s, a sample's step or coarser: give sample_rate_hz"):
         read_csv(f, load_mapping(mapping))
+
+
+def test_a_parquet_export_s_float32_times_read_as_equally_spaced(tmp_path):
+    """A DAQ that stores its time as float32: 10 s at 25.6 kHz is stored in steps of 0.95 us, 2.4 % of a period,
+    and the file was refused as not equally spaced. The tolerance is now the stored spacing."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rate = 25600.0
+    t = (np.arange(256000) / rate).astype(np.float32)
+    pq.write_table(pa.table({"t": t, "acc": np.sin(2 * np.pi * 640.0 * t.astype(float))}), tmp_path / "f32.parquet")
+    mapping = tmp_path / "m.yaml"
+    mapping.write_text("time: {column: t, unit: s}\nchannels: {housing_accel: {column: acc, unit: g}}\n")
+    block = read_parquet(tmp_path / "f32.parquet", load_mapping(mapping))["accel"]
+    assert block.n == 256000 and block.period_s == pytest.approx(1 / rate, rel=1e-8)
+    pq.write_table(pa.table({"t": np.delete(t, 5000), "acc": np.zeros(len(t) - 1)}), tmp_path / "gap.parquet")
+    with pytest.raises(MappingError, match="not equally spaced"):
+        read_parquet(tmp_path / "gap.parquet", load_mapping(mapping))
