@@ -375,6 +375,7 @@ def test_nodes_in_a_ros_namespace_put_the_contract_under_it(ros_env, tmp_path):
         ana_out, rec_out = stop(ana), stop(rec)
     assert sim.returncode == 0 and "under /rig2" in sim_out, sim_out
     assert "under /rig2" in ana_out, ana_out
+    assert "recording 13 topics" in rec_out and "samples lost upstream: none" in rec_out, rec_out
     assert json.loads(summary.read_text())["counts"]["encoders"]["samples"] == 2001
     from rosbags.highlevel import AnyReader
 
