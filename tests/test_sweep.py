@@ -31,6 +31,9 @@ SMALL = {"name": "small", "preset": "seed002_rv",
     ({"grid": None, "monte_carlo": {"samples": 10, "parameters": {"errors.e_rep_mm": {
         "dist": "uniform", "low": 0.0, "high": 0.01, "tolerance": 0.005}}}},
      "errors.e_rep_mm.tolerance = 0.005: unknown key of a uniform distribution (known: dist, high, low)"),
+    ({"grid": None, "monte_carlo": {"samples": 10, "parameters": {"errors.e_rep_mm": {
+        "distribution": "normal", "tolerance": 0.005}}}},
+     "(the key is dist; this one has distribution, tolerance)"),
     ({"grid": {"parameters": {"gearbox.z": [1]}}}, "unknown section"),
     ({"figures": ["happiness"]}, "unknown figure"),
     ({"operating_point": {"input_rpm": -5}}, "must be positive"),
@@ -149,6 +152,9 @@ def test_monte_carlo_study_end_to_end(tmp_path):
     s = run_study(parse_study(data, "mc.yaml"), tmp_path, LocalExecutor(2), progress=False)
     d = s["distributions"]["te_pp_arcsec"]
     assert d["p5"] <= d["p50"] <= d["p95"] and 0.0 <= d["share_meeting_spec"] <= 1.0
+    assert d["cases_with_figure"] == 6 and d["share_meeting_spec"] == d["cases_meeting_spec"] / 6
+    assert f"<= 3: {d['cases_meeting_spec']} of 6 ({d['share_meeting_spec'] * 100:.1f} %)" in \
+        (tmp_path / "summary.md").read_text()
     assert s["ranking"]["te_pp_arcsec"] == ["errors.e_theta_eg_deg"]
     assert any(p.endswith("te_pp_arcsec_histogram.png") for p in s["plots"])
     assert (tmp_path / "summary.md").read_text().count("|") > 10

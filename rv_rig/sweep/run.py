@@ -127,6 +127,8 @@ def summarize(study: Study, all_cases: list[Case], rows: list[dict]) -> dict:
                 if "max" in spec:
                     meets &= y <= spec["max"]
                 d["share_meeting_spec"] = float(np.mean(meets))
+                d["cases_meeting_spec"] = int(np.sum(meets))
+                d["cases_with_figure"] = int(len(y))
             dist[f] = d
         s["distributions"] = dist
         # sensitivities: standardized regression coefficients of each figure on the drawn parameters
@@ -159,10 +161,18 @@ def summary_markdown(study: Study, s: dict) -> str:
         lines += ["| figure | mean | std | p5 | p50 | p95 | share meeting spec |", "|---|---|---|---|---|---|---|"]
         for f, d in s["distributions"].items():
             lines.append(f"| {f} | {d['mean']:.4g} | {d['std']:.3g} | {d['p5']:.4g} | {d['p50']:.4g} | "
-                         f"{d['p95']:.4g} | {d.get('share_meeting_spec', '')} |")
+                         f"{d['p95']:.4g} | {_spec_cell(study.specs.get(f), d)} |")
     lines += ["", "Sensitivity ranking (largest first): " + "; ".join(
         f"{f}: {', '.join(r)}" for f, r in s.get("ranking", {}).items())]
     return "\n".join(lines) + "\n"
+
+
+def _spec_cell(spec: dict | None, d: dict) -> str:
+    """The spec and how many cases meet it: '<= 3: 5 of 6 (83.3 %)'; empty without a spec."""
+    if not spec or "share_meeting_spec" not in d:
+        return ""
+    bounds = " and ".join(f"{op} {spec[k]:g}" for k, op in (("min", ">="), ("max", "<=")) if k in spec)
+    return f"{bounds}: {d['cases_meeting_spec']} of {d['cases_with_figure']} ({d['share_meeting_spec'] * 100:.1f} %)"
 
 
 def write_plots(study: Study, rows: list[dict], s: dict, out: Path) -> list[Path]:

@@ -237,8 +237,10 @@ def parse_study(data: object, source: str) -> Study:
             problems.append(Problem("monte_carlo.seed", seed, "must be a non-negative integer"))
         for name, path, ref, d in _parameters(reducer, "monte_carlo", mc, "parameter: {dist: ...}", problems):
             if not isinstance(d, dict) or d.get("dist") not in ("normal", "uniform"):
+                hint = f" (the key is dist; this one has {', '.join(map(str, d))})" \
+                    if isinstance(d, dict) and "dist" not in d and d else ""
                 problems.append(Problem(f"{path}.dist", d.get("dist") if isinstance(d, dict) else d,
-                                        "must be normal (mean, tolerance = 3 sigma) or uniform (low, high)"))
+                                        "must be normal (mean, tolerance = 3 sigma) or uniform (low, high)" + hint))
                 continue
             keys = {"dist", "mean", "tolerance"} if d["dist"] == "normal" else {"dist", "low", "high"}
             for k in sorted(set(d) - keys, key=str):
