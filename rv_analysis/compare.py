@@ -11,6 +11,8 @@ import numpy as np
 
 from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, AnalysisReport
 from rv_analysis.plots import available, plot_reports
+from rv_analysis.signals import SAME_INSTANT_FRACTION, unwrap_angle
+from rv_analysis.te import TEResult
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.definitions import transmission_error_rad
 from rv_msgs_py.units import RAD_PER_ARCSEC
@@ -53,11 +55,21 @@ def metrics_table(a: AnalysisReport, b: AnalysisReport) -> tuple[list[dict], lis
     return rows, missing
 
 
-def _te_over_one_rev(streams: dict[str, SampleBlock]) -> tuple[np.ndarray, np.ndarray] | None:
+def _te_over_one_rev(streams: dict[str, SampleBlock], te: TEResult | None
+                     ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The unwrapped input and output angles (rad) over the stretch the run's TE figure was taken on (the
+    steady-load tail: before it a load ramp's elastic twist, 100 arcsec on seed002_run, would swamp the TE), all of
+    the run when it has no TE figure; None without encoder data."""
     if ENC not in streams:
         return None
     s = streams[ENC]
-    th_in, th_out = s.channel(IN_ANGLE), s.channel(OUT_ANGLE)
+    t = s.times_s()
+    th_in, th_out = unwrap_angle(s.channel(IN_ANGLE), t), unwrap_angle(s.channel(OUT_ANGLE), t)
+    if te is not None and math.isfinite(te.t_start_s) and math.isfinite(te.t_end_s):
+        tol = SAME_INSTANT_FRACTION * s.period_s
+        sel = (t >= te.t_start_s - tol) & (t <= te.t_end_s + tol)
+        if np.sum(sel) > 1:
+            th_in, th_out = th_in[sel], th_out[sel]
     return th_in, th_out
 
 
@@ -83,7 +95,7 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a: dict[str, Samp
         plots.append(name)
 
     # TE over one output revolution (by output angle)
-    te_ab = [_te_over_one_rev(s) for s in (streams_a, streams_b)]
+    te_ab = [_te_over_one_rev(s, r.te) for s, r in ((streams_a, a), (streams_b, b))]
     if all(x is not None for x in te_ab):
         fig, ax = plt.subplots(figsize=(9, 4))
         for (th_in, th_out), lab in zip(te_ab, labels):
@@ -91,7 +103,8 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a: dict[str, Samp
             one = np.abs(th_out - th_out[0]) <= 2 * np.pi
             te = transmission_error_rad(th_in, th_out, ratio) / RAD_PER_ARCSEC
             ax.plot(phi[one], te[one] - np.mean(te[one]), ".", ms=1, label=lab)
-        ax.set(xlabel="output angle (deg)", ylabel="TE - mean (arcsec)", title="TE over one output revolution")
+        ax.set(xlabel="output angle from the stretch's start (deg)", ylabel="TE - mean (arcsec)",
+               title="TE over (at most) one output revolution of each run's TE stretch (its steady-load tail)")
         ax.legend()
         save(fig, "te_one_revolution.png")
     else:

@@ -188,3 +188,21 @@ def test_a_parquet_export_s_float32_times_read_as_equally_spaced(tmp_path):
     pq.write_table(pa.table({"t": np.delete(t, 5000), "acc": np.zeros(len(t) - 1)}), tmp_path / "gap.parquet")
     with pytest.raises(MappingError, match="not equally spaced"):
         read_parquet(tmp_path / "gap.parquet", load_mapping(mapping))
+
+
+def test_the_te_overlay_plots_the_stretch_the_te_figure_was_taken_on(sim_run):
+    """The compare report's TE plot drew the whole run, whose load ramp's elastic twist (100 arcsec) swamped the TE
+    (0.42 arcsec p-p): it now draws the TE figure's own steady-load tail, unwrapped."""
+    from rv_analysis.compare import _te_over_one_rev
+    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_msgs_py.definitions import transmission_error_rad
+    from rv_msgs_py.units import RAD_PER_ARCSEC
+
+    _, run = sim_run
+    rep = analyze(run.streams, ReducerInfo(81.0, 412.0))
+    assert rep.te.valid and rep.te.t_start_s > 0.1
+    th_in, th_out = _te_over_one_rev(run.streams, rep.te)
+    te = transmission_error_rad(th_in, th_out, 81.0) / RAD_PER_ARCSEC
+    assert np.ptp(te) == pytest.approx(rep.te.peak_to_peak_arcsec, rel=1e-9)
+    whole_in, whole_out = _te_over_one_rev(run.streams, None)
+    assert np.ptp(transmission_error_rad(whole_in, whole_out, 81.0) / RAD_PER_ARCSEC) > 50.0
