@@ -78,22 +78,37 @@ def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, ki
         if not have:
             continue
         loops = kind in ("hysteresis", "lost_motion")
-        fig, ax = plt.subplots(figsize=(6, 5) if loops else (9, 4))
+        keyed = len(runs) == 1 and bool(have[0][2][2])  # one run's labelled peaks: numbered, with a key beside
+        fig, ax = plt.subplots(figsize=(6, 5) if loops else (12, 4.5) if keyed else (9, 4))
         for label, _rep, (x, y, peaks) in have:
             (ax.plot if loops else ax.semilogy)(x, y, lw=0.8, label=label or None)
-            if len(runs) == 1:
-                for px, py, text in peaks:
-                    ax.annotate(text, (px, py), fontsize=7, rotation=60)
         ax.set(xlabel=LABELS[kind][0], ylabel=LABELS[kind][1], title=_title(kind, runs, title))
         ax.grid(True, which="both", alpha=0.3)
         if len(runs) > 1:
             ax.legend()
-        fig.tight_layout()
+        if keyed:
+            peaks = sorted(have[0][2][2])
+            for i, (px, py, _text) in enumerate(peaks, start=1):
+                ax.plot(px, py, "v", color="C3", ms=4)
+                ax.annotate(str(i), (px, py), xytext=(0, 4), textcoords="offset points", ha="center", fontsize=7)
+            unit = "order" if kind == "te_orders" else "Hz"
+            fig.text(0.70, 0.88, "\n".join([f"{'':>2}  {unit:>8}  line"] + [
+                f"{i:>2}  {px:8.1f}  {_peak_name(text)}" for i, (px, _py, text) in enumerate(peaks, start=1)]),
+                     va="top", family="monospace", fontsize=7)
+            fig.tight_layout(rect=(0.0, 0.0, 0.68, 1.0))
+        else:
+            fig.tight_layout()
         path = out / f"{kind}.png"
         fig.savefig(path, dpi=dpi)
         plt.close(fig)
         written.append(path)
     return written
+
+
+def _peak_name(label: str) -> str:
+    """A peak's label for the key: 'first_stage_mesh_hz - 1x crank_rotation' as 'first stage mesh - 1x crank
+    rotation' (the frequency is in its own column)."""
+    return label.replace("_hz", "").replace("_", " ") if not label.endswith(" Hz") else ""
 
 
 def write_plots(rep: AnalysisReport, out_dir: str | Path, title: str = "") -> list[Path]:

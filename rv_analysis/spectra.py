@@ -78,9 +78,17 @@ def label_frequency(f: float, characteristic: dict[str, float], tol: float, max_
     return ""
 
 
+# how far a line may lie from a characteristic frequency and still take its name, relative: the stretch a spectrum
+# is taken on holds its speed within 0.5 % (smoothed), its mean within less. 1 % named a line at 2528 Hz on
+# seed002_run "8x first-stage mesh - 1x crank rotation" (2550 Hz), 22 Hz off with 1.7 Hz bins, and with the crank
+# sidebands 10 Hz apart it spanned two of them from 1 kHz up
+LABEL_REL_TOLERANCE = 0.002
+
+
 def find_peaks(freq: np.ndarray, amp: np.ndarray, characteristic: dict[str, float] | None = None, n: int = 10,
                rel_height: float = 0.02, f_min: float = 0.0) -> list[Peak]:
-    """The n largest local maxima above rel_height of the largest, each labelled (tolerance: 2 bins or 1 %)."""
+    """The n largest local maxima above rel_height of the largest, each labelled (tolerance: 2 bins or
+    LABEL_REL_TOLERANCE of the frequency)."""
     sel = freq > f_min
     if not np.any(sel) or not np.any(amp[sel] > 0):
         return []
@@ -90,7 +98,7 @@ def find_peaks(freq: np.ndarray, amp: np.ndarray, characteristic: dict[str, floa
     df = freq[1] - freq[0] if len(freq) > 1 else 1.0
     out = []
     for i in sorted(idx, key=lambda i: freq[i]):
-        tol = max(2.0 * df, 0.01 * freq[i])
+        tol = max(2.0 * df, LABEL_REL_TOLERANCE * freq[i])
         out.append(Peak(float(freq[i]), float(amp[i]),
                         label_frequency(freq[i], characteristic or {}, tol)))
     return out

@@ -513,3 +513,18 @@ def test_json_safe_turns_every_non_finite_figure_into_null():
     assert safe == {"a": None, "b": [1.0, None, [3, None]], "c": [0.5, None], "d": {"e": True, "f": "nan"}}
     assert type(safe["b"][2][0]) is int and type(safe["d"]["e"]) is bool
     assert json.loads(dumps_strict(doc)) == safe  # and nothing left that allow_nan=False refuses
+
+
+def test_a_line_takes_the_name_of_the_characteristic_frequency_it_lies_on():
+    """seed002_run's TE line at 2528.1 Hz (1.7 Hz bins) was named "8x first-stage mesh - 1x crank rotation" (2550
+    Hz) under a 1 % tolerance, which spans two of the crank sidebands 10 Hz apart: it lies on the third (2530 Hz)."""
+    from rv_analysis.spectra import LABEL_REL_TOLERANCE, find_peaks, label_frequency
+
+    chars = {"first_stage_mesh_hz": 320.0, "crank_rotation_hz": 10.0}
+    tol = LABEL_REL_TOLERANCE * 2528.1
+    assert label_frequency(2528.1, chars, tol) == "8x first_stage_mesh_hz - 3x crank_rotation"
+    assert label_frequency(2559.0, chars, tol) == "8x first_stage_mesh_hz"
+    assert label_frequency(2545.0, chars, 2.0) == ""  # between two sidebands: no name
+    f = np.arange(0.0, 5000.0, 1.7)
+    amp = np.where(np.abs(f - 2528.1) < 0.9, 1.0, 1e-4)
+    assert [p.label for p in find_peaks(f, amp, chars)] == ["8x first_stage_mesh_hz - 3x crank_rotation"]
