@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -21,7 +22,7 @@ from std_srvs.srv import Trigger
 
 from rv_analysis.figures import ReducerInfo
 from rv_analysis.results import dumps_strict
-from rv_analysis.streaming import StreamingFigures
+from rv_analysis.streaming import FiguresPace, StreamingFigures
 from rv_msgs_py import codec
 from rv_msgs_py.contract import BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_figures, topic
 from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, param_descriptor, topic_namespace
@@ -75,6 +76,8 @@ class AnalysisNode(Node):
                     incompatible_qos=lambda info, s=s: self._on_incompatible_qos(s, info, reliability)))
         self.pub_fig = self.create_publisher(DiagnosticArray, topic(self.ns, TOPICS["figures"]), qos_figures())
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
+        self.pace = FiguresPace(1.0 / float(g("figures_rate_hz")))
+        self.slowed = False  # whether the figures' own cost holds them below figures_rate_hz (logged when it starts)
         self.create_timer(1.0 / float(g("figures_rate_hz")), self._publish_figures)
         self.create_service(Trigger, topic(self.ns, TOPICS["srv_tare"]), self._srv_tare)
         self.get_logger().info(f"rv_analysis_node: ratio {ratio:g}, rated {rated:g} N.m, window {g('window_s')} s, "
@@ -122,13 +125,23 @@ class AnalysisNode(Node):
         return resp
 
     def _publish_figures(self) -> None:
-        if len(self.live.buffers) == 0:
+        if len(self.live.buffers) == 0 or not self.pace.due(time.monotonic()):
             return
+        start = time.monotonic()
         try:
             rep = self.live.result()
         except ValueError as exc:
             self.get_logger().debug(f"no figures yet: {exc}")
             return
+        finally:
+            took = time.monotonic() - start
+            slowed = self.pace.took(start, took)
+            if slowed and not self.slowed:
+                self.get_logger().warn(
+                    f"a window's figures take {took * 1e3:.0f} ms (window_s {self.live.window_s:g} s): they come "
+                    f"every {self.pace.interval_s:.2f} s, not every {self.pace.period_s:.2f} s, so that the blocks "
+                    f"keep {100 * (1 - self.pace.duty):.0f} % of this node's time")
+            self.slowed = slowed
         d = rep.to_dict()
         self.last_report = d
         self.pub_fig.publish(codec.figures_to_diagnostics(rep.t_end_s, d))

@@ -100,3 +100,29 @@ class StreamingFigures:
         if not math.isfinite(rep.t_end_s):  # a report its consumers cannot place in time (nor stamp): none
             raise ValueError("no samples in the window")
         return rep
+
+
+class FiguresPace:
+    """How often a live analysis may compute its figures: at its rate, but spending at most `duty` of the wall
+    time on them, so that a long window (its figures take ~0.1 s per second of window here) does not starve the
+    intake of blocks it shares a thread with (a 10 s window's 0.93 s at 2 Hz left the node's callbacks a few blocks
+    a second of the 300 arriving)."""
+
+    def __init__(self, period_s: float, duty: float = 0.25):
+        if not (period_s > 0 and 0 < duty <= 1):
+            raise ValueError(f"period_s = {period_s!r}, duty = {duty!r}: must be > 0 and in (0, 1]")
+        self.period_s = period_s
+        self.duty = duty
+        self.next_s = -math.inf  # monotonic time from which the next figures may be computed
+        self.interval_s = period_s  # the interval between figures the last computation allows
+
+    def due(self, now_s: float) -> bool:
+        return now_s >= self.next_s
+
+    def took(self, start_s: float, seconds: float) -> bool:
+        """Record a computation that began at start_s (monotonic) and took `seconds`; True when it holds the
+        figures below their rate (the next may start only after seconds / duty)."""
+        self.interval_s = max(self.period_s, seconds / self.duty)
+        self.next_s = start_s + self.interval_s - 0.5 * self.period_s  # the rate's own timer ticks stay on time
+        return self.interval_s > self.period_s
+

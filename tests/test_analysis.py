@@ -528,3 +528,18 @@ def test_a_line_takes_the_name_of_the_characteristic_frequency_it_lies_on():
     f = np.arange(0.0, 5000.0, 1.7)
     amp = np.where(np.abs(f - 2528.1) < 0.9, 1.0, 1e-4)
     assert [p.label for p in find_peaks(f, amp, chars)] == ["8x first_stage_mesh_hz - 3x crank_rotation"]
+
+
+def test_the_live_figures_pace_themselves_so_that_the_blocks_keep_their_share():
+    """A 10 s window's figures take ~0.9 s here: at the default 2 Hz they held the analysis node's one thread
+    ~190 % of the time and the block callbacks fell behind. The figures now spend at most a quarter of the time."""
+    from rv_analysis.streaming import FiguresPace
+
+    pace = FiguresPace(0.5)
+    assert pace.due(0.0) and not pace.took(0.0, 0.08)  # cheap figures: every tick
+    assert pace.due(0.5) and pace.interval_s == 0.5
+    assert pace.took(0.5, 0.93) and pace.interval_s == pytest.approx(3.72)
+    ticks = [t for t in np.arange(1.0, 6.0, 0.5) if pace.due(t)]
+    assert ticks[0] == pytest.approx(4.0)  # the first tick 3.72 s after the slow one began
+    with pytest.raises(ValueError):
+        FiguresPace(0.5, duty=0.0)
