@@ -8,6 +8,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.fft
 import scipy.stats
 
 from rv_analysis.results import Result, invalid
@@ -32,21 +33,21 @@ def _bandpass(x: np.ndarray, fs: float, lo: float, hi: float) -> np.ndarray:
     """Band-limit to [lo, hi] Hz in the frequency domain (zero phase, no start-up transient of a recursive filter:
     an RMS over the window is then exactly the RMS of the in-band content)."""
     n = x.shape[0]
-    spec = np.fft.rfft(x - x.mean(axis=0), axis=0)
-    f = np.fft.rfftfreq(n, 1.0 / fs)
+    spec = scipy.fft.rfft(x - x.mean(axis=0), axis=0)
+    f = scipy.fft.rfftfreq(n, 1.0 / fs)
     spec[(f < lo) | (f > hi)] = 0.0
-    return np.fft.irfft(spec, n=n, axis=0)
+    return scipy.fft.irfft(spec, n=n, axis=0)
 
 
 def velocity_from_acceleration(a: np.ndarray, fs: float, lo: float, hi: float) -> np.ndarray:
     """Velocity in the band [lo, hi] Hz by integration in the frequency domain (a / (j omega), band-limited)."""
     n = a.shape[0]
-    spec = np.fft.rfft(a - a.mean(axis=0), axis=0)
-    f = np.fft.rfftfreq(n, 1.0 / fs)
+    spec = scipy.fft.rfft(a - a.mean(axis=0), axis=0)
+    f = scipy.fft.rfftfreq(n, 1.0 / fs)
     band = (f >= lo) & (f <= hi)
     with np.errstate(divide="ignore", invalid="ignore"):
         gain = np.where(band, 1.0 / (2j * math.pi * f), 0.0)
-    return np.fft.irfft(spec * gain[:, None], n=n, axis=0)
+    return scipy.fft.irfft(spec * gain[:, None], n=n, axis=0)
 
 
 @dataclass
@@ -88,6 +89,14 @@ def vibration_figures(accel_m_s2: np.ndarray, fs: float, t0_s: float = 0.0,
     if not np.all(np.isfinite(a)):
         return invalid(VibrationResult, f"{int(np.sum(~np.all(np.isfinite(a), axis=1)))} NaN sample(s)", t0_s, t1,
                        units=units)
+    # the band-pass and the integration are FFTs of the whole record: a live window holds one sample more than its
+    # length (25601 at 25.6 kHz, a prime: 12 ms an FFT against 0.6 ms for 25600), so the oldest samples that keep a
+    # fast length go, where they are at most 0.1 % of the record
+    m = int(scipy.fft.prev_fast_len(n, real=True))
+    if m < n and n - m <= max(1, n // 1000):
+        a = a[n - m:]
+        input_angle_rad = input_angle_rad[n - m:] if input_angle_rad is not None else None
+        t0_s += (n - m) / fs
     ab = _bandpass(a, fs, *band_hz)
     axis_rms = np.sqrt(np.mean(ab ** 2, axis=0))
     rms = float(np.sqrt(np.sum(axis_rms ** 2)))

@@ -543,3 +543,16 @@ def test_the_live_figures_pace_themselves_so_that_the_blocks_keep_their_share():
     assert ticks[0] == pytest.approx(4.0)  # the first tick 3.72 s after the slow one began
     with pytest.raises(ValueError):
         FiguresPace(0.5, duty=0.0)
+
+
+def test_vibration_of_a_live_window_drops_the_oldest_sample_to_a_fast_fft_length():
+    """A 1 s live window at 25.6 kHz holds 25601 samples, a prime length whose FFTs took 12 ms against 0.6 ms: the
+    figures drop the oldest samples down to a fast length when they are at most 0.1 % of the record."""
+    fs = 25600.0
+    t = np.arange(25601) / fs
+    a = np.column_stack([np.zeros_like(t), 0.1 * np.sin(2 * np.pi * 640.0 * t), np.zeros_like(t)])
+    r = vibration_figures(a, fs, 2.0)
+    assert r.t_start_s == pytest.approx(2.0 + 1 / fs) and r.t_end_s == pytest.approx(3.0)
+    assert r.rms_m_s2 == pytest.approx(0.1 / math.sqrt(2), rel=1e-6)
+    short = vibration_figures(a[:1009], fs, 2.0)  # 1009 -> 1000 would drop 0.9 %: kept whole
+    assert short.t_start_s == 2.0
