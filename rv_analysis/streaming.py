@@ -104,9 +104,9 @@ class StreamingFigures:
 
 class FiguresPace:
     """How often a live analysis may compute its figures: at its rate, but spending at most `duty` of the wall
-    time on them, so that a long window (its figures take ~0.1 s per second of window here) does not starve the
-    intake of blocks it shares a thread with (a 10 s window's 0.93 s at 2 Hz left the node's callbacks a few blocks
-    a second of the 300 arriving)."""
+    time on them, so that a long window (its figures take ~40 ms per second of window here) does not starve the
+    intake of blocks it shares a thread with (a 10 s window's figures once took 0.93 s, and at 2 Hz they left the
+    node's callbacks a few blocks a second of the 300 arriving)."""
 
     def __init__(self, period_s: float, duty: float = 0.25):
         if not (period_s > 0 and 0 < duty <= 1):
