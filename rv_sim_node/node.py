@@ -65,9 +65,11 @@ class SimNode(Node):
                                        "them (1 kHz: a command takes effect within one period), s", 0.0002, 0.1))
         p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, d("per-sample display topics rate, Hz", 1.0,
                                                       MAX_DISPLAY_RATE_HZ))
-        for stream, default in (("encoder", "10000"), ("torque", "10000"), ("accel", "25600")):
-            p(f"{stream}_rate_hz", 0.0, d(f"{stream} sample rate, Hz, both channels' (0: the rig config's, default "
-                                          f"{default}; else {MIN_SENSOR_RATE_HZ:g}-1e6)", 0.0, 1e6))
+        for stream, what, default in (("encoder", "both encoders'", "10000"), ("torque", "both torque flanges'",
+                                                                               "10000"),
+                                      ("accel", "the accelerometer's", "25600")):
+            p(f"{stream}_rate_hz", 0.0, d(f"{what} sample rate, Hz (0: the rig config's, default {default}; else "
+                                          f"{MIN_SENSOR_RATE_HZ:g}-1e6)", 0.0, 1e6))
         p("duration_s", 0.0, d("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
         p("autostart", True, d("start the program at once"))
         p("exit_when_done", False, d("shut down when the program (or duration) ends"))
