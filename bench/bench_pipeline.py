@@ -23,7 +23,7 @@ from rv_rig.run import ros_env  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=10.0)
-    ap.add_argument("--rates", default="25600,51200,102400,204800")
+    ap.add_argument("--rates", default="25600,51200,102400,204800,409600")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     env = ros_env()
