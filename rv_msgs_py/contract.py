@@ -24,7 +24,9 @@ Block layout (PointCloud2, one message per block of one stream): header.stamp = 
 header.frame_id = the stream's frame; height = 1, width = number of samples; fields, all FLOAT64 little-endian,
 point_step = 8 * (2 + channels): "seq" (the sample's sequence number, exact to 2^53), "t_offset_s" (its time minus
 the stamp: k * period exactly), then one field per channel named with its unit suffix (e.g. "input_angle_rad").
-The sample period is t_offset_s[1] - t_offset_s[0]; a consumer detects loss from "seq". PointCloud2 is chosen
+The sample period is t_offset_s[1] - t_offset_s[0] (a block of one sample carries none: its stream's other blocks
+or their stamps give it); a consumer detects loss from "seq", and a new run (the sim's reset, a driver's restart)
+from "seq" going back to where its run began (rv_msgs_py.blocks.starts_new_run). PointCloud2 is chosen
 because it is the standard type that is stamped and self-describing (names, types, offsets per field) and carries
 a table of any length in one message; MultiArray has no header, and the audio_common pattern needs a second topic.
 """
