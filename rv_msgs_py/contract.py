@@ -1,7 +1,9 @@
 """The rig's ROS 2 interface contract: topic names, message types, QoS, frames, units, rates.
 
 Everything here uses standard common_interfaces types only (a pip-only ROS install cannot build custom messages),
-so that a real rig's driver can publish the same topics. All topics live under a namespace (default /rv).
+so that a real rig's driver can publish the same topics. All topics but /diagnostics and /clock live under a
+namespace: the nodes' `namespace` parameter, else their own ROS namespace (__ns), /rv at the root
+(rv_msgs_py.ros.topic_namespace).
 
 | topic (under ns)            | type                              | QoS        | rate                  | content |
 | blocks/encoders             | sensor_msgs/PointCloud2           | BLOCKS     | 100 msg/s (10 ms)     | input_angle_rad, output_angle_rad |
