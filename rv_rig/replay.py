@@ -21,6 +21,8 @@ from rv_rig.qos import QosOverrideError, from_rclpy, plan_qos, to_rclpy
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 
+WAIT_FOR_SUBSCRIBERS_S = 30.0  # --wait-for-subscribers gives up after this long, and says so
+
 
 def _qos_for(topic: str) -> QoSProfile:
     """The contract's QoS for a topic under any namespace (the recorder's table, rv_rig.recorder.contract_topics);
@@ -97,10 +99,14 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
     t_begin = reader.start_time + int(start_offset_s * 1e9)
     sent = 0
     try:
-        end = time.monotonic() + 30.0
+        end = time.monotonic() + WAIT_FOR_SUBSCRIBERS_S
         while wait_for_subscribers and time.monotonic() < end and \
                 min(p.get_subscription_count() for p in pubs.values()) < wait_for_subscribers:
             rclpy.spin_once(node, timeout_sec=0.05)
+        short = sorted(t for t, p in by_topic.items() if p.get_subscription_count() < wait_for_subscribers)
+        if wait_for_subscribers and short and not quiet:  # a subscriber whose QoS does not match (best effort against reliable) never counts
+            print(f"rv-rig replay: after {WAIT_FOR_SUBSCRIBERS_S:g} s, fewer than {wait_for_subscribers} matched "
+                  f"subscriber(s) on {', '.join(short)}: publishing anyway", file=sys.stderr)
         while True:
             wall0 = time.monotonic()
             for conn, t_ns, raw in reader.messages(connections=conns, start=t_begin):

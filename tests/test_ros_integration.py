@@ -232,12 +232,19 @@ def test_analysis_node_on_best_effort_blocks_says_why_it_gets_none_and_takes_the
     for reliability in ("reliable", "best_effort"):
         summary = tmp_path / f"{reliability}.json"
         analysis = start("rv_analysis.node", ros_env, summary_file=str(summary), block_reliability=reliability)
+        replay = [sys.executable, "-m", "rv_rig.cli", "replay", "bags/seed002_run", "--topics", *topics,
+                  "--qos-overrides", str(overrides)]
         try:
-            rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", "bags/seed002_run", "--topics",
-                                  *topics, "--qos-overrides", str(overrides), "--wait-for-subscribers", "1"],
-                                 env=ros_env, capture_output=True, text=True, timeout=120)
-            assert rep.returncode == 0, rep.stderr
-            time.sleep(1.0)
+            if reliability == "reliable":  # no match, so no subscriber to wait for: the bag looped for 6 s
+                rep = subprocess.Popen([*replay, "--loop"], env=ros_env, stdout=subprocess.DEVNULL,
+                                       stderr=subprocess.DEVNULL)
+                time.sleep(6.0)
+                stop(rep)
+            else:
+                rep = subprocess.run([*replay, "--wait-for-subscribers", "1"], env=ros_env, capture_output=True,
+                                     text=True, timeout=120)
+                assert rep.returncode == 0, rep.stderr
+                time.sleep(1.0)
         finally:
             outs[reliability] = stop(analysis)
         summaries[reliability] = json.loads(summary.read_text())
