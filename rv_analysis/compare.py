@@ -11,7 +11,7 @@ import numpy as np
 
 from rv_analysis.figures import ENC, IN_ANGLE, OUT_ANGLE, AnalysisReport
 from rv_analysis.plots import available, plot_reports
-from rv_analysis.signals import SAME_INSTANT_FRACTION, unwrap_angle
+from rv_analysis.signals import in_window, unwrap_angle
 from rv_analysis.te import TEResult
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.definitions import transmission_error_rad
@@ -66,8 +66,7 @@ def _te_over_one_rev(streams: dict[str, SampleBlock], te: TEResult | None
     t = s.times_s()
     th_in, th_out = unwrap_angle(s.channel(IN_ANGLE), t), unwrap_angle(s.channel(OUT_ANGLE), t)
     if te is not None and math.isfinite(te.t_start_s) and math.isfinite(te.t_end_s):
-        tol = SAME_INSTANT_FRACTION * s.period_s
-        sel = (t >= te.t_start_s - tol) & (t <= te.t_end_s + tol)
+        sel = in_window(t, te.t_start_s, te.t_end_s, s.period_s)
         if np.sum(sel) > 1:
             th_in, th_out = th_in[sel], th_out[sel]
     return th_in, th_out

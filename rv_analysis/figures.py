@@ -14,8 +14,8 @@ import numpy as np
 
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result, invalid
-from rv_analysis.signals import (SAME_INSTANT_FRACTION, Aligned, AngleTare, Stream, StreamReport, align, assemble,
-                                 no_load_tare, steady_tail_start, unwrap_stream)
+from rv_analysis.signals import (Aligned, AngleTare, Stream, StreamReport, align, assemble, in_window, no_load_tare,
+                                 steady_tail_start, unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
                                    dynamic_stiffness, hysteresis_figures, lost_motion_at_positions)
 from rv_analysis.te import TEResult, transmission_error
@@ -177,12 +177,8 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
 
 
 def _in_range(t_s: np.ndarray, t_range: tuple[float, float] | None, period_s: float) -> np.ndarray:
-    """Mask of the sample times (s) inside t_range (default: all), its ends included to SAME_INSTANT_FRACTION of
-    the samples' period."""
-    if t_range is None:
-        return np.ones(len(t_s), bool)
-    tol = SAME_INSTANT_FRACTION * period_s
-    return (t_s >= t_range[0] - tol) & (t_s <= t_range[1] + tol)
+    """Mask of the sample times (s) inside t_range (default: all; signals.in_window)."""
+    return np.ones(len(t_s), bool) if t_range is None else in_window(t_s, t_range[0], t_range[1], period_s)
 
 
 def _span(streams: Iterable[Stream], t_range: tuple[float, float] | None) -> tuple[float, float]:

@@ -355,6 +355,13 @@ def no_load_tare(theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_out
 SAME_INSTANT_FRACTION = 0.01
 
 
+def in_window(t_s: np.ndarray, start_s: float, end_s: float, period_s: float) -> np.ndarray:
+    """Mask of the sample times t_s (a stream's, its sample period period_s) in [start_s, end_s], its ends taking
+    the samples within SAME_INSTANT_FRACTION of a period of them."""
+    tol = SAME_INSTANT_FRACTION * period_s
+    return (t_s >= start_s - tol) & (t_s <= end_s + tol)
+
+
 @dataclass
 class Aligned:
     """Several streams on one time base: arrays by 'stream.channel' name, a joint validity mask."""
@@ -385,8 +392,7 @@ def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tup
     if rate_hz is None:
         # the slowest stream's own sample instants: no interpolation for it, nor for streams on the same clock
         rate = 1.0 / base.period_s
-        tol = SAME_INSTANT_FRACTION * base.period_s
-        t = base.t_s[(base.t_s >= lo - tol) & (base.t_s <= hi + tol)]
+        t = base.t_s[in_window(base.t_s, lo, hi, base.period_s)]
     else:
         rate = rate_hz
         t = lo + np.arange(int(np.floor((hi - lo) * rate + 1e-9)) + 1) / rate
