@@ -86,17 +86,23 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     if len(lines) <= skip:
         raise MappingError(f"{p}: no data rows after {skip} header row(s)")
     names = [c.strip() for c in lines[skip - 1].split(delim)] if skip else []
-    rows, cells_text = [], []
-    for i, line in enumerate(lines[skip:], start=skip + 1):
-        if not line.strip():
-            continue
+    data_lines = [(i, line) for i, line in enumerate(lines[skip:], start=skip + 1) if line.strip()]
+    width = len(names) if names else len(data_lines[0][1].split(delim)) if data_lines else 0
+    # the time column's text too, for the step it is printed in (a time column the file lacks: col() below says
+    # so, after the rows' own problems)
+    try:
+        k_time = _column_index(p, mapping["time"]["column"], names, width) if "time" in mapping else None
+    except MappingError:
+        k_time = None
+    rows, time_text = [], []
+    for i, line in data_lines:
         cells = line.split(delim)
         try:
             rows.append([float(c.strip().replace(dec, ".")) if c.strip() else math.nan for c in cells])
         except ValueError:
             raise MappingError(f"{p}: line {i}: not numbers: {line[:80]!r}") from None
-        cells_text.append(cells)
-    width = len(names) if names else len(rows[0])
+        if k_time is not None and k_time < len(cells):
+            time_text.append(cells[k_time])
     if any(len(r) != width for r in rows):
         bad = next(i for i, r in enumerate(rows) if len(r) != width)
         raise MappingError(f"{p}: line {bad + skip + 1}: {len(rows[bad])} fields, expected {width}")
@@ -105,11 +111,8 @@ def read_csv(csv_path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
     def col(spec: dict) -> np.ndarray:
         return table[:, _column_index(p, spec["column"], names, width)]
 
-    quantum = 0.0
-    if "time" in mapping:
-        k = _column_index(p, mapping["time"]["column"], names, width)
-        quantum = _printed_quantum([c[k] for c in cells_text], dec)
-    return _blocks_from_columns(p, mapping, col, len(table), time_quantum=quantum)
+    time = (col(mapping["time"]), _printed_quantum(time_text, dec)) if "time" in mapping else None
+    return _blocks_from_columns(p, mapping, col, len(table), time)
 
 
 def _printed_quantum(cells: list[str], decimal: str) -> float:
@@ -165,27 +168,23 @@ def read_parquet(path: str | Path, mapping: dict) -> dict[str, SampleBlock]:
             raise MappingError(f"{p}: column {c!r} is {arr.type}, not numbers")
         return arr.to_numpy(zero_copy_only=False), arr.type
 
-    def col(spec: dict) -> np.ndarray:
-        return column(spec)[0].astype(float)
-
-    quantum = 0.0
+    time = None
     if "time" in mapping:  # the step its numbers are stored in: an integer's 1, a float's spacing at its largest
         t, kind = column(mapping["time"])
-        if pa.types.is_integer(kind):
-            quantum = 1.0
-        elif len(t):
-            quantum = float(np.spacing(np.max(np.abs(t[np.isfinite(t)]), initial=0.0).astype(t.dtype)))
-    return _blocks_from_columns(p, mapping, col, pf.metadata.num_rows, time_quantum=quantum)
+        quantum = 1.0 if pa.types.is_integer(kind) else \
+            float(np.spacing(np.max(np.abs(t[np.isfinite(t)]), initial=0.0).astype(t.dtype)))
+        time = (t.astype(float), quantum)
+    return _blocks_from_columns(p, mapping, lambda spec: column(spec)[0].astype(float), pf.metadata.num_rows, time)
 
 
 def _blocks_from_columns(p: Path, mapping: dict, col: Callable[[dict], np.ndarray], n: int,
-                         time_quantum: float = 0.0) -> dict[str, SampleBlock]:
-    """The mapped channels as whole-run blocks; col(spec) gives a mapped column's values, n rows; time_quantum: the
-    step the time column is printed in (its unit; 0: exact, as a Parquet export's floats)."""
-    if "time" in mapping:
+                         time: tuple[np.ndarray, float] | None) -> dict[str, SampleBlock]:
+    """The mapped channels as whole-run blocks; col(spec) gives a mapped column's values, n rows; time: the time
+    column's values and the step they are printed or stored in, both in its unit (None without a time column)."""
+    if time is not None:
         unit = UNITS[mapping["time"].get("unit", "s")]
-        t = col(mapping["time"]) * unit
-        quantum_s = time_quantum * unit
+        t = time[0] * unit
+        quantum_s = time[1] * unit
         dt = np.diff(t)
         if len(t) < 2 or np.any(dt <= 0):
             coarse = f" (it is printed to {quantum_s:g} s, a sample's step or coarser: give sample_rate_hz)" \
