@@ -42,18 +42,18 @@ class StreamingFigures:
 
     def update(self, block: SampleBlock) -> bool:
         """Take the next block of its stream. Returns True when it starts a new run of the stream (its sequence
-        numbers restart: rv_msgs_py.blocks.starts_new_run): the stream's earlier blocks leave the window, the angles' unwrap
-        starts again with the encoders, and the tare is retaken from the new run with the encoders or torques."""
+        numbers restart: rv_msgs_py.blocks.starts_new_run): the stream's earlier blocks leave the window, the angles'
+        unwrap starts again with the encoders, and the tare is retaken from the new run with the encoders or
+        torques."""
         restart = starts_new_run(self._run_first_seq0.get(block.stream), block.seq0)
         if restart:
             self.restarts[block.stream] = self.restarts.get(block.stream, 0) + 1
             self.buffers[block.stream].clear()
             if block.stream == ENC:
                 self._unwrap = {IN_ANGLE: AngleUnwrapper(), OUT_ANGLE: AngleUnwrapper()}
-            if block.stream in (ENC, TQ):
+            if block.stream in (ENC, TQ):  # the other stream's tare blocks stay: its new run may have begun
                 self.tare = None
-                kept = {k: v for k, v in self._tare_blocks.items() if k != block.stream}
-                self._tare_blocks = {ENC: [], TQ: [], **kept}
+                self._tare_blocks = {ENC: [], TQ: [], **self._tare_blocks, block.stream: []}
         if restart or block.stream not in self._run_first_seq0:
             self._run_first_seq0[block.stream] = block.seq0
         if block.stream == ENC and all(c in block.channels for c in self._unwrap):
@@ -125,4 +125,3 @@ class FiguresPace:
         self.interval_s = max(self.period_s, seconds / self.duty)
         self.next_s = start_s + self.interval_s - 0.5 * self.period_s  # the rate's own timer ticks stay on time
         return self.interval_s > self.period_s
-

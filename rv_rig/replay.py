@@ -103,8 +103,9 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
         while wait_for_subscribers and time.monotonic() < end and \
                 min(p.get_subscription_count() for p in pubs.values()) < wait_for_subscribers:
             rclpy.spin_once(node, timeout_sec=0.05)
+        # a subscriber whose QoS does not match (best effort against reliable) never counts
         short = sorted(t for t, p in by_topic.items() if p.get_subscription_count() < wait_for_subscribers)
-        if wait_for_subscribers and short and not quiet:  # a subscriber whose QoS does not match (best effort against reliable) never counts
+        if wait_for_subscribers and short and not quiet:
             print(f"rv-rig replay: after {WAIT_FOR_SUBSCRIBERS_S:g} s, fewer than {wait_for_subscribers} matched "
                   f"subscriber(s) on {', '.join(short)}: publishing anyway", file=sys.stderr)
         while True:

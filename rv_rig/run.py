@@ -92,6 +92,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     # loaded here as the sim node will load it, so that a bad file fails before any node starts and the bag's
     # context records the sensors the run has
     rig_cfg = default_rig_config(red, load_rig_config(rig_config, red) if rig_config else None, seed=seed)
+    rig_config_path = str(Path(rig_config).resolve()) if rig_config else ""  # absolute, as the bag context keeps it
     teeth = stage_teeth(red)
     env = ros_env()
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
@@ -109,7 +110,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     context = {"preset": preset, "reducer": dataclasses.asdict(red), "program": prog.name,
                "program_steps": [s.describe() for s in prog.steps], "fidelity": fidelity, "pacing": pacing,
                "seed": rig_cfg.seed, "sensors": dataclasses.asdict(rig_cfg.sensors),
-               "rig_config": str(Path(rig_config).resolve()) if rig_config else "",
+               "rig_config": rig_config_path,
                "rv_rig_version": __version__, "namespace": namespace}
     context_file = summary_file.parent / "context.json"
     context_file.write_text(json.dumps(context, default=str, indent=1))
@@ -129,7 +130,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     # the sim starts its program once the recorder and the analysis are subscribed to every block topic
     procs["sim"] = subprocess.Popen([py, "-m", "rv_sim_node.node", *_params(
         preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=rig_cfg.seed, namespace=namespace,
-        rig_config=str(Path(rig_config).resolve()) if rig_config else "", exit_when_done=True,
+        rig_config=rig_config_path, exit_when_done=True,
         wait_for_subscribers=2)], env=env, stdout=out)
     code = 1
     sim_health: dict[str, str] = {}

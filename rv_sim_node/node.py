@@ -46,6 +46,10 @@ from rv_sim_node.rig import Rig, load_program
 
 LAG_SAMPLES = 5000
 MIN_SENSOR_RATE_HZ = 100.0  # a sample in every 10 ms block at the least
+# the sensor rate parameters: each one's rig-config channels, what its description calls them, the config's default
+RATE_PARAMETERS = (("encoder_rate_hz", ("input_encoder", "output_encoder"), "both encoders'", "10000"),
+                   ("torque_rate_hz", ("input_torque", "output_torque"), "both torque flanges'", "10000"),
+                   ("accel_rate_hz", ("accelerometer",), "the accelerometer's", "25600"))
 
 
 class SimNode(Node):
@@ -65,11 +69,9 @@ class SimNode(Node):
                                        "them (1 kHz: a command takes effect within one period), s", 0.0002, 0.1))
         p("display_rate_hz", DEFAULT_DISPLAY_RATE_HZ, d("per-sample display topics rate, Hz", 1.0,
                                                       MAX_DISPLAY_RATE_HZ))
-        for stream, what, default in (("encoder", "both encoders'", "10000"), ("torque", "both torque flanges'",
-                                                                               "10000"),
-                                      ("accel", "the accelerometer's", "25600")):
-            p(f"{stream}_rate_hz", 0.0, d(f"{what} sample rate, Hz (0: the rig config's, default {default}; else "
-                                          f"{MIN_SENSOR_RATE_HZ:g}-1e6)", 0.0, 1e6))
+        for name, _channels, what, default in RATE_PARAMETERS:
+            p(name, 0.0, d(f"{what} sample rate, Hz (0: the rig config's, default {default}; else "
+                           f"{MIN_SENSOR_RATE_HZ:g}-1e6)", 0.0, 1e6))
         p("duration_s", 0.0, d("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
         p("autostart", True, d("start the program at once"))
         p("exit_when_done", False, d("shut down when the program (or duration) ends"))
@@ -97,10 +99,10 @@ class SimNode(Node):
         self.exit_when_done = bool(g("exit_when_done"))
         self.wait_for = int(g("wait_for_subscribers"))
         self.wait_timeout_s = float(g("wait_timeout_s"))
-        self.rates = tuple(float(g(f"{stream}_rate_hz")) for stream in ("encoder", "torque", "accel"))
-        for stream, rate in zip(("encoder", "torque", "accel"), self.rates):
+        self.rates = {name: float(g(name)) for name, *_ in RATE_PARAMETERS}  # 0: the rig config's
+        for name, rate in self.rates.items():
             if 0.0 < rate < MIN_SENSOR_RATE_HZ:
-                raise ValueError(f"parameter {stream}_rate_hz = {rate:g}: must be 0 (the rig config's rate) or "
+                raise ValueError(f"parameter {name} = {rate:g}: must be 0 (the rig config's rate) or "
                                  f"{MIN_SENSOR_RATE_HZ:g}-1e6 Hz")
         self.display_rate_hz = float(g("display_rate_hz"))
         prepare_t0 = time.monotonic()
@@ -163,9 +165,9 @@ class SimNode(Node):
         base = load_rig_config(self.rig_config_file, self.reducer) if self.rig_config_file else None
         cfg = default_rig_config(self.reducer, base, seed=self.seed if self.seed >= 0 else None)
         s = cfg.sensors
-        channels = (("input_encoder", "output_encoder"), ("input_torque", "output_torque"), ("accelerometer",))
-        s = dataclasses.replace(s, **{name: dataclasses.replace(getattr(s, name), rate_hz=rate)
-                                      for names, rate in zip(channels, self.rates) if rate for name in names})
+        s = dataclasses.replace(s, **{ch: dataclasses.replace(getattr(s, ch), rate_hz=self.rates[name])
+                                      for name, channels, *_ in RATE_PARAMETERS if self.rates[name]
+                                      for ch in channels})
         self.rig = Rig(self.reducer, self.program, config=dataclasses.replace(cfg, sensors=s),
                        fidelity=self.fidelity)
         # display samples are taken from the input encoder's stream, every display_every-th

@@ -294,7 +294,7 @@ def step_at(segs: list[Segment], t_s: float, tol_s: float = 0.0) -> Step | None:
         tol = max(tol_s, 1e-9 * max(1.0, end))
         if t_s < end - tol:
             return seg.step
-    return segs[-1].step if segs and abs(t_s - end) <= max(tol_s, 1e-9 * max(1.0, end)) else None
+    return segs[-1].step if segs and abs(t_s - end) <= tol else None
 
 
 def _move(delta: float, total: float, ramp_t: float) -> Callable[[np.ndarray], np.ndarray]:

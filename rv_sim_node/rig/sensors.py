@@ -85,12 +85,12 @@ def _sosfilt_into(sos, x, zi, y):
 
 
 class _Filtered:
-    """A stateful SOS filter's sections and state (None: no sections, a pass-through), for the compiled readings."""
+    """A stateful SOS filter's sections and state, for the compiled readings."""
 
-    def __init__(self, sos: np.ndarray | None, channels: int):
-        self.sos = np.zeros((0, 6)) if sos is None else sos
+    def __init__(self, sos: np.ndarray, channels: int):
+        self.sos = sos
         self.zi = np.zeros((self.sos.shape[0], channels, 2))
-        self.primed = sos is None
+        self.primed = False
 
     def prime(self, x: np.ndarray) -> None:
         """Before the first samples x: start from the steady state of the first one (a sensor that was on before
