@@ -62,7 +62,8 @@ def steady_runs(red, fidelity: str) -> None:
     for cls in ELEMENT_CLASS_TABLES:  # partial tables still index the model's rank rows
         tabs = model.tables.only((cls,))
         forces(model, q, v, tables=tabs)
-        forces_at(q[None, :].copy(), v[None, :].copy(), np.zeros((1, model.n)), *tabs.as_tuple())
+        forces_at(q[None, :].copy(), v[None, :].copy(), np.zeros((0, tabs.brg_i.shape[0])), np.zeros((1, model.n)),
+                  *tabs.as_tuple())
 
 
 def non_finite_state(preset: str) -> None:
@@ -104,7 +105,8 @@ def checks_are_on() -> None:
     model = build_model(load_reducer("seed002_rv"))
     q = model.q_nominal[None, :].copy()
     try:
-        forces_at(q, np.zeros_like(q), np.zeros((1, model.n - 1)), *model.tables.as_tuple())
+        forces_at(q, np.zeros_like(q), np.zeros((0, model.tables.brg_i.shape[0])), np.zeros((1, model.n - 1)),
+                  *model.tables.as_tuple())
     except IndexError:
         return
     raise AssertionError("numba's bounds checking is off (NUMBA_BOUNDSCHECK=1 and a cache of the checked build)")

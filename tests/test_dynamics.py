@@ -189,7 +189,7 @@ def test_internal_forces_are_the_sum_of_the_element_classes(name, fidelity):
         f, e = forces(model, q, v, tables=tabs)
         assert np.any(f != 0.0), keep
         f_rows = np.zeros((2, model.n))
-        forces_at(np.stack([q, q]), np.stack([v, v]), f_rows, *tabs.as_tuple())
+        forces_at(np.stack([q, q]), np.stack([v, v]), np.zeros((0, tabs.brg_i.shape[0])), f_rows, *tabs.as_tuple())
         np.testing.assert_array_equal(f_rows, np.stack([f, f]))
         f_sum += f
         e_sum += e

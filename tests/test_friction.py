@@ -212,3 +212,77 @@ def test_flank_friction_does_nothing_at_rest_and_nothing_without_a_coefficient()
     sun, carrier = with_f.dof("sun.theta"), with_f.dof("carrier.theta")
     assert f_run[sun] != 0.0 and abs(np.sum(f_run)) < 1e-12 * np.max(np.abs(f_run))  # internal to the mesh
     assert float(f_run @ v0) < 0.0 and f_run[carrier] != 0.0  # it dissipates
+
+
+def _with_presliding(name: str, phi0_rad: float):
+    red = load_reducer(name)
+    return dataclasses.replace(red, friction=dataclasses.replace(red.friction, presliding_angle_rad=phi0_rad))
+
+
+def test_dahl_state_is_the_backward_euler_step_of_dahls_law_and_sets_the_moment():
+    """rv40e_class with Dahl's law (presliding angle 1 mrad), every step recorded: each recorded state z_k follows
+    from the one before by z_k = (z_(k-1) + d) / (1 + |d|), d the rings' relative turning over the step over phi_0,
+    with |z| <= 1; and the kernel's generalized forces at the recorded states differ from those without friction by
+    (mu d/2 |F|) z on the rings' DOFs."""
+    phi0 = 1e-3
+    red = _with_presliding("rv40e_class", phi0)
+    model = build_model(red, "torsional")
+    res = Simulator(model).run_steady(SteadyCase(input_rpm=121.5, load_nm=412.0, duration_s=0.02,
+                                                 output_rate_hz=20000.0))
+    assert res.plan.h_s == pytest.approx(5e-5) and res.dahl_z is not None
+    z = res.dahl_z
+    assert z.shape == (len(res.t_s), len(model.bearings)) and np.all(np.abs(z) <= 1.0)
+    rubbing = [n for n, b in enumerate(model.bearings) if b.friction_arm_m > 0.0]
+    assert len(rubbing) == 4
+    for n in rubbing:
+        b = model.bearings[n]
+        rel = res.q[:, b.ring_a] - (res.q[:, b.ring_b] if b.ring_b != NO_DOF else 0.0)
+        d = np.diff(rel) / phi0
+        expected = (z[:-1, n] + d) / (1.0 + np.abs(d))
+        np.testing.assert_allclose(z[1:, n], expected, rtol=1e-12, atol=1e-15)
+        assert abs(z[-1, n]) > 0.99  # turning: Coulomb's moment
+    without = build_model(dataclasses.replace(red, friction=Friction()), "torsional")
+    el = res.elements
+    k = len(res.t_s) - 1
+    expected_f = forces(without, res.q[k], res.v[k])[0]
+    for n in rubbing:
+        b = model.bearings[n]
+        m = b.friction_arm_m * float(el.force[k, el.index(b.name)]) * z[k, n]
+        expected_f[b.ring_a] -= m
+        if b.ring_b != NO_DOF:
+            expected_f[b.ring_b] += m
+    assert np.allclose(res.f[k], expected_f, rtol=1e-12, atol=1e-12 * np.max(np.abs(expected_f)))
+    # the static and modal solutions carry no friction: the model's own tables have no Dahl history
+    assert np.array_equal(forces(model, res.q[k], res.v[k])[0], forces(without, res.q[k], res.v[k])[0])
+
+
+def test_dahl_friction_is_coulombs_at_low_speed_where_the_tanh_law_fades():
+    """At a hundredth of 1215 rpm the cranks turn in their bearings at ~0.5 rad/s, below the tanh law's w_s = 1
+    rad/s: its moment falls short of Coulomb's and the efficiency rises toward 1. Dahl's law is rate-independent:
+    its efficiency there is that at full speed. The heat is the power balance under both laws."""
+    effs = {}
+    for phi0 in (0.0, 1e-3):
+        for rpm in (1215.0, 12.15):
+            red = _with_presliding("rv40e_class", phi0)
+            model, res, eff, _ = _steady(red, "torsional", rpm, 412.0, duration_s=0.3 if rpm > 100 else 1.0)
+            sel = res.t_s > 0.5 * res.t_s[-1]
+            heat = float(np.mean(res.friction_power_w[sel]))
+            assert eff.input_power_w - eff.output_power_w == pytest.approx(heat, rel=0.02)
+            effs[phi0, rpm] = eff.efficiency
+    assert effs[1e-3, 12.15] == pytest.approx(effs[1e-3, 1215.0], abs=0.005)
+    assert effs[0.0, 12.15] > effs[1e-3, 12.15] + 0.01
+    assert effs[1e-3, 1215.0] == pytest.approx(effs[0.0, 1215.0], abs=1e-3)
+
+
+def test_dahl_parameters_are_checked_and_the_solve_ivp_reference_refuses_them():
+    from rv_sim_node.dynamics.reference import solve_steady_reference
+
+    for bad in (-1e-3, 0.1, "stiff"):
+        data = _preset_data("rv40e_class")
+        data["friction"]["presliding_angle_rad"] = bad
+        with pytest.raises(ParameterError) as err:
+            reducer_from_dict(data, "test.yaml")
+        assert "friction.presliding_angle_rad" in str(err.value), str(err.value)
+    model = build_model(_with_presliding("rv40e_class", 1e-3), "torsional")
+    with pytest.raises(ValueError, match="presliding_angle_rad"):
+        solve_steady_reference(model, SteadyCase(1215.0, 412.0, 1e-3), np.array([0.0, 1e-3]))

@@ -79,6 +79,24 @@ class Tables:
         """Number of the kernel's rank rows (the meshes, the rings' eps, the rings' rho where their discs translate)."""
         return int(n_rank_rows(self.mesh_i, self.ring_i))
 
+    @property
+    def n_dahl_states(self) -> int:
+        """The Dahl states a run records per sample: one per bearing where any bearing follows Dahl's friction law
+        (kernel._dahl_state), else none."""
+        return int(self.brg_i.shape[0]) if np.any(self.brg_f[:, 6] > 0.0) else 0
+
+    def with_dahl_history(self, q: np.ndarray) -> "Tables":
+        """Tables of their own for a run from state q: the Dahl bearings' states start there, at z = 0 (no friction
+        moment), and go on with the run's steps (the kernel updates them in place). Self without Dahl bearings."""
+        if not self.n_dahl_states:
+            return self
+        brg_f = self.brg_f.copy()
+        ring = self.brg_i[:, 2:4]
+        angle = np.where(ring >= 0, q[np.maximum(ring, 0)], 0.0)
+        brg_f[:, 7] = 0.0
+        brg_f[:, 8] = angle[:, 0] - angle[:, 1]
+        return dataclasses.replace(self, brg_f=brg_f)
+
     def closed(self) -> "Tables":
         """The same tables with every clearance and backlash closed (the contact stiffness always present)."""
         closed = {name: getattr(self, name).copy() for name in ("brg_f", "mesh_f", "ring_f")}
@@ -312,6 +330,7 @@ def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL)
             b.ring_a, b.ring_b = ring_a, ring_b
             b.friction_arm_m, b.friction_drag_nm = group.arm_m, group.drag_nm
             b.friction_speed_rad_s = fr.regularization_speed_rad_s
+            b.friction_presliding_rad = fr.presliding_angle_rad
         return b
 
     # crank support bearings (bending only): crank centre deviation vs the (erroneous) carrier hole
@@ -496,11 +515,13 @@ def pack(model: Model) -> Tables:
         spr_f[n] = (s.a, s.b, s.k, s.c)
     nb = max(len(model.bearings), 1)
     brg_i = np.full((nb, 4), NO_DOF, dtype=np.int64)
-    brg_f = np.zeros((nb, 6))
+    brg_f = np.zeros((nb, 9))
     brg_f[:, 4] = 1.0
     for n, b in enumerate(model.bearings):
         brg_i[n] = (pid(b.a), pid(b.b), b.ring_a, b.ring_b)
-        brg_f[n] = (b.k_n_m, b.c_ns_m, b.clearance_m, b.friction_arm_m, b.friction_speed_rad_s, b.friction_drag_nm)
+        # the Dahl state (z, the relative angle it was taken at) has no history in the model's own tables
+        brg_f[n] = (b.k_n_m, b.c_ns_m, b.clearance_m, b.friction_arm_m, b.friction_speed_rad_s, b.friction_drag_nm,
+                    b.friction_presliding_rad, 0.0, math.nan)
     nh_mesh = max([len(m.harmonics) for m in model.meshes] + [0])
     mesh_i = np.zeros((max(len(model.meshes), 1), 6), dtype=np.int64)
     mesh_f = np.zeros((max(len(model.meshes), 1), MESH_HARM + nh_mesh))

@@ -26,8 +26,8 @@ from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import forces_at, iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
-from rv_sim_node.dynamics.outputs import (ANGLE_SUFFIXES, ElementOutputs, element_outputs, friction_power_by_group_w,
-                                           total_power_w)
+from rv_sim_node.dynamics.outputs import (ANGLE_SUFFIXES, ElementOutputs, dahl_rows, element_outputs,
+                                          friction_power_by_group_w, total_power_w)
 from rv_sim_node.params import ParameterError, Problem
 from rv_sim_node.params.schema import check_fields, range_problems, spec
 
@@ -162,6 +162,7 @@ class RunResult:
     a: np.ndarray
     plan: StepPlan
     stats: dict = field(default_factory=dict)
+    dahl_z: np.ndarray | None = None  # (samples, bearings): the Dahl friction states (kernel._dahl_state), if any
     _f: np.ndarray | None = field(default=None, repr=False)
     _elements: ElementOutputs | None = field(default=None, repr=False)
     _friction: dict[str, np.ndarray] | None = field(default=None, repr=False)
@@ -171,15 +172,15 @@ class RunResult:
         """Internal generalized forces (N or Nm) at each recorded state."""
         if self._f is None:
             self._f = np.empty_like(self.q)
-            forces_at(np.ascontiguousarray(self.q), np.ascontiguousarray(self.v), self._f,
-                      *self.model.tables.as_tuple())
+            forces_at(np.ascontiguousarray(self.q), np.ascontiguousarray(self.v), dahl_rows(self.model, self.dahl_z),
+                      self._f, *self.model.tables.as_tuple())
         return self._f
 
     @property
     def elements(self) -> ElementOutputs:
         """Every element's deformation, force and extra figure at each recorded state (see outputs.ElementOutputs)."""
         if self._elements is None:
-            self._elements = element_outputs(self.model, self.q, self.v)
+            self._elements = element_outputs(self.model, self.q, self.v, self.dahl_z)
         return self._elements
 
     def coord(self, name: str) -> np.ndarray:
@@ -235,7 +236,7 @@ class RunResult:
         """The heat each friction group makes at each sample, W (outputs.friction_power_by_group_w; no entry for a
         group without friction)."""
         if self._friction is None:
-            self._friction = friction_power_by_group_w(self.model, self.q, self.v)
+            self._friction = friction_power_by_group_w(self.model, self.q, self.v, self.dahl_z)
         return self._friction
 
     @property
@@ -340,6 +341,8 @@ class Stepper:
         self.stats = {"iterations": 0, "worst_iterations": 0, "unconverged_steps": 0}
         self.fd_step = fd_steps(model)
         self.ref_tables = model.tables.closed()
+        # the run's own tables: those of the model, with the Dahl bearings' friction states (if any) starting here
+        self.tables = model.tables.with_dahl_history(self.q)
         # The meshes and the rings stay out of S: their stiffness and damping enter as exact rank terms (see
         # kernel.newmark_chunk). S and the rank directions are refreshed every refresh_deg of crank rotation (with
         # spin updates every spin_refresh_deg in between: DEFAULT_SPIN_REFRESH_DEG), at the
@@ -397,9 +400,10 @@ class Stepper:
     def advance(self, n_steps: int, held_fn: HeldFn, ext_fn: Callable[[np.ndarray], np.ndarray],
                 record_every: int = 1, ctrl: np.ndarray | None = None, ctrl_sp: np.ndarray | None = None
                 ) -> tuple[np.ndarray, ...]:
-        """Advance n_steps; returns (t, q, v, a, u) of every record_every-th step (u: drive motor torque and
-        load brake torque). ext_fn(t_end) gives one row of external forces per step, or one row for all (a
-        constant load: no per-step copy). ctrl / ctrl_sp: the rig's controllers (see kernel.newmark_chunk); none by
+        """Advance n_steps; returns (t, q, v, a, u, z) of every record_every-th step (u: drive motor torque and
+        load brake torque; z: every bearing's Dahl friction state where any bearing has one, else no columns).
+        ext_fn(t_end) gives one row of external forces per step, or one row for all (a constant load: no per-step
+        copy). ctrl / ctrl_sp: the rig's controllers (see kernel.newmark_chunk); none by
         default."""
         t_end = self.t + self.h * np.arange(1, n_steps + 1)
         hq, hv, ha = held_fn(t_end)
@@ -408,7 +412,7 @@ class Stepper:
             raise ValueError(f"external forces: shape {ext.shape}, expected ({n_steps} or 1, {self.model.n})")
         n_rec = n_steps // record_every
         rec = [np.empty((n_rec, self.model.n)) for _ in range(3)]
-        rec_u = np.empty((n_rec, 2))
+        rec_u = np.empty((n_rec, 2 + self.tables.n_dahl_states))
         if ctrl is None:
             ctrl = NO_CONTROL.copy()
         if ctrl_sp is None:
@@ -418,7 +422,7 @@ class Stepper:
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
             self.max_iter, self.refresh_every, self.refresh_state, self.spin, self.spin_every, self.s_inv_base,
             self.spin_base, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp),
-            record_every, *rec, rec_u, self.ref_tables.brg_f, *self.model.tables.as_tuple())
+            record_every, *rec, rec_u, self.ref_tables.brg_f, *self.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
         self.stats["unconverged_steps"] += int(unconv)
@@ -433,7 +437,7 @@ class Stepper:
                 f"{self.model.reducer.name} ({self.model.fidelity.value}): the state became non-finite between "
                 f"t = {t_start:.6f} s and {self.t:.6f} s (DOFs {', '.join(bad)}); check the inputs (external loads, "
                 f"commands) and the parameters")
-        return (t_end[record_every - 1::record_every][:n_rec], *rec, rec_u)
+        return (t_end[record_every - 1::record_every][:n_rec], *rec, rec_u[:, :2], rec_u[:, 2:])
 
 
 @dataclass(frozen=True)
@@ -539,6 +543,7 @@ class Simulator:
                 progress(stepper.t, time.perf_counter() - wall0)
         wall = time.perf_counter() - wall0
         t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
+        z = np.concatenate([p[5] for p in parts])
         stats = dict(stepper.stats, steps=done, wall_s=wall, realtime_factor=stepper.t / wall if wall > 0 else 0.0,
                      tol_q=stepper.tol_q)
-        return RunResult(m, t, q, v, a, plan, stats)
+        return RunResult(m, t, q, v, a, plan, stats, dahl_z=z if z.shape[1] else None)

@@ -5,7 +5,9 @@ Table layouts (built by assembly.pack):
 - points: pt_t[p] = (tx, ty) translation DOFs; pt_n[p] offsets; pt_dof[p, o];
   pt_rf[p, o] = (r, phi, cos phi, sin phi): P = (q_tx, q_ty) + sum_o r u(q_dof + phi), u(a) = (cos a, sin a).
 - brg_i[n] = (point A, point B, ring A's angle DOF, ring B's); brg_f[n] = (k, c, radial clearance, friction arm
-  mu d / 2, friction regularization speed, friction drag): see _bearing_friction.
+  mu d / 2, friction regularization speed, friction drag, presliding angle phi_0 (0: the tanh law), Dahl state z,
+  the rings' relative angle where z was taken (NaN: no history yet)): see _bearing_friction. The last two are the
+  only state a table carries: a Stepper's own copy, updated at each accepted step (_dahl_accept).
 - mesh_i[n] = (sun, planet, carrier, sun point, planet point, reverse-flank rank row or -1);
   mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm,
   cos loa, sin loa, cos loa_rev, sin loa_rev, flank friction (mu, v_s, s_A, s_E, p_b, eps, r_bs tan alpha,
@@ -610,18 +612,49 @@ def rank_rows_written(mesh_i, ring_i):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _bearing_friction(out, v, brg_i, brg_f, n, force):
-    """Bearing n's friction moment M = (drag + arm |F|) tanh(w / w_s) against its rings' relative turning w (their
-    angle DOFs brg_i[n, 2:4], -1 for a ring that does not turn): a generalized force -M on ring A, +M on ring B. It
-    does no work at rest and takes no part in the potential energy."""
+def _dahl_state(q, brg_i, brg_f, n):
+    """Bearing n's Dahl friction state at q: z = (z_0 + d) / (1 + |d|), d the rings' relative turning since the
+    accepted step where z_0 was taken, over the presliding angle phi_0. That is the backward Euler step of Dahl's
+    law dz/dphi = (1 - z sgn(dphi)) / phi_0 (P. R. Dahl, 1968, from ball bearings' friction): rate-independent,
+    |z| <= 1, z -> sgn(dphi) once the rings have turned a few phi_0 (Coulomb's moment), and at rest z holds, so the
+    bearing keeps the moment it had when it stopped (stiction) and a reversal first takes up phi_0 of presliding.
+    0 without history (brg_f[n, 8] NaN: the static and modal solutions, which carry no friction)."""
+    ref = brg_f[n, 8]
+    if math.isnan(ref):
+        return 0.0
+    d = (_val(q, brg_i[n, 2]) - _val(q, brg_i[n, 3]) - ref) / brg_f[n, 6]
+    return (brg_f[n, 7] + d) / (1.0 + abs(d))
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _dahl_accept(q, brg_i, brg_f):
+    """Carry every Dahl bearing's state (brg_f[n, 7:9]) to the accepted state q: z there and the relative angle it
+    was taken at (the start of the history where there was none)."""
+    for n in range(brg_i.shape[0]):
+        if brg_f[n, 6] > 0.0:
+            z = _dahl_state(q, brg_i, brg_f, n)
+            brg_f[n, 7] = z
+            brg_f[n, 8] = _val(q, brg_i[n, 2]) - _val(q, brg_i[n, 3])
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _bearing_friction(out, q, v, brg_i, brg_f, n, force):
+    """Bearing n's friction moment M = (drag + arm |F|) s against its rings' relative turning (their angle DOFs
+    brg_i[n, 2:4], -1 for a ring that does not turn): a generalized force -M on ring A, +M on ring B. s =
+    tanh(w / w_s) of their relative speed w (brg_f[n, 6] = 0), which does no work at rest and takes no part in the
+    potential energy; or Dahl's state z (_dahl_state, presliding angle brg_f[n, 6] > 0), which holds at rest."""
     ra = brg_i[n, 2]
     rb = brg_i[n, 3]
-    w = 0.0
-    if ra >= 0:
-        w += v[ra]
-    if rb >= 0:
-        w -= v[rb]
-    m = (brg_f[n, 5] + brg_f[n, 3] * force) * math.tanh(w / brg_f[n, 4])
+    if brg_f[n, 6] > 0.0:
+        s = _dahl_state(q, brg_i, brg_f, n)
+    else:
+        w = 0.0
+        if ra >= 0:
+            w += v[ra]
+        if rb >= 0:
+            w -= v[rb]
+        s = math.tanh(w / brg_f[n, 4])
+    m = (brg_f[n, 5] + brg_f[n, 3] * force) * s
     if ra >= 0:
         out[ra] -= m
     if rb >= 0:
@@ -733,7 +766,7 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
                     elem[e_brg + n, 1] = 0.0
                     elem[e_brg + n, 2] = 0.0
                 if brg_f[n, 5] > 0.0:
-                    _bearing_friction(out, v, brg_i, brg_f, n, 0.0)
+                    _bearing_friction(out, q, v, brg_i, brg_f, n, 0.0)
                 continue
             pen = dist - clr
             fx = k * pen * dx / dist + c * (avx - bvx)
@@ -746,7 +779,7 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
         point_force_arms(out, pa, -fx, -fy, pt_t, pt_n, pt_dof, arms_a)
         point_force_arms(out, pb, fx, fy, pt_t, pt_n, pt_dof, arms_b)
         if brg_f[n, 3] > 0.0 or brg_f[n, 5] > 0.0:
-            _bearing_friction(out, v, brg_i, brg_f, n, math.sqrt(fx * fx + fy * fy))
+            _bearing_friction(out, q, v, brg_i, brg_f, n, math.sqrt(fx * fx + fy * fy))
     nm = mesh_i.shape[0]
     for n in range(nm):
         s = mesh_i[n, 0]
@@ -1131,34 +1164,51 @@ def force_work(n_dof: int, tables) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.zeros((n_dof, 2)), np.zeros((max(n_rows, 1), 5)), np.zeros((3, tables.ring_cs.shape[2]))
 
 
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _set_dahl_state(q, z_rows, k, brg_i, brg_f):
+    """brg_f's Dahl states as recorded at state k (z_rows[k, n], taken at q): the moment of that state, with no
+    turning since. Nothing without records (z_rows without rows)."""
+    if z_rows.shape[0] == 0:
+        return
+    for n in range(brg_i.shape[0]):
+        if brg_f[n, 6] > 0.0:
+            brg_f[n, 7] = z_rows[k, n]
+            brg_f[n, 8] = _val(q, brg_i[n, 2]) - _val(q, brg_i[n, 3])
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def forces_at(q_rows, v_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f,
-              ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+def forces_at(q_rows, v_rows, z_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
+              mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """out_rows[k] = internal forces at (q_rows[k], v_rows[k]) for every recorded state k (entries at held DOFs are
-    the reactions)."""
+    the reactions); z_rows[k]: the bearings' Dahl states there (the run's record), or no rows (none)."""
     n = q_rows.shape[1]
     trig = np.zeros((n, 2))
     kcur = np.zeros((rank_rows_written(mesh_i, ring_i), 5))
     pin_w = np.zeros((3, ring_cs.shape[2]))
     full = _plain_bool(False)
+    brg_f = brg_f.copy()
     for k in range(q_rows.shape[0]):
+        _set_dahl_state(q_rows[k], z_rows, k, brg_i, brg_f)
         internal_forces(q_rows[k], v_rows[k], full, out_rows[k], trig, kcur, pin_w, spr_i, spr_f, pt_t, pt_n,
                         pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab,
                         angle_dofs)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def element_outputs_at(q_rows, v_rows, elem_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
-                       mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
+def element_outputs_at(q_rows, v_rows, z_rows, elem_rows, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f,
+                       mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs):
     """elem_rows[k, e] = (deformation, force, extra) of element e (springs, bearings, meshes, rings) at the recorded
-    state (q_rows[k], v_rows[k]): the force law of the stepping loop, evaluated once more per state."""
+    state (q_rows[k], v_rows[k]) and Dahl states z_rows[k] (or no rows): the force law of the stepping loop,
+    evaluated once more per state."""
     n = q_rows.shape[1]
     trig = np.zeros((n, 2))
     kcur = np.zeros((rank_rows_written(mesh_i, ring_i), 5))
     pin_w = np.zeros((3, ring_cs.shape[2]))
     out = np.zeros(n)
     full = _plain_bool(False)
+    brg_f = brg_f.copy()
     for k in range(q_rows.shape[0]):
+        _set_dahl_state(q_rows[k], z_rows, k, brg_i, brg_f)
         fill_trig(q_rows[k], trig, angle_dofs)
         _element_forces_called(q_rows[k], v_rows[k], full, out, trig, trig[:0], kcur, pin_w, spr_i, spr_f, pt_t,
                                pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
@@ -1755,6 +1805,11 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
     total_iter = 0
     worst = 0
     unconverged = 0
+    dahl = False  # any bearing with Dahl's friction law, whose state goes on with each accepted step
+    for k in range(brg_i.shape[0]):
+        if brg_f[k, 6] > 0.0:
+            dahl = True
+    n_z = rec_u.shape[1] - 2  # recorded Dahl states (rec_u[:, 2:]: every bearing's z), none without
     rec = 0
     drive_mode = int(ctrl[0])
     ddof = int(ctrl[1])
@@ -1922,6 +1977,8 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
         if not anchor:
             _set_trig_base(q1, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs)
         _newmark_accept(q, v, a, a1, h, c1, c2, held, held_q, held_v, step)
+        if dahl:
+            _dahl_accept(q, brg_i, brg_f)
         if anchor:
             _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs, mesh_i, mesh_f)
         total_iter += it
@@ -1936,5 +1993,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 rec_a[rec, k] = a[k]
             rec_u[rec, 0] = u_drive
             rec_u[rec, 1] = u_load
+            for k in range(n_z):
+                rec_u[rec, 2 + k] = brg_f[k, 7]
             rec += 1
     return total_iter, worst, unconverged

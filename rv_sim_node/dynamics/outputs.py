@@ -60,17 +60,33 @@ class ElementOutputs:
         return [n for n, k in zip(self.names, self.kinds) if k == kind]
 
 
-def element_outputs(model: Model, q_rows: np.ndarray, v_rows: np.ndarray) -> ElementOutputs:
-    """Every element's (deformation, force, extra) at the states (q_rows[k], v_rows[k]), shape (samples, n)."""
+def dahl_rows(model: Model, dahl_z: np.ndarray | None, samples: int | None = None) -> np.ndarray:
+    """The kernel's z_rows for states of a run: its recorded Dahl friction states (samples, bearings), or no rows
+    (a model without Dahl bearings, or states that were not stepped to: no friction moment from them)."""
+    nb = model.tables.brg_i.shape[0]
+    if dahl_z is None:
+        return np.zeros((0, nb))
+    z = np.ascontiguousarray(np.atleast_2d(dahl_z), dtype=float)
+    if z.shape[1] != nb or (samples is not None and z.shape[0] != samples):
+        raise ValueError(f"Dahl states of shape {z.shape}: expected ({samples if samples is not None else 'samples'}, "
+                         f"{nb}), one per bearing")
+    return z
+
+
+def element_outputs(model: Model, q_rows: np.ndarray, v_rows: np.ndarray,
+                    dahl_z: np.ndarray | None = None) -> ElementOutputs:
+    """Every element's (deformation, force, extra) at the states (q_rows[k], v_rows[k]), shape (samples, n), with
+    the Dahl friction states dahl_z[k] there (RunResult.dahl_z; None: none)."""
     q = np.ascontiguousarray(np.atleast_2d(q_rows), dtype=float)
     v = np.ascontiguousarray(np.atleast_2d(v_rows), dtype=float)
     if q.shape != v.shape or q.shape[1] != model.n:
         raise ValueError(f"states of shape {q.shape} and {v.shape}: expected (samples, {model.n}) both")
+    z = dahl_rows(model, dahl_z, q.shape[0])
     groups = (("spring", model.springs), ("bearing", model.bearings), ("mesh", model.meshes), ("ring", model.rings))
     names = [e.name for _, els in groups for e in els]
     kinds = [kind for kind, els in groups for _ in els]
     out = np.zeros((q.shape[0], len(names), 3))
-    element_outputs_at(q, v, out, *model.tables.as_tuple())
+    element_outputs_at(q, v, z, out, *model.tables.as_tuple())
     rot = frozenset(s.name for s in model.springs if model.dof_names[s.i].endswith(ANGLE_SUFFIXES))
     return ElementOutputs(names, kinds, out[:, :, 0], out[:, :, 1], out[:, :, 2], rot)
 
@@ -97,22 +113,25 @@ def _tables_without_friction(model: Model, group: str) -> Tables:
     return dataclasses.replace(t, brg_f=brg_f)
 
 
-def friction_power_by_group_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarray) -> dict[str, np.ndarray]:
-    """The heat each friction group makes at each state (q_rows[k], v_rows[k]), W (>= 0), by params.Friction group
+def friction_power_by_group_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarray,
+                              dahl_z: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The heat each friction group makes at each state (q_rows[k], v_rows[k]), W, by params.Friction group
     ("crank_bearings", "support_bearings", "main_bearings", "first_stage_meshes"), from the kernel's own law: minus
     the power of the generalized forces with all the friction less those with that group's taken out. No entry for
-    a group without friction."""
+    a group without friction. dahl_z: the Dahl states there (RunResult.dahl_z). Under the tanh law the heat is
+    >= 0; under Dahl's it is the power the friction takes, which in presliding is partly stored and given back."""
     q = np.ascontiguousarray(np.atleast_2d(q_rows), dtype=float)
     v = np.ascontiguousarray(np.atleast_2d(v_rows), dtype=float)
     groups = friction_groups(model)
     if not groups:
         return {}
+    z = dahl_rows(model, dahl_z, q.shape[0])
     f_all = np.zeros_like(v)
-    forces_at(q, v, f_all, *model.tables.as_tuple())
+    forces_at(q, v, z, f_all, *model.tables.as_tuple())
     power = {}
     for g in groups:
         f = np.zeros_like(v)
-        forces_at(q, v, f, *_tables_without_friction(model, g).as_tuple())
+        forces_at(q, v, z, f, *_tables_without_friction(model, g).as_tuple())
         power[g] = -np.sum((f_all - f) * v, axis=1)
     return power
 
@@ -125,6 +144,7 @@ def total_power_w(by_group: dict[str, np.ndarray], samples: int) -> np.ndarray:
     return total
 
 
-def friction_power_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarray) -> np.ndarray:
-    """The heat all the friction makes at each state, W (>= 0; zeros without friction)."""
-    return total_power_w(friction_power_by_group_w(model, q_rows, v_rows), np.atleast_2d(v_rows).shape[0])
+def friction_power_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarray,
+                     dahl_z: np.ndarray | None = None) -> np.ndarray:
+    """The heat all the friction makes at each state, W (zeros without friction): friction_power_by_group_w's sum."""
+    return total_power_w(friction_power_by_group_w(model, q_rows, v_rows, dahl_z), np.atleast_2d(v_rows).shape[0])

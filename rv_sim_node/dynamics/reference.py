@@ -37,8 +37,11 @@ def solve_steady_reference(model: Model, case: SteadyCase, t_eval: np.ndarray, m
 
     The Jacobian is the tangent of the compiled element forces (central differences of the kernel's forces), passed
     as `jac`, so the stiff solver does not difference the right-hand side itself. atol = atol_scale * rtol in the
-    coordinates' units (rad, m).
+    coordinates' units (rad, m). Not for a model with Dahl bearing friction, whose states are not among the ODE's.
     """
+    if model.tables.n_dahl_states:
+        raise ValueError(f"{model.reducer.name}: the solve_ivp reference has no Dahl friction states (friction."
+                         f"presliding_angle_rad > 0); compare with presliding_angle_rad: 0")
     sim = Simulator(model)
     q0, v0, ext = sim.steady_initial_state(case)
     held = sorted(set([model.drive] + model.held))

@@ -237,10 +237,15 @@ class Friction:
     """Friction in the bearings and on the first stage's tooth flanks (none by default: none of the seeds models
     friction). A flank pair in contact at a distance s from the pitch point along the line of action slides at
     s (w_sun + w_planet) (relative to the carrier), and its friction mu F tanh(v / v_s) acts across the line of action
-    on the two gears' arms to the contact. The bearing moment's sign follows
+    on the two gears' arms to the contact. The bearing moment's sign follows, by default,
     s(x) = tanh(x) of the rings' relative speed over regularization_speed_rad_s: Coulomb's law, made smooth so
     that the implicit step can follow it through a reversal (below that speed it acts as a viscous torque, so a
-    reducer at rest carries no friction moment: no stiction, and no friction width in a quasi-static loop)."""
+    reducer at rest carries no friction moment: no stiction, and no friction width in a quasi-static loop).
+    With presliding_angle_rad > 0 it follows Dahl's law instead (P. R. Dahl, "A solid friction model", Aerospace
+    Corp. TOR-0158(3107-18)-1, 1968, from ball bearings' friction): s = z, dz/dphi = (1 - z sgn(dphi)) / phi_0 over
+    the rings' relative turning phi. It is rate-independent: the moment reaches Coulomb's after a few phi_0 of
+    turning at any speed, holds at rest (stiction), and a reversal first takes up presliding, which gives a
+    quasi-static hysteresis loop its friction width. The static and modal solutions carry no friction either way."""
 
     crank_bearings: BearingFriction = spec(BearingFriction(), doc="eccentric to disc (needle roller and cage)")
     support_bearings: BearingFriction = spec(BearingFriction(),
@@ -249,6 +254,9 @@ class Friction:
                                           doc="carrier to housing (bending-torsional fidelity only)")
     regularization_speed_rad_s: float = spec(1.0, lo=1e-3, hi=100.0,
                                              doc="relative speed at which the moment reaches tanh(1) = 76 %")
+    presliding_angle_rad: float = spec(0.0, lo=0.0, hi=0.05,
+                                       doc="Dahl's phi_0: the relative turning over which the bearings' moment "
+                                           "builds up to 63 % of Coulomb's; 0: the tanh law")
     mesh_coefficient: float = spec(0.0, lo=0.0, hi=0.3, doc="Coulomb coefficient of the sun-planet tooth flanks' "
                                                              "sliding (lubricated steel 0.03-0.1)")
     mesh_regularization_speed_m_s: float = spec(0.02, lo=1e-4, hi=1.0,
