@@ -121,16 +121,21 @@ def test_drag_gives_the_no_load_running_torque():
     assert float(np.mean(heat)) == pytest.approx(expected * 1215.0 * math.pi / 30.0, rel=0.01)
 
 
-def test_friction_through_a_start_from_rest_and_a_reversal_converges():
+@pytest.mark.parametrize("presliding_angle_rad", [0.0, 1e-3])
+def test_friction_through_a_start_from_rest_and_a_reversal_converges(presliding_angle_rad):
     """rv40e_class in bending-torsional fidelity through its hysteresis program (the input clamped, the output
-    loaded both ways: the rings' relative speeds pass through zero, where the friction's tangent is steepest):
-    every step converges."""
+    loaded both ways: the rings' relative speeds pass through zero, where the friction's tangent is steepest, and
+    Dahl's state goes through presliding): every step converges."""
     from rv_sim_node.rig import Rig, load_program
 
-    rig = Rig(load_reducer("rv40e_class"), load_program("hysteresis"), fidelity="bending_torsional")
+    red = _with_presliding("rv40e_class", presliding_angle_rad)
+    rig = Rig(red, load_program("hysteresis"), fidelity="bending_torsional")
     rig.advance(0.3)
     assert rig.stepper.stats["unconverged_steps"] == 0
     assert rig.stepper.stats["worst_iterations"] <= 6
+    if presliding_angle_rad:
+        z = rig.stepper.tables.brg_f[:, 7]
+        assert np.all(np.abs(z) <= 1.0) and np.any((np.abs(z) > 0.0) & (np.abs(z) < 0.99))  # in presliding
 
 
 def _preset_data(name: str) -> dict:
@@ -272,6 +277,20 @@ def test_dahl_friction_is_coulombs_at_low_speed_where_the_tanh_law_fades():
     assert effs[1e-3, 12.15] == pytest.approx(effs[1e-3, 1215.0], abs=0.005)
     assert effs[0.0, 12.15] > effs[1e-3, 12.15] + 0.01
     assert effs[1e-3, 1215.0] == pytest.approx(effs[0.0, 1215.0], abs=1e-3)
+
+
+def test_dahl_friction_costs_no_iterations_when_the_matrix_holds_its_state():
+    """The iteration matrix carries each Dahl bearing with its state held (the moment's change with the bearing
+    force, no presliding stiffness): rv40e_class at 1215 rpm takes no more Newton iterations per step under Dahl's
+    law than under the tanh law (1.29 against 1.30; without the friction in the matrix 1.46, with Dahl's law itself
+    1.97: docs/model.md)."""
+    its = {}
+    for phi0 in (0.0, 1e-3):
+        model = build_model(_with_presliding("rv40e_class", phi0), "torsional")
+        res = Simulator(model).run_steady(SteadyCase(input_rpm=1215.0, load_nm=412.0, duration_s=0.1))
+        its[phi0] = res.stats["iterations"] / res.stats["steps"]
+        assert res.stats["unconverged_steps"] == 0
+    assert its[1e-3] <= its[0.0] * 1.03, its
 
 
 def test_dahl_parameters_are_checked_and_the_solve_ivp_reference_refuses_them():

@@ -85,15 +85,18 @@ class Tables:
         (kernel._dahl_state), else none."""
         return int(self.brg_i.shape[0]) if np.any(self.brg_f[:, 6] > 0.0) else 0
 
-    def with_dahl_history(self, q: np.ndarray) -> "Tables":
-        """Tables of their own for a run from state q: the Dahl bearings' states start there, at z = 0 (no friction
-        moment), and go on with the run's steps (the kernel updates them in place). Self without Dahl bearings."""
+    def with_dahl_history(self, q: np.ndarray, v: np.ndarray) -> "Tables":
+        """Tables of their own for a run from state (q, v): the Dahl bearings' states start there and go on with the
+        run's steps (the kernel updates them in place). A bearing whose rings turn against each other starts sliding,
+        z = sgn(w) (the state of any turning longer than a few phi_0: a steady case starts running), one at rest
+        at z = 0 (no friction moment). Self without Dahl bearings."""
         if not self.n_dahl_states:
             return self
         brg_f = self.brg_f.copy()
         ring = self.brg_i[:, 2:4]
         angle = np.where(ring >= 0, q[np.maximum(ring, 0)], 0.0)
-        brg_f[:, 7] = 0.0
+        speed = np.where(ring >= 0, v[np.maximum(ring, 0)], 0.0)
+        brg_f[:, 7] = np.sign(speed[:, 0] - speed[:, 1])
         brg_f[:, 8] = angle[:, 0] - angle[:, 1]
         return dataclasses.replace(self, brg_f=brg_f)
 

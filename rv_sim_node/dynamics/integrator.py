@@ -340,9 +340,13 @@ class Stepper:
         self.max_iter = max_iter
         self.stats = {"iterations": 0, "worst_iterations": 0, "unconverged_steps": 0}
         self.fd_step = fd_steps(model)
+        # the iteration matrix's tables: clearances closed, and the Dahl bearings holding the run's states, which the
+        # kernel copies in at each refresh, so that its tangent has the moment's change with the bearing force
+        # (kernel._bearing_friction: brg_f[n, 6] < 0; see docs/model.md)
         self.ref_tables = model.tables.closed()
+        self.ref_tables.brg_f[:, 6] = np.where(model.tables.brg_f[:, 6] > 0.0, -1.0, 0.0)
         # the run's own tables: those of the model, with the Dahl bearings' friction states (if any) starting here
-        self.tables = model.tables.with_dahl_history(self.q)
+        self.tables = model.tables.with_dahl_history(self.q, self.v)
         # The meshes and the rings stay out of S: their stiffness and damping enter as exact rank terms (see
         # kernel.newmark_chunk). S and the rank directions are refreshed every refresh_deg of crank rotation (with
         # spin updates every spin_refresh_deg in between: DEFAULT_SPIN_REFRESH_DEG), at the
@@ -387,6 +391,7 @@ class Stepper:
         """S^-1 without the meshes and the rings (see kernel.newmark_chunk), bearing clearances closed, with the
         base of the spin updates: a copy of it and S's columns at the cranks (`spin`: their positions in free)."""
         t = self.ref_tables
+        t.brg_f[:, 7] = self.tables.brg_f[:, 7]  # the Dahl states at the state it linearizes about
         tabs = dataclasses.replace(t, mesh_i=t.mesh_i[:0], mesh_f=t.mesh_f[:0], ring_i=t.ring_i[:0],
                                    ring_f=t.ring_f[:0])
         s_mat, self.s_inv = iteration_matrix(self.q, self.v, self.h, self.free, self.model.mass, self.fd_step,

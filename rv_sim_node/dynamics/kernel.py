@@ -5,7 +5,8 @@ Table layouts (built by assembly.pack):
 - points: pt_t[p] = (tx, ty) translation DOFs; pt_n[p] offsets; pt_dof[p, o];
   pt_rf[p, o] = (r, phi, cos phi, sin phi): P = (q_tx, q_ty) + sum_o r u(q_dof + phi), u(a) = (cos a, sin a).
 - brg_i[n] = (point A, point B, ring A's angle DOF, ring B's); brg_f[n] = (k, c, radial clearance, friction arm
-  mu d / 2, friction regularization speed, friction drag, presliding angle phi_0 (0: the tanh law), Dahl state z,
+  mu d / 2, friction regularization speed, friction drag, presliding angle phi_0 (0: the tanh law; < 0: the Dahl
+  state held), Dahl state z,
   the rings' relative angle where z was taken (NaN: no history yet)): see _bearing_friction. The last two are the
   only state a table carries: a Stepper's own copy, updated at each accepted step (_dahl_accept).
 - mesh_i[n] = (sun, planet, carrier, sun point, planet point, reverse-flank rank row or -1);
@@ -642,11 +643,14 @@ def _bearing_friction(out, q, v, brg_i, brg_f, n, force):
     """Bearing n's friction moment M = (drag + arm |F|) s against its rings' relative turning (their angle DOFs
     brg_i[n, 2:4], -1 for a ring that does not turn): a generalized force -M on ring A, +M on ring B. s =
     tanh(w / w_s) of their relative speed w (brg_f[n, 6] = 0), which does no work at rest and takes no part in the
-    potential energy; or Dahl's state z (_dahl_state, presliding angle brg_f[n, 6] > 0), which holds at rest."""
+    potential energy; or Dahl's state z (_dahl_state, presliding angle brg_f[n, 6] > 0), which holds at rest; or
+    (brg_f[n, 6] < 0) the state brg_f[n, 7] held, whatever the turning."""
     ra = brg_i[n, 2]
     rb = brg_i[n, 3]
     if brg_f[n, 6] > 0.0:
         s = _dahl_state(q, brg_i, brg_f, n)
+    elif brg_f[n, 6] < 0.0:
+        s = brg_f[n, 7]  # a Dahl state held (the iteration matrix's tables: Stepper.ref_tables)
     else:
         w = 0.0
         if ra >= 0:
@@ -1706,7 +1710,7 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end, or one row: constant over the chunk (as ctrl_sp may be).
     refresh_every > 0: re-linearize S every that many steps (s_inv is updated in place), with the bearings'
-    clearances closed (ref_brg_f); s_inv_base keeps that inverse and spin_base (len(spin) x nf) the matrix's columns
+    clearances closed (ref_brg_f, where the Dahl bearings hold their states, copied in first); s_inv_base keeps that inverse and spin_base (len(spin) x nf) the matrix's columns
     at the spin DOFs (the cranks, positions `spin` in free). spin_every > 0: in between, every that many steps,
     only those columns (and by symmetry the rows) are re-linearized, and s_inv follows by a rank-2-per-crank update
     of s_inv_base (_spin_update): the cranks' eccentrics are what turns fast. refresh_state[0] and [1] count the
@@ -1861,6 +1865,9 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
                 refresh_state[0] = 0
                 cols = all_cols
             forward = _plain_bool(False)
+            if dahl:  # the Dahl bearings' states where it linearizes (brg_f's, taken at the accepted state q)
+                for k in range(brg_i.shape[0]):
+                    ref_brg_f[k, 7] = brg_f[k, 7]
             _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, forward, s_mat, fp, fm, qq, vv, trig, kc, pin_w,
                                    spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i, no_mesh_f,
                                    no_ring_i, no_ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
