@@ -305,3 +305,29 @@ def test_dahl_parameters_are_checked_and_the_solve_ivp_reference_refuses_them():
     model = build_model(_with_presliding("rv40e_class", 1e-3), "torsional")
     with pytest.raises(ValueError, match="presliding_angle_rad"):
         solve_steady_reference(model, SteadyCase(1215.0, 412.0, 1e-3), np.array([0.0, 1e-3]))
+
+
+def test_dahl_states_are_written_with_the_run(tmp_path):
+    """A run with Dahl bearings writes their states, to .npz (dahl_z, dahl_bearings) and to Parquet (dahl_z[name],
+    one column per Dahl bearing), equal to RunResult.dahl_z there; a run without writes none."""
+    import pyarrow.parquet as pq
+
+    model = build_model(_with_presliding("rv40e_class", 1e-3), "torsional")
+    res = Simulator(model).run_steady(SteadyCase(input_rpm=1215.0, load_nm=412.0, duration_s=0.005))
+    res.to_npz(str(tmp_path / "run.npz"))
+    res.to_parquet(str(tmp_path / "run.parquet"))
+    names = [b.name for b in model.bearings if b.friction_presliding_rad > 0.0]
+    assert names == ["crank1_disc1", "crank1_disc2", "crank2_disc1", "crank2_disc2"]
+    table = pq.read_table(tmp_path / "run.parquet")
+    with np.load(tmp_path / "run.npz") as z:
+        assert list(z["dahl_bearings"]) == names
+        for j, name in enumerate(names):
+            expected = res.dahl_z[:, model.bearings.index(next(b for b in model.bearings if b.name == name))]
+            assert np.array_equal(z["dahl_z"][:, j], expected)
+            assert np.array_equal(table.column(f"dahl_z[{name}]").to_numpy(), expected)
+    plain = Simulator(build_model(load_reducer("rv40e_class"), "torsional")).run_steady(
+        SteadyCase(input_rpm=1215.0, load_nm=412.0, duration_s=0.005))
+    assert plain.dahl_z is None
+    plain.to_npz(str(tmp_path / "plain.npz"))
+    with np.load(tmp_path / "plain.npz") as z:
+        assert "dahl_z" not in z.files

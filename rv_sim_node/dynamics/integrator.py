@@ -259,15 +259,24 @@ class RunResult:
             ratio=self.model.ratio, preset=self.model.reducer.name, fidelity=self.model.fidelity.value,
             **self.series(), h_s=self.plan.h_s, element_names=np.array(self.elements.names),
             element_kinds=np.array(self.elements.kinds), element_deformation=self.elements.deformation,
-            element_force=self.elements.force, element_extra=self.elements.extra, **(extra or {}))
+            element_force=self.elements.force, element_extra=self.elements.extra, **self._dahl_arrays(),
+            **(extra or {}))
+
+    def _dahl_arrays(self) -> dict[str, np.ndarray]:
+        """The Dahl friction states of the run's Dahl bearings (none without): dahl_z (samples, bearings) and their
+        names, dahl_bearings."""
+        rows = [n for n, b in enumerate(self.model.bearings) if b.friction_presliding_rad > 0.0]
+        if self.dahl_z is None or not rows:
+            return {}
+        return {"dahl_z": self.dahl_z[:, rows], "dahl_bearings": np.array([self.model.bearings[n].name for n in rows])}
 
     def to_parquet(self, path: str, extra: dict | None = None) -> None:
         """Write the time series to a Parquet file as one table of one row per sample, for pandas or polars:
         t_s, the derived series (`series`), then per DOF q[name], v[name], a[name], f[name] (its internal
         generalized force; the reaction at a held DOF) and per element deformation[name], force[name], extra[name]
-        (none for springs, whose extra is always 0). Each column's unit (and for elements what it is) is in its
-        field metadata ("unit", "what"); the run (preset, fidelity, ratio, h_s, and `extra`) is in the schema
-        metadata under "rv_rig", as JSON."""
+        (none for springs, whose extra is always 0), and dahl_z[name] per Dahl bearing (params.Friction). Each
+        column's unit (and for elements what it is) is in its field metadata ("unit", "what"); the run (preset,
+        fidelity, ratio, h_s, and `extra`) is in the schema metadata under "rv_rig", as JSON."""
         import json
 
         import pyarrow as pa
@@ -290,6 +299,9 @@ class RunResult:
                 if key == "extra" and el.kinds[j] == "spring":
                     continue
                 cols[f"{key}[{name}]"] = (arr[:, j], unit, what)
+        dahl = self._dahl_arrays()
+        for j, name in enumerate(dahl.get("dahl_bearings", [])):
+            cols[f"dahl_z[{name}]"] = (dahl["dahl_z"][:, j], "", "Dahl friction state z, the moment over Coulomb's")
         fields = [pa.field(k, pa.float64(), metadata={"unit": u, "what": w}) for k, (_, u, w) in cols.items()]
         run = {"preset": self.model.reducer.name, "fidelity": self.model.fidelity.value, "ratio": self.model.ratio,
                "h_s": self.plan.h_s, **(extra or {})}
