@@ -6,9 +6,9 @@ Table layouts (built by assembly.pack):
   pt_rf[p, o] = (r, phi, cos phi, sin phi): P = (q_tx, q_ty) + sum_o r u(q_dof + phi), u(a) = (cos a, sin a).
 - brg_i[n] = (point A, point B, ring A's angle DOF, ring B's); brg_f[n] = (k, c, radial clearance, friction arm
   mu d / 2, friction regularization speed, friction drag, presliding angle phi_0 (0: the tanh law; < 0: the Dahl
-  state held), Dahl state z,
-  the rings' relative angle where z was taken (NaN: no history yet)): see _bearing_friction. The last two are the
-  only state a table carries: a Stepper's own copy, updated at each accepted step (_dahl_accept).
+  state held), Dahl state z, the rings' relative angle where z was taken (NaN: no history yet)): see
+  _bearing_friction. The last two are the only state a table carries: a Stepper's own copy, updated at each
+  accepted step (_dahl_accept).
 - mesh_i[n] = (sun, planet, carrier, sun point, planet point, reverse-flank rank row or -1);
   mesh_f[n] = (r_bs, r_bp, loa, loa_rev, z, phase, k_mean, c, backlash, static_te, error, n_harm,
   cos loa, sin loa, cos loa_rev, sin loa_rev, flank friction (mu, v_s, s_A, s_E, p_b, eps, r_bs tan alpha,
