@@ -82,7 +82,7 @@ class Tables:
     @property
     def n_dahl_states(self) -> int:
         """The Dahl states a run records per sample: one per bearing where any bearing follows Dahl's friction law
-        (kernel._dahl_state), else none."""
+        (kernel._dahl_z), else none."""
         return int(self.brg_i.shape[0]) if np.any(self.brg_f[:, 6] > 0.0) else 0
 
     def with_dahl_history(self, q: np.ndarray, v: np.ndarray) -> "Tables":
@@ -92,12 +92,15 @@ class Tables:
         at z = 0 (no friction moment). Self without Dahl bearings."""
         if not self.n_dahl_states:
             return self
-        brg_f = self.brg_f.copy()
         ring = self.brg_i[:, 2:4]
-        angle = np.where(ring >= 0, q[np.maximum(ring, 0)], 0.0)
-        speed = np.where(ring >= 0, v[np.maximum(ring, 0)], 0.0)
-        brg_f[:, 7] = np.sign(speed[:, 0] - speed[:, 1])
-        brg_f[:, 8] = angle[:, 0] - angle[:, 1]
+
+        def ring_turn(x: np.ndarray) -> np.ndarray:  # ring A less ring B in x, per bearing (kernel._ring_turn)
+            at = np.where(ring >= 0, x[np.maximum(ring, 0)], 0.0)
+            return at[:, 0] - at[:, 1]
+
+        brg_f = self.brg_f.copy()
+        brg_f[:, 7] = np.sign(ring_turn(v))
+        brg_f[:, 8] = ring_turn(q)
         return dataclasses.replace(self, brg_f=brg_f)
 
     def closed(self) -> "Tables":

@@ -83,7 +83,7 @@ class Bearing:
     friction_arm_m: float = 0.0
     friction_drag_nm: float = 0.0
     friction_speed_rad_s: float = 1.0
-    # > 0: the moment's sign follows Dahl's law with this presliding angle instead of tanh (kernel._dahl_state)
+    # > 0: the moment's sign follows Dahl's law with this presliding angle instead of tanh (kernel._dahl_z)
     friction_presliding_rad: float = 0.0
     friction_group: str = ""  # the params.Friction group it belongs to ("crank_bearings", ...), "" without friction
 

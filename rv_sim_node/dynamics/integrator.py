@@ -162,7 +162,7 @@ class RunResult:
     a: np.ndarray
     plan: StepPlan
     stats: dict = field(default_factory=dict)
-    dahl_z: np.ndarray | None = None  # (samples, bearings): the Dahl friction states (kernel._dahl_state), if any
+    dahl_z: np.ndarray | None = None  # (samples, bearings): the Dahl friction states (kernel._dahl_z), if any
     _f: np.ndarray | None = field(default=None, repr=False)
     _elements: ElementOutputs | None = field(default=None, repr=False)
     _friction: dict[str, np.ndarray] | None = field(default=None, repr=False)

@@ -613,17 +613,25 @@ def rank_rows_written(mesh_i, ring_i):
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
-def _dahl_state(q, brg_i, brg_f, n):
-    """Bearing n's Dahl friction state at q: z = (z_0 + d) / (1 + |d|), d the rings' relative turning since the
-    accepted step where z_0 was taken, over the presliding angle phi_0. That is the backward Euler step of Dahl's
-    law dz/dphi = (1 - z sgn(dphi)) / phi_0 (P. R. Dahl, 1968, from ball bearings' friction): rate-independent,
-    |z| <= 1, z -> sgn(dphi) once the rings have turned a few phi_0 (Coulomb's moment), and at rest z holds, so the
-    bearing keeps the moment it had when it stopped (stiction) and a reversal first takes up phi_0 of presliding.
-    0 without history (brg_f[n, 8] NaN: the static and modal solutions, which carry no friction)."""
+def _ring_turn(x, brg_i, n):
+    """Bearing n's ring A less ring B in x (q: their relative angle; v: their relative speed), 0 for a ring that
+    does not turn (angle DOF -1)."""
+    return _val(x, brg_i[n, 2]) - _val(x, brg_i[n, 3])
+
+
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
+def _dahl_z(phi, brg_f, n):
+    """Bearing n's Dahl friction state at relative angle phi of its rings: z = (z_0 + d) / (1 + |d|), d their
+    relative turning since the accepted step where z_0 was taken, over the presliding angle phi_0. That is the
+    backward Euler step of Dahl's law dz/dphi = (1 - z sgn(dphi)) / phi_0 (P. R. Dahl, 1968, from ball bearings'
+    friction): rate-independent, |z| <= 1, z -> sgn(dphi) once the rings have turned a few phi_0 (Coulomb's
+    moment), and at rest z holds, so the bearing keeps the moment it had when it stopped (stiction) and a reversal
+    first takes up phi_0 of presliding. 0 without history (brg_f[n, 8] NaN: the static and modal solutions, which
+    carry no friction)."""
     ref = brg_f[n, 8]
     if math.isnan(ref):
         return 0.0
-    d = (_val(q, brg_i[n, 2]) - _val(q, brg_i[n, 3]) - ref) / brg_f[n, 6]
+    d = (phi - ref) / brg_f[n, 6]
     return (brg_f[n, 7] + d) / (1.0 + abs(d))
 
 
@@ -633,9 +641,9 @@ def _dahl_accept(q, brg_i, brg_f):
     was taken at (the start of the history where there was none)."""
     for n in range(brg_i.shape[0]):
         if brg_f[n, 6] > 0.0:
-            z = _dahl_state(q, brg_i, brg_f, n)
-            brg_f[n, 7] = z
-            brg_f[n, 8] = _val(q, brg_i[n, 2]) - _val(q, brg_i[n, 3])
+            phi = _ring_turn(q, brg_i, n)
+            brg_f[n, 7] = _dahl_z(phi, brg_f, n)
+            brg_f[n, 8] = phi
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline="always")
@@ -643,22 +651,17 @@ def _bearing_friction(out, q, v, brg_i, brg_f, n, force):
     """Bearing n's friction moment M = (drag + arm |F|) s against its rings' relative turning (their angle DOFs
     brg_i[n, 2:4], -1 for a ring that does not turn): a generalized force -M on ring A, +M on ring B. s =
     tanh(w / w_s) of their relative speed w (brg_f[n, 6] = 0), which does no work at rest and takes no part in the
-    potential energy; or Dahl's state z (_dahl_state, presliding angle brg_f[n, 6] > 0), which holds at rest; or
+    potential energy; or Dahl's state z (_dahl_z, presliding angle brg_f[n, 6] > 0), which holds at rest; or
     (brg_f[n, 6] < 0) the state brg_f[n, 7] held, whatever the turning."""
-    ra = brg_i[n, 2]
-    rb = brg_i[n, 3]
     if brg_f[n, 6] > 0.0:
-        s = _dahl_state(q, brg_i, brg_f, n)
+        s = _dahl_z(_ring_turn(q, brg_i, n), brg_f, n)
     elif brg_f[n, 6] < 0.0:
         s = brg_f[n, 7]  # a Dahl state held (the iteration matrix's tables: Stepper.ref_tables)
     else:
-        w = 0.0
-        if ra >= 0:
-            w += v[ra]
-        if rb >= 0:
-            w -= v[rb]
-        s = math.tanh(w / brg_f[n, 4])
+        s = math.tanh(_ring_turn(v, brg_i, n) / brg_f[n, 4])
     m = (brg_f[n, 5] + brg_f[n, 3] * force) * s
+    ra = brg_i[n, 2]
+    rb = brg_i[n, 3]
     if ra >= 0:
         out[ra] -= m
     if rb >= 0:
@@ -1177,7 +1180,7 @@ def _set_dahl_state(q, z_rows, k, brg_i, brg_f):
     for n in range(brg_i.shape[0]):
         if brg_f[n, 6] > 0.0:
             brg_f[n, 7] = z_rows[k, n]
-            brg_f[n, 8] = _val(q, brg_i[n, 2]) - _val(q, brg_i[n, 3])
+            brg_f[n, 8] = _ring_turn(q, brg_i, n)
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
@@ -1710,14 +1713,15 @@ def newmark_chunk(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v, 
     held: DOFs whose motion is imposed, with held_q/v/a[step, k] at the end of each step; ext[step, :] external
     generalized forces (N or Nm) at the step's end, or one row: constant over the chunk (as ctrl_sp may be).
     refresh_every > 0: re-linearize S every that many steps (s_inv is updated in place), with the bearings'
-    clearances closed (ref_brg_f, where the Dahl bearings hold their states, copied in first); s_inv_base keeps that inverse and spin_base (len(spin) x nf) the matrix's columns
-    at the spin DOFs (the cranks, positions `spin` in free). spin_every > 0: in between, every that many steps,
-    only those columns (and by symmetry the rows) are re-linearized, and s_inv follows by a rank-2-per-crank update
-    of s_inv_base (_spin_update): the cranks' eccentrics are what turns fast. refresh_state[0] and [1] count the
-    steps since the last of each across calls, so that chunks shorter than the intervals (a node's control periods)
-    refresh too.
+    clearances closed (ref_brg_f, where the Dahl bearings hold their states, copied in first); s_inv_base keeps
+    that inverse and spin_base (len(spin) x nf) the matrix's columns at the spin DOFs (the cranks, positions `spin`
+    in free). spin_every > 0: in between, every that many steps, only those columns (and by symmetry the rows) are
+    re-linearized, and s_inv follows by a rank-2-per-crank update of s_inv_base (_spin_update): the cranks'
+    eccentrics are what turns fast. refresh_state[0] and [1] count the steps since the last of each across calls,
+    so that chunks shorter than the intervals (a node's control periods) refresh too.
     Every `record_every`-th step end is written to rec_q/v/a and rec_u (the drive's motor torque and the load's brake
-    torque); the internal forces of recorded states come from `forces_at` on demand.
+    torque, then, in any columns beyond those two, every bearing's Dahl state); the internal forces of recorded
+    states come from `forces_at` on demand.
     Returns (iterations, worst iteration count, steps that hit max_iter).
 
     Each step's iteration stops by the test of Hairer & Wanner (Solving ODEs II, sec. IV.8, the simplified Newton
