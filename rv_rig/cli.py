@@ -18,6 +18,7 @@ from rv_rig.replay import WAIT_FOR_SUBSCRIBERS_S
 if TYPE_CHECKING:  # the analysis and the model are imported by the commands that use them (start-up time)
     from rv_analysis.figures import ReducerInfo
     from rv_sim_node.dynamics.outputs import ElementOutputs
+    from rv_sim_node.params.reducer import Friction
 
 
 class _Throttle:
@@ -320,6 +321,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                "output_torque_mean_nm": float(np.mean(res.torque_out_nm)),
                "input_torque_mean_nm": float(np.mean(res.torque_in_nm)),
                "friction_power_mean_w": float(sum(heat.values())),
+               **_lubricant_summary(red.friction),
                "friction_power_by_group_mean_w": heat,
                "peak_element_forces": _peak_element_forces(res.elements)}
     text = "\n".join([f"wrote {out} ({len(res.t_s)} samples at {args.output_rate:g} Hz, "
@@ -336,6 +338,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                       for kind, p in summary["peak_element_forces"].items()])
     _emit(args, summary, text)
     return 0
+
+
+def _lubricant_summary(fr: Friction) -> dict:
+    """The lubricant's viscosity in the run (mm2/s) where the file gives one, and the case temperature it was taken
+    at (C) where it follows the temperature."""
+    from rv_msgs_py.units import kelvin_to_celsius
+
+    out = {}
+    if fr.viscosity_m2_s is not None:
+        out["lubricant_viscosity_mm2_s"] = fr.viscosity_m2_s * 1e6
+    if fr.case_temperature_k is not None:
+        out["case_temperature_c"] = kelvin_to_celsius(fr.case_temperature_k)
+    return out
 
 
 def _peak_element_forces(el: ElementOutputs) -> dict:

@@ -101,7 +101,7 @@ def seed000_sweeps(progress: Progress | None = None) -> dict:
     for p in study.params:
         paper = SEED000_SWEEPS[p.field]
         mine = [r for r in rows if p.name in r]
-        x = [r[p.name] / p.factor for r in mine]
+        x = [p.from_si(r[p.name]) for r in mine]
         sl = summary["slopes"][p.name]
         sw = {"error": p.name, "values": x, "paper_pp_nm_per_arcmin": list(paper.pp_nm_per_arcmin),
               "paper_mean_nm_per_arcmin": list(paper.mean_nm_per_arcmin), "paper_pp_slope_printed": paper.slope_printed,

@@ -140,7 +140,7 @@ def test_the_lubricant_losses_study_holds_its_diameters_and_the_map_falls_with_s
     assert len(cases(st)) == 32 and st.mode == "full_factorial"
     values = {"operating_point.input_rpm": [405.0, 2025.0], "operating_point.load_percent_rated": [10.0, 100.0]}
     st = dataclasses.replace(st, duration_s=0.15, settle_s=0.05, values={
-        **st.values, **{n: [v * p.factor for v in values[n]] for n in values for p in st.params if p.name == n}})
+        **st.values, **{n: [p.to_si(v) for v in values[n]] for n in values for p in st.params if p.name == n}})
     out = run_study(st, tmp_path / "lub", LocalExecutor(2), progress=False)
     assert out["cases"] == 8 and not out["failed_cases"]
     assert out["held"] == {"friction.crank_bearings.pitch_diameter_mm": 34.0,

@@ -32,9 +32,11 @@ def evaluate_case(study: Study, case: Case) -> dict:
                    "dynamic_stiffness_pp_nm_per_arcmin": k.peak_to_peak_nm_per_arcmin,
                    "te_pp_arcsec": te.peak_to_peak_arcsec, "te_rms_arcsec": te.rms_arcsec,
                    "twist_mean_arcmin": k.mean_twist_arcmin}
-        if "efficiency" in study.figures:
-            figures["efficiency"] = efficiency_figures(res.t_s[sel], res.theta_in_rad[sel], res.theta_out_rad[sel],
-                                                       res.torque_in_nm[sel], res.torque_out_nm[sel]).efficiency
+        if "efficiency" in study.figures or "input_torque_mean_nm" in study.figures:
+            eff = efficiency_figures(res.t_s[sel], res.theta_in_rad[sel], res.theta_out_rad[sel],
+                                     res.torque_in_nm[sel], res.torque_out_nm[sel])
+            figures["efficiency"] = eff.efficiency
+            figures["input_torque_mean_nm"] = eff.input_torque_mean_nm
         if study.stiffness_lowpass_hz is not None:
             # the whole run feeds the filter, the window after settle_s gives the figures
             k_lp = dynamic_stiffness(res.torque_out_nm, res.theta_in_rad, res.theta_out_rad, res.model.ratio,

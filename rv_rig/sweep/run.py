@@ -82,7 +82,7 @@ def _write_table(out: Path, study: Study, rows: list[dict]) -> dict:
                 for r in rows] for c in cols}
     # parameters in the units the study wrote them in (e.g. mm, deg), as their column names say
     for p in study.params:
-        data[p.name] = [v / p.factor if v is not None and v == v else math.nan for v in
+        data[p.name] = [p.from_si(v) if v is not None and v == v else math.nan for v in
                         ([r.get(p.name, math.nan) for r in rows])]
     tbl = pa.table(data)
     pq.write_table(tbl, out / "results.parquet")
@@ -98,7 +98,7 @@ def summarize(study: Study, all_cases: list[Case], rows: list[dict]) -> dict:
         for p in study.params:
             x_si = np.array([r.get(p.name, math.nan) for r in rows], float)
             sel = np.isfinite(x_si)
-            x = x_si[sel] / p.factor
+            x = p.from_si(x_si[sel])
             if len(np.unique(x)) == 1:  # one value: a setting the study holds for every case, no sensitivity
                 held[p.name] = float(x[0])
                 continue
@@ -199,7 +199,7 @@ def write_plots(study: Study, rows: list[dict], s: dict, out: Path) -> list[Path
         for f in study.figures:
             fig, axes = plt.subplots(1, len(varied), figsize=(3.2 * len(varied), 3), squeeze=False)
             for ax, p in zip(axes[0], varied):
-                pts = [(r[p.name] / p.factor, r[f]) for r in rows if p.name in r and r[p.name] == r[p.name]]
+                pts = [(p.from_si(r[p.name]), r[f]) for r in rows if p.name in r and r[p.name] == r[p.name]]
                 if pts:
                     x, y = zip(*pts)
                     ax.plot(x, y, "o-")

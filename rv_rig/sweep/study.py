@@ -8,6 +8,7 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -18,10 +19,11 @@ from rv_sim_node.params import ParameterError, Problem, load_reducer
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.params.schema import _check_range, _find_key, range_problems
 
+LOWPASS_FIGURES = ("dynamic_stiffness_lowpass_mean_nm_per_arcmin", "dynamic_stiffness_lowpass_pp_nm_per_arcmin")  # need
+# the study's stiffness_lowpass_hz. input_torque_mean_nm: the drive's mean torque over the window (at no load: the
+# no-load running torque)
 FIGURES = ("dynamic_stiffness_mean_nm_per_arcmin", "dynamic_stiffness_pp_nm_per_arcmin", "te_pp_arcsec",
-           "te_rms_arcsec", "twist_mean_arcmin", "efficiency", "dynamic_stiffness_lowpass_mean_nm_per_arcmin",
-           "dynamic_stiffness_lowpass_pp_nm_per_arcmin")
-LOWPASS_FIGURES = FIGURES[6:]  # need the study's stiffness_lowpass_hz
+           "te_rms_arcsec", "twist_mean_arcmin", "efficiency", "input_torque_mean_nm") + LOWPASS_FIGURES
 SECTIONS = ("first_stage", "second_stage", "cranks", "carrier", "housing", "rig", "errors", "friction")
 OPERATING_POINT = "operating_point"  # the section a grid or a draw may vary besides the reducer's: speed and load
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
@@ -32,13 +34,23 @@ MAX_LOAD_RATED = 5.0  # the largest load a study may ask for, in units of the ra
 @dataclass(frozen=True)
 class ParamRef:
     """A study parameter: 'section.key' as written (edge unit allowed; a nested section's path joined by dots,
-    'friction.crank_bearings.coefficient'), the SI field and the factor to SI."""
+    'friction.crank_bearings.coefficient'), the SI field, and the factor and the offset to SI (SI = value * factor +
+    offset: an offset only for degrees Celsius)."""
 
     name: str
     section: str  # dotted path from the reducer: "errors", "friction.crank_bearings"
     field: str
     factor: float
     meta: dict
+    offset: float = 0.0
+
+    def to_si(self, value: float) -> float:
+        """A value in the study's unit (the key's suffix) in SI."""
+        return value * self.factor + self.offset
+
+    def from_si(self, value_si: Any) -> Any:
+        """A value (or an array of them) in SI in the study's unit."""
+        return (value_si - self.offset) / self.factor
 
 
 @dataclass
@@ -125,12 +137,12 @@ def resolve_param(reducer: Reducer, name: str) -> ParamRef:
             raise ValueError(f"unknown section {part!r} in {section} (sections there: {', '.join(inner) or 'none'})")
         obj = sub
     for f in dataclasses.fields(obj):
-        found, factor = _find_key(f.name, {key: 1})
+        found, factor, offset = _find_key(f.name, {key: 1})
         if found == key:
             # a float, or an optional one (float | None: e.g. a bearing group's diameters, none by default)
             if not isinstance(getattr(obj, f.name), float) and str(f.type).replace(" ", "") != "float|None":
                 raise ValueError(f"{section}.{f.name} is not a number field")
-            return ParamRef(name, section, f.name, factor, dict(f.metadata))
+            return ParamRef(name, section, f.name, factor, dict(f.metadata), offset)
     raise ValueError(f"unknown parameter {key!r} in {section} (fields: "
                      f"{', '.join(f.name for f in dataclasses.fields(obj))})")
 
@@ -273,8 +285,8 @@ def parse_study(data: object, source: str) -> Study:
             for i, v in enumerate(vals):
                 x = _num(problems, f"{path}[{i}]", v)
                 if x is not None:
-                    _check_range(f"{path}[{i}]", x * ref.factor, ref.meta, problems)
-                    si.append(x * ref.factor)
+                    _check_range(f"{path}[{i}]", ref.to_si(x), ref.meta, problems)
+                    si.append(ref.to_si(x))
             params.append(ref)
             values[name] = si
     if mc is not None:
@@ -303,14 +315,14 @@ def parse_study(data: object, source: str) -> Study:
                 mean = _num(problems, f"{path}.mean", d.get("mean", 0.0))
                 tol = _num(problems, f"{path}.tolerance", d.get("tolerance"), nonneg=True)
                 if mean is not None and tol is not None:
-                    dists[name] = Distribution("normal", mean * ref.factor, tol / 3.0 * ref.factor)
+                    dists[name] = Distribution("normal", ref.to_si(mean), tol / 3.0 * ref.factor)
             else:
                 lo = _num(problems, f"{path}.low", d.get("low"))
                 hi = _num(problems, f"{path}.high", d.get("high"))
                 if lo is not None and hi is not None:
                     if hi < lo:
                         problems.append(Problem(f"{path}.high", hi, f"must not be below low ({lo})"))
-                    dists[name] = Distribution("uniform", lo * ref.factor, hi * ref.factor)
+                    dists[name] = Distribution("uniform", ref.to_si(lo), ref.to_si(hi))
             params.append(ref)
     loads = [p.name for p in params if p.section == OPERATING_POINT and p.field == "load_nm"]
     if len(loads) > 1:

@@ -345,7 +345,7 @@ def build_model(reducer: Reducer, fidelity: Fidelity | str = Fidelity.TORSIONAL)
             b.friction_speed_rad_s = fr.regularization_speed_rad_s
             b.friction_presliding_rad = fr.presliding_angle_rad
             b.friction_m0_coeff, b.friction_m0_min_speed_rad_s = group.viscous_moment_law(
-                fr.lubricant_viscosity_m2_s or 0.0)
+                fr.viscosity_m2_s or 0.0)
         return b
 
     # crank support bearings (bending only): crank centre deviation vs the (erroneous) carrier hole

@@ -14,7 +14,10 @@ class Problem:
     reason: str
 
     def __str__(self) -> str:
-        return f"{self.field} = {self.value!r}: {self.reason}"
+        value = self.value
+        if isinstance(value, float) and len(repr(value)) > 14:  # a unit conversion's rounding tail: 12 digits
+            value = float(f"{value:.12g}")
+        return f"{self.field} = {value!r}: {self.reason}"
 
 
 class ParameterError(ValueError):

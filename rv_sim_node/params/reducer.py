@@ -15,6 +15,7 @@ from typing import ClassVar, Literal
 
 import yaml
 
+from rv_msgs_py.units import celsius_to_kelvin
 from rv_sim_node.params.errors import ParameterError, Problem
 from rv_sim_node.params.schema import build, spec
 
@@ -297,6 +298,18 @@ class Friction:
                                                   doc="kinematic viscosity of the bearings' oil (a grease's base "
                                                       "oil) at the running temperature, for the bearing groups' "
                                                       "viscous_factor_f0: 1e-6 m2/s = 1 mm2/s (cSt)")
+    lubricant_viscosity_40c_m2_s: float | None = spec(None, lo=2e-6, hi=1e-2,
+                                                      doc="the oil's kinematic viscosity at 40 C (its ISO VG grade): "
+                                                          "with the 100 C one and case_temperature_k, the viscosity "
+                                                          "at that temperature by Walther's equation, in place of "
+                                                          "lubricant_viscosity_m2_s")
+    lubricant_viscosity_100c_m2_s: float | None = spec(None, lo=2e-6, hi=1e-2,
+                                                       doc="the oil's kinematic viscosity at 100 C (below the 40 C "
+                                                           "one)")
+    case_temperature_k: float | None = spec(None, lo=233.15, hi=423.15,
+                                            doc="the housing's and its lubricant's temperature, held through the run "
+                                                "(a rig's case temperature, -40 to 150 C), where the viscosity "
+                                                "follows it")
     GROUPS: ClassVar[tuple[str, ...]] = ("crank_bearings", "support_bearings", "main_bearings", "first_stage_meshes",
                                          "cycloid_pins")
 
@@ -305,15 +318,64 @@ class Friction:
         return (self.crank_bearings.active or self.support_bearings.active or self.main_bearings.active
                 or self.mesh_coefficient > 0.0 or self.pin_coefficient > 0.0)
 
+    @property
+    def viscosity_m2_s(self) -> float | None:
+        """The lubricant's kinematic viscosity in the run, m2/s: lubricant_viscosity_m2_s where given, else the
+        40 C and 100 C viscosities' at case_temperature_k (walther_viscosity_m2_s), else None."""
+        if self.lubricant_viscosity_m2_s is not None:
+            return self.lubricant_viscosity_m2_s
+        if None in (self.lubricant_viscosity_40c_m2_s, self.lubricant_viscosity_100c_m2_s, self.case_temperature_k):
+            return None
+        return walther_viscosity_m2_s(self.case_temperature_k, self.lubricant_viscosity_40c_m2_s,
+                                      self.lubricant_viscosity_100c_m2_s)
+
     def check(self, path: str, problems: list[Problem]) -> None:
-        if self.lubricant_viscosity_m2_s is None:
+        nu40, nu100 = self.lubricant_viscosity_40c_m2_s, self.lubricant_viscosity_100c_m2_s
+        pair = f"{path}.lubricant_viscosity_40c_m2_s and _100c_m2_s"
+        if (nu40 is None) != (nu100 is None):
+            name, given = ("100c", nu40) if nu100 is None else ("40c", nu100)
+            problems.append(Problem(f"{path}.lubricant_viscosity_{name}_m2_s", None,
+                                    f"required with the other temperature's viscosity ({given:g} m2/s): Walther's "
+                                    f"equation takes the viscosities at 40 C and 100 C"))
+        elif nu40 is not None and nu100 is not None:
+            if nu100 >= nu40:
+                problems.append(Problem(f"{path}.lubricant_viscosity_100c_m2_s", nu100,
+                                        f"must be below the 40 C viscosity ({nu40:g} m2/s): an oil thins as it warms"))
+            if self.lubricant_viscosity_m2_s is not None:
+                problems.append(Problem(f"{path}.lubricant_viscosity_m2_s", self.lubricant_viscosity_m2_s,
+                                        f"give either it (the viscosity in the run) or {pair} (the viscosity "
+                                        f"at case_temperature_k), not both"))
+            if self.case_temperature_k is None:
+                problems.append(Problem(f"{path}.case_temperature_k", None,
+                                        f"required with {pair}: the temperature whose viscosity the run takes"))
+        if self.case_temperature_k is not None and nu40 is None and nu100 is None:
+            problems.append(Problem(f"{path}.case_temperature_k", self.case_temperature_k,
+                                    f"has no effect without {pair} (the viscosity at 40 C and 100 C)"))
+        if self.lubricant_viscosity_m2_s is None and (nu40 is None or nu100 is None):
             for name in self.GROUPS[:3]:
                 f0 = getattr(self, name).viscous_factor_f0
                 if f0 > 0.0:
                     problems.append(Problem(f"{path}.lubricant_viscosity_m2_s", None,
                                             f"required with {path}.{name}.viscous_factor_f0 = {f0:g} "
-                                            f"(M0 = 1e-7 f0 (nu n)^(2/3) dm^3)"))
+                                            f"(M0 = 1e-7 f0 (nu n)^(2/3) dm^3), or {pair} with "
+                                            f"case_temperature_k"))
                     break
+
+
+WALTHER_OFFSET_MM2_S = 0.7  # ASTM D341's constant for viscosities of 2 mm2/s and more
+
+
+def walther_viscosity_m2_s(temperature_k: float, viscosity_40c_m2_s: float, viscosity_100c_m2_s: float) -> float:
+    """An oil's kinematic viscosity at temperature_k (K), m2/s, from its viscosities at 40 C and 100 C, by Walther's
+    equation as ASTM D341 gives it: log10(log10(nu + 0.7)) = A - B log10(T), nu in mm2/s, T in K; a straight line
+    through the two points on the standard's chart, used within and outside them (for nu of 2 mm2/s and more: the
+    fields' lower bound; between them the chart's straight line holds for mineral and most synthetic oils)."""
+    t40, t100 = celsius_to_kelvin(40.0), celsius_to_kelvin(100.0)
+    y40 = math.log10(math.log10(viscosity_40c_m2_s * 1e6 + WALTHER_OFFSET_MM2_S))
+    y100 = math.log10(math.log10(viscosity_100c_m2_s * 1e6 + WALTHER_OFFSET_MM2_S))
+    b = (y40 - y100) / (math.log10(t100) - math.log10(t40))
+    y = y40 - b * (math.log10(temperature_k) - math.log10(t40))
+    return (10.0 ** (10.0 ** y) - WALTHER_OFFSET_MM2_S) * 1e-6
 
 
 @dataclass(frozen=True, kw_only=True)

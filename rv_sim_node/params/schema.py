@@ -1,8 +1,8 @@
 """A small declarative loader: YAML mappings -> frozen dataclasses, with ranges, units and one message per problem.
 
 Fields carry their SI unit in the name (``eccentricity_m``). A file may give the same quantity in a customary unit by
-using that unit's suffix instead (``eccentricity_mm: 1.3``, ``pressure_angle_deg: 20``, ``speed_rpm``); the loader
-converts at this edge, so everything inside the code is SI.
+using that unit's suffix instead (``eccentricity_mm: 1.3``, ``pressure_angle_deg: 20``, ``speed_rpm``,
+``case_temperature_c: 30``); the loader converts at this edge, so everything inside the code is SI.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import typing
 from dataclasses import MISSING, field
 from typing import Any, Literal, get_args, get_origin
 
+from rv_msgs_py.units import ZERO_CELSIUS_K
 from rv_sim_node.params.errors import ParameterError, Problem
 
 # SI suffix -> {edge suffix: factor to SI}
@@ -26,7 +27,10 @@ EDGE_UNITS: dict[str, dict[str, float]] = {
     "_n_m": {"_n_mm": 1e3, "_n_um": 1e6},
     "_nm_rad": {"_nm_arcmin": 10800.0 / math.pi},
     "_m2_s": {"_mm2_s": 1e-6},  # kinematic viscosity: mm2/s = cSt
+    "_k": {"_c": 1.0},  # temperature: degrees Celsius, offset by EDGE_OFFSETS
 }
+# edge suffix -> what to add after the factor (SI = edge value * factor + offset)
+EDGE_OFFSETS: dict[str, float] = {"_c": ZERO_CELSIUS_K}
 
 
 def spec(default: Any = MISSING, *, lo: float | None = None, hi: float | None = None, lo_open: bool = False,
@@ -44,7 +48,12 @@ def _range_text(meta: dict) -> str:
     lo, hi = meta.get("lo"), meta.get("hi")
     left = "(" if meta.get("lo_open") else "["
     right = ")" if meta.get("hi_open") else "]"
-    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+    return f"{left}{'-inf' if lo is None else _short(lo)}, {'inf' if hi is None else _short(hi)}{right}"
+
+
+def _short(x: float) -> str:
+    """A bound as written (0.0001, 2060.0), or to 12 digits where a unit's conversion left a rounding tail."""
+    return str(x) if len(str(x)) <= 12 else f"{x:.12g}"
 
 
 def _check_range(path: str, value: float, meta: dict, problems: list[Problem], units: str = " (SI units)") -> None:
@@ -84,20 +93,22 @@ def check_fields(obj: Any, source: str) -> None:
         raise ParameterError(source, problems)
 
 
-def _find_key(name: str, data: dict) -> tuple[str | None, float]:
-    """Which key of `data` supplies field `name`, and the factor to SI."""
+def _find_key(name: str, data: dict) -> tuple[str | None, float, float]:
+    """Which key of `data` supplies field `name`, and the factor and the offset to SI (SI = value * factor +
+    offset)."""
     if name in data:
-        return name, 1.0
+        return name, 1.0, 0.0
     for si_suffix, edges in EDGE_UNITS.items():
         if name.endswith(si_suffix):
             stem = name[: -len(si_suffix)]
             for edge_suffix, factor in edges.items():
                 if stem + edge_suffix in data:
-                    return stem + edge_suffix, factor
-    return None, 1.0
+                    return stem + edge_suffix, factor, EDGE_OFFSETS.get(edge_suffix, 0.0)
+    return None, 1.0, 0.0
 
 
-def _convert(path: str, raw: Any, tp: Any, factor: float, meta: dict, problems: list[Problem]) -> Any:
+def _convert(path: str, raw: Any, tp: Any, factor: float, meta: dict, problems: list[Problem],
+             offset: float = 0.0) -> Any:
     origin = get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in get_args(tp) if a is not type(None)]
@@ -111,7 +122,7 @@ def _convert(path: str, raw: Any, tp: Any, factor: float, meta: dict, problems: 
                 problems.append(Problem(f"{path}.type", tag, f"must be one of {sorted(tags)}"))
                 return None
             return _convert(path, raw, tags[tag], factor, meta, problems)
-        return _convert(path, raw, args[0], factor, meta, problems)
+        return _convert(path, raw, args[0], factor, meta, problems, offset)
     if origin is Literal:
         choices = get_args(tp)
         if raw not in choices:
@@ -123,7 +134,7 @@ def _convert(path: str, raw: Any, tp: Any, factor: float, meta: dict, problems: 
         if not isinstance(raw, list):
             problems.append(Problem(path, raw, "must be a list"))
             return []
-        return [_convert(f"{path}[{i}]", v, item_tp, factor, meta, problems) for i, v in enumerate(raw)]
+        return [_convert(f"{path}[{i}]", v, item_tp, factor, meta, problems, offset) for i, v in enumerate(raw)]
     if dataclasses.is_dataclass(tp):
         if not isinstance(raw, dict):
             problems.append(Problem(path, raw, "must be a mapping"))
@@ -153,8 +164,13 @@ def _convert(path: str, raw: Any, tp: Any, factor: float, meta: dict, problems: 
         if not math.isfinite(float(raw)):
             problems.append(Problem(path, raw, "must be a finite number"))
             return 0.0
-        value = float(raw) * factor
+        value = float(raw) * factor + offset
+        n_before = len(problems)
         _check_range(path, value, meta, problems)
+        if len(problems) > n_before and (factor != 1.0 or offset != 0.0):  # say it in the file's unit too
+            edge = {k: (meta[k] - offset) / factor if meta.get(k) is not None else None for k in ("lo", "hi")}
+            problems[-1] = Problem(path, raw, f"out of range, allowed {_range_text({**meta, **edge})} in the key's "
+                                              f"unit ({_range_text(meta)} in SI units)")
         return value
     if tp is str:
         if not isinstance(raw, str):
@@ -195,7 +211,7 @@ def build(cls: type, data: dict, path: str, problems: list[Problem]) -> Any:
             used.add("type")
             kwargs["type"] = cls.TYPE_TAG
             continue
-        key, factor = _find_key(f.name, data)
+        key, factor, offset = _find_key(f.name, data)
         if key is None:
             if f.default is MISSING and f.default_factory is MISSING:
                 problems.append(Problem(fpath, None, "required field is missing"))
@@ -203,7 +219,7 @@ def build(cls: type, data: dict, path: str, problems: list[Problem]) -> Any:
             continue
         used.add(key)
         kwargs[f.name] = _convert(f"{path}.{key}" if path else key, data[key], hints[f.name], factor,
-                                  dict(f.metadata), problems)
+                                  dict(f.metadata), problems, offset)
     for key in data:
         if key not in used:
             known = ", ".join(f.name for f in dataclasses.fields(cls))

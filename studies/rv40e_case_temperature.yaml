@@ -1,0 +1,1 @@
+../rv_rig/studies/rv40e_case_temperature.yaml
