@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -136,11 +137,12 @@ def resolve_param(reducer: Reducer, name: str) -> ParamRef:
             inner = [f.name for f in dataclasses.fields(obj) if dataclasses.is_dataclass(getattr(obj, f.name))]
             raise ValueError(f"unknown section {part!r} in {section} (sections there: {', '.join(inner) or 'none'})")
         obj = sub
+    hints = typing.get_type_hints(type(obj))
     for f in dataclasses.fields(obj):
         found, factor, offset = _find_key(f.name, {key: 1})
         if found == key:
             # a float, or an optional one (float | None: e.g. a bearing group's diameters, none by default)
-            if not isinstance(getattr(obj, f.name), float) and str(f.type).replace(" ", "") != "float|None":
+            if hints[f.name] not in (float, float | None):
                 raise ValueError(f"{section}.{f.name} is not a number field")
             return ParamRef(name, section, f.name, factor, dict(f.metadata), offset)
     raise ValueError(f"unknown parameter {key!r} in {section} (fields: "

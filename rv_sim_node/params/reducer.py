@@ -310,8 +310,8 @@ class Friction:
                                             doc="the housing's and its lubricant's temperature, held through the run "
                                                 "(a rig's case temperature, -40 to 150 C), where the viscosity "
                                                 "follows it")
-    GROUPS: ClassVar[tuple[str, ...]] = ("crank_bearings", "support_bearings", "main_bearings", "first_stage_meshes",
-                                         "cycloid_pins")
+    BEARING_GROUPS: ClassVar[tuple[str, ...]] = ("crank_bearings", "support_bearings", "main_bearings")
+    GROUPS: ClassVar[tuple[str, ...]] = BEARING_GROUPS + ("first_stage_meshes", "cycloid_pins")
 
     @property
     def active(self) -> bool:
@@ -352,7 +352,7 @@ class Friction:
             problems.append(Problem(f"{path}.case_temperature_k", self.case_temperature_k,
                                     f"has no effect without {pair} (the viscosity at 40 C and 100 C)"))
         if self.lubricant_viscosity_m2_s is None and (nu40 is None or nu100 is None):
-            for name in self.GROUPS[:3]:
+            for name in self.BEARING_GROUPS:
                 f0 = getattr(self, name).viscous_factor_f0
                 if f0 > 0.0:
                     problems.append(Problem(f"{path}.lubricant_viscosity_m2_s", None,
@@ -367,9 +367,10 @@ WALTHER_OFFSET_MM2_S = 0.7  # ASTM D341's constant for viscosities of 2 mm2/s an
 
 def walther_viscosity_m2_s(temperature_k: float, viscosity_40c_m2_s: float, viscosity_100c_m2_s: float) -> float:
     """An oil's kinematic viscosity at temperature_k (K), m2/s, from its viscosities at 40 C and 100 C, by Walther's
-    equation as ASTM D341 gives it: log10(log10(nu + 0.7)) = A - B log10(T), nu in mm2/s, T in K; a straight line
-    through the two points on the standard's chart, used within and outside them (for nu of 2 mm2/s and more: the
-    fields' lower bound; between them the chart's straight line holds for mineral and most synthetic oils)."""
+    equation as ASTM D341 gives it: log10(log10(nu + 0.7)) = A - B log10(T), nu in mm2/s, T in K, the straight line
+    through the two points on the standard's chart, used between and beyond them. The constant 0.7 holds for
+    viscosities of 2 mm2/s and more (the fields' lower bound); the straight line, for mineral and most synthetic
+    oils."""
     t40, t100 = celsius_to_kelvin(40.0), celsius_to_kelvin(100.0)
     y40 = math.log10(math.log10(viscosity_40c_m2_s * 1e6 + WALTHER_OFFSET_MM2_S))
     y100 = math.log10(math.log10(viscosity_100c_m2_s * 1e6 + WALTHER_OFFSET_MM2_S))
