@@ -1,6 +1,7 @@
 """The lubricant's viscosity at the case temperature (params.Friction: lubricant_viscosity_40c/100c_m2_s with
 case_temperature_k, Walther's equation): the law, the file's degrees Celsius, the model and the no-load running torque
-that follow it, the parameter errors, and the shipped study over the temperature."""
+that follow it, a case changed in code, `rv-rig simulate`'s report and the shipped study over the temperature (the
+files' errors: test_friction.py, test_bad_friction_parameters_name_the_field)."""
 
 from __future__ import annotations
 
@@ -90,35 +91,6 @@ def test_no_load_running_torque_follows_the_viscosity_at_the_case_temperature():
     nu20, nu60 = (walther_viscosity_m2_s(t + 273.15, *VG100) for t in (20.0, 60.0))
     assert torque[20.0] / torque[60.0] == pytest.approx((nu20 / nu60) ** (2.0 / 3.0), rel=0.01)
     assert torque[20.0] / torque[60.0] == pytest.approx(4.20, rel=0.01)
-
-
-@pytest.mark.parametrize("friction, field, says", [
-    ({"lubricant_viscosity_40c_mm2_s": 100, "case_temperature_c": 20}, "friction.lubricant_viscosity_100c_m2_s",
-     "required with the other temperature's viscosity"),
-    ({"lubricant_viscosity_100c_mm2_s": 11, "case_temperature_c": 20}, "friction.lubricant_viscosity_40c_m2_s",
-     "required with the other temperature's viscosity"),
-    ({"lubricant_viscosity_40c_mm2_s": 10, "lubricant_viscosity_100c_mm2_s": 11.1, "case_temperature_c": 20},
-     "friction.lubricant_viscosity_100c_m2_s = 1.11e-05", "must be below the 40 C viscosity"),
-    ({"lubricant_viscosity_40c_mm2_s": 100, "lubricant_viscosity_100c_mm2_s": 11.1, "case_temperature_c": 20,
-      "lubricant_viscosity_mm2_s": 50}, "friction.lubricant_viscosity_m2_s", "not both"),
-    ({"lubricant_viscosity_40c_mm2_s": 100, "lubricant_viscosity_100c_mm2_s": 11.1}, "friction.case_temperature_k",
-     "required with friction.lubricant_viscosity_40c_m2_s and _100c_m2_s"),
-    ({"case_temperature_c": 20}, "friction.case_temperature_k", "has no effect without"),
-    ({"lubricant_viscosity_40c_mm2_s": 100, "lubricant_viscosity_100c_mm2_s": 11.1, "case_temperature_c": -50},
-     "friction.case_temperature_c = -50", "allowed [-40, 150.0] in the key's unit ([233.15, 423.15] in SI units)"),
-    ({"crank_bearings": {"viscous_factor_f0": 5, "pitch_diameter_mm": 34}, "lubricant_viscosity_40c_mm2_s": 100},
-     "friction.lubricant_viscosity_m2_s", "or friction.lubricant_viscosity_40c_m2_s and _100c_m2_s with "
-                                          "case_temperature_k"),
-    ({"lubricant_viscosity_40c_mm2_s": 1, "lubricant_viscosity_100c_mm2_s": 0.5, "case_temperature_c": 20},
-     "friction.lubricant_viscosity_40c_mm2_s = 1", "out of range"),
-])
-def test_bad_lubricant_temperature_parameters_name_the_field(friction, field, says):
-    data = _preset_data("seed002_rv")
-    data["friction"] = friction
-    with pytest.raises(ParameterError) as err:
-        reducer_from_dict(data, "test.yaml")
-    text = str(err.value)
-    assert field in text and says in text, text
 
 
 def test_a_case_changed_in_code_meets_the_lubricants_rules():
