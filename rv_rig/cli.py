@@ -18,7 +18,7 @@ from rv_rig.replay import WAIT_FOR_SUBSCRIBERS_S
 if TYPE_CHECKING:  # the analysis and the model are imported by the commands that use them (start-up time)
     from rv_analysis.figures import ReducerInfo
     from rv_sim_node.dynamics.outputs import ElementOutputs
-    from rv_sim_node.params.reducer import Friction
+    from rv_sim_node.params.reducer import Friction, Reducer
 
 
 class _Throttle:
@@ -98,6 +98,23 @@ def cmd_programs(args: argparse.Namespace) -> int:
     return 0
 
 
+SET_HELP = ("set a reducer field for this run, section.key=value as a study names it, edge units by suffix "
+            "(friction.case_temperature_c=0, errors.e_rep_um=5, friction.crank_bearings.coefficient=0.003); "
+            "repeatable, each checked against its range and the file's rules")
+
+
+def _reducer(args: argparse.Namespace) -> Reducer:
+    """The preset or file args.preset names, with the --set settings applied (none: as loaded)."""
+    from rv_sim_node.params import load_reducer
+
+    red = load_reducer(args.preset)
+    if not args.set:
+        return red
+    from rv_rig.sweep.study import apply_settings
+
+    return apply_settings(red, args.set)
+
+
 def _preparing(args: argparse.Namespace) -> None:
     if not args.quiet:
         from rv_sim_node.dynamics.integrator import kernel_cache_note
@@ -107,11 +124,10 @@ def _preparing(args: argparse.Namespace) -> None:
 def _simulate_program(args: argparse.Namespace) -> int:
     from rv_analysis.streamtables import save_stream_tables
     from rv_msgs_py.blocks import save_blocks_npz
-    from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import Rig, load_program
     from rv_sim_node.rig.program import apply_variant
 
-    red = load_reducer(args.preset)
+    red = _reducer(args)
     prog = load_program(args.program)
     if args.variant is not None:
         if not 0 <= args.variant < len(prog.variants):
@@ -140,7 +156,8 @@ def _simulate_program(args: argparse.Namespace) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"preset": args.preset, "program": prog.name, "fidelity": args.fidelity, "seed": rig.config.seed,
             "ratio": rig.model.ratio, "rated_torque_nm": red.rated.torque_nm, "step_log": run.step_log,
-            "variant": prog.variants[args.variant] if args.variant is not None else None}
+            "variant": prog.variants[args.variant] if args.variant is not None else None,
+            "settings": list(args.set)}
     files = None
     if out.suffix.lower() == ".npz":
         save_blocks_npz(str(out), run.streams, meta)
@@ -180,9 +197,8 @@ def cmd_kinematics(args: argparse.Namespace) -> int:
 def cmd_modes(args: argparse.Namespace) -> int:
     from rv_sim_node.dynamics import build_model
     from rv_sim_node.dynamics.modal import modal_analysis
-    from rv_sim_node.params import load_reducer
 
-    res = modal_analysis(build_model(load_reducer(args.preset), args.fidelity), args.load_nm)
+    res = modal_analysis(build_model(_reducer(args), args.fidelity), args.load_nm)
     lines = [f"{args.preset} ({res.fidelity}) at {res.load_nm:g} Nm, mean mesh stiffness; "
              f"{res.rigid_modes} rigid-body mode(s) left out"]
     for i, m in enumerate(res.modes[: args.count]):
@@ -197,7 +213,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
 
 def cmd_statics(args: argparse.Namespace) -> int:
     from rv_msgs_py.units import RAD_PER_ARCMIN
-    from rv_sim_node.params import ParameterError, Problem, load_reducer
+    from rv_sim_node.params import ParameterError, Problem
     from rv_sim_node.kinematics import reduction_ratio
     from rv_sim_node.statics import static_figures, static_twist_rad
 
@@ -211,7 +227,7 @@ def cmd_statics(args: argparse.Namespace) -> int:
         problems.append(Problem("--output-position-deg", pos, "must be a finite angle in [-360, 360] deg"))
     if problems:
         raise ParameterError("the command line", problems)
-    red = load_reducer(args.preset)
+    red = _reducer(args)
     rated = red.rated.torque_nm
     # at an output position: the input locked at ratio x that angle, each mesh at its phase there
     angle = None if pos is None else math.radians(pos) * reduction_ratio(red)
@@ -269,9 +285,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         args.duration = 1.0
     from rv_msgs_py.units import RAD_PER_ARCMIN, RAD_PER_ARCSEC
     from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
-    from rv_sim_node.params import load_reducer
 
-    red = load_reducer(args.preset)
+    red = _reducer(args)
     load = red.rated.torque_nm if args.load_nm is None else args.load_nm
     model = build_model(red, args.fidelity)
     case = SteadyCase(args.input_rpm, load, args.duration, args.output_rate)
@@ -749,6 +764,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--fidelity", choices=FIDELITIES, default="torsional", help=FIDELITY_HELP)
     sp.add_argument("--load-nm", type=float, default=None, help="static load for the contact state (default rated)")
     sp.add_argument("--count", type=_positive_int, default=12, help="how many modes to print")
+    sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     sp = add("statics", cmd_statics, "the static torque-twist curve with the input locked: torsional rigidity, lost "
                                      "motion, twist at rated torque (the catalogue figures)")
     sp.add_argument("preset", help="preset name or YAML file")
@@ -761,6 +777,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="take the curve at this output position (deg from the nominal configuration, the input "
                          "locked at ratio x it), each mesh at its stiffness there; default: every mesh at its mean "
                          "stiffness")
+    sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     add("programs", cmd_programs, "list the shipped test programs")
     sp = add("run", cmd_run, "the main job: sim node + analysis node + recorder over ROS 2 (private domain, localhost "
                              "only), live figures, MCAP bag under bags/")
@@ -786,6 +803,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("preset", help="preset name or YAML file")
     sp.add_argument("--program", default=None, help="test program name or YAML file (rig with sensors)")
     sp.add_argument("--variant", type=int, default=None, help="index of the program's reducer variant")
+    sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0, or the rig config's)")
     sp.add_argument("--rig-config", default=None, help="rig YAML (drive, load, sensors; see examples/rig_config.yaml)")
     sp.add_argument("--input-rpm", type=float, default=1215.0,

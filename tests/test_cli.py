@@ -91,6 +91,37 @@ def test_modes_json_ascending_positive_with_energy_shares(capsys):
         assert sum(m["strain_share"].values()) == pytest.approx(1.0, abs=1e-9)
 
 
+def test_set_changes_a_reducer_field_for_one_run_in_its_key_s_unit(capsys, tmp_path):
+    """--set section.key=value (a study's parameter names): statics on rv40e_class with its crank bearings half as
+    stiff is the statics of that reducer built in code; a friction group set on the command line makes its heat in
+    simulate; each bad setting is named, and a setting that breaks a cross-field rule fails as a file would."""
+    import dataclasses
+
+    from rv_sim_node.params import load_reducer
+    from rv_sim_node.statics import static_figures
+
+    red = load_reducer("rv40e_class")
+    k_n_um = red.cranks.crank_bearing_stiffness_n_m / 2e6
+    assert main(["statics", "rv40e_class", "--set", f"cranks.crank_bearing_stiffness_n_um={k_n_um!r}", "--json"]) == 0
+    d = _json(capsys)
+    soft = dataclasses.replace(red, cranks=dataclasses.replace(red.cranks, crank_bearing_stiffness_n_m=k_n_um * 1e6))
+    ref = static_figures(soft)
+    assert d["torsional_rigidity_nm_per_arcmin"] == pytest.approx(ref.torsional_rigidity_nm_per_arcmin, rel=1e-12)
+    assert d["torsional_rigidity_nm_per_arcmin"] < static_figures(red).torsional_rigidity_nm_per_arcmin
+    assert main(["simulate", "seed002_rv", "--duration", "0.02", "--quiet", "--out", str(tmp_path / "r.npz"),
+                 "--set", "friction.crank_bearings.coefficient=0.003",
+                 "--set", "friction.crank_bearings.bore_diameter_mm=26", "--json"]) == 0
+    assert _json(capsys)["friction_power_by_group_mean_w"]["crank_bearings"] > 0.0
+    assert main(["modes", "seed002_rv", "--set", "cranks.crank_bearing_stiffness_n_um=-5", "--set", "bogus.x=1",
+                 "--set", "operating_point.input_rpm=3", "--set", "errors.e_rep_um=abc", "--set", "nokey"]) == 2
+    err = capsys.readouterr().err
+    assert "5 problem(s)" in err and "allowed (0.0, 100000.0] in the key's unit" in err
+    assert "unknown section 'bogus'" in err and "--input-rpm and --load-nm" in err and "must be a number" in err
+    assert "must be section.key=value" in err
+    assert main(["statics", "seed002_rv", "--set", "friction.crank_bearings.coefficient=0.003"]) == 2
+    assert "friction.crank_bearings.bore_diameter_m" in capsys.readouterr().err
+
+
 def test_statics_gives_the_catalogue_figures_and_the_curve_through_the_lost_motion_band(capsys):
     from rv_sim_node.params import load_reducer
     from rv_sim_node.statics import static_figures

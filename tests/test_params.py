@@ -1,6 +1,7 @@
 """Each kind of invalid parameter file gives its own clear error naming the field, the value and the reason."""
 
 import copy
+import math
 
 import pytest
 import yaml
@@ -30,6 +31,22 @@ def test_unit_suffix_converted(base):
     red = reducer_from_dict(base)
     assert red.second_stage.eccentricity_m == pytest.approx(1.3e-3)
     assert red.first_stage.pressure_angle_rad == pytest.approx(0.3490658504)
+
+
+def test_compound_unit_suffixes_read_as_their_units(base):
+    """A stiffness in N/um or N/mm and a torsional one in N.m/arcmin: the longer SI suffix (_n_m, _nm_rad) is
+    matched before the length's or the angle's it ends with (_m, _rad), which would read N/um as um."""
+    si = reducer_from_dict(base)
+    data = copy.deepcopy(base)
+    cranks, first = data["cranks"], data["first_stage"]
+    cranks["crank_bearing_stiffness_n_um"] = float(cranks.pop("crank_bearing_stiffness_n_m")) / 1e6
+    first["single_tooth_stiffness_n_mm"] = float(first.pop("single_tooth_stiffness_n_m")) / 1e3
+    cranks["torsional_stiffness_nm_arcmin"] = 2.5e5 * math.pi / 10800.0  # 2.5e5 N.m/rad
+    red = reducer_from_dict(data)
+    assert red.cranks.crank_bearing_stiffness_n_m == pytest.approx(si.cranks.crank_bearing_stiffness_n_m, rel=1e-12)
+    assert red.first_stage.single_tooth_stiffness_n_m == pytest.approx(si.first_stage.single_tooth_stiffness_n_m,
+                                                                       rel=1e-12)
+    assert red.cranks.torsional_stiffness_nm_rad == pytest.approx(2.5e5, rel=1e-12)
 
 
 def test_tooth_difference_must_be_one(base):

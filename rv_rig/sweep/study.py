@@ -18,7 +18,7 @@ from rv_sim_node.dynamics import SteadyCase
 from rv_sim_node.dynamics.integrator import SETTING_RULES
 from rv_sim_node.params import ParameterError, Problem, load_reducer
 from rv_sim_node.params.reducer import Reducer
-from rv_sim_node.params.schema import _check_range, _find_key, range_problems
+from rv_sim_node.params.schema import _find_key, check_range_as_given, range_problems, rule_problems
 
 LOWPASS_FIGURES = ("dynamic_stiffness_lowpass_mean_nm_per_arcmin", "dynamic_stiffness_lowpass_pp_nm_per_arcmin")  # need
 # the study's stiffness_lowpass_hz. input_torque_mean_nm: the drive's mean torque over the window (at no load: the
@@ -158,6 +158,46 @@ def apply(reducer: Reducer, values_si: list[tuple[ParamRef, float]]) -> Reducer:
     return reducer
 
 
+def apply_settings(reducer: Reducer, settings: list[str], source: str = "the command line") -> Reducer:
+    """The reducer with each setting 'section.key=value' applied: a study's parameter names and edge units by suffix
+    (friction.case_temperature_c=0, errors.e_rep_um=5), numbers only, each checked against its field's range, then
+    the whole reducer against the cross-field rules (schema.rule_problems). ParameterError names every problem."""
+    problems: list[Problem] = []
+    values: list[tuple[ParamRef, float]] = []
+    for text in settings:
+        name, sep, raw = (part.strip() for part in text.partition("="))
+        path = f"--set {name}"
+        if not sep or not name:
+            problems.append(Problem("--set", text, "must be section.key=value (e.g. friction.case_temperature_c=0)"))
+            continue
+        try:
+            ref = resolve_param(reducer, name)
+        except ValueError as exc:
+            problems.append(Problem(path, raw, str(exc)))
+            continue
+        if ref.section == OPERATING_POINT:
+            problems.append(Problem(path, raw, "not a reducer field: the run's speed and load are --input-rpm and "
+                                               "--load-nm"))
+            continue
+        try:
+            x = float(raw)
+        except ValueError:
+            problems.append(Problem(path, raw, "must be a number"))
+            continue
+        if not math.isfinite(x):
+            problems.append(Problem(path, raw, "must be a finite number"))
+            continue
+        check_range_as_given(path, x, ref.to_si(x), ref.meta, problems, ref.factor, ref.offset)
+        values.append((ref, ref.to_si(x)))
+    if problems:
+        raise ParameterError(source, problems)
+    changed = apply(reducer, values)
+    problems = rule_problems(changed)
+    if problems:
+        raise ParameterError(source, problems)
+    return changed
+
+
 def _replaced(obj: object, path: list[str], value: float) -> object:
     """A copy of dataclass obj with the field at path (names, outermost first) set to value."""
     head = path[0]
@@ -287,7 +327,7 @@ def parse_study(data: object, source: str) -> Study:
             for i, v in enumerate(vals):
                 x = _num(problems, f"{path}[{i}]", v)
                 if x is not None:
-                    _check_range(f"{path}[{i}]", ref.to_si(x), ref.meta, problems)
+                    check_range_as_given(f"{path}[{i}]", x, ref.to_si(x), ref.meta, problems, ref.factor, ref.offset)
                     si.append(ref.to_si(x))
             params.append(ref)
             values[name] = si

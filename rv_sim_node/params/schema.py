@@ -67,6 +67,18 @@ def _check_range(path: str, value: float, meta: dict, problems: list[Problem], u
         problems.append(Problem(path, value, f"out of range, allowed {_range_text(meta)}{units}"))
 
 
+def check_range_as_given(path: str, raw: float, value_si: float, meta: dict, problems: list[Problem],
+                         factor: float = 1.0, offset: float = 0.0) -> None:
+    """_check_range on value_si, the SI value of `raw` as its key gives it (value_si = raw * factor + offset); where
+    the key has a unit of its own (_mm, _c, ...) the problem shows `raw` and the range in that unit too."""
+    n_before = len(problems)
+    _check_range(path, value_si, meta, problems)
+    if len(problems) > n_before and (factor != 1.0 or offset != 0.0):
+        edge = {k: (meta[k] - offset) / factor if meta.get(k) is not None else None for k in ("lo", "hi")}
+        problems[-1] = Problem(path, raw, f"out of range, allowed {_range_text({**meta, **edge})} in the key's unit "
+                                          f"({_range_text(meta)} in SI units)")
+
+
 def range_problems(values: dict[str, object], rules: dict[str, dict]) -> list[Problem]:
     """A Problem for each value given in code (a command line's or a caller's, not a file's) that is not None and is
     not a finite number in its rule's range. A rule is spec metadata (lo, hi, lo_open, hi_open) with an optional
@@ -98,7 +110,8 @@ def _find_key(name: str, data: dict) -> tuple[str | None, float, float]:
     offset)."""
     if name in data:
         return name, 1.0, 0.0
-    for si_suffix, edges in EDGE_UNITS.items():
+    # the longest SI suffix first: a stiffness's _n_m before a length's _m, so that _n_um reads as N/um, not as um
+    for si_suffix, edges in sorted(EDGE_UNITS.items(), key=lambda item: -len(item[0])):
         if name.endswith(si_suffix):
             stem = name[: -len(si_suffix)]
             for edge_suffix, factor in edges.items():
@@ -165,12 +178,7 @@ def _convert(path: str, raw: Any, tp: Any, factor: float, meta: dict, problems: 
             problems.append(Problem(path, raw, "must be a finite number"))
             return 0.0
         value = float(raw) * factor + offset
-        n_before = len(problems)
-        _check_range(path, value, meta, problems)
-        if len(problems) > n_before and (factor != 1.0 or offset != 0.0):  # say it in the file's unit too
-            edge = {k: (meta[k] - offset) / factor if meta.get(k) is not None else None for k in ("lo", "hi")}
-            problems[-1] = Problem(path, raw, f"out of range, allowed {_range_text({**meta, **edge})} in the key's "
-                                              f"unit ({_range_text(meta)} in SI units)")
+        check_range_as_given(path, raw, value, meta, problems, factor, offset)
         return value
     if tp is str:
         if not isinstance(raw, str):
