@@ -580,7 +580,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     nice = BACKGROUND_NICE if args.background_nice is None else args.background_nice
     return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json,
-               nice, rig_config=args.rig_config)
+               nice, rig_config=args.rig_config, settings=args.set)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
@@ -793,6 +793,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                        "noise; see examples/rig_config.yaml)")
     sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0, or the rig config's)")
     sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
+    sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     sp.add_argument("--background-nice", type=_nice_increment, default=None,
                     help="how much lower (nice, 0-19) the recorder's and the analysis node's CPU priority is than the "
                          "sim node's, so that the sim's realtime periods come first on a busy host (default 10; 0: "

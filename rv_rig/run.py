@@ -73,11 +73,13 @@ def _params(**kw) -> list[str]:
 
 
 def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, seed: int | None, namespace: str,
-        json_out: bool, background_nice: int = BACKGROUND_NICE, rig_config: str | None = None) -> int:
+        json_out: bool, background_nice: int = BACKGROUND_NICE, rig_config: str | None = None,
+        settings: list[str] | None = None) -> int:
     """Run the main job; seed: the sensors' noise seed (None: the rig config's, default 0); rig_config: a rig YAML
     (drive, load, sensors; None: the defaults); background_nice: the niceness the recorder and the analysis node
-    get above the sim node's (0: the same priority). Returns the exit code (0: every node ended cleanly, the bag
-    reads back, nothing lost)."""
+    get above the sim node's (0: the same priority); settings: reducer fields changed for the run ('section.key=value',
+    sweep.study.apply_settings; the sim node then loads the changed reducer from a file beside the run's summary).
+    Returns the exit code (0: every node ended cleanly, the bag reads back, nothing lost)."""
     if not 0 <= background_nice <= MAX_NICE:
         raise ValueError(f"background_nice = {background_nice}: must be 0-{MAX_NICE}")
     from rv_sim_node.kinematics import reduction_ratio, stage_teeth
@@ -88,6 +90,10 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     from rv_sim_node.rig.config import default_rig_config, load_rig_config
 
     red = load_reducer(preset)
+    if settings:
+        from rv_rig.sweep.study import apply_settings
+
+        red = apply_settings(red, settings)
     prog = load_program(program)
     # loaded here as the sim node will load it, so that a bad file fails before any node starts and the bag's
     # context records the sensors the run has
@@ -101,13 +107,21 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     py = sys.executable
     log = sys.stderr
     out = _stderr_fd()  # the nodes' own prints go with the live table, so that stdout holds the summary alone
-    print(f"rv-rig run: {prog.name} on {preset} ({fidelity}, {pacing}), ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']} "
-          f"(localhost only), bag {bag}", file=log)
+    changed = f" with {', '.join(settings)}" if settings else ""
+    print(f"rv-rig run: {prog.name} on {preset}{changed} ({fidelity}, {pacing}), ROS_DOMAIN_ID "
+          f"{env['ROS_DOMAIN_ID']} (localhost only), bag {bag}", file=log)
     import dataclasses
 
     from rv_sim_node import __version__
 
-    context = {"preset": preset, "reducer": dataclasses.asdict(red), "program": prog.name,
+    reducer_file = preset
+    if settings:  # the changed reducer as a file the sim node loads (its fields in SI, as asdict gives them)
+        import yaml
+
+        reducer_file = str(summary_file.parent / "reducer.yaml")
+        Path(reducer_file).write_text(yaml.safe_dump(dataclasses.asdict(red), sort_keys=False), encoding="utf-8")
+    context = {"preset": preset, "settings": list(settings or []), "reducer": dataclasses.asdict(red),
+               "program": prog.name,
                "program_steps": [s.describe() for s in prog.steps], "fidelity": fidelity, "pacing": pacing,
                "seed": rig_cfg.seed, "sensors": dataclasses.asdict(rig_cfg.sensors),
                "rig_config": rig_config_path,
@@ -129,7 +143,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
             "their own priority (this host refused a lower one)") + ", the sim node at this process's", file=log)
     # the sim starts its program once the recorder and the analysis are subscribed to every block topic
     procs["sim"] = subprocess.Popen([py, "-m", "rv_sim_node.node", *_params(
-        preset=preset, program=program, fidelity=fidelity, pacing=pacing, seed=rig_cfg.seed, namespace=namespace,
+        preset=reducer_file, program=program, fidelity=fidelity, pacing=pacing, seed=rig_cfg.seed, namespace=namespace,
         rig_config=rig_config_path, exit_when_done=True,
         wait_for_subscribers=2)], env=env, stdout=out)
     code = 1

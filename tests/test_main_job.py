@@ -65,20 +65,30 @@ def test_rv_rig_run_prints_live_figures_and_writes_a_bag_that_reads_back(ros_env
 
 def test_rv_rig_run_on_a_rig_config_samples_at_its_rates_and_records_them(ros_env, tmp_path):
     """`rv-rig run --rig-config`: the sim node samples at the file's rates (its rate parameters left to the file;
-    they used to override it with their defaults), and the bag's context records the sensors the run had."""
+    they used to override it with their defaults), and the bag's context records the sensors the run had. With
+    `--set` the sim node runs the changed reducer (friction in its crank bearings: an efficiency below the
+    frictionless preset's 0.9999), and the context records the settings and that reducer."""
     from rv_analysis.bagreader import run_context
 
     rig = {"sensors": {"input_encoder": {"rate_hz": 5000.0}, "output_encoder": {"rate_hz": 5000.0},
                        "accelerometer": {"rate_hz": 51200.0}}, "seed": 4}
     (tmp_path / "rig.yaml").write_text(yaml.safe_dump(rig))
     proc = subprocess.run([sys.executable, "-m", "rv_rig.cli", "run", "--bags", str(tmp_path), "--pacing", "fast",
-                           "--rig-config", str(tmp_path / "rig.yaml"), "--json"], env=ros_env, capture_output=True,
-                          text=True, timeout=240)
+                           "--rig-config", str(tmp_path / "rig.yaml"), "--set", "friction.crank_bearings.coefficient=0.003",
+                           "--set", "friction.crank_bearings.bore_diameter_mm=26", "--json"], env=ros_env,
+                          capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    received = json.loads(proc.stdout)["analysis_counts"]
+    summary = json.loads(proc.stdout)
+    received = summary["analysis_counts"]
     assert received["encoders"]["samples"] == 4001 and received["torque"]["samples"] == 8001
     assert received["accel"]["samples"] == 40961
     context = run_context(next(tmp_path.glob("seed002_rv_seed002_run_*")))
     assert context["seed"] == 4 and context["rig_config"] == str(tmp_path / "rig.yaml")
     assert context["sensors"]["output_encoder"]["rate_hz"] == 5000.0
     assert context["sensors"]["accelerometer"]["rate_hz"] == 51200.0
+    assert context["settings"] == ["friction.crank_bearings.coefficient=0.003",
+                                   "friction.crank_bearings.bore_diameter_mm=26"]
+    assert context["reducer"]["friction"]["crank_bearings"]["bore_diameter_m"] == pytest.approx(0.026)
+    assert "with friction.crank_bearings.coefficient=0.003" in proc.stderr
+    eff = summary["final_figures"]["efficiency"]
+    assert eff["valid"] and 0.9 < eff["efficiency"] < 0.999, eff
