@@ -312,6 +312,8 @@ def _preset_data(name: str) -> dict:
     ({"main_bearings": {"viscous_factor_f0": -1, "pitch_diameter_mm": 150}},
      "friction.main_bearings.viscous_factor_f0", "out of range"),
     # the lubricant's viscosity at the case temperature (test_lubricant_temperature.py)
+    ({"lubricant_viscosity_40c_mm2_s": 100, "lubricant_viscosity_100c_mm2_s": 11.1, "case_temperature_c": -40},
+     "friction.case_temperature_k = 233.15", "the oil's viscosity there would be 5.45e+05 mm2/s, above 100000"),
     ({"lubricant_viscosity_40c_mm2_s": 100, "case_temperature_c": 20}, "friction.lubricant_viscosity_100c_m2_s",
      "required with the other temperature's viscosity"),
     ({"lubricant_viscosity_100c_mm2_s": 11, "case_temperature_c": 20}, "friction.lubricant_viscosity_40c_m2_s",
@@ -324,7 +326,7 @@ def _preset_data(name: str) -> dict:
      "required with friction.lubricant_viscosity_40c_m2_s and _100c_m2_s"),
     ({"case_temperature_c": 20}, "friction.case_temperature_k", "has no effect without"),
     ({"lubricant_viscosity_40c_mm2_s": 100, "lubricant_viscosity_100c_mm2_s": 11.1, "case_temperature_c": -50},
-     "friction.case_temperature_c = -50", "allowed [-40, 150.0] in the key's unit ([233.15, 423.15] in SI units)"),
+     "friction.case_temperature_c = -50", "allowed [-40.0, 150.0] in the key's unit ([233.15, 423.15] in SI units)"),
     ({"crank_bearings": {"viscous_factor_f0": 5, "pitch_diameter_mm": 34}, "lubricant_viscosity_40c_mm2_s": 100},
      "friction.lubricant_viscosity_m2_s", "or friction.lubricant_viscosity_40c_m2_s and _100c_m2_s with "
                                           "case_temperature_k"),

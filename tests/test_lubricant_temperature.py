@@ -68,6 +68,12 @@ def test_case_temperature_reads_in_celsius_and_sets_the_viscosity_of_the_bearing
     rubbing = [b for b in model.bearings if b.friction_m0_coeff > 0.0]
     assert len(rubbing) == 4
     assert all(b.friction_m0_coeff == coeff and b.friction_m0_min_speed_rad_s == w_min for b in rubbing)
+    # the range's ends are the file's -40 C and 150 C exactly (an ISO VG 32 oil still flows at -40 C)
+    cold = _temperature_file(-40.0)
+    cold["friction"].update(lubricant_viscosity_40c_mm2_s=32, lubricant_viscosity_100c_mm2_s=5.4)
+    assert reducer_from_dict(cold, "test.yaml").friction.viscosity_m2_s == pytest.approx(
+        walther_viscosity_m2_s(233.15, 32e-6, 5.4e-6), rel=1e-12)
+    assert reducer_from_dict(_temperature_file(150.0), "test.yaml").friction.case_temperature_k == pytest.approx(423.15)
     # the viscosity given directly, at the same value, builds the same model
     same = dataclasses.replace(red, friction=dataclasses.replace(
         fr, lubricant_viscosity_40c_m2_s=None, lubricant_viscosity_100c_m2_s=None, case_temperature_k=None,

@@ -306,7 +306,7 @@ class Friction:
     lubricant_viscosity_100c_m2_s: float | None = spec(None, lo=2e-6, hi=1e-2,
                                                        doc="the oil's kinematic viscosity at 100 C (below the 40 C "
                                                            "one)")
-    case_temperature_k: float | None = spec(None, lo=233.15, hi=423.15,
+    case_temperature_k: float | None = spec(None, lo=celsius_to_kelvin(-40.0), hi=celsius_to_kelvin(150.0),
                                             doc="the housing's and its lubricant's temperature, held through the run "
                                                 "(a rig's case temperature, -40 to 150 C), where the viscosity "
                                                 "follows it")
@@ -348,6 +348,10 @@ class Friction:
             if self.case_temperature_k is None:
                 problems.append(Problem(f"{path}.case_temperature_k", None,
                                         f"required with {pair}: the temperature whose viscosity the run takes"))
+            elif nu100 < nu40 and (nu := self.viscosity_m2_s) is not None and nu > MAX_VISCOSITY_M2_S:
+                problems.append(Problem(f"{path}.case_temperature_k", self.case_temperature_k,
+                                        f"the oil's viscosity there would be {nu * 1e6:.3g} mm2/s, above "
+                                        f"{MAX_VISCOSITY_M2_S * 1e6:g}: too thick to flow, about its pour point"))
         if self.case_temperature_k is not None and nu40 is None and nu100 is None:
             problems.append(Problem(f"{path}.case_temperature_k", self.case_temperature_k,
                                     f"has no effect without {pair} (the viscosity at 40 C and 100 C)"))
@@ -363,6 +367,7 @@ class Friction:
 
 
 WALTHER_OFFSET_MM2_S = 0.7  # ASTM D341's constant for viscosities of 2 mm2/s and more
+MAX_VISCOSITY_M2_S = 0.1  # 100,000 mm2/s: an oil this thick no longer flows (about its pour point)
 
 
 def walther_viscosity_m2_s(temperature_k: float, viscosity_40c_m2_s: float, viscosity_100c_m2_s: float) -> float:
