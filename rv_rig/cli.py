@@ -305,7 +305,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write = res.to_parquet if out.suffix.lower() == ".parquet" else res.to_npz
-    write(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load})
+    write(str(out), extra={"input_rpm": args.input_rpm, "load_nm": load, "settings": list(args.set)})
     from rv_analysis.stiffness import LOW_LOAD_FRACTION
     from rv_analysis.te import MIN_INPUT_TURN_RAD
 

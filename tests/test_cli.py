@@ -112,6 +112,9 @@ def test_set_changes_a_reducer_field_for_one_run_in_its_key_s_unit(capsys, tmp_p
                  "--set", "friction.crank_bearings.coefficient=0.003",
                  "--set", "friction.crank_bearings.bore_diameter_mm=26", "--json"]) == 0
     assert _json(capsys)["friction_power_by_group_mean_w"]["crank_bearings"] > 0.0
+    with np.load(tmp_path / "r.npz") as run:  # the file records what was set
+        assert run["settings"].tolist() == ["friction.crank_bearings.coefficient=0.003",
+                                            "friction.crank_bearings.bore_diameter_mm=26"]
     assert main(["modes", "seed002_rv", "--set", "cranks.crank_bearing_stiffness_n_um=-5", "--set", "bogus.x=1",
                  "--set", "operating_point.input_rpm=3", "--set", "errors.e_rep_um=abc", "--set", "nokey"]) == 2
     err = capsys.readouterr().err
