@@ -114,13 +114,14 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
 
     from rv_sim_node import __version__
 
+    reducer_fields = dataclasses.asdict(red)
     reducer_file = preset
     if settings:  # the changed reducer as a file the sim node loads (its fields in SI, as asdict gives them)
         import yaml
 
         reducer_file = str(summary_file.parent / "reducer.yaml")
-        Path(reducer_file).write_text(yaml.safe_dump(dataclasses.asdict(red), sort_keys=False), encoding="utf-8")
-    context = {"preset": preset, "settings": list(settings or []), "reducer": dataclasses.asdict(red),
+        Path(reducer_file).write_text(yaml.safe_dump(reducer_fields, sort_keys=False), encoding="utf-8")
+    context = {"preset": preset, "settings": list(settings or []), "reducer": reducer_fields,
                "program": prog.name,
                "program_steps": [s.describe() for s in prog.steps], "fidelity": fidelity, "pacing": pacing,
                "seed": rig_cfg.seed, "sensors": dataclasses.asdict(rig_cfg.sensors),

@@ -20,9 +20,9 @@ from rv_sim_node.params import ParameterError, Problem, load_reducer
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.params.schema import _find_key, check_range_as_given, range_problems, rule_problems
 
-LOWPASS_FIGURES = ("dynamic_stiffness_lowpass_mean_nm_per_arcmin", "dynamic_stiffness_lowpass_pp_nm_per_arcmin")  # need
-# the study's stiffness_lowpass_hz. input_torque_mean_nm: the drive's mean torque over the window (at no load: the
-# no-load running torque)
+# the figures that need the study's stiffness_lowpass_hz
+LOWPASS_FIGURES = ("dynamic_stiffness_lowpass_mean_nm_per_arcmin", "dynamic_stiffness_lowpass_pp_nm_per_arcmin")
+# input_torque_mean_nm: the drive's mean torque over the window (at no load: the no-load running torque)
 FIGURES = ("dynamic_stiffness_mean_nm_per_arcmin", "dynamic_stiffness_pp_nm_per_arcmin", "te_pp_arcsec",
            "te_rms_arcsec", "twist_mean_arcmin", "efficiency", "input_torque_mean_nm") + LOWPASS_FIGURES
 SECTIONS = ("first_stage", "second_stage", "cranks", "carrier", "housing", "rig", "errors", "friction")
@@ -52,6 +52,12 @@ class ParamRef:
     def from_si(self, value_si: Any) -> Any:
         """A value (or an array of them) in SI in the study's unit."""
         return (value_si - self.offset) / self.factor
+
+    def checked_si(self, path: str, value: float, problems: list[Problem]) -> float:
+        """to_si(value), with a problem at path where it lies outside the field's range (said in both units)."""
+        value_si = self.to_si(value)
+        check_range_as_given(path, value, value_si, self.meta, problems, self.factor, self.offset)
+        return value_si
 
 
 @dataclass
@@ -180,15 +186,12 @@ def apply_settings(reducer: Reducer, settings: list[str], source: str = "the com
                                                "--load-nm"))
             continue
         try:
-            x = float(raw)
+            x = _num(problems, path, float(raw))
         except ValueError:
             problems.append(Problem(path, raw, "must be a number"))
             continue
-        if not math.isfinite(x):
-            problems.append(Problem(path, raw, "must be a finite number"))
-            continue
-        check_range_as_given(path, x, ref.to_si(x), ref.meta, problems, ref.factor, ref.offset)
-        values.append((ref, ref.to_si(x)))
+        if x is not None:
+            values.append((ref, ref.checked_si(path, x, problems)))
     if problems:
         raise ParameterError(source, problems)
     changed = apply(reducer, values)
@@ -327,8 +330,7 @@ def parse_study(data: object, source: str) -> Study:
             for i, v in enumerate(vals):
                 x = _num(problems, f"{path}[{i}]", v)
                 if x is not None:
-                    check_range_as_given(f"{path}[{i}]", x, ref.to_si(x), ref.meta, problems, ref.factor, ref.offset)
-                    si.append(ref.to_si(x))
+                    si.append(ref.checked_si(f"{path}[{i}]", x, problems))
             params.append(ref)
             values[name] = si
     if mc is not None:
