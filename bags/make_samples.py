@@ -9,6 +9,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+from rv_msgs_py.contract import BLOCK_STREAMS
 from rv_rig.bag import Rosbag2Writer, block_to_cdr
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
@@ -17,7 +18,7 @@ from rv_sim_node.rig.program import parse_program
 HERE = Path(__file__).resolve().parent
 
 
-def write(name: str, preset: str, program, streams=("encoders", "torque", "accel")) -> Path:
+def write(name: str, preset: str, program, streams=BLOCK_STREAMS) -> Path:
     out = HERE / name
     if out.exists():
         shutil.rmtree(out)
@@ -46,7 +47,7 @@ def main() -> None:
                                "100 %/s", "steps": [{"lock_input": {}}, {"torque_cycle": {
                                    "amplitude_percent_rated": 100, "cycles": 1, "rate_percent_per_s": 100}}]},
                               "make_samples")
-    write("rv40e_hysteresis", "rv40e_class", one_cycle, streams=("encoders", "torque"))
+    write("rv40e_hysteresis", "rv40e_class", one_cycle, streams=("encoders", "torque", "temperature"))
 
 
 if __name__ == "__main__":

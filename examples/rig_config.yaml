@@ -37,4 +37,10 @@ sensors:
     bandwidth_hz: 10000.0
     mounted_resonance_hz: 30000.0
     resonance_q: 15.0
+  case_thermometer:                    # a Pt100 on the housing: the `temperature` stream
+    rate_hz: 10.0
+    noise_rms_kelvin: 0.01
+    resolution_kelvin: 0.01
+ambient_temperature_c: 20.0            # the room: the case's start where the reducer gives none, and the heat
+                                       # balance's sink (a reducer whose housing gives thermal_capacity_j_per_k)
 seed: 0

@@ -13,4 +13,4 @@ channels:
   input_speed: {column: n_in_rpm, unit: rpm}
   output_torque: {column: T_out_Nm, unit: Nm}
   te: {column: TE_arcsec, unit: arcsec}
-# T_oil_C is not an analysis channel: it is left out
+  case_temperature: {column: T_oil_C, unit: C}    # the oil thermometer: the efficiency's case temperature

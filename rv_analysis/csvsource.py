@@ -15,10 +15,11 @@ A mapping (see examples/rig_csv_mapping.yaml):
       output_torque: {column: T_out, unit: Nm}
       te: {column: TE, unit: arcsec}              # TE already computed by the rig: theta_out - theta_in / i
       housing_accel: {column: acc, unit: g}       # one axis (mapped to the tangential axis)
+      case_temperature: {column: T_case, unit: C} # the case (or oil) thermometer: the temperature stream
 
 Channels: input_angle, output_angle, input_speed, te, input_torque, output_torque, housing_accel (or housing_accel_x/
-_y/_z). Units: rad, deg, arcmin, arcsec; rpm, rad/s; Nm, kNm; m/s^2, g. Extra columns (oil temperature...) are kept
-out. Angles: the input from input_angle, else from (output_angle - te) * i, else by integrating input_speed; the
+_y/_z), case_temperature. Units: rad, deg, arcmin, arcsec; rpm, rad/s; Nm, kNm; m/s^2, g; C, K. Extra columns are
+kept out. Angles: the input from input_angle, else from (output_angle - te) * i, else by integrating input_speed; the
 output from output_angle, else from te + input / i. A Parquet export (read_parquet) takes the same mapping, its
 columns by name or index; delimiter, decimal and header_rows do not apply.
 """
@@ -33,16 +34,18 @@ import numpy as np
 import yaml
 
 from rv_msgs_py.blocks import SampleBlock
-from rv_msgs_py.units import RAD_PER_ARCMIN, RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_RPM, STANDARD_GRAVITY_M_S2
+from rv_msgs_py.units import (RAD_PER_ARCMIN, RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_RPM, STANDARD_GRAVITY_M_S2,
+                              ZERO_CELSIUS_K)
 
 UNITS = {"rad": 1.0, "deg": RAD_PER_DEG, "arcmin": RAD_PER_ARCMIN, "arcsec": RAD_PER_ARCSEC,
          "rpm": RAD_S_PER_RPM, "rad/s": 1.0, "Nm": 1.0, "N.m": 1.0, "kNm": 1e3, "m/s^2": 1.0,
-         "g": STANDARD_GRAVITY_M_S2, "s": 1.0, "ms": 1e-3}
+         "g": STANDARD_GRAVITY_M_S2, "s": 1.0, "ms": 1e-3, "C": 1.0, "K": 1.0}
+UNIT_OFFSETS = {"C": ZERO_CELSIUS_K}  # SI = value * UNITS[unit] + offset (degrees Celsius to K)
 CHANNEL_UNITS = {"input_angle": ("rad", "deg", "arcmin", "arcsec"), "output_angle": ("rad", "deg", "arcmin", "arcsec"),
                  "te": ("rad", "deg", "arcmin", "arcsec"), "input_speed": ("rpm", "rad/s"),
                  "input_torque": ("Nm", "N.m", "kNm"), "output_torque": ("Nm", "N.m", "kNm"),
                  "housing_accel": ("m/s^2", "g"), "housing_accel_x": ("m/s^2", "g"),
-                 "housing_accel_y": ("m/s^2", "g"), "housing_accel_z": ("m/s^2", "g")}
+                 "housing_accel_y": ("m/s^2", "g"), "housing_accel_z": ("m/s^2", "g"), "case_temperature": ("C", "K")}
 
 
 class MappingError(ValueError):
@@ -201,7 +204,8 @@ def _blocks_from_columns(p: Path, mapping: dict, col: Callable[[dict], np.ndarra
         t0 = float(t[0])
     else:
         period, t0 = 1.0 / float(mapping["sample_rate_hz"]), 0.0
-    ch = {k: col(v) * UNITS[v.get("unit", CHANNEL_UNITS[k][0])] for k, v in mapping["channels"].items()}
+    units = {k: v.get("unit", CHANNEL_UNITS[k][0]) for k, v in mapping["channels"].items()}
+    ch = {k: col(v) * UNITS[units[k]] + UNIT_OFFSETS.get(units[k], 0.0) for k, v in mapping["channels"].items()}
     ratio = mapping.get("ratio")
     out: dict[str, SampleBlock] = {}
     r = float(ratio) if ratio else None
@@ -232,6 +236,10 @@ def _blocks_from_columns(p: Path, mapping: dict, col: Callable[[dict], np.ndarra
         acc = np.column_stack([a if a is not None else np.zeros(n) for a in acc_axes])
         out["accel"] = SampleBlock("accel", t0, period, 0, ("housing_accel_x_m_s2", "housing_accel_y_m_s2",
                                                             "housing_accel_z_m_s2"), ("m/s^2",) * 3, acc)
+    if "case_temperature" in ch:
+        out["temperature"] = SampleBlock("temperature", t0, period, 0, ("case_temperature_k",), ("K",),
+                                         ch["case_temperature"][:, None])
     if not out:
-        raise MappingError(f"{p}: the mapped channels give no stream (need angles, torque or acceleration)")
+        raise MappingError(f"{p}: the mapped channels give no stream (need angles, torque, acceleration or "
+                           "temperature)")
     return out

@@ -25,6 +25,8 @@ class EfficiencyResult(Result):
     # at no load (figures.analyze: |T_out| within 2 % of rated): the input torque along the input's turning, N.m,
     # the catalogues' "no-load running torque"; the efficiency is then not a figure (NaN, valid False)
     no_load_running_torque_nm: float = math.nan
+    # the case thermometer's mean over the result's span (the temperature stream, where the data has one), degrees C
+    case_temperature_c: float = math.nan
 
 
 def efficiency_figures(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad: np.ndarray, torque_in_nm: np.ndarray,
@@ -36,7 +38,7 @@ def efficiency_figures(t_s: np.ndarray, theta_in_rad: np.ndarray, theta_out_rad:
     t = np.asarray(t_s, float)
     units = {"input_power_w": "W", "output_power_w": "W", "input_speed_rpm": "rpm", "output_speed_rpm": "rpm",
              "efficiency": "1", "input_speed_ripple": "1", "output_speed_ripple": "1", "input_torque_mean_nm": "N.m",
-             "output_torque_mean_nm": "N.m", "no_load_running_torque_nm": "N.m"}
+             "output_torque_mean_nm": "N.m", "no_load_running_torque_nm": "N.m", "case_temperature_c": "C"}
     arrays = [np.asarray(x, float) for x in (theta_in_rad, theta_out_rad, torque_in_nm, torque_out_nm)]
     if len(t) < 3:
         return invalid(EfficiencyResult, "fewer than 3 samples", units=units)

@@ -24,9 +24,10 @@ from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import FIGURE_FAMILIES
 from rv_msgs_py.definitions import twist_rad
 from rv_msgs_py.kinematics import characteristic_frequencies_from_teeth
-from rv_msgs_py.units import rad_s_to_rpm
+from rv_msgs_py.units import kelvin_to_celsius, rad_s_to_rpm
 
-ENC, TQ, ACC = "encoders", "torque", "accel"
+ENC, TQ, ACC, TEMP = "encoders", "torque", "accel", "temperature"
+CASE_TEMPERATURE = "case_temperature_k"
 # TE is taken at constant load: over the window's trailing stretch whose output torque (smoothed: a 10 ms mean taken
 # twice, signals.steady_tail_start) stays within this fraction of the rated torque. Before it, the elastic twist of a
 # changing load would read as TE:
@@ -65,6 +66,7 @@ class AnalysisReport(Result):
     streams: dict[str, StreamReport] = field(default_factory=dict)
     missing_channels: list[str] = field(default_factory=list)
     input_speed_rpm: float = math.nan
+    case_temperature_c: float = math.nan  # the case thermometer's mean over the window (a temperature stream's)
     angle_tare: AngleTare = field(default_factory=AngleTare)
     stiffness: DynamicStiffnessResult | None = None
     hysteresis: HysteresisResult | None = None
@@ -75,7 +77,8 @@ class AnalysisReport(Result):
 
     def to_dict(self, arrays: bool = False) -> dict:
         out = {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "valid": self.valid, "reason": self.reason,
-               "input_speed_rpm": self.input_speed_rpm, "missing_channels": self.missing_channels,
+               "input_speed_rpm": self.input_speed_rpm, "case_temperature_c": self.case_temperature_c,
+               "missing_channels": self.missing_channels,
                "angle_tare": {"input_rad": self.angle_tare.input_rad, "output_rad": self.angle_tare.output_rad,
                               "tared": self.angle_tare.tared, "source": self.angle_tare.source},
                "streams": {k: {"samples": r.samples, "gaps": len(r.gaps), "missing_samples": r.missing,
@@ -90,14 +93,17 @@ class AnalysisReport(Result):
 
 
 def _as_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream]) -> dict[str, Stream]:
+    """The data's streams assembled. The thermometer's is optional, and its blocks hold one sample each (10 Hz):
+    a window with only one of them has no sample period (signals.assemble), and the figures go without it."""
     out = {}
     for k, v in data.items():
         if isinstance(v, Stream):
             out[k] = v
-        elif isinstance(v, SampleBlock):
-            out[k] = assemble([v])
-        else:
-            out[k] = assemble(list(v))
+            continue
+        blocks = [v] if isinstance(v, SampleBlock) else list(v)
+        if k == TEMP and sum(b.n for b in blocks) < 2 and not any(b.has_period for b in blocks):
+            continue
+        out[k] = assemble(blocks)
     return out
 
 
@@ -173,8 +179,22 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
             rep.vibration.reason = "gap in the accelerometer stream inside the window"
     if not math.isfinite(rep.t_end_s):  # no encoder stream: the report spans what the other streams hold
         rep.t_start_s, rep.t_end_s = _span(streams.values(), t_range)
+    if TEMP in streams and CASE_TEMPERATURE in streams[TEMP].channels:
+        s = streams[TEMP]
+        rep.case_temperature_c = _mean_case_temperature_c(s, rep.t_start_s, rep.t_end_s)
+        if rep.efficiency is not None and math.isfinite(rep.efficiency.t_end_s):  # over its steady running
+            rep.efficiency.case_temperature_c = _mean_case_temperature_c(s, rep.efficiency.t_start_s,
+                                                                         rep.efficiency.t_end_s)
     rep.valid = all(r is None or r.valid for r in (rep.stiffness, rep.te, rep.vibration))
     return rep
+
+
+def _mean_case_temperature_c(s: Stream, t0: float, t1: float) -> float:
+    """The case thermometer's mean (degrees C) over [t0, t1] (s), each reading standing for half a sample period
+    either side of its time; NaN without valid readings there (a span shorter than the thermometer's sample period
+    may hold none)."""
+    sel = (s.t_s >= t0 - 0.5 * s.period_s) & (s.t_s <= t1 + 0.5 * s.period_s) & s.valid
+    return float(kelvin_to_celsius(np.mean(s.channel(CASE_TEMPERATURE)[sel]))) if sel.any() else math.nan
 
 
 def _in_range(t_s: np.ndarray, t_range: tuple[float, float] | None, period_s: float) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.signal
 
-from rv_msgs_py.blocks import SampleBlock, channel_column, starts_new_run
+from rv_msgs_py.blocks import SampleBlock, channel_column, starts_new_run, stream_period_s
 
 
 @dataclass
@@ -90,7 +90,7 @@ def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream
         report.earlier_runs = len(runs) - 1
         report.earlier_run_samples = sum(b.n for r in runs[:-1] for b in r)
         blocks = runs[-1]
-    period = _stream_period_s(blocks)
+    period = stream_period_s(blocks)
     seqs, ts, datas = [], [], []
     last_seq0 = None
     for b in blocks:
@@ -127,25 +127,6 @@ def assemble(blocks: list[SampleBlock], stamp_tolerance: float = 0.25) -> Stream
     report.nan_samples = int(np.sum(~valid))
     report.samples = len(seq)
     return Stream(name, blocks[0].channels, blocks[0].units, period, t, seq, data, valid, report)
-
-
-def _stream_period_s(blocks: list[SampleBlock]) -> float:
-    """A stream's sample period: its first block of more than one sample gives it. Blocks of one sample carry none
-    (a rig driver that publishes every sample alone, or a block's remainder): with only those, the period is the
-    median of their stamps' steps over their sequence numbers' steps. ValueError when neither gives one."""
-    period = next((b.period_s for b in blocks if b.has_period), None)
-    if period is not None:
-        return period
-    seq = np.array([b.seq0 for b in blocks], dtype=float)
-    t = np.array([b.t0_s for b in blocks])
-    order = np.argsort(seq, kind="stable")
-    dseq, dt = np.diff(seq[order]), np.diff(t[order])
-    steps = dt[dseq > 0] / dseq[dseq > 0]
-    steps = steps[np.isfinite(steps) & (steps > 0)]
-    if not len(steps):
-        raise ValueError(f"stream {blocks[0].stream}: no sample period (blocks of one sample, and no two of them "
-                         "with increasing sequence numbers and stamps)")
-    return float(np.median(steps))
 
 
 def lowpass(x: np.ndarray, fs_hz: float, cutoff_hz: float, order: int = 4) -> np.ndarray:

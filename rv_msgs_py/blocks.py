@@ -118,12 +118,33 @@ def channel_column(data: np.ndarray, channels: tuple[str, ...], name: str, strea
         raise KeyError(f"stream {stream!r} has no channel {name!r} (has {', '.join(channels)})") from None
 
 
+def stream_period_s(blocks: list[SampleBlock]) -> float:
+    """A stream's sample period: its first block of more than one sample gives it. Blocks of one sample carry none
+    (a rig driver that publishes every sample alone, the thermometer's 10 Hz, a block's remainder): with only those,
+    the period is the median of their stamps' steps over their sequence numbers' steps. ValueError when neither
+    gives one."""
+    period = next((b.period_s for b in blocks if b.has_period), None)
+    if period is not None:
+        return period
+    seq = np.array([b.seq0 for b in blocks], dtype=float)
+    t = np.array([b.t0_s for b in blocks])
+    order = np.argsort(seq, kind="stable")
+    dseq, dt = np.diff(seq[order]), np.diff(t[order])
+    steps = dt[dseq > 0] / dseq[dseq > 0]
+    steps = steps[np.isfinite(steps) & (steps > 0)]
+    if not len(steps):
+        raise ValueError(f"stream {blocks[0].stream if blocks else '?'}: no sample period (blocks of one sample, "
+                         "and no two of them with increasing sequence numbers and stamps)")
+    return float(np.median(steps))
+
+
 def concatenate(blocks: list[SampleBlock]) -> SampleBlock:
-    """Join consecutive blocks of one stream (no gap check: see rv_analysis for that)."""
+    """Join consecutive blocks of one stream (no gap check: see rv_analysis for that); blocks of one sample each
+    take their period from their stamps (stream_period_s)."""
     if not blocks:
         raise ValueError("no blocks to concatenate")
     b0 = blocks[0]
-    period = next((b.period_s for b in blocks if b.has_period), b0.period_s)
+    period = stream_period_s(blocks) if sum(b.n for b in blocks) > 1 else b0.period_s
     return SampleBlock(b0.stream, b0.t0_s, period, b0.seq0, b0.channels, b0.units,
                        np.concatenate([b.data for b in blocks]))
 

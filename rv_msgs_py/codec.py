@@ -15,6 +15,7 @@ import numpy as np
 
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import FIGURE_FAMILIES, FRAMES, JOINTS
+from rv_msgs_py.units import kelvin_to_celsius
 
 if TYPE_CHECKING:  # the message packages are imported where a message is built
     from builtin_interfaces.msg import Time
@@ -214,7 +215,8 @@ class BlockMessages:
 class DisplayMessages:
     """The display topics' messages (contract.py), serialized, for Publisher.publish(bytes): sensor_msgs/JointState
     of the input and output shafts, a geometry_msgs/WrenchStamped per torque flange (torque about z),
-    sensor_msgs/Imu of the housing accelerometer (no orientation or rate estimate: covariance[0] = -1). Each topic's
+    sensor_msgs/Imu of the housing accelerometer (no orientation or rate estimate: covariance[0] = -1),
+    sensor_msgs/Temperature of the case thermometer (degrees Celsius, variance 0: unknown). Each topic's
     bytes are built once by rclpy's serializer, and a sample packs its stamp and values into them: the bytes a
     subscriber receives are those of the message (tested), without building nested messages per sample and topic
     and without rclpy's conversion of each (here ~15 us to build and 11-15 us to publish a message, 3 us to publish
@@ -222,7 +224,7 @@ class DisplayMessages:
 
     def __init__(self) -> None:
         from geometry_msgs.msg import WrenchStamped
-        from sensor_msgs.msg import Imu, JointState
+        from sensor_msgs.msg import Imu, JointState, Temperature
 
         js = JointState()
         js.header.frame_id = FRAMES["encoders"]
@@ -237,6 +239,10 @@ class DisplayMessages:
         a = imu.linear_acceleration
         a.x, a.y, a.z = marks[:3]
         self._imu = _SerializedTemplate(imu, marks[:3])
+        temp = Temperature()
+        temp.header.frame_id = FRAMES["temperature"]
+        temp.temperature = marks[0]
+        self._temperature = _SerializedTemplate(temp, marks[:1])
         self._wrench_type = WrenchStamped
         self._wrenches: dict[str, _SerializedTemplate] = {}
 
@@ -259,6 +265,11 @@ class DisplayMessages:
     def imu(self, t_s: float, accel_m_s2: Sequence[float]) -> bytes:
         """The housing acceleration (m/s^2, x radial, y tangential, z axial) at t_s."""
         return self._imu.fill(t_s, (float(accel_m_s2[0]), float(accel_m_s2[1]), float(accel_m_s2[2])))
+
+
+    def temperature(self, t_s: float, temperature_k: float) -> bytes:
+        """The case temperature at t_s, given in K, sent in degrees Celsius (sensor_msgs/Temperature's unit)."""
+        return self._temperature.fill(t_s, (float(kelvin_to_celsius(temperature_k)),))
 
 
 def figures_to_diagnostics(t_s: float, report_dict: dict, hardware_id: str = "rv_rig") -> DiagnosticArray:

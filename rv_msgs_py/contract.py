@@ -9,9 +9,11 @@ namespace: the nodes' `namespace` parameter, else their own ROS namespace (__ns)
 | blocks/encoders             | sensor_msgs/PointCloud2           | BLOCKS     | 100 msg/s (10 ms)     | input_angle_rad, output_angle_rad |
 | blocks/torque               | sensor_msgs/PointCloud2           | BLOCKS     | 100 msg/s             | input_torque_nm, output_torque_nm |
 | blocks/accel                | sensor_msgs/PointCloud2           | BLOCKS     | 100 msg/s             | housing_accel_x/y/z_m_s2 |
+| blocks/temperature          | sensor_msgs/PointCloud2           | BLOCKS     | <= 100 msg/s (10 Hz)  | case_temperature_k (a block per sample at 10 Hz) |
 | joint_states                | sensor_msgs/JointState            | DISPLAY    | <= 1 kHz (def. 200 Hz)| input_shaft, output_shaft: position rad, velocity rad/s, effort N.m |
 | torque/input, torque/output | geometry_msgs/WrenchStamped       | DISPLAY    | display rate          | torque.z N.m, frame rv_input_flange / rv_output_flange |
 | imu/housing                 | sensor_msgs/Imu                   | DISPLAY    | display rate          | linear_acceleration m/s^2 (orientation unknown: covariance[0] = -1) |
+| temperature/case            | sensor_msgs/Temperature           | DISPLAY    | thermometer rate      | degrees Celsius (the message's unit), variance 0 (unknown) |
 | cmd/input_speed             | std_msgs/Float64                  | COMMANDS   | any                   | rad/s, speed control |
 | cmd/input_position          | std_msgs/Float64                  | COMMANDS   | any                   | rad (input shaft), position control |
 | cmd/load_torque             | std_msgs/Float64                  | COMMANDS   | any                   | N.m, positive brakes positive rotation |
@@ -41,8 +43,9 @@ if TYPE_CHECKING:  # rclpy only where a QoS is asked for: the contract's names i
     from rclpy.qos import QoSProfile
 
 DEFAULT_NAMESPACE = "/rv"
-BLOCK_STREAMS = ("encoders", "torque", "accel")
-FRAMES = {"encoders": "rv_shafts", "torque": "rv_flanges", "accel": "rv_housing_accelerometer"}
+BLOCK_STREAMS = ("encoders", "torque", "accel", "temperature")
+FRAMES = {"encoders": "rv_shafts", "torque": "rv_flanges", "accel": "rv_housing_accelerometer",
+          "temperature": "rv_case_thermometer"}
 # the display topics' frames of the two torque flanges (torque/input, torque/output: torque about z, positive in
 # the shaft's positive sense); the torque blocks carry both flanges under FRAMES["torque"]
 FLANGE_FRAMES = {"input": "rv_input_flange", "output": "rv_output_flange"}
@@ -69,7 +72,8 @@ def block_topic(namespace: str, stream: str) -> str:
 
 TOPICS = {
     "joint_states": "joint_states", "torque_input": "torque/input", "torque_output": "torque/output",
-    "imu": "imu/housing", "cmd_input_speed": "cmd/input_speed", "cmd_input_position": "cmd/input_position",
+    "imu": "imu/housing", "temperature": "temperature/case", "cmd_input_speed": "cmd/input_speed",
+    "cmd_input_position": "cmd/input_position",
     "cmd_load_torque": "cmd/load_torque", "cmd_lock_input": "cmd/lock_input", "figures": "figures",
     "srv_start": "sim/start", "srv_stop": "sim/stop", "srv_reset": "sim/reset", "srv_tare": "analysis/tare",
 }

@@ -131,12 +131,41 @@ def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS, control_period_s: floa
         periods.append(_rig_run(rig, control_period_s, sim_s / 4.0))
     sim, wall, samples = max(blocks, key=lambda r: r[0] / r[1])
     p_sim, p_wall, _ = max(periods, key=lambda r: r[0] / r[1])
+    heat = _bench_heat_balance(sim_s / 4.0, repeats, control_period_s)
     return {"preset": "seed002_rv", "fidelity": "torsional", "sim_s": sim, "wall_s": wall,
             "sim_s_per_wall_s": sim / wall, "all_runs_sim_s_per_wall_s": [r[0] / r[1] for r in blocks],
             "repeats": repeats, "channel_samples_per_s": samples / wall, "h_s": rig.h, "target_sim_s_per_wall_s": 20.0,
             "control_period": {"period_s": control_period_s, "sim_s_per_wall_s": p_sim / p_wall,
                                "wall_s_per_period": p_wall / p_sim * control_period_s,
-                               "all_runs_sim_s_per_wall_s": [r[0] / r[1] for r in periods]}}
+                               "all_runs_sim_s_per_wall_s": [r[0] / r[1] for r in periods]},
+            "heat_balance": heat}
+
+
+def _bench_heat_balance(sim_s: float, repeats: int, control_period_s: float) -> dict:
+    """The cost of the rig's heat balance (rig.thermal: the friction's heat at every 7th step, two force evaluations
+    each): rv40e_class (bearing friction, its case's capacity and resistance) at 1215 rpm and rated load in the sim
+    node's control periods, against the same reducer with its case held, by turns; the best of `repeats` each."""
+    import dataclasses
+
+    from rv_sim_node.params import load_reducer
+    from rv_sim_node.rig import Rig
+
+    red = load_reducer("rv40e_class")
+    held = dataclasses.replace(red, housing=dataclasses.replace(red.housing, thermal_capacity_j_per_k=None,
+                                                                thermal_resistance_k_w=None))
+    rigs = {"balance": Rig(red), "held": Rig(held)}
+    runs: dict[str, list[float]] = {k: [] for k in rigs}
+    for rig in rigs.values():
+        rig.command(input_speed_rpm=1215.0, load_torque_nm=red.rated.torque_nm)
+        rig.advance(0.2)  # warm-up (compile, run-up)
+    for _ in range(repeats):
+        for name, rig in rigs.items():
+            sim, wall, _ = _rig_run(rig, control_period_s, sim_s)
+            runs[name].append(sim / wall)
+    best = {k: max(v) for k, v in runs.items()}
+    return {"preset": "rv40e_class", "period_s": control_period_s, "balance_sim_s_per_wall_s": best["balance"],
+            "held_sim_s_per_wall_s": best["held"], "cost_fraction": best["held"] / best["balance"] - 1.0,
+            "friction_heat_w": rigs["balance"].heat_w, "all_runs": runs}
 
 
 def format_rig(r: dict) -> str:
@@ -148,7 +177,11 @@ def format_rig(r: dict) -> str:
             f"{r['target_sim_s_per_wall_s']:g} x\n"
             f"  in {c['period_s'] * 1e3:g} ms control periods (the sim node's default), by turns: "
             f"{c['sim_s_per_wall_s']:.2f} x real time, {c['wall_s_per_period'] * 1e6:.0f} us per period (best of "
-            f"{len(c['all_runs_sim_s_per_wall_s'])}: {', '.join(f'{x:.1f}' for x in c['all_runs_sim_s_per_wall_s'])})")
+            f"{len(c['all_runs_sim_s_per_wall_s'])}: {', '.join(f'{x:.1f}' for x in c['all_runs_sim_s_per_wall_s'])})"
+            + (f"\n  heat balance ({h['preset']}, {h['friction_heat_w']:.1f} W of friction heat), "
+               f"{h['period_s'] * 1e3:g} ms periods, by turns: {h['balance_sim_s_per_wall_s']:.2f} x real time "
+               f"against {h['held_sim_s_per_wall_s']:.2f} x with the case held (it costs "
+               f"{h['cost_fraction']:+.1%})" if (h := r.get("heat_balance")) else ""))
 
 
 def format_core(r: dict) -> str:

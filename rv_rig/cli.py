@@ -124,6 +124,7 @@ def _preparing(args: argparse.Namespace) -> None:
 def _simulate_program(args: argparse.Namespace) -> int:
     from rv_analysis.streamtables import save_stream_tables
     from rv_msgs_py.blocks import save_blocks_npz
+    from rv_msgs_py.units import kelvin_to_celsius
     from rv_sim_node.rig import Rig, load_program
     from rv_sim_node.rig.program import apply_variant
 
@@ -174,6 +175,12 @@ def _simulate_program(args: argparse.Namespace) -> int:
                       f"{run.stats['realtime_factor']:.2f} x real time"] +
                      [f"  {k}: {v['samples']} samples at {v['rate_hz']:g} Hz ({', '.join(v['channels'])})"
                       for k, v in summary["streams"].items()])
+    if rig.thermal is not None:  # the case's heat balance (rig.thermal)
+        summary["case_temperature_end_c"] = kelvin_to_celsius(rig.case_temperature_k)
+        summary["friction_heat_w"] = rig.heat_w
+        text += (f"\n  case {summary['case_temperature_end_c']:.3f} C at the end ({rig.heat_w:.3g} W of friction heat; "
+                 f"heat balance: time constant {rig.thermal.time_constant_s:.0f} s, room "
+                 f"{kelvin_to_celsius(rig.thermal.ambient_k):g} C)")
     _emit(args, summary, text)
     return 0
 

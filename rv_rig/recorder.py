@@ -40,6 +40,7 @@ def contract_topics(ns: str) -> list[tuple[str, str, object]]:
             (topic(ns, TOPICS["torque_input"]), "geometry_msgs/msg/WrenchStamped", qos_display()),
             (topic(ns, TOPICS["torque_output"]), "geometry_msgs/msg/WrenchStamped", qos_display()),
             (topic(ns, TOPICS["imu"]), "sensor_msgs/msg/Imu", qos_display()),
+            (topic(ns, TOPICS["temperature"]), "sensor_msgs/msg/Temperature", qos_display()),
             (topic(ns, TOPICS["figures"]), "diagnostic_msgs/msg/DiagnosticArray", qos_figures()),
             ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", qos_figures())]
     out += [(topic(ns, TOPICS[k]), "std_msgs/msg/Float64", qos_commands())

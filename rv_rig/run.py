@@ -203,9 +203,9 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
     node.create_subscription(DiagnosticArray, topic(namespace, TOPICS["figures"]), on_fig, qos_figures())
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
     header = f"{'sim t [s]':>10} {'step':28s} {'K mean':>9} {'K p-p':>8} {'TE p-p':>9} {'acc RMS':>9} {'ISO':>3} " \
-             f"{'effic.':>7} {'overruns':>8}"
+             f"{'effic.':>7} {'case':>6} {'overruns':>8}"
     print(header, file=log)
-    print(f"{'':10} {'':28s} {'Nm/amin':>9} {'Nm/amin':>8} {'arcsec':>9} {'g':>9} {'':>3} {'':>7}", file=log)
+    print(f"{'':10} {'':28s} {'Nm/amin':>9} {'Nm/amin':>8} {'arcsec':>9} {'g':>9} {'':>3} {'':>7} {'C':>6}", file=log)
     last = 0.0
     origin: list[float] = []
 
@@ -250,7 +250,7 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
                       f"{_cell(num(st, 'peak_to_peak_nm_per_arcmin'), 8, 3)} "
                       f"{_cell(num(te, 'peak_to_peak_arcsec'), 9, 3)} {_cell(num(vib, 'rms_g'), 9, 4)} "
                       f"{vib.get('iso_zone', '').strip(chr(39)):>3} {_cell(num(eff, 'efficiency'), 7, 4)} "
-                      f"{s.get('overruns', ''):>8}", file=log)
+                      f"{_cell(num(eff, 'case_temperature_c'), 6, 2)} {s.get('overruns', ''):>8}", file=log)
         return procs["sim"].returncode, state["sim"]
     finally:
         node.destroy_node()
@@ -369,7 +369,8 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
                 _figure_text(fig, "vibration", "rms_g", "vibration", "{:.4f} g")
                 + (f" (ISO zone {fig['vibration']['iso_zone']})" if (fig.get("vibration") or {}).get("iso_zone")
                    else ""),
-                _figure_text(fig, "efficiency", "efficiency", "efficiency", "{:.4f}"))))
+                _figure_text(fig, "efficiency", "efficiency", "efficiency", "{:.4f}"),
+                _figure_text(fig, "efficiency", "case_temperature_c", "case", "{:.2f} C"))))
     for f in failures:
         print(f"rv-rig run: {f}", file=sys.stderr)
     return 0 if not failures else 1

@@ -27,7 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState, PointCloud2
+from sensor_msgs.msg import Imu, JointState, PointCloud2, Temperature
 from std_msgs.msg import Bool, Float64
 from std_srvs.srv import Trigger
 from geometry_msgs.msg import WrenchStamped
@@ -120,6 +120,7 @@ class SimNode(Node):
         self.pub_tin = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_input"]), qd)
         self.pub_tout = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_output"]), qd)
         self.pub_imu = self.create_publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
+        self.pub_temperature = self.create_publisher(Temperature, topic(self.ns, TOPICS["temperature"]), qd)
         # serialized templates, a sample packing its stamp and values into its topic's (see rv_msgs_py.codec)
         self.display_msgs = codec.DisplayMessages()
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
@@ -370,8 +371,13 @@ class SimNode(Node):
             self.pub_clock.publish(c)
 
     def _publish_display(self, by: dict) -> None:
-        """joint_states, the flange torques and the housing accelerometer (imu) at the display rate."""
-        enc, tq, acc = by.get("encoders"), by.get("torque"), by.get("accel")
+        """joint_states, the flange torques and the housing accelerometer (imu) at the display rate; the case
+        temperature at its own (each thermometer sample)."""
+        enc, tq, acc, tc = by.get("encoders"), by.get("torque"), by.get("accel"), by.get("temperature")
+        if tc is not None:
+            for k in range(tc.n):
+                self.pub_temperature.publish(self.display_msgs.temperature(
+                    self.time_offset_s + tc.t0_s + k * tc.period_s, tc.data[k, 0]))
         if enc is None or tq is None or not enc.n:
             return
         t_off = self.time_offset_s

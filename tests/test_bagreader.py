@@ -1,9 +1,12 @@
 """Offline analysis of rosbag2 bags: a bag of the contract's blocks reads back exactly; bad files give clear errors."""
 
+import math
+
 import numpy as np
 import pytest
 
 from rv_analysis.bagreader import BagError, blocks_from_bag
+from rv_msgs_py.contract import BLOCK_STREAMS
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 
@@ -29,7 +32,7 @@ def _write_rv_rig_bag(path, blocks, **writer_kwargs):
     from rv_rig.bag import Rosbag2Writer, block_to_cdr
 
     w = Rosbag2Writer(path, **writer_kwargs)
-    for s in ("encoders", "torque", "accel"):
+    for s in BLOCK_STREAMS:
         w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2",
                     {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
     for b in blocks:
@@ -51,12 +54,14 @@ def test_bag_of_blocks_reads_back_exactly(tmp_path, rig_blocks, storage):
     _write_bag(tmp_path / "bag", rig_blocks, storage)
     assert any((tmp_path / "bag").glob("*.db3" if storage == "SQLITE3" else "*.mcap"))
     got = blocks_from_bag(tmp_path / "bag")
-    for stream in ("encoders", "torque", "accel"):
+    for stream in BLOCK_STREAMS:  # the thermometer's blocks hold one sample each
         ref = [b for b in rig_blocks if b.stream == stream]
         assert len(got[stream]) == len(ref)
         for a, b in zip(got[stream], ref):
             assert a.seq0 == b.seq0 and a.channels == b.channels and np.array_equal(a.data, b.data)
-            assert a.period_s == pytest.approx(b.period_s, rel=1e-12) and a.t0_s == pytest.approx(b.t0_s, abs=1e-9)
+            # a block of one sample carries no period (NaN: its stream gives it one, signals.assemble)
+            assert (a.period_s == pytest.approx(b.period_s, rel=1e-12) if b.n > 1 else math.isnan(a.period_s))
+            assert a.t0_s == pytest.approx(b.t0_s, abs=1e-9)
 
 
 def test_a_bag_under_another_namespace_is_read_under_it(tmp_path, rig_blocks, capsys):
@@ -66,7 +71,7 @@ def test_a_bag_under_another_namespace_is_read_under_it(tmp_path, rig_blocks, ca
 
     _write_bag(tmp_path / "rig2", rig_blocks, namespace="/rig2")
     got = blocks_from_bag(tmp_path / "rig2")
-    assert {k: len(v) for k, v in got.items()} == {"encoders": 20, "torque": 20, "accel": 20}
+    assert {k: len(v) for k, v in got.items()} == {"encoders": 20, "torque": 20, "accel": 20, "temperature": 3}
     assert blocks_from_bag(tmp_path / "rig2", "rig2/").keys() == got.keys()
     with pytest.raises(BagError, match="none of the block topics"):
         blocks_from_bag(tmp_path / "rig2", "/rv")
@@ -157,12 +162,13 @@ def test_writer_splits_by_size_and_readers_agree(tmp_path, rig_blocks):
 
 KILL_SCRIPT = r"""
 import sys, time
+from rv_msgs_py.contract import BLOCK_STREAMS
 from rv_rig.bag import Rosbag2Writer, block_to_cdr
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig
 rig = Rig(load_reducer("seed002_rv")); rig.command(input_speed_rpm=1215, load_torque_nm=412)
 w = Rosbag2Writer(sys.argv[1], chunk_size=64 * 1024)
-for s in ("encoders", "torque", "accel"):
+for s in BLOCK_STREAMS:
     w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2")
 n = 0
 while True:

@@ -255,7 +255,7 @@ def test_simulate_program_as_parquet_tables_reads_back_as_its_npz(tmp_path, caps
     assert main(argv + [str(tmp_path / "tables"), "--json"]) == 0
     summary = _json(capsys)
     files = sorted((tmp_path / "tables").iterdir())
-    assert [f.name for f in files] == ["accel.parquet", "encoders.parquet", "torque.parquet"]
+    assert [f.name for f in files] == ["accel.parquet", "encoders.parquet", "temperature.parquet", "torque.parquet"]
     assert summary["files"] == [str(f) for f in files]
     ref, ref_meta = load_blocks_npz(str(tmp_path / "run.npz"))
     for f in files:

@@ -45,6 +45,10 @@ def test_csv_import_with_the_example_mapping(sim_run):
     assert np.allclose(enc.data[:, 1], run.streams["encoders"].data[::2, 1], atol=1e-9)
     assert np.allclose(enc.data[:, 0], run.streams["encoders"].data[::2, 0], atol=1e-6)  # (phi_out - TE) * i
     assert "accel" not in blocks
+    # the oil thermometer's column in degrees Celsius, in K inside: the temperature stream at the file's rate
+    temp = blocks["temperature"]
+    assert temp.channels == ("case_temperature_k",) and temp.rate_hz == pytest.approx(5000.0)
+    assert np.allclose(temp.data, 41.2 + 273.15, rtol=0, atol=1e-9)
 
 
 def test_compare_sim_with_rig_csv_reports_metrics_and_what_is_missing(sim_run, tmp_path):
@@ -61,6 +65,10 @@ def test_compare_sim_with_rig_csv_reports_metrics_and_what_is_missing(sim_run, t
     res = json.loads(p.stdout)
     te = next(r for r in res["metrics"] if r["metric"] == "TE peak-to-peak")
     assert te["relative"] == pytest.approx(0.0, abs=0.05)
+    # the case thermometers: the sim's room (20 C) against the rig's oil (41.2 C), a difference but no ratio
+    case = next(r for r in res["metrics"] if r["metric"] == "case temperature")
+    assert case["A"] == pytest.approx(20.0, abs=0.01) and case["B"] == pytest.approx(41.2, abs=1e-9)
+    assert case["difference"] == pytest.approx(21.2, abs=0.01) and case["relative"] is None
     assert any("vibration" in m or "acceleration" in m for m in res["not_compared"])
     report = (out / "report.md").read_text()
     assert "| TE peak-to-peak |" in report and (out / "te_one_revolution.png").exists()
@@ -89,7 +97,7 @@ def test_a_rig_s_parquet_export_reads_as_its_csv(sim_run, tmp_path, capsys):
     _csv_as_parquet(d / "rig.csv", tmp_path / "rig.parquet")
     mapping = load_mapping("examples/rig_csv_mapping.yaml")
     from_csv, from_parquet = read_csv(d / "rig.csv", mapping), read_parquet(tmp_path / "rig.parquet", mapping)
-    assert sorted(from_csv) == sorted(from_parquet) == ["encoders", "torque"]
+    assert sorted(from_csv) == sorted(from_parquet) == ["encoders", "temperature", "torque"]
     for k, b in from_csv.items():
         q = from_parquet[k]
         assert (q.t0_s, q.period_s, q.channels, q.units) == (b.t0_s, b.period_s, b.channels, b.units)

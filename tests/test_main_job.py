@@ -43,13 +43,24 @@ def test_rv_rig_run_prints_live_figures_and_writes_a_bag_that_reads_back(ros_env
     for stream in ("encoders", "torque", "accel"):
         assert counts[f"/rv/blocks/{stream}"] == 80, counts
     assert counts["/rv/joint_states"] > 0 and counts["/rv/figures"] > 0
-    meta = yaml.safe_load((next(tmp_path.glob("seed002_rv_seed002_run_*")) / "metadata.yaml").read_text())
+    # the case thermometer at 10 Hz (0, 0.1, ..., 0.8 s): a block of one sample each, and its display message
+    assert counts["/rv/blocks/temperature"] == 9 and counts["/rv/temperature/case"] == 9, counts
+    bag_dir = next(tmp_path.glob("seed002_rv_seed002_run_*"))
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag_dir]) as reader:  # an independent reader: sensor_msgs/Temperature in degrees Celsius
+        conns = [c for c in reader.connections if c.topic == "/rv/temperature/case"]
+        assert conns and conns[0].msgtype == "sensor_msgs/msg/Temperature"
+        temps_c = [reader.deserialize(raw, c.msgtype).temperature for c, _, raw in reader.messages(connections=conns)]
+    assert len(temps_c) == 9 and all(abs(t - 20.0) < 0.06 for t in temps_c), temps_c  # frictionless: the room
+    meta = yaml.safe_load((bag_dir / "metadata.yaml").read_text())
     info = meta["rosbag2_bagfile_information"]
     assert {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]} == counts
 
     # what the analysis received: every sample (0.8 s at 10 kHz and 25.6 kHz, both ends), none lost
     received = summary["analysis_counts"]
     assert received["encoders"]["samples"] == 8001 and received["accel"]["samples"] == 20481
+    assert received["temperature"]["samples"] == 9
     assert all(c["missing"] == 0 and c["gaps"] == 0 for c in received.values()), received
 
     # the last window's figures: at rated load the secant stiffness T / twist is the statics' within 3 % (the

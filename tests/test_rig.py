@@ -398,7 +398,7 @@ def test_rig_config_rates_reach_the_streams_and_a_missing_flange_takes_the_other
               config=RigConfig(sensors=SensorsConfig(output_torque=out_tq, accelerometer=acc)))
     assert rig.config.sensors.input_torque.rate_hz == 5000.0 and rig.config.sensors.input_torque.bandwidth_hz == 1000
     period = {b.stream: b.period_s for group in rig.blocks(0.01, duration_s=0.02) for b in group}
-    assert period == pytest.approx({"encoders": 1e-4, "torque": 2e-4, "accel": 1 / 12800.0})
+    assert period == pytest.approx({"encoders": 1e-4, "torque": 2e-4, "accel": 1 / 12800.0, "temperature": 0.1})
     # built in code, a config meets the same rules as a file's
     bad = SensorsConfig(accelerometer=dataclasses.replace(acc, bandwidth_hz=6000.0))
     with pytest.raises(ParameterError, match="accelerometer.bandwidth_hz = 6000"):

@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rv_msgs_py.contract import BLOCK_STREAMS
+
 from rosproc import run_rig, start, stop, wait
 
 pytest.importorskip("rclpy")
@@ -94,7 +96,7 @@ def test_the_wait_for_subscribers_times_out_from_when_the_model_is_ready(ros_env
             stamp["ready"] = float(m[1])
         elif m and "starting anyway" in line:
             stamp["start"] = float(m[1])
-    assert "only [0, 0, 0] subscriber(s) after 1.0 s: starting anyway" in out, out
+    assert "only [0, 0, 0, 0] subscriber(s) after 1.0 s: starting anyway" in out, out
     assert stamp["start"] - stamp["ready"] >= 0.9, (stamp, out)
     assert "done at t = 0.0500 s" in out
 
@@ -174,8 +176,7 @@ def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
     analysis = start("rv_analysis.node", replay_env, summary_file=str(summary))
     try:
         rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", str(bag), "--topics",
-                              "/rv/blocks/encoders", "/rv/blocks/torque", "/rv/blocks/accel",
-                              "--wait-for-subscribers", "1"], env=replay_env, capture_output=True, text=True,
+                              *(f"/rv/blocks/{s}" for s in BLOCK_STREAMS), "--wait-for-subscribers", "1"], env=replay_env, capture_output=True, text=True,
                              timeout=120)
         assert rep.returncode == 0, rep.stderr
         time.sleep(1.0)
@@ -223,7 +224,7 @@ def test_analysis_node_on_best_effort_blocks_says_why_it_gets_none_and_takes_the
     a ros2-bag-play-style override file making every block topic best effort."""
     import json
 
-    topics = [f"/rv/blocks/{s}" for s in ("encoders", "torque", "accel")]
+    topics = [f"/rv/blocks/{s}" for s in BLOCK_STREAMS]
     overrides = tmp_path / "best_effort.yaml"
     overrides.write_text(yaml.safe_dump({t: {"reliability": "best_effort"} for t in topics}))
     outs, summaries = {}, {}
@@ -321,7 +322,7 @@ def test_every_node_runs_from_its_example_params_file(ros_env, tmp_path):
     assert sim.returncode == 0, sim_out
     assert "rv40e_class, program hysteresis" in sim_out and "done at t = 0.3000 s" in sim_out
     assert "ratio 81, rated 412 N.m, window 1.0 s, under /rv" in ana_out, ana_out
-    assert f"recording 13 topics to {bag}" in rec_out and "samples lost upstream: none" in rec_out, rec_out
+    assert f"recording 15 topics to {bag}" in rec_out and "samples lost upstream: none" in rec_out, rec_out
     counts = json.loads(summary.read_text())["counts"]
     assert counts["encoders"]["samples"] == 1501 and counts["accel"]["samples"] == 3841, counts
     assert counts["torque"]["samples"] == 3001, counts
@@ -380,7 +381,7 @@ def test_nodes_in_a_ros_namespace_put_the_contract_under_it(ros_env, tmp_path):
         ana_out, rec_out = stop(ana), stop(rec)
     assert sim.returncode == 0 and "under /rig2" in sim_out, sim_out
     assert "under /rig2" in ana_out, ana_out
-    assert "recording 13 topics" in rec_out and "samples lost upstream: none" in rec_out, rec_out
+    assert "recording 15 topics" in rec_out and "samples lost upstream: none" in rec_out, rec_out
     assert json.loads(summary.read_text())["counts"]["encoders"]["samples"] == 2001
     from rosbags.highlevel import AnyReader
 

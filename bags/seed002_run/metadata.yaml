@@ -4,10 +4,10 @@ rosbag2_bagfile_information:
   relative_file_paths:
   - seed002_run_0.mcap
   duration:
-    nanoseconds: 790000000
+    nanoseconds: 800000000
   starting_time:
-    nanoseconds_since_epoch: 10000000
-  message_count: 240
+    nanoseconds_since_epoch: 0
+  message_count: 249
   topics_with_message_count:
   - topic_metadata:
       name: /rv/blocks/encoders
@@ -75,6 +75,28 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: ''
     message_count: 80
+  - topic_metadata:
+      name: /rv/blocks/temperature
+      type: sensor_msgs/msg/PointCloud2
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: 1
+        depth: 500
+        reliability: 1
+        durability: 2
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: 1
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: ''
+    message_count: 9
   compression_format: ''
   compression_mode: ''
   custom_data: {}
@@ -82,7 +104,7 @@ rosbag2_bagfile_information:
   files:
   - path: seed002_run_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 10000000
+      nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 790000000
-    message_count: 240
+      nanoseconds: 800000000
+    message_count: 249

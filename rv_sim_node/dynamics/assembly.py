@@ -182,6 +182,23 @@ class Model:
     def spring_index(self, name: str) -> int:
         return [s.name for s in self.springs].index(name)
 
+    @property
+    def viscosity_follows_temperature(self) -> bool:
+        """Whether a bearing's lubricant moment (Palmgren's, f0 > 0) takes the oil's viscosity at the case
+        temperature (params.Friction: the 40 C and 100 C viscosities, not one fixed viscosity)."""
+        fr = self.reducer.friction
+        return (fr.lubricant_viscosity_m2_s is None and fr.lubricant_viscosity_40c_m2_s is not None
+                and any(b.friction_m0_coeff > 0.0 for b in self.bearings))
+
+    def set_lubricant_viscosity(self, brg_f: np.ndarray, viscosity_m2_s: float) -> None:
+        """Write Palmgren's moment at viscosity_m2_s into a bearing table's columns 9 and 10 (its coefficient and
+        w_min: params.BearingFriction.viscous_moment_law) for each bearing whose group has an f0; brg_f: one of
+        this model's bearing tables (a Stepper's own). The rig's heat balance calls it as the case warms."""
+        fr = self.reducer.friction
+        for n, b in enumerate(self.bearings):
+            if b.friction_group and b.friction_m0_coeff > 0.0:
+                brg_f[n, 9], brg_f[n, 10] = getattr(fr, b.friction_group).viscous_moment_law(viscosity_m2_s)
+
     def rigid_configuration(self, theta_in_rad: float) -> np.ndarray:
         """Undeformed configuration after a rigid rotation of the input by theta_in at the kinematic ratio."""
         q = self.q_nominal + self.rigid_velocity * theta_in_rad

@@ -384,6 +384,15 @@ class Stepper:
         self.a = np.zeros(model.n)
         self.a[self.free] = f[self.free] / model.mass[self.free]
 
+    def set_lubricant_viscosity(self, viscosity_m2_s: float) -> None:
+        """The bearings' lubricant moment from now on at viscosity_m2_s (the rig's heat balance as the case warms:
+        Model.set_lubricant_viscosity), in the run's tables and the iteration matrix's (which takes it at its next
+        refresh; the moment is a small part of the tangent)."""
+        if self.tables is self.model.tables:  # without Dahl bearings the run shares the model's: take its own
+            self.tables = dataclasses.replace(self.tables, brg_f=self.tables.brg_f.copy())
+        for tables in (self.tables, self.ref_tables):
+            self.model.set_lubricant_viscosity(tables.brg_f, viscosity_m2_s)
+
     def set_initial_acceleration(self, ext: np.ndarray) -> None:
         f, _ = forces(self.model, self.q, self.v)
         self.a[self.free] = (f + ext)[self.free] / self.model.mass[self.free]

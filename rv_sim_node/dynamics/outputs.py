@@ -101,24 +101,20 @@ def friction_groups(model: Model) -> list[str]:
     return [g for g in Friction.GROUPS if g in present]
 
 
-def _tables_without_friction(model: Model, group: str) -> Tables:
-    """The model's tables with the friction of one group taken out (kernel._bearing_friction, _mesh_friction,
+def _tables_without_friction(model: Model, groups: list[str]) -> Tables:
+    """The model's tables with the friction of the given groups taken out (kernel._bearing_friction, _mesh_friction,
     _pin_friction; the pins stay on the full pin loop)."""
     t = model.tables
-    if group == "first_stage_meshes":
-        mesh_f = t.mesh_f.copy()
+    mesh_f, ring_f, brg_f = t.mesh_f.copy(), t.ring_f.copy(), t.brg_f.copy()
+    if "first_stage_meshes" in groups:
         mesh_f[:, MESH_FRICTION] = 0.0
-        return dataclasses.replace(t, mesh_f=mesh_f)
-    if group == "cycloid_pins":
-        ring_f = t.ring_f.copy()
+    if "cycloid_pins" in groups:
         ring_f[:, RING_FRICTION] = 0.0
-        return dataclasses.replace(t, ring_f=ring_f)
-    brg_f = t.brg_f.copy()
-    rows = [n for n, b in enumerate(model.bearings) if b.friction_group == group]
+    rows = [n for n, b in enumerate(model.bearings) if b.friction_group in groups]
     brg_f[rows, 3] = 0.0  # the arm mu d / 2
     brg_f[rows, 5] = 0.0  # the drag
     brg_f[rows, 9] = 0.0  # the lubricant's moment
-    return dataclasses.replace(t, brg_f=brg_f)
+    return dataclasses.replace(t, mesh_f=mesh_f, ring_f=ring_f, brg_f=brg_f)
 
 
 def friction_power_by_group_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarray,
@@ -140,9 +136,36 @@ def friction_power_by_group_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarr
     power = {}
     for g in groups:
         f = np.zeros_like(v)
-        forces_at(q, v, z, f, *_tables_without_friction(model, g).as_tuple())
+        forces_at(q, v, z, f, *_tables_without_friction(model, [g]).as_tuple())
         power[g] = -np.sum((f_all - f) * v, axis=1)
     return power
+
+
+class FrictionHeat:
+    """The heat all the friction makes at states of a run under its own tables (a Stepper's: their viscosity and
+    Dahl states as the run has them), W: the power of the generalized forces with the friction less those without
+    (friction_power_by_group_w's sum, in two force evaluations per state). The rig's heat balance takes it."""
+
+    def __init__(self, model: Model):
+        self.model = model
+        self.groups = friction_groups(model)
+        # the tables without any friction: the same for every run of the model (what a run changes in its own, the
+        # Dahl states and the lubricant moment, is friction)
+        self._frictionless = _tables_without_friction(model, self.groups).as_tuple()
+
+    def __call__(self, tables: Tables, q_rows: np.ndarray, v_rows: np.ndarray) -> np.ndarray:
+        q = np.ascontiguousarray(np.atleast_2d(q_rows), dtype=float)
+        v = np.ascontiguousarray(np.atleast_2d(v_rows), dtype=float)
+        if not self.groups:
+            return np.zeros(q.shape[0])
+        # the Dahl states as the tables hold them now (the run's last step) for every state: the heat of a stretch
+        # of steps ending there
+        z = dahl_rows(self.model, np.tile(tables.brg_f[:, 7], (q.shape[0], 1)) if tables.n_dahl_states else None,
+                      q.shape[0])
+        f_all, f_none = np.zeros_like(v), np.zeros_like(v)
+        forces_at(q, v, z, f_all, *tables.as_tuple())
+        forces_at(q, v, z, f_none, *self._frictionless)
+        return -np.sum((f_all - f_none) * v, axis=1)
 
 
 def total_power_w(by_group: dict[str, np.ndarray], samples: int) -> np.ndarray:

@@ -194,6 +194,27 @@ class Housing:
     mount_torsional_stiffness_nm_rad: float = spec(5e7, lo=0.0, lo_open=True, hi=1e12)
     mount_damping_ratio: float = spec(0.05, lo=0.0, hi=1.0)
     accelerometer_radius_m: float = spec(0.1, lo=0.0, hi=2.0, doc="mounting point radius from the axis")
+    thermal_capacity_j_per_k: float | None = spec(
+        None, lo=1.0, hi=1e7, doc="heat capacity of the reducer with its lubricant (the rig's heat balance, "
+                                  "rig.thermal): its parts' masses times their specific heats (steel ~460 J/(kg K)); "
+                                  "none: the case temperature is held")
+    thermal_resistance_k_w: float | None = spec(
+        None, lo=1e-3, hi=100.0, doc="thermal resistance from the case to the room, 1 / (h A) (K/W); given with "
+                                     "thermal_capacity_j_per_k")
+
+    @property
+    def heat_balance(self) -> bool:
+        """Whether the rig runs the case's heat balance (both thermal fields given)."""
+        return self.thermal_capacity_j_per_k is not None and self.thermal_resistance_k_w is not None
+
+    def check(self, path: str, problems: list[Problem]) -> None:
+        pair = (("thermal_capacity_j_per_k", self.thermal_capacity_j_per_k),
+                ("thermal_resistance_k_w", self.thermal_resistance_k_w))
+        for (name, value), (other, other_value) in (pair, pair[::-1]):
+            if value is None and other_value is not None:
+                problems.append(Problem(f"{path}.{name}", None,
+                                        f"required with {path}.{other} = {other_value:g}: the heat balance takes "
+                                        "both (C dT/dt = P - (T - T_room) / R)"))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -307,9 +328,10 @@ class Friction:
                                                        doc="the oil's kinematic viscosity at 100 C (below the 40 C "
                                                            "one)")
     case_temperature_k: float | None = spec(None, lo=celsius_to_kelvin(-40.0), hi=celsius_to_kelvin(150.0),
-                                            doc="the housing's and its lubricant's temperature, held through the run "
-                                                "(a rig's case temperature, -40 to 150 C), where the viscosity "
-                                                "follows it")
+                                            doc="the housing's and its lubricant's temperature (a rig's case "
+                                                "temperature, -40 to 150 C), where the viscosity follows it: held "
+                                                "through the run, or the run's start with the rig's heat balance "
+                                                "(housing.thermal_capacity_j_per_k)")
     BEARING_GROUPS: ClassVar[tuple[str, ...]] = ("crank_bearings", "support_bearings", "main_bearings")
     GROUPS: ClassVar[tuple[str, ...]] = BEARING_GROUPS + ("first_stage_meshes", "cycloid_pins")
 
@@ -352,9 +374,6 @@ class Friction:
                 problems.append(Problem(f"{path}.case_temperature_k", self.case_temperature_k,
                                         f"the oil's viscosity there would be {nu * 1e6:.3g} mm2/s, above "
                                         f"{MAX_VISCOSITY_M2_S * 1e6:g}: too thick to flow, about its pour point"))
-        if self.case_temperature_k is not None and nu40 is None and nu100 is None:
-            problems.append(Problem(f"{path}.case_temperature_k", self.case_temperature_k,
-                                    f"has no effect without {pair} (the viscosity at 40 C and 100 C)"))
         if self.lubricant_viscosity_m2_s is None and (nu40 is None or nu100 is None):
             for name in self.BEARING_GROUPS:
                 f0 = getattr(self, name).viscous_factor_f0
@@ -424,6 +443,13 @@ class Reducer:
             problems.append(Problem("rated.ratio", self.rated.ratio,
                                     f"disagrees with the teeth: 1 + (z_planet/z_sun) * z_pin/(z_pin - z_cycloid) "
                                     f"= {ratio:.6g}"))
+        fr = self.friction
+        if (fr.case_temperature_k is not None and fr.lubricant_viscosity_40c_m2_s is None
+                and fr.lubricant_viscosity_100c_m2_s is None and not self.housing.heat_balance):
+            problems.append(Problem("friction.case_temperature_k", fr.case_temperature_k,
+                                    "has no effect without friction.lubricant_viscosity_40c_m2_s and _100c_m2_s (the "
+                                    "viscosity at 40 C and 100 C) or the rig's heat balance (housing."
+                                    "thermal_capacity_j_per_k, whose run it starts)"))
         pins = self.second_stage.z_pin if isinstance(self.second_stage, CycloidStage) else self.second_stage.z5
         if self.friction.pin_coefficient > 0.0 and not isinstance(self.second_stage, CycloidStage):
             problems.append(Problem("friction.pin_coefficient", self.friction.pin_coefficient,

@@ -16,6 +16,10 @@ assumed:
     (the middle of each type's range): crank bearings needle roller and cage assemblies on a 26 mm eccentric, mu
     0.0025 (0.0020-0.0030); crank support bearings tapered roller on the 20 mm shaft, mu 0.0021 (0.0017-0.0025);
     main bearings angular contact ball on a 150 mm carrier, mu 0.0016 (0.0012-0.0020); no load-independent drag"
+  - "the case's heat balance (none of the seeds has one): 4200 J/K, about 9 kg of steel and cast iron at 460 J/(kg
+    K) with its grease, the parts' masses of this preset (housing 6 kg, carrier 2 kg, gears and cranks) rounded up;
+    0.6 K/W to the room, natural convection and radiation (h ~ 12 W/(m2 K)) from about 0.1 m2 of housing and some
+    conduction into the rig's flange"
 rated:
   torque_nm: 412
   output_speed_rpm: 15
@@ -66,6 +70,10 @@ carrier:
 housing:
   mass_kg: 6.0
   inertia_kg_m2: 0.03
+  # the rig's heat balance (assumed, see `assumed`): time constant 0.6 x 4200 = 2520 s, and at rated load and 1215
+  # rpm input (24-25 W of bearing friction) a rise of about 15 K above the room at equilibrium
+  thermal_capacity_j_per_k: 4200
+  thermal_resistance_k_w: 0.6
 friction:  # rolling-bearing friction, M = mu F d / 2 (params.Friction; the values are assumptions, see `assumed`)
   crank_bearings:
     coefficient: 0.0025

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import yaml
 
+from rv_msgs_py.units import celsius_to_kelvin
 from rv_sim_node.params.errors import ParameterError, Problem
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.params.schema import build, spec
@@ -76,6 +77,17 @@ class AccelerometerConfig:
     resonance_q: float = spec(15.0, lo=0.5, hi=1000.0)
 
 
+@dataclass(frozen=True, kw_only=True)
+class ThermometerConfig:
+    """The case thermometer: a Pt100 on the housing through its transmitter, read at a low rate (the case's time
+    constant is minutes): white noise, then the reading's resolution. The temperature differences are in kelvin
+    (= degrees Celsius)."""
+
+    rate_hz: float = spec(10.0, lo=0.1, hi=1000.0)
+    noise_rms_kelvin: float = spec(0.01, lo=0.0, hi=10.0)
+    resolution_kelvin: float = spec(0.01, lo=0.0, hi=1.0, doc="step of the readings; 0: not quantized")
+
+
 # a sampled channel's low-pass (the accelerometer's anti-alias filter, a torque flange's bandwidth) must cut off
 # below the Nyquist frequency, or the samples alias: a 24-bit delta-sigma DAQ's own filter passes up to about 0.45
 # of its sample rate, which is also where the channels' discrete filters stop being representable
@@ -93,6 +105,7 @@ class SensorsConfig:
     input_torque: TorqueSensorConfig | None = None
     output_torque: TorqueSensorConfig | None = None
     accelerometer: AccelerometerConfig = spec(AccelerometerConfig())
+    case_thermometer: ThermometerConfig = spec(ThermometerConfig())
 
     def check(self, path: str, problems: list[Problem]) -> None:
         problems.extend(sensor_rate_problems(self, path))
@@ -126,6 +139,11 @@ class RigConfig:
     drive: DriveConfig = spec(DriveConfig())
     load: LoadConfig = spec(LoadConfig())
     sensors: SensorsConfig = spec(SensorsConfig())
+    ambient_temperature_k: float = spec(celsius_to_kelvin(20.0), lo=celsius_to_kelvin(-40.0),
+                                        hi=celsius_to_kelvin(60.0),
+                                        doc="the room's temperature (-40 to 60 C): the case's at the start where the "
+                                            "reducer gives none (friction.case_temperature_k), and the heat "
+                                            "balance's sink (housing.thermal_capacity_j_per_k)")
     seed: int = spec(0, lo=0)
 
 

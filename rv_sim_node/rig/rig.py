@@ -5,6 +5,9 @@ Streams (all SI):
 - ``encoders`` at the encoder rate: input_angle_rad (input shaft), output_angle_rad (output flange), multi-turn.
 - ``torque`` at the torque-flange rate: input_torque_nm, output_torque_nm (positive when the load brakes).
 - ``accel`` at the accelerometer rate: housing_accel_x/y/z_m_s2 (radial, tangential, axial at the mounting point).
+- ``temperature`` at the thermometer rate: case_temperature_k, held or, where the reducer gives the housing's heat
+  capacity and resistance, from the heat balance (rig.thermal) of the friction's heat, which warms the oil and thins
+  it (the bearings' lubricant moment follows, params.Friction).
 """
 
 from __future__ import annotations
@@ -22,16 +25,28 @@ from rv_msgs_py.units import rad_s_to_rpm
 from rv_sim_node.dynamics.assembly import Fidelity, build_model
 from rv_sim_node.dynamics.integrator import NO_CONTROL, Stepper, plan_step
 from rv_sim_node.dynamics.modal import modal_analysis
+from rv_sim_node.dynamics.outputs import FrictionHeat
 from rv_sim_node.params.errors import ParameterError
 from rv_sim_node.params.schema import range_problems
-from rv_sim_node.params.reducer import Reducer
+from rv_sim_node.params.reducer import Reducer, walther_viscosity_m2_s
 from rv_sim_node.rig.config import RigConfig, default_rig_config, sensor_rate_problems
 from rv_sim_node.rig.program import Program, Segment, segments, top_input_speed_rad_s
-from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, TorqueSensor, true_signals
+from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, Thermometer, TorqueSensor, true_signals
+from rv_sim_node.rig.thermal import CaseThermal
 
 ENCODER_CHANNELS = ("input_angle_rad", "output_angle_rad")
 TORQUE_CHANNELS = ("input_torque_nm", "output_torque_nm")
 ACCEL_CHANNELS = ("housing_accel_x_m_s2", "housing_accel_y_m_s2", "housing_accel_z_m_s2")
+TEMPERATURE_CHANNELS = ("case_temperature_k",)
+# the heat balance's update period, s: it takes the mean of the friction's heat at every HEAT_STRIDE-th step of the
+# run since its last update (two force evaluations each), where the case's time constant is minutes. 7 steps is 1/9
+# of a mesh period of seed002_rv at 1215 rpm (62.5 steps of 50 us) and no divisor of it, so the samples walk over the
+# mesh cycle
+THERMAL_PERIOD_S = 0.01
+HEAT_STRIDE = 7
+# the bearings' lubricant moment is retaken at the case temperature when that has moved by this much since the last
+# time (the viscosity of a VG 100 oil changes by ~0.07 % per 0.01 K at 40 C)
+VISCOSITY_UPDATE_K = 0.01
 # Rig.blocks' arguments: their ranges (spec metadata, for range_problems)
 RUN_RULES: dict[str, dict] = {"block_s": {"lo": 0.0, "lo_open": True, "note": " s"},
                               "duration_s": {"lo": 0.0, "lo_open": True, "note": " s (or none: to the program's end)"}}
@@ -97,14 +112,31 @@ class Rig:
         self.seg_angle0 = 0.0
         self.lock_angle = 0.0
         self.step_log: list[tuple[float, str]] = []
-        rng = np.random.SeedSequence(self.config.seed).spawn(3)
+        # (spawn's first children are the same whatever their number: a fourth stream left the others' noise as it was)
+        rng = np.random.SeedSequence(self.config.seed).spawn(4)
         s = self.config.sensors
         self.enc_in, self.enc_out = Encoder(s.input_encoder), Encoder(s.output_encoder)
         self.tq_in = TorqueSensor(s.input_torque, np.random.default_rng(rng[0]))
         self.tq_out = TorqueSensor(s.output_torque, np.random.default_rng(rng[1]))
         self.acc = Accelerometer(s.accelerometer, np.random.default_rng(rng[2]))
+        self.thermo = Thermometer(s.case_thermometer, np.random.default_rng(rng[3]))
         self.clk_enc, self.clk_tq, self.clk_acc = Clock(enc_rate), Clock(s.input_torque.rate_hz), \
             Clock(s.accelerometer.rate_hz)
+        self.clk_temp = Clock(s.case_thermometer.rate_hz)
+        # the case: at the reducer's case temperature where it gives one (the run's start), else the room's; held, or
+        # warmed by the friction's heat (the heat balance, where the housing gives its capacity and resistance)
+        hs = reducer.housing
+        given_k = reducer.friction.case_temperature_k
+        self.case_temperature_k = given_k if given_k is not None else self.config.ambient_temperature_k
+        self.thermal = CaseThermal(hs.thermal_capacity_j_per_k, hs.thermal_resistance_k_w,
+                                   self.config.ambient_temperature_k) if hs.heat_balance else None
+        self._friction_heat = FrictionHeat(m) if self.thermal is not None else None
+        self.heat_w = 0.0  # the friction's heat in the last steps (W; the heat balance's)
+        self._viscosity_k = self.case_temperature_k  # where the bearings' lubricant moment was last taken
+        self._last_temperature_k = self.case_temperature_k  # at the last sensed time (self._last[0])
+        self._temperature_knots: list[tuple[float, float]] = []  # (t, T) of the updates since the last block
+        self._thermal_t = 0.0  # the heat balance's last update, s
+        self._heat_rows: list[tuple[np.ndarray, np.ndarray]] = []  # the states (q, v) sampled since then
         self._last = (0.0, self.stepper.q.copy(), self.stepper.v.copy(), self.stepper.a.copy())
         self._enc_dofs = np.array([m.sun, m.carrier], dtype=np.int64)
         couplings = [m.springs[m.spring_index(name)] for name in ("input_coupling", "output_coupling")]
@@ -257,6 +289,7 @@ class Rig:
                 left = round((self.seg_t0 + seg.duration_s - self.t) / self.h)
                 n = max(1, min(n, left))
             parts.append(self._advance_steps(n))
+            self._warm(*parts[-1][:3])
             n_total -= n
             if not self.program_done:
                 seg = self.segments[self.seg_index]
@@ -270,12 +303,42 @@ class Rig:
         t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
         return self._sense(t, q, v, a)
 
+    def _warm(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
+        """The case's heat balance over the steps just taken (times t, states q, v): every THERMAL_PERIOD_S of sim
+        time, the temperature after the friction's mean heat since the last update (at every HEAT_STRIDE-th step of
+        the run; none of those steps: the last heat), and the bearings' lubricant moment at the new temperature. Each
+        update's (t, T) is a knot of the thermometer's readings."""
+        if self.thermal is None or self._friction_heat is None:
+            return
+        first = (-(self.stepper.step_count - len(t) + 1)) % HEAT_STRIDE  # the row of the run's next HEAT_STRIDE-th
+        if len(t) > first:
+            self._heat_rows.append((q[first::HEAT_STRIDE], v[first::HEAT_STRIDE]))
+        dt = float(t[-1]) - self._thermal_t
+        if dt < THERMAL_PERIOD_S - 0.5 * self.h:
+            return
+        if self._heat_rows:
+            qs, vs = (np.concatenate([r[i] for r in self._heat_rows]) for i in range(2))
+            self.heat_w = float(np.mean(self._friction_heat(self.stepper.tables, qs, vs)))
+            self._heat_rows = []
+        self.case_temperature_k = self.thermal.temperature_after_k(self.case_temperature_k, self.heat_w, dt)
+        self._thermal_t = float(t[-1])
+        self._temperature_knots.append((self._thermal_t, self.case_temperature_k))
+        fr = self.reducer.friction
+        if (self.model.viscosity_follows_temperature
+                and abs(self.case_temperature_k - self._viscosity_k) >= VISCOSITY_UPDATE_K):
+            self._viscosity_k = self.case_temperature_k
+            self.stepper.set_lubricant_viscosity(walther_viscosity_m2_s(
+                self.case_temperature_k, fr.lubricant_viscosity_40c_m2_s, fr.lubricant_viscosity_100c_m2_s))
+
     def _sense(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[SampleBlock]:
         t0, q0, v0, a0 = self._last
+        knots = [(t0, self._last_temperature_k)] + self._temperature_knots
+        self._temperature_knots = []
+        self._last_temperature_k = self.case_temperature_k
         self._last = (t[-1], q[-1].copy(), v[-1].copy(), a[-1].copy())
         tt = np.concatenate([[t0], t])
-        (k_enc, ts_enc), (k_tq, ts_tq), (k_acc, ts_acc) = (c.take(tt[-1]) for c in (self.clk_enc, self.clk_tq,
-                                                                                      self.clk_acc))
+        (k_enc, ts_enc), (k_tq, ts_tq), (k_acc, ts_acc), (k_tc, ts_tc) = (
+            c.take(tt[-1]) for c in (self.clk_enc, self.clk_tq, self.clk_acc, self.clk_temp))
         enc, tq, acc = true_signals(tt, q0, v0, a0, q, v, a, ts_enc, ts_tq, ts_acc, self._enc_dofs, self._spr_dofs,
                                     self._spr_coef, self._acc_dofs, self._acc_coef)
         blocks = []
@@ -294,6 +357,11 @@ class Rig:
         if len(ts_acc):  # accelerometer: housing acceleration at the mounting point (x radial, y tangential, z axial)
             blocks.append(SampleBlock("accel", float(ts_acc[0]), 1.0 / self.clk_acc.rate, k_acc, ACCEL_CHANNELS,
                                       ("m/s^2",) * 3, self.acc.measure(acc)))
+        if len(ts_tc):  # case thermometer: the case temperature, linear between the heat balance's updates
+            kt, kv = zip(*knots)
+            reading_k = self.thermo.measure(np.interp(ts_tc, kt, kv))[:, None]
+            blocks.append(SampleBlock("temperature", float(ts_tc[0]), 1.0 / self.clk_temp.rate, k_tc,
+                                      TEMPERATURE_CHANNELS, ("K",), reading_k))
         return blocks
 
     def blocks(self, block_s: float = 0.01, duration_s: float | None = None) -> Iterator[list[SampleBlock]]:
@@ -318,5 +386,5 @@ class Rig:
                 progress(self.t, end, time.perf_counter() - wall0)
         wall = time.perf_counter() - wall0
         stats = dict(self.stepper.stats, sim_s=self.t, wall_s=wall, realtime_factor=self.t / wall if wall else 0.0,
-                     h_s=self.h)
+                     h_s=self.h, case_temperature_k=self.case_temperature_k, friction_heat_w=self.heat_w)
         return RigRun({k: concatenate(v) for k, v in acc.items()}, self.step_log, stats)

@@ -1,5 +1,6 @@
-"""Sensor models: encoders, torque flanges, housing accelerometer. Seeded: the same seed gives the same samples, bit
-for bit. Each sensor samples on its own clock (sample k at k / rate) and keeps its filter state across blocks."""
+"""Sensor models: encoders, torque flanges, housing accelerometer, case thermometer. Seeded: the same seed gives the
+same samples, bit for bit. Each sensor samples on its own clock (sample k at k / rate) and keeps its filter state
+across blocks."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import scipy.signal
 from numba import njit
 
 from rv_msgs_py.units import STANDARD_GRAVITY_M_S2
-from rv_sim_node.rig.config import ANTI_ALIAS_MAX_FRACTION, AccelerometerConfig, EncoderConfig, TorqueSensorConfig
+from rv_sim_node.rig.config import (ANTI_ALIAS_MAX_FRACTION, AccelerometerConfig, EncoderConfig, ThermometerConfig,
+                                    TorqueSensorConfig)
 
 
 class Clock:
@@ -145,6 +147,20 @@ def _torque_reading(torque_nm, sos, zi, offset_nm, noise_nm, range_nm, y):
     _sosfilt_into(sos, torque_nm, zi, y)
     for k in range(y.shape[0]):
         y[k, 0] = _within(y[k, 0] + offset_nm + noise_nm[k], range_nm)
+
+
+class Thermometer:
+    """Case thermometer: white noise, then rounded to its resolution (rig.config.ThermometerConfig)."""
+
+    def __init__(self, cfg: ThermometerConfig, rng: np.random.Generator):
+        self.cfg = cfg
+        self.rng = rng
+
+    def measure(self, temperature_k: np.ndarray) -> np.ndarray:
+        """Readings (K) of the case temperatures temperature_k (1-D)."""
+        y = np.asarray(temperature_k, dtype=float) + self.rng.normal(0.0, self.cfg.noise_rms_kelvin, len(temperature_k))
+        res = self.cfg.resolution_kelvin
+        return np.round(y / res) * res if res > 0.0 else y
 
 
 class Accelerometer:

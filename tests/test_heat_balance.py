@@ -1,0 +1,285 @@
+"""The rig's heat balance (rig.thermal, Rig._warm): the lumped case's law against its ODE, the housing's thermal
+fields and their errors, the heat it takes against the power the reducer loses at its flanges, the oil that thins as
+the case warms (the bearings' lubricant moment follows), the thermometer's stream, its display message and the
+efficiency's case temperature."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import scipy.integrate
+import yaml
+
+from rv_analysis.figures import ReducerInfo, analyze
+from rv_msgs_py.units import celsius_to_kelvin
+from rv_sim_node.params import ParameterError, load_reducer, preset_path
+from rv_sim_node.params.reducer import reducer_from_dict, walther_viscosity_m2_s
+from rv_sim_node.rig.config import RigConfig, SensorsConfig, ThermometerConfig, load_rig_config
+from rv_sim_node.rig.program import load_program
+from rv_sim_node.rig.rig import Rig
+from rv_sim_node.rig.thermal import CaseThermal
+
+VG100 = (100e-6, 11.1e-6)  # an ISO VG 100 mineral oil at 40 C and 100 C, m2/s
+
+
+def test_the_case_law_is_the_exact_solution_of_its_ode_whatever_the_steps():
+    case = CaseThermal(capacity_j_k=4000.0, resistance_k_w=0.6, ambient_k=293.15)
+    assert case.time_constant_s == pytest.approx(2400.0)
+    assert case.steady_temperature_k(25.0) == pytest.approx(293.15 + 15.0)
+    # one time constant from the room under 25 W: 1 - 1/e of the 15 K rise
+    assert case.temperature_after_k(293.15, 25.0, 2400.0) - 293.15 == pytest.approx(15.0 * (1.0 - math.exp(-1.0)))
+    sol = scipy.integrate.solve_ivp(lambda t, y: [(25.0 - (y[0] - 293.15) / 0.6) / 4000.0], (0.0, 3000.0), [300.0],
+                                    rtol=1e-12, atol=1e-12)
+    assert case.temperature_after_k(300.0, 25.0, 3000.0) == pytest.approx(sol.y[0, -1], abs=1e-9)
+    # cut into 1000 steps of 3 s: the same (the law is exact over each step, so the cut does not matter)
+    t = 300.0
+    for _ in range(1000):
+        t = case.temperature_after_k(t, 25.0, 3.0)
+    assert t == pytest.approx(sol.y[0, -1], abs=1e-9)
+    # without heat it cools to the room; a step of any length stays between the start and the steady temperature
+    assert case.temperature_after_k(330.0, 0.0, 1e7) == pytest.approx(293.15)
+    assert 293.15 < case.temperature_after_k(330.0, 0.0, 3000.0) < 330.0
+
+
+def _preset_data(name: str) -> dict:
+    """A preset's file as data, without its heat balance (rv40e_class has one): the case held."""
+    data = yaml.safe_load(preset_path(name).read_text(encoding="utf-8"))
+    for key in ("thermal_capacity_j_per_k", "thermal_resistance_k_w"):
+        data["housing"].pop(key, None)
+    return data
+
+
+def _held(red):
+    return dataclasses.replace(red, housing=dataclasses.replace(red.housing, thermal_capacity_j_per_k=None,
+                                                                thermal_resistance_k_w=None))
+
+
+@pytest.mark.parametrize("housing, field, words", [
+    ({"thermal_capacity_j_per_k": 4000}, "housing.thermal_resistance_k_w", "required with"),
+    ({"thermal_resistance_k_w": 0.6}, "housing.thermal_capacity_j_per_k", "required with"),
+    ({"thermal_capacity_j_per_k": -5, "thermal_resistance_k_w": 0.6}, "housing.thermal_capacity_j_per_k",
+     "allowed [1.0,"),
+    ({"thermal_capacity_j_per_k": 4000, "thermal_resistance_k_w": 0.0}, "housing.thermal_resistance_k_w",
+     "allowed [0.001,"),
+])
+def test_bad_thermal_fields_name_the_field(housing, field, words):
+    data = _preset_data("rv40e_class")
+    data["housing"].update(housing)
+    with pytest.raises(ParameterError) as err:
+        reducer_from_dict(data, "test.yaml")
+    text = str(err.value)
+    assert field in text and words in text, text
+
+
+def test_a_case_temperature_without_an_oil_starts_the_heat_balance_and_means_nothing_without_it():
+    data = _preset_data("rv40e_class")
+    data["friction"]["case_temperature_c"] = 35
+    with pytest.raises(ParameterError) as err:
+        reducer_from_dict(data, "test.yaml")
+    assert "friction.case_temperature_k" in str(err.value) and "has no effect" in str(err.value)
+    data["housing"].update({"thermal_capacity_j_per_k": 4000, "thermal_resistance_k_w": 0.6})
+    red = reducer_from_dict(data, "test.yaml")
+    assert red.housing.heat_balance and red.friction.case_temperature_k == pytest.approx(308.15)
+    assert Rig(red).case_temperature_k == pytest.approx(308.15)
+
+
+def test_the_rig_config_reads_the_room_in_celsius_and_checks_its_range(tmp_path):
+    red = load_reducer("rv40e_class")
+    path = tmp_path / "rig.yaml"
+    path.write_text("ambient_temperature_c: 30\nsensors:\n  case_thermometer:\n    resolution_kelvin: 0.1\n")
+    cfg = load_rig_config(path, red)
+    assert cfg.ambient_temperature_k == pytest.approx(303.15) and cfg.sensors.case_thermometer.resolution_kelvin == 0.1
+    path.write_text("ambient_temperature_c: 90\n")
+    with pytest.raises(ParameterError) as err:
+        load_rig_config(path, red)
+    assert "ambient_temperature" in str(err.value) and "60" in str(err.value), str(err.value)
+
+
+def _with_case(red, capacity_j_k: float, resistance_k_w: float = 0.6):
+    return dataclasses.replace(red, housing=dataclasses.replace(
+        red.housing, thermal_capacity_j_per_k=capacity_j_k, thermal_resistance_k_w=resistance_k_w))
+
+
+def _true_flange_powers_w(rig: Rig, seconds: float) -> tuple[float, float, float]:
+    """Run the rig under its commands for `seconds`, and return the mean power into the reducer at its input
+    coupling, out of it at its output coupling (from the model's own states, not the sensors) and the case's
+    temperature rise over the stretch."""
+    m, st = rig.model, rig.stepper
+    cin, cout = (m.springs[m.spring_index(n)] for n in ("input_coupling", "output_coupling"))
+    t0_k = rig.case_temperature_k
+    p_in, p_out = [], []
+    for _ in range(round(seconds / 0.01)):
+        rig.advance(0.01)
+        q, v = st.q, st.v
+        t_in = cin.k * (cin.a * q[cin.i] + cin.b * q[cin.j]) + cin.c * (cin.a * v[cin.i] + cin.b * v[cin.j])
+        t_out = cout.k * (cout.a * q[cout.i] + cout.b * q[cout.j]) + cout.c * (cout.a * v[cout.i] + cout.b * v[cout.j])
+        # the couplings' torques on the reducer's input (sun side) and from its output (carrier side)
+        p_in.append(abs(t_in * v[m.sun]))
+        p_out.append(abs(t_out * v[m.carrier]))
+    return float(np.mean(p_in)), float(np.mean(p_out)), rig.case_temperature_k - t0_k
+
+
+def test_the_heat_the_case_takes_is_the_power_the_reducer_loses_and_warms_it_by_heat_over_capacity():
+    """rv40e_class (bearing friction) at 1215 rpm and rated load: the friction's heat the balance takes equals the
+    flanges' input less output power (energy is conserved: at steady running the reducer stores nothing), and with
+    a large resistance (nearly adiabatic over a second) the case warms by that heat over its capacity."""
+    red = _with_case(load_reducer("rv40e_class"), capacity_j_k=200.0, resistance_k_w=100.0)
+    rig = Rig(red)
+    rig.command(input_speed_rpm=1215.0, load_torque_nm=412.0)
+    rig.advance(0.3)  # run up and settle
+    p_in, p_out, rise_k = _true_flange_powers_w(rig, 0.5)
+    loss_w = p_in - p_out
+    assert 0.02 * p_in < loss_w < 0.06 * p_in  # efficiency 0.94-0.98: the preset's 0.964
+    assert rig.heat_w == pytest.approx(loss_w, rel=0.03)
+    assert rise_k == pytest.approx(rig.heat_w * 0.5 / 200.0, rel=0.03)
+    # the thermometer reads it: 10 Hz, 0.01 K steps, the case's rise (noise 0.01 K rms)
+    run = rig.collect(duration_s=rig.t + 0.5)
+    temp = run.streams["temperature"]
+    assert temp.period_s == pytest.approx(0.1) and temp.channels == ("case_temperature_k",)
+    assert np.allclose(temp.data, np.round(temp.data / 0.01) * 0.01, rtol=0, atol=1e-9)
+    assert temp.data[-1, 0] - temp.data[0, 0] == pytest.approx(rig.heat_w * 0.4 / 200.0, abs=0.05)
+
+
+def test_a_frictionless_reducer_stays_at_the_room_and_a_held_case_does_not_move():
+    for red, cfg in ((_with_case(load_reducer("seed002_rv"), 10.0), RigConfig(ambient_temperature_k=303.15)),
+                     (_held(load_reducer("rv40e_class")), None)):
+        rig = Rig(red, load_program("seed002_run"), config=cfg)
+        run = rig.collect()
+        room = 303.15 if cfg is not None else celsius_to_kelvin(20.0)
+        assert rig.case_temperature_k == room  # no heat; or no balance: held
+        assert np.all(np.abs(run.streams["temperature"].data - room) < 0.06)  # noise 0.01 K rms
+
+
+def _oiled_rv40e(temperature_c: float, capacity_j_k: float | None):
+    """rv40e_class with Palmgren's moment in its crank bearings (f0 6, dm 34 mm, an ISO VG 100 oil: the shipped
+    study rv40e_case_temperature's assumptions) and no other friction, its case at temperature_c to start."""
+    data = _preset_data("rv40e_class")
+    data["friction"] = {"crank_bearings": {"viscous_factor_f0": 6, "pitch_diameter_mm": 34},
+                        "lubricant_viscosity_40c_mm2_s": 100, "lubricant_viscosity_100c_mm2_s": 11.1,
+                        "case_temperature_c": temperature_c}
+    if capacity_j_k is not None:
+        data["housing"].update({"thermal_capacity_j_per_k": capacity_j_k, "thermal_resistance_k_w": 100.0})
+    return reducer_from_dict(data, "test.yaml")
+
+
+def test_the_oil_thins_as_the_case_warms_and_the_running_torque_falls_with_it():
+    """At no load the drive's torque is the lubricant's moment, M0 ~ nu^(2/3): a small case (5 J/K) warmed by it
+    from 0 C runs freer as it warms, and the bearings' moment in the run's tables is the viscosity's at the case's
+    temperature; with the case held, the torque stays."""
+    torques = {}
+    for name, capacity in (("balance", 5.0), ("held", None)):
+        rig = Rig(_oiled_rv40e(0.0, capacity))
+        rig.command(input_speed_rpm=1215.0, load_torque_nm=0.0)
+        run = rig.collect(duration_s=2.0)
+        tq = run.streams["torque"]
+        t = tq.t0_s + tq.period_s * np.arange(tq.n)
+        early, late = (tq.data[(t > a) & (t <= b), 0].mean() for a, b in ((0.3, 0.6), (1.7, 2.0)))
+        torques[name] = (early, late, rig)
+    early, late, rig = torques["balance"]
+    warmed_k = rig.case_temperature_k - celsius_to_kelvin(0.0)
+    assert warmed_k > 1.0  # a few W into 5 J/K for 2 s
+    nu_end = walther_viscosity_m2_s(rig.case_temperature_k, *VG100)
+    nu_start = walther_viscosity_m2_s(celsius_to_kelvin(0.0), *VG100)
+    assert late < early * (nu_end / nu_start) ** (2.0 / 3.0) * 1.5 and late < 0.97 * early
+    coeff, w_min = rig.reducer.friction.crank_bearings.viscous_moment_law(
+        walther_viscosity_m2_s(rig._viscosity_k, *VG100))
+    rows = [n for n, b in enumerate(rig.model.bearings) if b.friction_group == "crank_bearings"]
+    brg_f = rig.stepper.tables.brg_f
+    assert np.allclose(brg_f[rows, 9], coeff) and np.allclose(brg_f[rows, 10], w_min)
+    assert abs(rig._viscosity_k - rig.case_temperature_k) < 0.011
+    # the model's own tables are untouched (a second run of the model starts from its file's temperature)
+    assert not np.allclose(rig.model.tables.brg_f[rows, 9], coeff)
+    held_early, held_late, held = torques["held"]
+    assert held.case_temperature_k == celsius_to_kelvin(0.0) and held_late == pytest.approx(held_early, rel=0.02)
+
+
+def test_the_efficiency_reports_the_case_temperature_and_data_without_a_thermometer_reports_none():
+    red = _with_case(load_reducer("rv40e_class"), capacity_j_k=20.0)
+    cfg = RigConfig(ambient_temperature_k=celsius_to_kelvin(25.0))
+    run = Rig(red, load_program("seed002_run"), config=cfg).collect()
+    rep = analyze(run.streams, ReducerInfo(81.0, 412.0))
+    eff = rep.efficiency
+    assert eff.valid and eff.units["case_temperature_c"] == "C"
+    temp = run.streams["temperature"]
+    t = temp.t0_s + temp.period_s * np.arange(temp.n)
+    in_span = (t >= eff.t_start_s - 0.05) & (t <= eff.t_end_s + 0.05)
+    assert eff.case_temperature_c == pytest.approx(temp.data[in_span, 0].mean() - 273.15, abs=1e-9)
+    assert 25.0 < eff.case_temperature_c < 26.0
+    # the report's own: over its whole window (from the start, at the room's 25 C), below the steady running's
+    assert 25.0 < rep.case_temperature_c < eff.case_temperature_c
+    without = analyze({k: v for k, v in run.streams.items() if k != "temperature"}, ReducerInfo(81.0, 412.0))
+    assert math.isnan(without.efficiency.case_temperature_c) and without.efficiency.efficiency == eff.efficiency
+    assert math.isnan(without.case_temperature_c)
+
+
+def test_the_display_message_carries_degrees_celsius():
+    pytest.importorskip("rclpy")
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import Temperature
+
+    from rv_msgs_py.codec import DisplayMessages
+
+    msg = deserialize_message(DisplayMessages().temperature(12.25, 313.4), Temperature)
+    assert msg.temperature == pytest.approx(40.25) and msg.variance == 0.0
+    assert msg.header.frame_id == "rv_case_thermometer"
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 250000000)
+
+
+def test_rv40e_class_ships_its_assumed_case():
+    red = load_reducer("rv40e_class")
+    hs = red.housing
+    assert hs.heat_balance and hs.thermal_capacity_j_per_k * hs.thermal_resistance_k_w == pytest.approx(2520.0)
+
+
+def test_the_thermometer_samples_at_its_rate_in_single_sample_blocks():
+    cfg = SensorsConfig(case_thermometer=ThermometerConfig(rate_hz=2.0))
+    rig = Rig(load_reducer("seed002_rv"), config=RigConfig(sensors=cfg))
+    rig.command(input_speed_rpm=100.0)
+    blocks = [b for group in rig.blocks(0.1, duration_s=1.0) for b in group if b.stream == "temperature"]
+    # at 0, 0.5 and 1 s (a sensor's sample k at k / rate), each in the 0.1 s block it falls in
+    assert [b.t0_s for b in blocks] == [0.0, 0.5, 1.0] and all(b.n == 1 and b.period_s == 0.5 for b in blocks)
+
+
+def test_a_window_with_one_thermometer_reading_from_a_bag_goes_without_it():
+    """Through the wire a block of one sample carries no period (codec): a window with one reading cannot give the
+    stream one, and the figures go without it instead of failing; two readings give it from their stamps."""
+    from rv_msgs_py.blocks import SampleBlock
+
+    red = _with_case(load_reducer("rv40e_class"), capacity_j_k=20.0)
+    run = Rig(red, load_program("seed002_run")).collect()
+    temp = run.streams["temperature"]
+    lone = [SampleBlock("temperature", temp.t0_s + k * temp.period_s, math.nan, temp.seq0 + k, temp.channels,
+                        temp.units, temp.data[k:k + 1]) for k in range(temp.n)]
+    info = ReducerInfo(81.0, 412.0)
+    one = analyze({**run.streams, "temperature": lone[-1:]}, info)
+    assert "temperature" not in one.streams and math.isnan(one.efficiency.case_temperature_c)
+    # joined (a comparison's plots take whole streams): the period from their stamps
+    from rv_msgs_py.blocks import concatenate
+
+    joined = concatenate(lone)
+    assert joined.period_s == pytest.approx(temp.period_s, rel=1e-12) and np.array_equal(joined.data, temp.data)
+    assert math.isnan(concatenate(lone[:1]).period_s)
+    wire = analyze({**run.streams, "temperature": lone}, info)
+    assert wire.streams["temperature"].samples == temp.n
+    assert wire.efficiency.case_temperature_c == pytest.approx(analyze(run.streams, info).efficiency.case_temperature_c,
+                                                               abs=1e-12)
+
+
+def test_simulate_a_program_reports_the_case_it_warmed(tmp_path, capsys):
+    import json
+
+    from rv_msgs_py.blocks import load_blocks_npz
+    from rv_rig.cli import main
+
+    # 0.3 s: readings at 0, 0.1, 0.2 and 0.3 s
+    argv = ["simulate", "rv40e_class", "--program", "seed002_run", "--duration", "0.3", "--quiet", "--json",
+            "--out", str(tmp_path / "run.npz")]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["streams"]["temperature"] == {"samples": 4, "rate_hz": 10.0, "channels": ["case_temperature_k"]}
+    assert summary["friction_heat_w"] > 0.0 and 20.0 < summary["case_temperature_end_c"] < 20.01
+    streams, _ = load_blocks_npz(str(tmp_path / "run.npz"))
+    assert streams["temperature"].units == ("K",)
