@@ -103,44 +103,27 @@ def _with_case(red, capacity_j_k: float, resistance_k_w: float = 0.6):
         red.housing, thermal_capacity_j_per_k=capacity_j_k, thermal_resistance_k_w=resistance_k_w))
 
 
-def _true_flange_powers_w(rig: Rig, seconds: float) -> tuple[float, float, float]:
-    """Run the rig under its commands for `seconds`, and return the mean power into the reducer at its input
-    coupling, out of it at its output coupling (from the model's own states, not the sensors) and the case's
-    temperature rise over the stretch."""
-    m, st = rig.model, rig.stepper
-    cin, cout = (m.springs[m.spring_index(n)] for n in ("input_coupling", "output_coupling"))
-    t0_k = rig.case_temperature_k
-    p_in, p_out = [], []
-    for _ in range(round(seconds / 0.01)):
-        rig.advance(0.01)
-        q, v = st.q, st.v
-        t_in = cin.k * (cin.a * q[cin.i] + cin.b * q[cin.j]) + cin.c * (cin.a * v[cin.i] + cin.b * v[cin.j])
-        t_out = cout.k * (cout.a * q[cout.i] + cout.b * q[cout.j]) + cout.c * (cout.a * v[cout.i] + cout.b * v[cout.j])
-        # the couplings' torques on the reducer's input (sun side) and from its output (carrier side)
-        p_in.append(abs(t_in * v[m.sun]))
-        p_out.append(abs(t_out * v[m.carrier]))
-    return float(np.mean(p_in)), float(np.mean(p_out)), rig.case_temperature_k - t0_k
-
-
 def test_the_heat_the_case_takes_is_the_power_the_reducer_loses_and_warms_it_by_heat_over_capacity():
-    """rv40e_class (bearing friction) at 1215 rpm and rated load: the friction's heat the balance takes equals the
-    flanges' input less output power (energy is conserved: at steady running the reducer stores nothing), and with
-    a large resistance (nearly adiabatic over a second) the case warms by that heat over its capacity."""
+    """rv40e_class (bearing friction) at 1215 rpm and rated load, its case nearly adiabatic over a second (R = 100
+    K/W): the heat the case takes, C dT/dt, is the power the reducer loses between its flanges (energy is conserved:
+    at steady running it stores nothing), as the analysis measures it from the rig's torque flanges and encoders."""
     red = _with_case(load_reducer("rv40e_class"), capacity_j_k=200.0, resistance_k_w=100.0)
     rig = Rig(red)
     rig.command(input_speed_rpm=1215.0, load_torque_nm=412.0)
-    rig.advance(0.3)  # run up and settle
-    p_in, p_out, rise_k = _true_flange_powers_w(rig, 0.5)
-    loss_w = p_in - p_out
-    assert 0.02 * p_in < loss_w < 0.06 * p_in  # efficiency 0.94-0.98: the preset's 0.964
-    assert rig.heat_w == pytest.approx(loss_w, rel=0.03)
-    assert rise_k == pytest.approx(rig.heat_w * 0.5 / 200.0, rel=0.03)
+    rig.advance(0.3)  # run up and settle (the heat balance updates at 0.1, 0.2 and 0.3 s)
+    t0_k, t0_s = rig.case_temperature_k, rig.t
+    run = rig.collect(duration_s=t0_s + 0.5)
+    eff = analyze(run.streams, ReducerInfo(81.0, 412.0)).efficiency
+    loss_w = eff.input_power_w - eff.output_power_w
+    assert eff.valid and 0.94 < eff.efficiency < 0.98  # the preset's 0.964
+    heat_w = 200.0 * (rig.case_temperature_k - t0_k) / (rig.t - t0_s)
+    assert heat_w == pytest.approx(loss_w, rel=0.005)  # measured: 24.409 W against 24.417
+    assert rig.heat_w == pytest.approx(loss_w, rel=0.01)  # the last update's, over 0.1 s
     # the thermometer reads it: 10 Hz, 0.01 K steps, the case's rise (noise 0.01 K rms)
-    run = rig.collect(duration_s=rig.t + 0.5)
     temp = run.streams["temperature"]
     assert temp.period_s == pytest.approx(0.1) and temp.channels == ("case_temperature_k",)
     assert np.allclose(temp.data, np.round(temp.data / 0.01) * 0.01, rtol=0, atol=1e-9)
-    assert temp.data[-1, 0] - temp.data[0, 0] == pytest.approx(rig.heat_w * 0.4 / 200.0, abs=0.05)
+    assert temp.data[-1, 0] - temp.data[0, 0] == pytest.approx(heat_w * 0.4 / 200.0, abs=0.05)
 
 
 def test_a_frictionless_reducer_stays_at_the_room_and_a_held_case_does_not_move():

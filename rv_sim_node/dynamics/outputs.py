@@ -152,6 +152,7 @@ class FrictionHeat:
         # the tables without any friction: the same for every run of the model (what a run changes in its own, the
         # Dahl states and the lubricant moment, is friction)
         self._frictionless = _tables_without_friction(model, self.groups).as_tuple()
+        self._dahl = bool(model.tables.n_dahl_states)  # Dahl bearings: a property of the model, not of a run
 
     def __call__(self, tables: Tables, q_rows: np.ndarray, v_rows: np.ndarray) -> np.ndarray:
         q = np.ascontiguousarray(np.atleast_2d(q_rows), dtype=float)
@@ -160,8 +161,7 @@ class FrictionHeat:
             return np.zeros(q.shape[0])
         # the Dahl states as the tables hold them now (the run's last step) for every state: the heat of a stretch
         # of steps ending there
-        z = dahl_rows(self.model, np.tile(tables.brg_f[:, 7], (q.shape[0], 1)) if tables.n_dahl_states else None,
-                      q.shape[0])
+        z = dahl_rows(self.model, np.tile(tables.brg_f[:, 7], (q.shape[0], 1)) if self._dahl else None, q.shape[0])
         f_all, f_none = np.zeros_like(v), np.zeros_like(v)
         forces_at(q, v, z, f_all, *tables.as_tuple())
         forces_at(q, v, z, f_none, *self._frictionless)

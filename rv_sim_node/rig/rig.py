@@ -39,11 +39,12 @@ TORQUE_CHANNELS = ("input_torque_nm", "output_torque_nm")
 ACCEL_CHANNELS = ("housing_accel_x_m_s2", "housing_accel_y_m_s2", "housing_accel_z_m_s2")
 TEMPERATURE_CHANNELS = ("case_temperature_k",)
 # the heat balance's update period, s: it takes the mean of the friction's heat at every HEAT_STRIDE-th step of the
-# run since its last update (two force evaluations each), where the case's time constant is minutes. 7 steps is 1/9
-# of a mesh period of seed002_rv at 1215 rpm (62.5 steps of 50 us) and no divisor of it, so the samples walk over the
-# mesh cycle
-THERMAL_PERIOD_S = 0.01
-HEAT_STRIDE = 7
+# run since its last update (two force evaluations each), where the case's time constant is minutes (a test's 5 J/K
+# case: seconds). 29 steps, a prime, are 0.46 of a mesh period of seed002_rv at 1215 rpm (62.5 steps of 50 us), so
+# the samples walk over the mesh cycle: 69 of them in an update, over 32 mesh periods. (Every 7th step and every
+# 10 ms cost 16 % of rv40e_class's rig time in 1 ms control periods: `rv-rig bench rig`.)
+THERMAL_PERIOD_S = 0.1
+HEAT_STRIDE = 29
 # the bearings' lubricant moment is retaken at the case temperature when that has moved by this much since the last
 # time (the viscosity of a VG 100 oil changes by ~0.07 % per 0.01 K at 40 C)
 VISCOSITY_UPDATE_K = 0.01
