@@ -32,9 +32,10 @@ METRICS = [("stiffness", "mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/ar
            ("vibration", "rms_g", "acceleration RMS", "g"), ("vibration", "velocity_rms_mm_s", "velocity RMS", "mm/s"),
            ("efficiency", "efficiency", "efficiency", ""),
            ("efficiency", "no_load_running_torque_nm", "no-load running torque", "N.m"),
-           ("", "case_temperature_c", "case temperature", "C")]  # "": the report's own (the window's)
+           ("thermal", "case_temperature_mean_c", "case temperature", "C"),
+           ("thermal", "rise_rate_k_per_min", "case temperature rise rate", "K/min")]
 # metrics on an interval scale (degrees Celsius): their difference is a figure, their ratio is not
-NO_RELATIVE = {"case_temperature_c"}
+NO_RELATIVE = {"case_temperature_mean_c"}
 
 
 def figure_text(value: float, spec: str) -> str:
@@ -45,17 +46,13 @@ def figure_text(value: float, spec: str) -> str:
 def metrics_table(a: AnalysisReport, b: AnalysisReport) -> tuple[list[dict], list[str]]:
     rows, missing = [], []
     for fam, key, label, unit in METRICS:
-        ra, rb = (getattr(r, fam) if fam else r for r in (a, b))
+        ra, rb = getattr(a, fam), getattr(b, fam)
         if ra is None or rb is None:
             side = "A" if ra is None else "B"
             if ra is not None or rb is not None:
                 missing.append(f"{label}: {side} has no {fam} data")
             continue
         va, vb = float(getattr(ra, key)), float(getattr(rb, key))
-        if not fam and not (math.isfinite(va) and math.isfinite(vb)):  # a stream one side has not
-            if math.isfinite(va) or math.isfinite(vb):
-                missing.append(f"{label}: {'A' if not math.isfinite(va) else 'B'} has no {label} data")
-            continue
         diff = vb - va
         rows.append({"metric": label, "unit": unit, "A": va, "B": vb, "difference": diff,
                      "relative": diff / abs(va) if va and math.isfinite(va) and key not in NO_RELATIVE else math.nan,

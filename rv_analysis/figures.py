@@ -19,6 +19,7 @@ from rv_analysis.signals import (DEFAULT_TARE_BAND, Aligned, AngleTare, Stream, 
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
                                    dynamic_stiffness, hysteresis_figures, lost_motion_at_positions)
 from rv_analysis.te import TEResult, transmission_error
+from rv_analysis.thermal import ThermalResult, thermal_figures
 from rv_analysis.vibration import VibrationResult, vibration_figures
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import FIGURE_FAMILIES
@@ -66,7 +67,6 @@ class AnalysisReport(Result):
     streams: dict[str, StreamReport] = field(default_factory=dict)
     missing_channels: list[str] = field(default_factory=list)
     input_speed_rpm: float = math.nan
-    case_temperature_c: float = math.nan  # the case thermometer's mean over the window (a temperature stream's)
     angle_tare: AngleTare = field(default_factory=AngleTare)
     stiffness: DynamicStiffnessResult | None = None
     hysteresis: HysteresisResult | None = None
@@ -74,11 +74,11 @@ class AnalysisReport(Result):
     te: TEResult | None = None
     vibration: VibrationResult | None = None
     efficiency: EfficiencyResult | None = None
+    thermal: ThermalResult | None = None  # the case thermometer's (a temperature stream's)
 
     def to_dict(self, arrays: bool = False) -> dict:
         out = {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "valid": self.valid, "reason": self.reason,
-               "input_speed_rpm": self.input_speed_rpm, "case_temperature_c": self.case_temperature_c,
-               "missing_channels": self.missing_channels,
+               "input_speed_rpm": self.input_speed_rpm, "missing_channels": self.missing_channels,
                "angle_tare": {"input_rad": self.angle_tare.input_rad, "output_rad": self.angle_tare.output_rad,
                               "tared": self.angle_tare.tared, "source": self.angle_tare.source},
                "streams": {k: {"samples": r.samples, "gaps": len(r.gaps), "missing_samples": r.missing,
@@ -181,7 +181,8 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
         rep.t_start_s, rep.t_end_s = _span(streams.values(), t_range)
     if TEMP in streams and CASE_TEMPERATURE in streams[TEMP].channels:
         s = streams[TEMP]
-        rep.case_temperature_c = _mean_case_temperature_c(s, rep.t_start_s, rep.t_end_s)
+        sel = _in_range(s.t_s, t_range, s.period_s) & s.valid
+        rep.thermal = thermal_figures(s.t_s[sel], s.channel(CASE_TEMPERATURE)[sel])
         if rep.efficiency is not None and math.isfinite(rep.efficiency.t_end_s):  # over its steady running
             rep.efficiency.case_temperature_c = _mean_case_temperature_c(s, rep.efficiency.t_start_s,
                                                                          rep.efficiency.t_end_s)

@@ -52,7 +52,7 @@ FLANGE_FRAMES = {"input": "rv_input_flange", "output": "rv_output_flange"}
 JOINTS = ("input_shaft", "output_shaft")
 # the figures topic's families, one DiagnosticStatus each ("rv_analysis/<family>"), in this order (rv_analysis
 # computes them: rv_analysis.figures)
-FIGURE_FAMILIES = ("stiffness", "hysteresis", "lost_motion", "te", "vibration", "efficiency")
+FIGURE_FAMILIES = ("stiffness", "hysteresis", "lost_motion", "te", "vibration", "efficiency", "thermal")
 DEFAULT_BLOCK_S = 0.01
 DEFAULT_DISPLAY_RATE_HZ = 200.0
 MAX_DISPLAY_RATE_HZ = 1000.0

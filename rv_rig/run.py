@@ -236,6 +236,7 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
                 te = f.get("te", {})
                 vib = f.get("vibration", {})
                 eff = f.get("efficiency", {})
+                thermal = f.get("thermal", {})
 
                 def num(d: dict[str, str], k: str) -> float:
                     try:
@@ -250,7 +251,7 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
                       f"{_cell(num(st, 'peak_to_peak_nm_per_arcmin'), 8, 3)} "
                       f"{_cell(num(te, 'peak_to_peak_arcsec'), 9, 3)} {_cell(num(vib, 'rms_g'), 9, 4)} "
                       f"{vib.get('iso_zone', '').strip(chr(39)):>3} {_cell(num(eff, 'efficiency'), 7, 4)} "
-                      f"{_cell(num(eff, 'case_temperature_c'), 6, 2)} {s.get('overruns', ''):>8}", file=log)
+                      f"{_cell(num(thermal, 'case_temperature_mean_c'), 6, 2)} {s.get('overruns', ''):>8}", file=log)
         return procs["sim"].returncode, state["sim"]
     finally:
         node.destroy_node()
@@ -370,7 +371,7 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
                 + (f" (ISO zone {fig['vibration']['iso_zone']})" if (fig.get("vibration") or {}).get("iso_zone")
                    else ""),
                 _figure_text(fig, "efficiency", "efficiency", "efficiency", "{:.4f}"),
-                _figure_text(fig, "efficiency", "case_temperature_c", "case", "{:.2f} C"))))
+                _figure_text(fig, "thermal", "case_temperature_mean_c", "case", "{:.2f} C"))))
     for f in failures:
         print(f"rv-rig run: {f}", file=sys.stderr)
     return 0 if not failures else 1

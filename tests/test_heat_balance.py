@@ -191,11 +191,13 @@ def test_the_efficiency_reports_the_case_temperature_and_data_without_a_thermome
     in_span = (t >= eff.t_start_s - 0.05) & (t <= eff.t_end_s + 0.05)
     assert eff.case_temperature_c == pytest.approx(temp.data[in_span, 0].mean() - 273.15, abs=1e-9)
     assert 25.0 < eff.case_temperature_c < 26.0
-    # the report's own: over its whole window (from the start, at the room's 25 C), below the steady running's
-    assert 25.0 < rep.case_temperature_c < eff.case_temperature_c
+    # the thermal figures: over the whole window (from the start, at the room's 25 C), below the steady running's
+    th = rep.thermal
+    assert th.valid and 25.0 < th.case_temperature_mean_c < eff.case_temperature_c
+    assert th.case_temperature_mean_c == pytest.approx(temp.data[:, 0].mean() - 273.15, abs=1e-9)
     without = analyze({k: v for k, v in run.streams.items() if k != "temperature"}, ReducerInfo(81.0, 412.0))
     assert math.isnan(without.efficiency.case_temperature_c) and without.efficiency.efficiency == eff.efficiency
-    assert math.isnan(without.case_temperature_c)
+    assert without.thermal is None
 
 
 def test_the_display_message_carries_degrees_celsius():
@@ -266,3 +268,59 @@ def test_simulate_a_program_reports_the_case_it_warmed(tmp_path, capsys):
     assert summary["friction_heat_w"] > 0.0 and 20.0 < summary["case_temperature_end_c"] < 20.01
     streams, _ = load_blocks_npz(str(tmp_path / "run.npz"))
     assert streams["temperature"].units == ("K",)
+
+
+def _warming_samples(tau_s: float, span_s: float, rise_k: float = 15.0, rate_hz: float = 10.0, seed: int = 3):
+    """A case warming from 20 C by rise_k toward its steady temperature, read at rate_hz by the rig's thermometer
+    (noise 0.01 K rms, 0.01 K steps)."""
+    t = np.arange(0.0, span_s, 1.0 / rate_hz)
+    true_k = celsius_to_kelvin(20.0) + rise_k * (1.0 - np.exp(-t / tau_s))
+    noisy = true_k + np.random.default_rng(seed).normal(0.0, 0.01, len(t))
+    return t, np.round(noisy / 0.01) * 0.01
+
+
+def test_thermal_figures_fit_the_warming_law_and_predict_the_steady_temperature():
+    from rv_analysis.thermal import thermal_figures
+
+    # three time constants: the law's steady temperature and time constant, to the noise
+    t, y = _warming_samples(600.0, 1800.0)
+    r = thermal_figures(t, y)
+    assert r.valid and r.reason == ""
+    assert r.steady_temperature_c == pytest.approx(35.0, abs=0.05)
+    assert r.time_constant_s == pytest.approx(600.0, rel=0.01)
+    assert r.time_constant_relative_error < 0.01 and r.units["steady_temperature_c"] == "C"
+    # half a time constant: still the bend of the curve, and so its end
+    t, y = _warming_samples(600.0, 300.0)
+    r = thermal_figures(t, y)
+    assert r.steady_temperature_c == pytest.approx(35.0, abs=1.0) and r.time_constant_s == pytest.approx(600.0, rel=0.1)
+    # a minute of an hour's curve: a straight line, its rate (15 K / 3600 s at the start: 0.25 K/min), no steady
+    # temperature, and why
+    t, y = _warming_samples(3600.0, 60.0)
+    r = thermal_figures(t, y)
+    assert r.rise_rate_k_per_min == pytest.approx(0.25 * math.exp(-30.0 / 3600.0), rel=0.05)
+    assert math.isnan(r.steady_temperature_c) and math.isnan(r.time_constant_s) and "bend" in r.reason
+    assert r.valid and r.rise_k == pytest.approx(r.rise_rate_k_per_min, rel=0.02)  # over one minute
+    # a case held at the room: no rise
+    r = thermal_figures(t, np.full(len(t), celsius_to_kelvin(20.0)))
+    assert r.rise_k == pytest.approx(0.0, abs=1e-9) and r.case_temperature_mean_c == pytest.approx(20.0)
+    assert math.isnan(r.steady_temperature_c)
+    # too few samples, or NaN ones
+    assert not thermal_figures(t[:2], y[:2]).valid
+    y_nan = y.copy()
+    y_nan[::2] = np.nan
+    assert thermal_figures(t, y_nan).valid and not thermal_figures(t, np.full(len(t), np.nan)).valid
+
+
+def test_a_run_stopped_before_the_case_settles_predicts_its_steady_temperature():
+    """rv40e_class at 1215 rpm and rated load with a small case (20 J/K, 0.6 K/W: a time constant of 12 s), run for
+    15 s: the thermal figures' fit of the thermometer's readings gives the case's own law, T_inf = T_room + P R and
+    tau = R C, with P the heat the case took."""
+    red = _with_case(load_reducer("rv40e_class"), capacity_j_k=20.0, resistance_k_w=0.6)
+    rig = Rig(red)
+    rig.command(input_speed_rpm=1215.0, load_torque_nm=412.0)
+    run = rig.collect(duration_s=15.0)
+    temp = run.streams["temperature"]
+    th = analyze({"temperature": temp}, ReducerInfo(81.0, 412.0), t_range=(0.5, 15.0)).thermal
+    assert th.valid and th.steady_temperature_c == pytest.approx(20.0 + rig.heat_w * 0.6, abs=0.15)
+    assert th.time_constant_s == pytest.approx(12.0, rel=0.03)
+    assert th.case_temperature_end_c == pytest.approx(rig.case_temperature_k - 273.15, abs=0.05)
