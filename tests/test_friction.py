@@ -16,8 +16,10 @@ from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.elements import NO_DOF
 from rv_sim_node.dynamics.linearize import forces
 from rv_sim_node.dynamics.outputs import element_outputs, friction_power_by_group_w, friction_power_w
-from rv_sim_node.params import ParameterError, load_reducer, preset_path
+from rv_sim_node.params import load_reducer, preset_path
 from rv_sim_node.params.reducer import BearingFriction, Friction, reducer_from_dict
+
+from paramcheck import refusal
 
 
 
@@ -336,9 +338,7 @@ def _preset_data(name: str) -> dict:
 def test_bad_friction_parameters_name_the_field(friction, field, says):
     data = _preset_data("seed002_rv")
     data["friction"] = friction
-    with pytest.raises(ParameterError) as err:
-        reducer_from_dict(data, "test.yaml")
-    text = str(err.value)
+    text = refusal(data)
     assert field in text and says in text, text
 
 
@@ -489,9 +489,7 @@ def test_dahl_parameters_are_checked_and_the_solve_ivp_reference_refuses_them():
     for bad in (-1e-3, 0.1, "stiff"):
         data = _preset_data("rv40e_class")
         data["friction"]["presliding_angle_rad"] = bad
-        with pytest.raises(ParameterError) as err:
-            reducer_from_dict(data, "test.yaml")
-        assert "friction.presliding_angle_rad" in str(err.value), str(err.value)
+        assert "friction.presliding_angle_rad" in (text := refusal(data)), text
     model = build_model(_with_presliding("rv40e_class", 1e-3), "torsional")
     with pytest.raises(ValueError, match="presliding_angle_rad"):
         solve_steady_reference(model, SteadyCase(1215.0, 412.0, 1e-3), np.array([0.0, 1e-3]))
@@ -604,13 +602,11 @@ def test_pin_friction_dissipates_in_any_motion_and_does_nothing_at_rest(fidelity
 def test_pin_friction_parameters_are_checked():
     data = _preset_data("seed000_prvt")
     data["friction"] = {"pin_coefficient": 0.05}
-    with pytest.raises(ParameterError) as err:
-        reducer_from_dict(data, "test.yaml")
-    assert "friction.pin_coefficient" in str(err.value) and "cycloid second stage only" in str(err.value)
+    text = refusal(data)
+    assert "friction.pin_coefficient" in text and "cycloid second stage only" in text, text
     for bad, field in (({"pin_coefficient": 0.5}, "friction.pin_coefficient"),
                        ({"pin_regularization_speed_m_s": 0.0}, "friction.pin_regularization_speed_m_s")):
         data = _preset_data("seed002_rv")
         data["friction"] = bad
-        with pytest.raises(ParameterError) as err:
-            reducer_from_dict(data, "test.yaml")
-        assert field in str(err.value) and "out of range" in str(err.value)
+        text = refusal(data)
+        assert field in text and "out of range" in text, text

@@ -22,6 +22,8 @@ from rv_sim_node.rig.program import load_program
 from rv_sim_node.rig.rig import Rig
 from rv_sim_node.rig.thermal import CaseThermal
 
+from paramcheck import refusal
+
 VG100 = (100e-6, 11.1e-6)  # an ISO VG 100 mineral oil at 40 C and 100 C, m2/s
 
 
@@ -68,18 +70,15 @@ def _held(red):
 def test_bad_thermal_fields_name_the_field(housing, field, words):
     data = _preset_data("rv40e_class")
     data["housing"].update(housing)
-    with pytest.raises(ParameterError) as err:
-        reducer_from_dict(data, "test.yaml")
-    text = str(err.value)
+    text = refusal(data)
     assert field in text and words in text, text
 
 
 def test_a_case_temperature_without_an_oil_starts_the_heat_balance_and_means_nothing_without_it():
     data = _preset_data("rv40e_class")
     data["friction"]["case_temperature_c"] = 35
-    with pytest.raises(ParameterError) as err:
-        reducer_from_dict(data, "test.yaml")
-    assert "friction.case_temperature_k" in str(err.value) and "has no effect" in str(err.value)
+    text = refusal(data)
+    assert "friction.case_temperature_k" in text and "has no effect" in text, text
     data["housing"].update({"thermal_capacity_j_per_k": 4000, "thermal_resistance_k_w": 0.6})
     red = reducer_from_dict(data, "test.yaml")
     assert red.housing.heat_balance and red.friction.case_temperature_k == pytest.approx(308.15)
