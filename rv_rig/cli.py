@@ -435,7 +435,14 @@ def format_report(d: dict) -> str:
                        ("output_power_w", "output power", "W"), ("input_speed_ripple", "input speed ripple", ""),
                        ("output_speed_ripple", "output speed ripple", ""),
                        ("input_torque_mean_nm", "input torque mean", "N.m"),
-                       ("no_load_running_torque_nm", "no-load running torque", "N.m")],
+                       ("no_load_running_torque_nm", "no-load running torque", "N.m"),
+                       ("case_temperature_c", "case temperature", "C")],
+        "thermal": [("case_temperature_mean_c", "case temperature mean", "C"),
+                    ("case_temperature_start_c", "case temperature at start", "C"),
+                    ("case_temperature_end_c", "case temperature at end", "C"),
+                    ("rise_rate_k_per_min", "rise rate", "K/min"),
+                    ("steady_temperature_c", "steady temperature (fit)", "C"),
+                    ("time_constant_s", "time constant (fit)", "s")],
     }
     for sec, rows in sections.items():
         r = d.get(sec)

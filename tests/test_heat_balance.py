@@ -323,3 +323,17 @@ def test_a_run_stopped_before_the_case_settles_predicts_its_steady_temperature()
     assert th.valid and th.steady_temperature_c == pytest.approx(20.0 + rig.heat_w * 0.6, abs=0.15)
     assert th.time_constant_s == pytest.approx(12.0, rel=0.03)
     assert th.case_temperature_end_c == pytest.approx(rig.case_temperature_k - 273.15, abs=0.05)
+
+
+def test_the_slow_logging_rig_config_and_the_temperature_rise_program_run_together():
+    """The shipped long-run pair (its 30 min are measured in docs/model.md, not here): the config loads under the
+    sensors' rules and gives its rates, and the program's first 3 s run on it, the case warming."""
+    red = load_reducer("rv40e_class")
+    cfg = load_rig_config("examples/rig_config_slow_logging.yaml", red)
+    prog = load_program("temperature_rise")
+    assert sum(s.duration_s for s in Rig(red, prog).segments) == pytest.approx(1802.0)
+    rig = Rig(red, prog, config=cfg)
+    run = rig.collect(duration_s=3.0)
+    rates = {k: b.rate_hz for k, b in run.streams.items()}
+    assert rates == pytest.approx({"encoders": 1000.0, "torque": 1000.0, "accel": 2000.0, "temperature": 1.0})
+    assert run.streams["temperature"].n == 4 and rig.case_temperature_k > celsius_to_kelvin(20.0)
