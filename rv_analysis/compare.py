@@ -114,7 +114,7 @@ def write_report(a: AnalysisReport, b: AnalysisReport, streams_a: dict[str, Samp
     else:
         missing.append("TE over one revolution: " + " and ".join(l for l, x in zip(labels, te_ab) if x is None)
                        + " has no encoder data")
-    both = [k for k in ("te_orders", "hysteresis", "lost_motion", "vibration_psd")
+    both = [k for k in ("te_orders", "hysteresis", "lost_motion", "vibration_psd", "case_temperature")
             if available(a, k) and available(b, k)]
     if a.te is not None and b.te is not None and "te_orders" not in both:
         missing.append("TE order spectra: the output turns less than a quarter revolution in one of the runs")

@@ -1,5 +1,5 @@
-"""PNG plots of analysis reports (matplotlib, Agg backend): spectra and hysteresis loops, of one run (`rv-rig analyze
---plots`) or overlaid for several (`rv-rig compare`)."""
+"""PNG plots of analysis reports (matplotlib, Agg backend): spectra, hysteresis loops and the case temperature, of one
+run (`rv-rig analyze --plots`) or overlaid for several (`rv-rig compare`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import numpy as np
 
 from rv_analysis.figures import AnalysisReport
 
-KINDS = ("te_spectrum", "te_orders", "vibration_psd", "hysteresis", "lost_motion")
+KINDS = ("te_spectrum", "te_orders", "vibration_psd", "hysteresis", "lost_motion", "case_temperature")
+LINEAR = ("hysteresis", "lost_motion", "case_temperature")  # the kinds on linear axes (the spectra: log y)
 
 
 def _series(rep: AnalysisReport, kind: str) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float, str]]] | None:
@@ -28,6 +29,9 @@ def _series(rep: AnalysisReport, kind: str) -> tuple[np.ndarray, np.ndarray, lis
     lm = rep.lost_motion
     if kind == "lost_motion" and lm is not None and len(lm.loop_torque_nm):
         return lm.loop_twist_arcmin, lm.loop_torque_nm, []
+    th = rep.thermal
+    if kind == "case_temperature" and th is not None and len(th.time_s) > 1:
+        return (th.time_s - th.time_s[0]) / 60.0, th.temperature_c, []
     return None
 
 
@@ -39,7 +43,7 @@ def _title(kind: str, runs: list[tuple[str, AnalysisReport]], title: str) -> str
     if len(runs) > 1:
         return {"te_spectrum": "TE spectra", "te_orders": "TE order spectra", "vibration_psd":
                 "housing vibration spectra", "hysteresis": "hysteresis loops",
-                "lost_motion": "lost-motion cycles"}[kind]
+                "lost_motion": "lost-motion cycles", "case_temperature": "case temperatures"}[kind]
     rep = runs[0][1]
     if kind == "te_spectrum":
         return f"{title} transmission error spectrum"
@@ -47,6 +51,11 @@ def _title(kind: str, runs: list[tuple[str, AnalysisReport]], title: str) -> str
         return f"{title} TE order spectrum"
     if kind == "vibration_psd":
         return f"{title} housing acceleration (RMS {rep.vibration.rms_g:.3g} g, ISO zone {rep.vibration.iso_zone})"
+    if kind == "case_temperature":
+        th = rep.thermal
+        fit = (f": fit {th.steady_temperature_c:.2f} C steady, tau {th.time_constant_s:.0f} s" if len(th.fitted_c)
+               else f", {th.rise_rate_k_per_min:.3g} K/min")
+        return f"{title} case temperature{fit}"
     if kind == "lost_motion":
         lm = rep.lost_motion
         return (f"{title} lost motion at {len(lm.positions)} position(s): max {lm.lost_motion_max_arcmin:.3f}', "
@@ -59,7 +68,8 @@ LABELS = {"te_spectrum": ("frequency (Hz)", "TE amplitude (arcsec)"),
           "te_orders": ("order of the output revolution", "TE amplitude (arcsec)"),
           "vibration_psd": ("frequency (Hz)", "PSD ((m/s^2)^2/Hz)"),
           "hysteresis": ("twist (arcmin)", "output torque (N.m)"),
-          "lost_motion": ("twist (arcmin)", "output torque (N.m)")}
+          "lost_motion": ("twist (arcmin)", "output torque (N.m)"),
+          "case_temperature": ("time from the window's start (min)", "case temperature (C)")}
 
 
 def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, kinds: tuple[str, ...] = KINDS,
@@ -81,7 +91,11 @@ def plot_reports(runs: list[tuple[str, AnalysisReport]], out_dir: str | Path, ki
         keyed = len(runs) == 1 and bool(have[0][2][2])  # one run's labelled peaks: numbered, with a key beside
         fig, ax = plt.subplots(figsize=(6, 5) if loops else (12, 4.5) if keyed else (9, 4))
         for label, _rep, (x, y, peaks) in have:
-            (ax.plot if loops else ax.semilogy)(x, y, lw=0.8, label=label or None)
+            (ax.plot if kind in LINEAR else ax.semilogy)(
+                x, y, lw=0.8, label=label or ("thermometer readings" if kind == "case_temperature" else None))
+        if kind == "case_temperature" and len(runs) == 1 and len(runs[0][1].thermal.fitted_c):
+            ax.plot(have[0][2][0], runs[0][1].thermal.fitted_c, "--", color="C3", lw=1.0, label="fitted warming law")
+            ax.legend()
         ax.set(xlabel=LABELS[kind][0], ylabel=LABELS[kind][1], title=_title(kind, runs, title))
         ax.grid(True, which="both", alpha=0.3)
         if len(runs) > 1:
@@ -112,6 +126,6 @@ def _peak_name(label: str) -> str:
 
 
 def write_plots(rep: AnalysisReport, out_dir: str | Path, title: str = "") -> list[Path]:
-    """te_spectrum.png, te_orders.png, vibration_psd.png, hysteresis.png, lost_motion.png for what one report
-    holds."""
+    """te_spectrum.png, te_orders.png, vibration_psd.png, hysteresis.png, lost_motion.png, case_temperature.png for
+    what one report holds."""
     return plot_reports([("", rep)], out_dir, KINDS, title)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
@@ -40,6 +40,10 @@ class ThermalResult(Result):
     steady_temperature_c: float = math.nan
     time_constant_s: float = math.nan
     time_constant_relative_error: float = math.nan
+    # the readings (time s, degrees C) and the fitted law at their times (empty without a fit): for plots
+    time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    temperature_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fitted_c: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def _warming(t: np.ndarray, t_inf: float, rise: float, rate: float) -> np.ndarray:
@@ -68,13 +72,15 @@ def thermal_figures(t_s: np.ndarray, temperature_k: np.ndarray) -> ThermalResult
                         case_temperature_mean_c=float(kelvin_to_celsius(np.mean(y))),
                         case_temperature_start_c=float(kelvin_to_celsius(start_k)),
                         case_temperature_end_c=float(kelvin_to_celsius(end_k)), rise_k=float(end_k - start_k),
-                        rise_rate_k_per_min=float(slope * 60.0))
+                        rise_rate_k_per_min=float(slope * 60.0), time_s=t,
+                        temperature_c=np.asarray(kelvin_to_celsius(y)))
     if fit is None:
         res.reason = "the window shows too little of the warming curve's bend for its steady temperature"
         return res
     (t_inf, _, rate), rel = fit
     res.steady_temperature_c, res.time_constant_s = float(kelvin_to_celsius(t_inf)), 1.0 / rate
     res.time_constant_relative_error = rel
+    res.fitted_c = np.asarray(kelvin_to_celsius(_warming(tau_s, *fit[0])))
     return res
 
 

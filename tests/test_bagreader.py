@@ -290,8 +290,10 @@ def test_json_reports_are_strict_json_with_null_for_figures_not_there(tmp_path, 
         d["hysteresis"]["lost_motion_arcmin"], rel=1e-12)
     assert main(["analyze", "bags/rv40e_hysteresis", "--plots", str(tmp_path / "plots")]) == 0
     text = capsys.readouterr().out
-    # the loop of the hysteresis figures and of the lost-motion position; no spectra (no steady running, no accel)
-    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["hysteresis.png", "lost_motion.png"]
+    # the loop of the hysteresis figures and of the lost-motion position, the case thermometer's readings; no spectra
+    # (no steady running, no accel)
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["case_temperature.png", "hysteresis.png",
+                                                                      "lost_motion.png"]
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in (tmp_path / "plots").iterdir())
     assert "nan" not in text.lower().replace("nan_samples", "")
     assert main(["compare", "bags/rv40e_hysteresis", "bags/rv40e_hysteresis", "--out", str(tmp_path / "cmp"),

@@ -310,7 +310,7 @@ def test_thermal_figures_fit_the_warming_law_and_predict_the_steady_temperature(
     assert thermal_figures(t, y_nan).valid and not thermal_figures(t, np.full(len(t), np.nan)).valid
 
 
-def test_a_run_stopped_before_the_case_settles_predicts_its_steady_temperature():
+def test_a_run_stopped_before_the_case_settles_predicts_its_steady_temperature(tmp_path):
     """rv40e_class at 1215 rpm and rated load with a small case (20 J/K, 0.6 K/W: a time constant of 12 s), run for
     15 s: the thermal figures' fit of the thermometer's readings gives the case's own law, T_inf = T_room + P R and
     tau = R C, with P the heat the case took."""
@@ -323,6 +323,14 @@ def test_a_run_stopped_before_the_case_settles_predicts_its_steady_temperature()
     assert th.valid and th.steady_temperature_c == pytest.approx(20.0 + rig.heat_w * 0.6, abs=0.15)
     assert th.time_constant_s == pytest.approx(12.0, rel=0.03)
     assert th.case_temperature_end_c == pytest.approx(rig.case_temperature_k - 273.15, abs=0.05)
+    # the readings and the fitted law ride along for plots (not in the JSON without arrays)
+    assert len(th.time_s) == len(th.temperature_c) == len(th.fitted_c) == 146
+    assert np.max(np.abs(th.fitted_c - th.temperature_c)) < 0.05 and "fitted_c" not in th.to_dict()
+    from rv_analysis.plots import write_plots
+
+    rep = analyze({"temperature": temp}, ReducerInfo(81.0, 412.0))
+    assert [p.name for p in write_plots(rep, tmp_path)] == ["case_temperature.png"]
+    assert (tmp_path / "case_temperature.png").stat().st_size > 10000
 
 
 def test_the_slow_logging_rig_config_and_the_temperature_rise_program_run_together():
