@@ -102,7 +102,9 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
         assert status.get("message") == "stopped" and float(status["sim_time_s"]) == 0.0
         # the analysis node subscribed before the first run starts (on a slow stretch its start-up outlasted the
         # sim's, and it saw the second run alone)
-        wanted = {"encoders": 2, "torque": 1, "accel": 1}  # this node's encoder subscription, and the analysis node's
+        # this node's encoder subscription, and the analysis node's (the thermometer's too: the first run's one or two
+        # readings are all the stream has of it, and missing them, the node saw no restart of that stream)
+        wanted = {"encoders": 2, "torque": 1, "accel": 1, "temperature": 1}
         while any(node.count_subscribers(f"/rv/blocks/{s}") < n for s, n in wanted.items()) and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.1)
         spin(0.5)  # and the sim's publishers matched to them
