@@ -266,7 +266,6 @@ class DisplayMessages:
         """The housing acceleration (m/s^2, x radial, y tangential, z axial) at t_s."""
         return self._imu.fill(t_s, (float(accel_m_s2[0]), float(accel_m_s2[1]), float(accel_m_s2[2])))
 
-
     def temperature(self, t_s: float, temperature_k: float) -> bytes:
         """The case temperature at t_s, given in K, sent in degrees Celsius (sensor_msgs/Temperature's unit)."""
         return self._temperature.fill(t_s, (float(kelvin_to_celsius(temperature_k)),))

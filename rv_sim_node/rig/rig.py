@@ -132,6 +132,8 @@ class Rig:
         self.thermal = CaseThermal(hs.thermal_capacity_j_per_k, hs.thermal_resistance_k_w,
                                    self.config.ambient_temperature_k) if hs.heat_balance else None
         self._friction_heat = FrictionHeat(m) if self.thermal is not None else None
+        # whether the bearings' lubricant moment follows the warming case (a property of the model, taken once)
+        self._viscosity_follows = self.thermal is not None and m.viscosity_follows_temperature
         self.heat_w = 0.0  # the friction's heat in the last steps (W; the heat balance's)
         self._viscosity_k = self.case_temperature_k  # where the bearings' lubricant moment was last taken
         self._last_temperature_k = self.case_temperature_k  # at the last sensed time (self._last[0])
@@ -324,9 +326,8 @@ class Rig:
         self.case_temperature_k = self.thermal.temperature_after_k(self.case_temperature_k, self.heat_w, dt)
         self._thermal_t = float(t[-1])
         self._temperature_knots.append((self._thermal_t, self.case_temperature_k))
-        fr = self.reducer.friction
-        if (self.model.viscosity_follows_temperature
-                and abs(self.case_temperature_k - self._viscosity_k) >= VISCOSITY_UPDATE_K):
+        if self._viscosity_follows and abs(self.case_temperature_k - self._viscosity_k) >= VISCOSITY_UPDATE_K:
+            fr = self.reducer.friction
             self._viscosity_k = self.case_temperature_k
             self.stepper.set_lubricant_viscosity(walther_viscosity_m2_s(
                 self.case_temperature_k, fr.lubricant_viscosity_40c_m2_s, fr.lubricant_viscosity_100c_m2_s))
