@@ -1,9 +1,11 @@
 """A git revision checked out into a temporary worktree, for the benches that measure a baseline beside the working
-tree in the same run (bench_compile.py, bench_step_parts.py)."""
+tree in the same run (bench_compile.py, bench_step_parts.py, bench_rig.py), and a bench's measurement run in a process
+that imports the package from either tree."""
 
 from __future__ import annotations
 
 import contextlib
+import json
 import subprocess
 import sys
 import tempfile
@@ -28,3 +30,13 @@ def baseline_tree(ref: str, bench: str) -> Iterator[Path]:
             yield tree
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], capture_output=True)
+
+
+def run_json(script: Path, args: list[str], source: Path, env: dict) -> dict:
+    """`script args` (a bench printing JSON) in a new process importing the package at `source` (this tree or a
+    baseline's), with environment env; its JSON. A failed run raises RuntimeError with the end of its stderr."""
+    out = subprocess.run([sys.executable, str(script), *args], env=env | {"PYTHONPATH": str(source)},
+                         cwd=tempfile.gettempdir(), capture_output=True, text=True, timeout=3600)
+    if out.returncode != 0:
+        raise RuntimeError(f"the measurement at {source} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout)

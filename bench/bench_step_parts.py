@@ -33,7 +33,6 @@ import inspect
 import json
 import math
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -306,12 +305,8 @@ def format_result(r: dict) -> str:
 
 def _child(source: Path, env: dict, repeats: int) -> list[dict]:
     """This script's measurement in a process importing the package at `source`."""
-    out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--repeats", str(repeats), "--json"],
-                         env=env | {"PYTHONPATH": str(source)}, cwd=tempfile.gettempdir(), capture_output=True,
-                         text=True, timeout=3600)
-    if out.returncode != 0:
-        raise RuntimeError(f"the measurement at {source} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
-    return json.loads(out.stdout)["results"]
+    from baseline_tree import run_json
+    return run_json(Path(__file__).resolve(), ["--repeats", str(repeats), "--json"], source, env)["results"]
 
 
 def _best_of(results: list[list[dict]]) -> list[dict]:

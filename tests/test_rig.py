@@ -99,6 +99,25 @@ def test_warm_up_leaves_the_rig_as_it_was():
         assert np.array_equal(a.data, b.data)
 
 
+def test_control_periods_give_the_streams_of_blocks():
+    """The sim node's 1 ms control periods and 10 ms blocks take the same steps, sample instants and noise: the
+    streams agree sample for sample, but for the Newton iterations' own differences (a chunk's first step predicts
+    from a_n alone), far inside the sensors' noise and resolution (rv40e_class: friction, the heat balance)."""
+    red, prog = load_reducer("rv40e_class"), load_program("seed002_run")
+    blocks = Rig(red, prog, seed=7).collect(block_s=0.01, duration_s=0.2).streams
+    periods = Rig(red, prog, seed=7).collect(block_s=0.001, duration_s=0.2).streams
+    assert blocks.keys() == periods.keys() == {"encoders", "torque", "accel", "temperature"}
+    for name, b in blocks.items():
+        p = periods[name]
+        assert (p.n, p.seq0, p.t0_s, p.period_s) == (b.n, b.seq0, b.t0_s, b.period_s), name
+    res_rad = 2.0 * math.pi / 2 ** Rig(red).config.sensors.input_encoder.bits
+    assert np.max(np.abs(periods["encoders"].data - blocks["encoders"].data)) <= 1.01 * res_rad
+    assert np.max(np.abs(periods["torque"].data - blocks["torque"].data)) < 1e-4  # N.m; noise 4e-3 rms
+    acc_b, acc_p = blocks["accel"].data, periods["accel"].data
+    assert np.all(np.abs(acc_p - acc_b) <= 0.02 * np.std(acc_b, axis=0) + 1e-12)
+    assert np.array_equal(periods["temperature"].data, blocks["temperature"].data)
+
+
 def test_same_seed_bit_identical_other_seed_differs(seed002_run):
     again = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=3).collect(duration_s=0.1)
     other = Rig(load_reducer("seed002_rv"), load_program("seed002_run"), seed=4).collect(duration_s=0.1)

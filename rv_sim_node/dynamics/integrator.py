@@ -359,6 +359,7 @@ class Stepper:
         self.ref_tables.brg_f[:, 6] = np.where(model.tables.brg_f[:, 6] > 0.0, -1.0, 0.0)
         # the run's own tables: those of the model, with the Dahl bearings' friction states (if any) starting here
         self.tables = model.tables.with_dahl_history(self.q, self.v)
+        self.n_dahl_states = self.tables.n_dahl_states  # recorded per step (fixed by the model: asked once)
         # The meshes and the rings stay out of S: their stiffness and damping enter as exact rank terms (see
         # kernel.newmark_chunk). S and the rank directions are refreshed every refresh_deg of crank rotation (with
         # spin updates every spin_refresh_deg in between: DEFAULT_SPIN_REFRESH_DEG), at the
@@ -441,8 +442,8 @@ class Stepper:
         if ext.ndim != 2 or ext.shape[0] not in (1, n_steps) or ext.shape[1] != self.model.n:
             raise ValueError(f"external forces: shape {ext.shape}, expected ({n_steps} or 1, {self.model.n})")
         n_rec = n_steps // record_every
-        rec = [np.empty((n_rec, self.model.n)) for _ in range(3)]
-        rec_u = np.empty((n_rec, 2 + self.tables.n_dahl_states))
+        rec = np.empty((3, n_rec, self.model.n))  # q, v, a: one allocation (a control period's call is short)
+        rec_u = np.empty((n_rec, 2 + self.n_dahl_states))
         if ctrl is None:
             ctrl = NO_CONTROL.copy()
         if ctrl_sp is None:
@@ -452,7 +453,7 @@ class Stepper:
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
             self.max_iter, self.refresh_every, self.refresh_state, self.spin, self.spin_every, self.s_inv_base,
             self.spin_base, self.fd_step, ctrl, np.ascontiguousarray(ctrl_sp),
-            record_every, *rec, rec_u, self.ref_tables.brg_f, *self.tables.as_tuple())
+            record_every, rec[0], rec[1], rec[2], rec_u, self.ref_tables.brg_f, *self.tables.as_tuple())
         self.stats["iterations"] += int(it)
         self.stats["worst_iterations"] = max(self.stats["worst_iterations"], int(worst))
         self.stats["unconverged_steps"] += int(unconv)
@@ -467,7 +468,7 @@ class Stepper:
                 f"{self.model.reducer.name} ({self.model.fidelity.value}): the state became non-finite between "
                 f"t = {t_start:.6f} s and {self.t:.6f} s (DOFs {', '.join(bad)}); check the inputs (external loads, "
                 f"commands) and the parameters")
-        return (t_end[record_every - 1::record_every][:n_rec], *rec, rec_u[:, :2], rec_u[:, 2:])
+        return (t_end[record_every - 1::record_every][:n_rec], rec[0], rec[1], rec[2], rec_u[:, :2], rec_u[:, 2:])
 
 
 @dataclass(frozen=True)

@@ -295,20 +295,22 @@ class Rig:
         self.ctrl[7] = 1.0 if load == "brake" else 0.0
         self.ctrl[9] = brake
         lim = self.config.load.torque_limit_nm
-        ext_load = -np.clip(load_nm, -lim, lim) if load == "torque" else np.zeros(1)
+        ext = np.zeros((len(load_nm) if load == "torque" else 1, m.n))  # one row per step, or one for all
+        if load == "torque":
+            ext[:, m.load] = -np.clip(load_nm, -lim, lim)
         lock = self.lock_angle
 
         def held_fn(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             k = len(st.held)
+            if k == 0:  # the drive turning: nothing imposed (the kernel reads none of these)
+                none = np.empty((len(t), 0))
+                return none, none, none
             return np.full((len(t), k), lock), np.zeros((len(t), k)), np.zeros((len(t), k))
 
-        def ext_fn(t: np.ndarray) -> np.ndarray:  # one row per step, or one for all
-            e = np.zeros((len(ext_load), m.n))
-            e[:, m.load] = ext_load
-            return e
-
-        sp = np.column_stack([pos, spd])
-        return st.advance(n, held_fn, ext_fn, 1, self.ctrl, sp)
+        sp = np.empty((len(pos), 2))
+        sp[:, 0] = pos
+        sp[:, 1] = spd
+        return st.advance(n, held_fn, lambda t: ext, 1, self.ctrl, sp)
 
     def advance(self, duration_s: float) -> list[SampleBlock]:
         """Step the rig by duration_s (rounded to whole steps); returns the sensor blocks of that interval."""

@@ -23,10 +23,17 @@ class Clock:
         self.next_k = 0
 
     def take(self, t_end: float) -> tuple[int, np.ndarray]:
+        """(k0, the instants in (the last t_end, t_end]) (k0: the first one's k; its next where there are none)."""
         k_end = math.floor(t_end * self.rate + 1e-9)
         k0 = self.next_k
-        self.next_k = max(k_end + 1, k0)
+        if k_end < k0:  # none (a slow sensor's usual case in a control period)
+            return k0, _NO_INSTANTS
+        self.next_k = k_end + 1
         return k0, np.arange(k0, self.next_k) / self.rate
+
+
+_NO_INSTANTS = np.empty(0)  # shared: an empty array holds nothing to change (left writeable: numba types a read-only
+# array apart, and would compile the sensors' readings again for it)
 
 
 class Encoder:
@@ -122,7 +129,8 @@ class TorqueSensor:
     def measure(self, torque_nm: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Readings (N.m) of the torques torque_nm (1-D), into out (1-D, e.g. a block's column) if given."""
         x = np.asarray(torque_nm, dtype=float)
-        self.filt.prime(x[:, None])
+        if not self.filt.primed:
+            self.filt.prime(x[:, None])
         noise = self.rng.normal(0.0, self.cfg.noise_rms_nm, len(x))
         y = np.empty_like(x) if out is None else out
         _torque_reading(x[:, None], self.filt.sos, self.filt.zi, self.cfg.offset_nm, noise, self.cfg.range_nm,
@@ -188,7 +196,8 @@ class Accelerometer:
 
     def measure(self, accel_m_s2: np.ndarray) -> np.ndarray:
         x = np.ascontiguousarray(accel_m_s2, dtype=float)
-        self.filt.prime(x)
+        if not self.filt.primed:
+            self.filt.prime(x)
         noise = self.rng.normal(0.0, self.noise_v, x.shape)
         y = np.empty_like(x)
         _accelerometer_reading(x, self.filt.sos, self.filt.zi, self.range_m_s2, self.true_v_per_m_s2, noise,
