@@ -54,6 +54,98 @@ def topic_namespace(node: object, value: str) -> str:
     return own if own and own != "/" else DEFAULT_NAMESPACE
 
 
+def _type_name(msg_type: type) -> str:
+    """A message class's ROS type name as the graph reports it, e.g. sensor_msgs/msg/JointState."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+def _infinite_as_default(profile: object) -> object:
+    """A discovered endpoint's QoS profile with its infinite durations (deadline, lifespan, liveliness lease) as
+    the default (0), which means the same to DDS and is how an endpoint created here holds them: rmw's check would
+    otherwise take a discovered subscription's infinite deadline for a deadline that this node's publisher lacks."""
+    import copy
+
+    from rclpy.duration import Duration, Infinite
+
+    out = copy.copy(profile)
+    for name in ("deadline", "lifespan", "liveliness_lease_duration"):
+        if getattr(out, name).nanoseconds >= Infinite.nanoseconds:
+            setattr(out, name, Duration())
+    return out
+
+
+class QosWatch:
+    """A node's publishers and subscriptions created without rclpy's default QoS event handlers, and the warnings
+    those give found by a look at the ROS graph on a slow timer instead: a peer whose QoS cannot match an endpoint's
+    (nothing passes between them: a best-effort publisher and a reliable subscription, volatile and transient local,
+    ...) or whose message type differs, warned of once per peer endpoint.
+
+    rclpy's default handlers (incompatible QoS, incompatible type: two per publisher and subscription) are waitables
+    that its executor takes through Python on every spin: on the sim node (32 of them) they cost ~190 us of each
+    1 ms control period's ~560 us of wall time (2026-12-24, fast pacing). The look at the graph runs every period_s
+    and reads an endpoint's peers only when their number has changed since the last look (a peer that replaced
+    another between two looks goes unseen: the rclpy handlers would have caught it). period_s None: no timer of its
+    own, the node calls check() from one of its slow timers (each timer is one more entity in every spin's wait set).
+    """
+
+    def __init__(self, node: object, period_s: float | None = 1.0) -> None:
+        self._node = node
+        # (topic, this node's QoS profile, its type name, whether this node publishes it; peers at the last look)
+        self._ends: list[list] = []
+        self._warned: set[tuple[str, bytes]] = set()
+        self.problems: list[str] = []  # every warning given, in order
+        if period_s is not None:  # None: the node calls check() from a slow timer of its own (one entity less)
+            node.create_timer(period_s, self.check)
+
+    def publisher(self, msg_type: type, topic_name: str, qos: object) -> object:
+        from rclpy.event_handler import PublisherEventCallbacks
+
+        pub = self._node.create_publisher(msg_type, topic_name, qos,
+                                          event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        self._ends.append([pub.topic_name, pub.qos_profile, _type_name(msg_type), True, 0])
+        return pub
+
+    def subscription(self, msg_type: type, topic_name: str, callback: Callable, qos: object) -> object:
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
+        sub = self._node.create_subscription(msg_type, topic_name, callback, qos,
+                                             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        self._ends.append([sub.topic_name, sub.qos_profile, _type_name(msg_type), False, 0])
+        return sub
+
+    def check(self) -> None:
+        """Look at the peers of every endpoint whose number of peers has changed; warn of each new mismatch."""
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+
+        node = self._node
+        for end in self._ends:
+            name, qos, type_name, publishes, seen = end
+            count = node.count_subscribers(name) if publishes else node.count_publishers(name)
+            if count == seen:
+                continue
+            end[4] = count
+            peers = node.get_subscriptions_info_by_topic(name) if publishes else \
+                node.get_publishers_info_by_topic(name)
+            ours, theirs = ("publisher", "subscription") if publishes else ("subscription", "publisher")
+            for peer in peers:
+                key = (name, bytes(peer.endpoint_gid))
+                if key in self._warned:
+                    continue
+                who = f"{peer.node_namespace.rstrip('/')}/{peer.node_name}"
+                if peer.topic_type != type_name:
+                    why = f"has type {peer.topic_type}, this node's {ours} {type_name}"
+                else:
+                    peer_qos = _infinite_as_default(peer.qos_profile)
+                    compat, reason = qos_check_compatible(*((qos, peer_qos) if publishes else (peer_qos, qos)))
+                    if compat != QoSCompatibility.ERROR:
+                        continue
+                    why = f"has a QoS this node's {ours} cannot match ({reason.strip().rstrip(';')})"
+                self._warned.add(key)
+                text = f"{name}: a {theirs} of {who} {why}: no messages pass between them"
+                self.problems.append(text)
+                node.get_logger().warn(text)
+
+
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
              argv: list[str] | None = None, drain_s: float = 0.0) -> int:
     import rclpy

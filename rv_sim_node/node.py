@@ -37,7 +37,7 @@ from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ,
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
                                  qos_commands, qos_display, qos_figures, topic)
-from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, param_descriptor, topic_namespace
+from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace
 from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import kernel_cache_note
 from rv_sim_node.params import load_reducer
@@ -116,25 +116,27 @@ class SimNode(Node):
         self.wait_started = time.monotonic()
         self.running = bool(g("autostart"))
         qb, qd = qos_blocks(), qos_display()
-        self.pub_blocks = {s: self.create_publisher(PointCloud2, block_topic(self.ns, s), qb) for s in BLOCK_STREAMS}
-        self.pub_js = self.create_publisher(JointState, topic(self.ns, TOPICS["joint_states"]), qd)
-        self.pub_tin = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_input"]), qd)
-        self.pub_tout = self.create_publisher(WrenchStamped, topic(self.ns, TOPICS["torque_output"]), qd)
-        self.pub_imu = self.create_publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
-        self.pub_temperature = self.create_publisher(Temperature, topic(self.ns, TOPICS["temperature"]), qd)
+        # the endpoints without rclpy's per-spin QoS event handlers, their warnings from a 1 Hz look at the graph
+        watch = self.qos_watch = QosWatch(self, period_s=None)  # checked with the 1 Hz diagnostics
+        self.pub_blocks = {s: watch.publisher(PointCloud2, block_topic(self.ns, s), qb) for s in BLOCK_STREAMS}
+        self.pub_js = watch.publisher(JointState, topic(self.ns, TOPICS["joint_states"]), qd)
+        self.pub_tin = watch.publisher(WrenchStamped, topic(self.ns, TOPICS["torque_input"]), qd)
+        self.pub_tout = watch.publisher(WrenchStamped, topic(self.ns, TOPICS["torque_output"]), qd)
+        self.pub_imu = watch.publisher(Imu, topic(self.ns, TOPICS["imu"]), qd)
+        self.pub_temperature = watch.publisher(Temperature, topic(self.ns, TOPICS["temperature"]), qd)
         # serialized templates, a sample packing its stamp and values into its topic's (see rv_msgs_py.codec)
         self.display_msgs = codec.DisplayMessages()
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
-        self.pub_clock = self.create_publisher(Clock, "/clock", qos_clock()) if self.pacing == "fast" else None
+        self.pub_diag = watch.publisher(DiagnosticArray, "/diagnostics", qos_figures())
+        self.pub_clock = watch.publisher(Clock, "/clock", qos_clock()) if self.pacing == "fast" else None
         qc = qos_commands()
-        self.create_subscription(Float64, topic(self.ns, TOPICS["cmd_input_speed"]),
-                                 lambda m: self._cmd("input_speed_rpm", m.data * 60.0 / (2 * math.pi)), qc)
-        self.create_subscription(Float64, topic(self.ns, TOPICS["cmd_input_position"]),
-                                 lambda m: self._cmd("input_position_rad", m.data), qc)
-        self.create_subscription(Float64, topic(self.ns, TOPICS["cmd_load_torque"]),
-                                 lambda m: self._cmd("load_torque_nm", m.data), qc)
-        self.create_subscription(Bool, topic(self.ns, TOPICS["cmd_lock_input"]),
-                                 lambda m: self._cmd("lock_input", bool(m.data)), qc)
+        watch.subscription(Float64, topic(self.ns, TOPICS["cmd_input_speed"]),
+                           lambda m: self._cmd("input_speed_rpm", m.data * 60.0 / (2 * math.pi)), qc)
+        watch.subscription(Float64, topic(self.ns, TOPICS["cmd_input_position"]),
+                           lambda m: self._cmd("input_position_rad", m.data), qc)
+        watch.subscription(Float64, topic(self.ns, TOPICS["cmd_load_torque"]),
+                           lambda m: self._cmd("load_torque_nm", m.data), qc)
+        watch.subscription(Bool, topic(self.ns, TOPICS["cmd_lock_input"]),
+                           lambda m: self._cmd("lock_input", bool(m.data)), qc)
         self.create_service(Trigger, topic(self.ns, TOPICS["srv_start"]), self._srv_start)
         self.create_service(Trigger, topic(self.ns, TOPICS["srv_stop"]), self._srv_stop)
         self.create_service(Trigger, topic(self.ns, TOPICS["srv_reset"]), self._srv_reset)
@@ -154,7 +156,7 @@ class SimNode(Node):
         self.sim0 = 0.0
         self.catch_up_periods = max(1, round(self.block_s / self.chunk_s))
         self.timer = self.create_timer(self.chunk_s if self.pacing == "realtime" else 0.0, self._tick)
-        self.create_timer(1.0, self._diagnostics)
+        self.create_timer(1.0, self._each_second)
         self.get_logger().info(
             f"rv_sim_node: {self.reducer.name}, program {self.program.name if self.program else '(commands)'}, "
             f"{self.fidelity}, pacing {self.pacing}, step {self.rig.h * 1e6:.1f} us, "
@@ -420,6 +422,11 @@ class SimNode(Node):
         return (f"a period's work p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms, max {top * 1e3:.3f} ms "
                 f"({p50 / self.chunk_s * 100:.0f} % / {p99 / self.chunk_s * 100:.0f} % of the "
                 f"{self.chunk_s * 1e3:g} ms period, last {len(self.work_s)} periods)")
+
+    def _each_second(self) -> None:
+        """The node's one slow timer: the look at its peers' QoS, and the diagnostics."""
+        self.qos_watch.check()
+        self._diagnostics()
 
     def _diagnostics(self) -> None:
         arr = DiagnosticArray()

@@ -104,6 +104,50 @@ def test_the_sim_node_ends_its_program_when_a_settling_step_settles_and_logs_it(
         float(settled.group(2)), abs=0.06), out
 
 
+def test_the_sim_node_warns_of_peers_that_cannot_match_without_per_spin_event_handlers(ros_env):
+    """The sim node's endpoints carry none of rclpy's QoS event handlers (waitables its executor takes through on
+    every spin: ~190 us of a 1 ms period), and its 1 Hz look at the graph gives their warnings instead, once per
+    peer: a reliable subscription to the best-effort joint_states, a best-effort publisher of a reliable command,
+    a command published with another type. A compatible peer gets none."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64, String
+
+    from rv_msgs_py.contract import qos_commands, qos_display
+
+    rclpy.init()
+    peer = rclpy.create_node("rv_test_peer")
+    reliable = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+    best_effort = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    got = []
+    peer.create_subscription(JointState, "/rv/joint_states", lambda m: None, reliable)
+    peer.create_subscription(JointState, "/rv/joint_states", got.append, qos_display())  # compatible
+    peer.create_publisher(Float64, "/rv/cmd/load_torque", best_effort)
+    peer.create_publisher(Float64, "/rv/cmd/input_position", qos_commands())  # compatible
+    peer.create_publisher(String, "/rv/cmd/input_speed", qos_commands())
+    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", duration_s=4.0,
+                exit_when_done=True)
+    try:
+        end = time.monotonic() + 300.0
+        while sim.poll() is None and time.monotonic() < end:
+            rclpy.spin_once(peer, timeout_sec=0.05)
+        out = wait(sim, 30)
+    finally:
+        peer.destroy_node()
+        rclpy.try_shutdown()
+    assert sim.returncode == 0, out
+    warned = [line for line in out.splitlines() if "no messages pass between them" in line]
+    assert len(warned) == 3, out
+    assert any("/rv/joint_states: a subscription of /rv_test_peer has a QoS this node's publisher cannot match "
+               "(ERROR: Best effort publisher and reliable subscription)" in w for w in warned), warned
+    assert any("/rv/cmd/load_torque: a publisher of /rv_test_peer has a QoS this node's subscription cannot match"
+               in w and "Best effort publisher and reliable subscription" in w for w in warned), warned
+    assert any("/rv/cmd/input_speed: a publisher of /rv_test_peer has type std_msgs/msg/String, this node's "
+               "subscription std_msgs/msg/Float64" in w for w in warned), warned
+    assert got, "the compatible subscription received no joint states"
+
+
 def test_the_wait_for_subscribers_times_out_from_when_the_model_is_ready(ros_env):
     """With nobody subscribed the sim starts anyway after wait_timeout_s, counted from when its model is ready: a
     cold kernel compile (minutes) must not use up the wait (it used to count from the node's start)."""
