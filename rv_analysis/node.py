@@ -26,7 +26,7 @@ from rv_analysis.streaming import FiguresPace, StreamingFigures
 from rv_msgs_py import codec
 from rv_msgs_py.blocks import SequenceTracker
 from rv_msgs_py.contract import BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_figures, topic
-from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, param_descriptor, topic_namespace
+from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace
 
 
 class AnalysisNode(Node):
@@ -78,9 +78,13 @@ class AnalysisNode(Node):
             self.create_subscription(
                 PointCloud2, block_topic(self.ns, s), lambda m, s=s: self._on_block(s, m), qos,
                 event_callbacks=SubscriptionEventCallbacks(
-                    incompatible_qos=lambda info, s=s: self._on_incompatible_qos(s, info, reliability)))
-        self.pub_fig = self.create_publisher(DiagnosticArray, topic(self.ns, TOPICS["figures"]), qos_figures())
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", qos_figures())
+                    incompatible_qos=lambda info, s=s: self._on_incompatible_qos(s, info, reliability),
+                    use_default_callbacks=False))
+        # no other QoS event handlers (each is a waitable that every spin, one per block, takes through in Python):
+        # the publishers' warnings from a 1 Hz look at the graph
+        watch = self.qos_watch = QosWatch(self)
+        self.pub_fig = watch.publisher(DiagnosticArray, topic(self.ns, TOPICS["figures"]), qos_figures())
+        self.pub_diag = watch.publisher(DiagnosticArray, "/diagnostics", qos_figures())
         self.pace = FiguresPace(1.0 / float(g("figures_rate_hz")))
         self.slowed = False  # whether the figures' own cost holds them below figures_rate_hz (logged when it starts)
         self.create_timer(1.0 / float(g("figures_rate_hz")), self._publish_figures)

@@ -89,6 +89,7 @@ class RecorderNode(Node):
         self._pc2 = PointCloud2
         self.subs: dict[str, tuple] = {}  # topic: (subscription, type, QoS)
         self.offers: dict[str, dict[bytes, dict]] = {}  # topic: {publisher gid: its offered QoS}
+        self.type_warned: set[tuple[str, bytes]] = set()  # (topic, publisher gid) of another type, warned of
         for name, rtype, qos in contract_topics(topic_namespace(self, g("namespace"))):
             # no offers until its publishers are discovered (a topic nobody published records none, as the replay
             # then says; it falls back to the contract's QoS)
@@ -98,8 +99,16 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {len(self.writer.topics)} topics to {out}")
 
     def _subscribe(self, name: str, rtype: str, qos: QoSProfile) -> None:
+        """A raw subscription, without rclpy's default QoS event handlers (waitables its executor takes through on
+        every spin, one spin per message: 32 of them cost the recorder ~0.1 ms of CPU per message, about a fifth of
+        its CPU in the main job, 2026-12-24). What they would warn of is in the look at each topic's publishers
+        (_update_offers): a best-effort publisher is followed, a publisher of another type is named; this
+        subscription's other policies (volatile, no deadline or lease) match any publisher's."""
+        from rclpy.event_handler import SubscriptionEventCallbacks
+
+        quiet = SubscriptionEventCallbacks(use_default_callbacks=False)
         sub = self.create_subscription(message_class(rtype), name, lambda data, n=name: self._write(n, data), qos,
-                                       raw=True)
+                                       raw=True, event_callbacks=quiet)
         self.subs[name] = (sub, rtype, qos)
 
     def _update_offers(self, name: str) -> None:
@@ -108,12 +117,18 @@ class RecorderNode(Node):
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
         infos = self.get_publishers_info_by_topic(name)
+        sub, rtype, qos = self.subs[name]
+        for i in infos:
+            if i.topic_type != rtype and (name, bytes(i.endpoint_gid)) not in self.type_warned:
+                self.type_warned.add((name, bytes(i.endpoint_gid)))
+                self.get_logger().warning(f"{name}: a publisher of {i.node_namespace.rstrip('/')}/{i.node_name} "
+                                          f"has type {i.topic_type}, the contract's is {rtype}: it is not recorded")
+        infos = [i for i in infos if i.topic_type == rtype]
         known = self.offers.setdefault(name, {})
         new = {bytes(i.endpoint_gid): asdict(from_rclpy(i.qos_profile)) for i in infos}
         if new.keys() - known.keys():
             known.update(new)
             self.writer.set_offered_qos(name, list(known.values()))  # until its first message only
-        sub, rtype, qos = self.subs[name]
         if qos.reliability == ReliabilityPolicy.RELIABLE and any(
                 i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
             self.destroy_subscription(sub)

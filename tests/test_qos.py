@@ -250,6 +250,8 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
                 depth=7, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)),
             "encoders": node.create_publisher(PointCloud2, "/rv/blocks/encoders", QoSProfile(
                 depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))}
+    from std_msgs.msg import String
+    node.create_publisher(String, "/rv/cmd/input_speed", 10)  # another type on a contract topic: named, not recorded
     sent = 0
     try:
         end = time.monotonic() + 30
@@ -269,6 +271,8 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
         node.destroy_node()
         rclpy.try_shutdown()
     assert "/rv/blocks/torque: a publisher offers best effort, so it is recorded best effort" in out, out
+    assert out.count("/rv/cmd/input_speed: a publisher of /rig_like has type std_msgs/msg/String, the contract's is "
+                     "std_msgs/msg/Float64: it is not recorded") == 1, out
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
     assert topics["/rv/blocks/encoders"]["message_count"] == sent
@@ -288,6 +292,7 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
     assert re.search(r"/rv/blocks/torque: \d+ x sensor_msgs/msg/PointCloud2; offered best_effort, volatile, "
                      r"unknown history\n", info.stdout), info.stdout
     assert "/rv/cmd/load_torque: 0 x std_msgs/msg/Float64; no offered QoS recorded" in info.stdout  # no publisher
+    assert "/rv/cmd/input_speed: 0 x std_msgs/msg/Float64; no offered QoS recorded" in info.stdout  # not its type
 
 
 def test_plan_builds_overrides_on_the_recorded_choice(tmp_path):
