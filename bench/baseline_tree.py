@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -40,3 +41,22 @@ def run_json(script: Path, args: list[str], source: Path, env: dict) -> dict:
     if out.returncode != 0:
         raise RuntimeError(f"the measurement at {source} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
     return json.loads(out.stdout)
+
+
+def alternate(script: Path, ref: str, rounds: int, warm_args: list[str], args: list[str]) -> dict[str, list[dict]]:
+    """`script args` in this tree and in a worktree of `ref`, by turns, `rounds` processes each, after one run of
+    `script warm_args` on each side (the baseline's kernel compiles into a temporary NUMBA_CACHE_DIR first); each
+    side's JSON results, keyed "this tree" and "baseline REF"."""
+    sides: dict[str, list[dict]] = {"this tree": [], f"baseline {ref}": []}
+    with baseline_tree(ref, script.stem) as base, tempfile.TemporaryDirectory(prefix="rv-rig-numba-") as cache:
+        envs = {"this tree": (REPO, dict(os.environ)),
+                f"baseline {ref}": (base, dict(os.environ) | {"NUMBA_CACHE_DIR": cache})}
+        for label, (source, env) in envs.items():
+            print(f"{label}: loading or compiling its kernel (a cold compile takes 2-5 min) ...", file=sys.stderr,
+                  flush=True)
+            run_json(script, warm_args, source, env)
+        for k in range(rounds):
+            for label, (source, env) in envs.items():
+                print(f"round {k + 1}/{rounds}: {label} ...", file=sys.stderr, flush=True)
+                sides[label].append(run_json(script, args, source, env))
+    return sides

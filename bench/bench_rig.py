@@ -10,29 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
-import tempfile
 from pathlib import Path
 
 
-def compare(ref: str, rounds: int, args: list[str]) -> dict:
-    """Each side's runs of this script's measurement (`args`), alternating, after one warm-up run each."""
-    from baseline_tree import REPO, baseline_tree, run_json
-    script = Path(__file__).resolve()
-    sides: dict[str, list[dict]] = {"this tree": [], f"baseline {ref}": []}
-    with baseline_tree(ref, "bench_rig") as base, tempfile.TemporaryDirectory(prefix="rv-rig-numba-") as cache:
-        envs = {"this tree": (REPO, dict(os.environ)),
-                f"baseline {ref}": (base, dict(os.environ) | {"NUMBA_CACHE_DIR": cache})}
-        for label, (source, env) in envs.items():
-            print(f"{label}: loading or compiling its kernel (a cold compile takes 3-5 min) ...", file=sys.stderr,
-                  flush=True)
-            run_json(script, ["--json", "--repeats", "1", "--sim-s", "0.2"], source, env)
-        for k in range(rounds):
-            for label, (source, env) in envs.items():
-                print(f"round {k + 1}/{rounds}: {label} ...", file=sys.stderr, flush=True)
-                sides[label].append(run_json(script, ["--json", *args], source, env))
-    return sides
+def compare(ref: str, rounds: int, args: list[str]) -> dict[str, list[dict]]:
+    """Each side's runs of this script's measurement (`args`), alternating, after one short warm-up run each."""
+    from baseline_tree import alternate
+    return alternate(Path(__file__).resolve(), ref, rounds, ["--json", "--repeats", "1", "--sim-s", "0.2"],
+                     ["--json", *args])
 
 
 def format_comparison(sides: dict[str, list[dict]]) -> str:

@@ -32,9 +32,7 @@ import contextlib
 import inspect
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -325,20 +323,10 @@ def _best_of(results: list[list[dict]]) -> list[dict]:
 
 
 def compare(ref: str, rounds: int, repeats: int) -> dict:
-    from baseline_tree import REPO, baseline_tree
-    sides: dict[str, list] = {"this tree": [], f"baseline {ref}": []}
-    with baseline_tree(ref, "bench_step_parts") as base, tempfile.TemporaryDirectory(prefix="rv-rig-numba-") as cache:
-        envs = {"this tree": (REPO, dict(os.environ)),
-                f"baseline {ref}": (base, dict(os.environ) | {"NUMBA_CACHE_DIR": cache})}
-        for label, (source, env) in envs.items():
-            print(f"{label}: loading or compiling its kernel (a cold compile takes 2-3 min) ...", file=sys.stderr,
-                  flush=True)
-            _child(source, env, 1)
-        for k in range(rounds):
-            for label, (source, env) in envs.items():
-                print(f"round {k + 1}/{rounds}: {label} ...", file=sys.stderr, flush=True)
-                sides[label].append(_child(source, env, repeats))
-    return {label: _best_of(runs) for label, runs in sides.items()}
+    from baseline_tree import alternate
+    sides = alternate(Path(__file__).resolve(), ref, rounds, ["--repeats", "1", "--json"],
+                      ["--repeats", str(repeats), "--json"])
+    return {label: _best_of([run["results"] for run in runs]) for label, runs in sides.items()}
 
 
 def _cell(us: float) -> str:
