@@ -81,18 +81,16 @@ class QosWatch:
     ...) or whose message type differs, warned of once per peer endpoint.
 
     rclpy's default handlers (incompatible QoS, incompatible type: two per publisher and subscription) are waitables
-    that its executor takes through Python on every spin: on the sim node (32 of them) they cost ~190 us of each
+    that its executor takes through Python on every spin: on the sim node (30 of them) they cost ~190 us of each
     1 ms control period's ~560 us of wall time (2026-12-24, fast pacing). The look at the graph runs every period_s
-    and reads an endpoint's peers only when their number has changed since the last look (a peer that replaced
-    another between two looks goes unseen: the rclpy handlers would have caught it). period_s None: no timer of its
-    own, the node calls check() from one of its slow timers (each timer is one more entity in every spin's wait set).
-    """
+    (the sim node's 15 topics: 0.2-0.5 ms, about what counting their peers costs) and checks each peer endpoint once,
+    when it first appears. period_s None: no timer of its own, the node calls check() from one of its slow timers
+    (each timer is one more entity in every spin's wait set)."""
 
     def __init__(self, node: object, period_s: float | None = 1.0) -> None:
         self._node = node
-        # (topic, this node's QoS profile, its type name, whether this node publishes it; peers at the last look)
-        self._ends: list[list] = []
-        self._warned: set[tuple[str, bytes]] = set()
+        self._ends: list[tuple[str, object, str, bool]] = []  # (topic, QoS profile, type name, whether it publishes)
+        self._seen: set[tuple[str, bytes]] = set()  # (topic, peer endpoint's gid) looked at
         self.problems: list[str] = []  # every warning given, in order
         if period_s is not None:  # None: the node calls check() from a slow timer of its own (one entity less)
             node.create_timer(period_s, self.check)
@@ -102,7 +100,7 @@ class QosWatch:
 
         pub = self._node.create_publisher(msg_type, topic_name, qos,
                                           event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
-        self._ends.append([pub.topic_name, pub.qos_profile, _type_name(msg_type), True, 0])
+        self._ends.append((pub.topic_name, pub.qos_profile, _type_name(msg_type), True))
         return pub
 
     def subscription(self, msg_type: type, topic_name: str, callback: Callable, qos: object) -> object:
@@ -110,27 +108,23 @@ class QosWatch:
 
         sub = self._node.create_subscription(msg_type, topic_name, callback, qos,
                                              event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-        self._ends.append([sub.topic_name, sub.qos_profile, _type_name(msg_type), False, 0])
+        self._ends.append((sub.topic_name, sub.qos_profile, _type_name(msg_type), False))
         return sub
 
     def check(self) -> None:
-        """Look at the peers of every endpoint whose number of peers has changed; warn of each new mismatch."""
+        """Look at every endpoint's peers; warn of each new one that cannot match."""
         from rclpy.qos import QoSCompatibility, qos_check_compatible
 
         node = self._node
-        for end in self._ends:
-            name, qos, type_name, publishes, seen = end
-            count = node.count_subscribers(name) if publishes else node.count_publishers(name)
-            if count == seen:
-                continue
-            end[4] = count
+        for name, qos, type_name, publishes in self._ends:
             peers = node.get_subscriptions_info_by_topic(name) if publishes else \
                 node.get_publishers_info_by_topic(name)
             ours, theirs = ("publisher", "subscription") if publishes else ("subscription", "publisher")
             for peer in peers:
                 key = (name, bytes(peer.endpoint_gid))
-                if key in self._warned:
+                if key in self._seen:
                     continue
+                self._seen.add(key)
                 who = f"{peer.node_namespace.rstrip('/')}/{peer.node_name}"
                 if peer.topic_type != type_name:
                     why = f"has type {peer.topic_type}, this node's {ours} {type_name}"
@@ -140,7 +134,6 @@ class QosWatch:
                     if compat != QoSCompatibility.ERROR:
                         continue
                     why = f"has a QoS this node's {ours} cannot match ({reason.strip().rstrip(';')})"
-                self._warned.add(key)
                 text = f"{name}: a {theirs} of {who} {why}: no messages pass between them"
                 self.problems.append(text)
                 node.get_logger().warn(text)
