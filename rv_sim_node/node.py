@@ -175,6 +175,7 @@ class SimNode(Node):
         self.rig = Rig(self.reducer, self.program, config=dataclasses.replace(cfg, sensors=s),
                        fidelity=self.fidelity)
         self.settlings_logged = 0  # the rig's hold_until_settled outcomes logged so far
+        self.steps_announced = len(self.rig.step_log)  # the program steps begun that /diagnostics has reported
         # display samples are taken from the input encoder's stream, every display_every-th
         self.display_every = max(1, round(s.input_encoder.rate_hz / self.display_rate_hz))
         self.time_offset_s = 0.0  # stamp time - sim time, s (realtime: ROS time's, 0 until started; fast: the
@@ -322,6 +323,11 @@ class SimNode(Node):
             for entry in self.rig.settle_log[self.settlings_logged:]:
                 self.get_logger().info(describe_settling(entry))
             self.settlings_logged = len(self.rig.settle_log)
+            if len(self.rig.step_log) != self.steps_announced:
+                # a program step began: /diagnostics says which, and when, at once (not up to a second later), so
+                # that a listener (`rv-rig run`) names the step of the figures that follow it
+                self.steps_announced = len(self.rig.step_log)
+                self._diagnostics()
             return True
         except SimulationDiverged as exc:
             self.failure = str(exc)

@@ -148,6 +148,53 @@ def test_the_sim_node_warns_of_peers_that_cannot_match_without_per_spin_event_ha
     assert got, "the compatible subscription received no joint states"
 
 
+def test_the_sim_node_reports_each_program_step_on_diagnostics_as_it_begins(ros_env, tmp_path):
+    """/diagnostics names each program step within the control period it begins in, not at the next 1 Hz status:
+    four steps in 1 s of sim time, run in fast pacing (well under a second of wall time), are each reported, with
+    their starts."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
+
+    from rv_msgs_py.contract import qos_blocks, qos_figures
+
+    program = _program(tmp_path, {"name": "four_steps", "steps": [
+        {"ramp_speed": {"to_rpm": 600, "over_s": 0.2}}, {"hold": {"duration_s": 0.3}},
+        {"ramp_load": {"to_nm": 100, "over_s": 0.2}}, {"hold": {"duration_s": 0.3}}]})
+    rclpy.init()
+    node = rclpy.create_node("rv_test_step_listener")
+    seen: dict[int, tuple[float, float]] = {}  # step index: (its start, the sim time of its first report)
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "rv_sim_node":
+                kv = {v.key: v.value for v in st.values}
+                seen.setdefault(int(kv["program_step_index"]), (float(kv["program_step_start_s"]),
+                                                                float(kv["sim_time_s"])))
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
+    for s in BLOCK_STREAMS:  # the sim waits for them: the program starts once discovery has matched this node
+        node.create_subscription(PointCloud2, f"/rv/blocks/{s}", lambda m: None, qos_blocks())
+    sim = start("rv_sim_node.node", ros_env, program=program, pacing="fast", exit_when_done=True,
+                wait_for_subscribers=1)
+    try:
+        end = time.monotonic() + 300.0
+        while sim.poll() is None and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        for _ in range(20):  # what is still in flight
+            rclpy.spin_once(node, timeout_sec=0.05)
+        out = wait(sim, 30)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    assert sim.returncode == 0, out
+    assert {1, 2, 3} <= seen.keys(), (seen, out)
+    for k, start_s in ((1, 0.2), (2, 0.5), (3, 0.7)):
+        reported_start_s, at_s = seen[k]
+        assert reported_start_s == pytest.approx(start_s, abs=1e-6)
+        assert start_s <= at_s <= start_s + 0.001 + 1e-6, (k, seen[k])  # within the period it began in
+
+
 def test_the_wait_for_subscribers_times_out_from_when_the_model_is_ready(ros_env):
     """With nobody subscribed the sim starts anyway after wait_timeout_s, counted from when its model is ready: a
     cold kernel compile (minutes) must not use up the wait (it used to count from the node's start)."""
