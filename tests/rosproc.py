@@ -38,6 +38,20 @@ def wait(proc: subprocess.Popen, timeout: float) -> str:
     return out or ""
 
 
+def spin_while_running(node, proc: subprocess.Popen, timeout: float = 300.0, after_s: float = 0.0) -> str:
+    """Spin `node` (its callbacks run) while proc runs, at most timeout s, and after_s more for what is still in
+    flight; then proc's output (rclpy shut down by the caller)."""
+    import rclpy
+
+    end = time.monotonic() + timeout
+    while proc.poll() is None and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    end = time.monotonic() + after_s
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return wait(proc, 30)
+
+
 def call_trigger(node, service: str) -> str:
     """Call a std_srvs/Trigger service from node (waits up to 30 s for it, 10 s for the answer); asserts success and
     returns the answer's message."""

@@ -13,7 +13,7 @@ import yaml
 
 from rv_msgs_py.contract import BLOCK_STREAMS
 
-from rosproc import run_rig, start, stop, wait
+from rosproc import run_rig, spin_while_running, start, stop, wait
 
 pytest.importorskip("rclpy")
 
@@ -129,10 +129,7 @@ def test_the_sim_node_warns_of_peers_that_cannot_match_without_per_spin_event_ha
     sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", duration_s=4.0,
                 exit_when_done=True)
     try:
-        end = time.monotonic() + 300.0
-        while sim.poll() is None and time.monotonic() < end:
-            rclpy.spin_once(peer, timeout_sec=0.05)
-        out = wait(sim, 30)
+        out = spin_while_running(peer, sim)
     finally:
         peer.destroy_node()
         rclpy.try_shutdown()
@@ -178,12 +175,7 @@ def test_the_sim_node_reports_each_program_step_on_diagnostics_as_it_begins(ros_
     sim = start("rv_sim_node.node", ros_env, program=program, pacing="fast", exit_when_done=True,
                 wait_for_subscribers=1)
     try:
-        end = time.monotonic() + 300.0
-        while sim.poll() is None and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        for _ in range(20):  # what is still in flight
-            rclpy.spin_once(node, timeout_sec=0.05)
-        out = wait(sim, 30)
+        out = spin_while_running(node, sim, after_s=1.0)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
