@@ -59,6 +59,18 @@ def _type_name(msg_type: type) -> str:
     return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
 
 
+def peer_node_known(peer: object) -> bool:
+    """Whether the graph knows the node of a discovered endpoint (TopicEndpointInfo) yet: DDS may announce an
+    endpoint before its participant's node names, which the graph then gives as rmw's _NODE_NAME_UNKNOWN_."""
+    return not (peer.node_name.startswith("_NODE_NAME_UNKNOWN")
+                or peer.node_namespace.startswith("_NODE_NAMESPACE_UNKNOWN"))
+
+
+def peer_node_name(peer: object) -> str:
+    """A discovered endpoint's node, fully qualified (/ns/name)."""
+    return f"{peer.node_namespace.rstrip('/')}/{peer.node_name}"
+
+
 def _infinite_as_default(profile: object) -> object:
     """A discovered endpoint's QoS profile with its infinite durations (deadline, lifespan, liveliness lease) as
     the default (0), which means the same to DDS and is how an endpoint created here holds them: rmw's check would
@@ -122,10 +134,10 @@ class QosWatch:
             ours, theirs = ("publisher", "subscription") if publishes else ("subscription", "publisher")
             for peer in peers:
                 key = (name, bytes(peer.endpoint_gid))
-                if key in self._seen:
-                    continue
+                if key in self._seen or not peer_node_known(peer):
+                    continue  # (an endpoint discovered before its node's name: at a later look)
                 self._seen.add(key)
-                who = f"{peer.node_namespace.rstrip('/')}/{peer.node_name}"
+                who = peer_node_name(peer)
                 if peer.topic_type != type_name:
                     why = f"has type {peer.topic_type}, this node's {ours} {type_name}"
                 else:
