@@ -100,8 +100,8 @@ class RecorderNode(Node):
 
     def _subscribe(self, name: str, rtype: str, qos: QoSProfile) -> None:
         """A raw subscription, without rclpy's default QoS event handlers (waitables its executor takes through on
-        every spin, one spin per message: 32 of them cost the recorder ~0.1 ms of CPU per message, about a fifth of
-        its CPU in the main job, 2026-12-24). What they would warn of is in the look at each topic's publishers
+        every spin, one spin per message: its 32 cost ~0.12-0.17 ms of CPU per message, 22-28 % of the recorder's CPU
+        over 6 s of seed002_run, 2026-12-24). What they would warn of is in the look at each topic's publishers
         (_update_offers): a best-effort publisher is followed, a publisher of another type is named; this
         subscription's other policies (volatile, no deadline or lease) match any publisher's."""
         from rclpy.event_handler import SubscriptionEventCallbacks

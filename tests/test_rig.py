@@ -104,14 +104,14 @@ def test_control_periods_give_the_streams_of_blocks():
     streams agree sample for sample, but for the Newton iterations' own differences (a chunk's first step predicts
     from a_n alone), far inside the sensors' noise and resolution (rv40e_class: friction, the heat balance)."""
     red, prog = load_reducer("rv40e_class"), load_program("seed002_run")
-    blocks = Rig(red, prog, seed=7).collect(block_s=0.01, duration_s=0.2).streams
+    rig = Rig(red, prog, seed=7)
+    blocks = rig.collect(block_s=0.01, duration_s=0.2).streams
     periods = Rig(red, prog, seed=7).collect(block_s=0.001, duration_s=0.2).streams
     assert blocks.keys() == periods.keys() == {"encoders", "torque", "accel", "temperature"}
     for name, b in blocks.items():
         p = periods[name]
         assert (p.n, p.seq0, p.t0_s, p.period_s) == (b.n, b.seq0, b.t0_s, b.period_s), name
-    res_rad = 2.0 * math.pi / 2 ** Rig(red).config.sensors.input_encoder.bits
-    assert np.max(np.abs(periods["encoders"].data - blocks["encoders"].data)) <= 1.01 * res_rad
+    assert np.max(np.abs(periods["encoders"].data - blocks["encoders"].data)) <= 1.01 * rig.enc_in.res  # a count
     assert np.max(np.abs(periods["torque"].data - blocks["torque"].data)) < 1e-4  # N.m; noise 4e-3 rms
     acc_b, acc_p = blocks["accel"].data, periods["accel"].data
     assert np.all(np.abs(acc_p - acc_b) <= 0.02 * np.std(acc_b, axis=0) + 1e-12)
