@@ -479,7 +479,7 @@ def test_programs_lists_the_shipped_programs_and_with_steps_every_step_kind(caps
     assert [k["kind"] for k in kinds] == list(STEP_PARAMS)
     settle = next(k for k in kinds if k["kind"] == "hold_until_settled")
     assert settle["parameters"]["max_s"] == {"type": "float", "required": True}
-    assert "case temperature" in settle["description"]
+    assert "case thermometer" in settle["description"] and "least-squares slope" in settle["description"]
     assert main(["programs", "--steps"]) == 0
     text = capsys.readouterr().out
     assert "ramp_speed         {to_rpm, over_s, profile?}" in text and "(p? optional;" in text

@@ -1,7 +1,8 @@
 name: temperature_settle
 description: >-
   Temperature-rise test to a settled case: the input run up to 1215 rpm and the load to rated torque (1 s each), then
-  held until the case temperature has changed by at most 2 K per hour over the last 10 min (at most 3 h): the
+  held until the case thermometer's readings change by at most 2 K per hour over the last 10 min (the slope of a
+  line fitted to them; at most 3 h): the
   hold_until_settled step, whose outcome rv-rig simulate reports (and the sim node logs). A reducer whose housing
   gives its thermal capacity and resistance (the rig's heat balance) warms toward its steady temperature; a held
   case settles after one window. rv40e_class as shipped (R C = 42 min) settles after about 1.7 h of sim time: run it

@@ -33,8 +33,9 @@ STEP_DOCS: dict[str, str] = {
     "reverse": "the speed setpoint ramped to minus its value over over_s",
     "ramp_load": "the load machine's torque ramped to to_nm, or to to_percent_rated (one of the two), over over_s",
     "hold": "keep every setpoint for duration_s",
-    "hold_until_settled": "keep every setpoint until the case temperature has changed by at most rate_k_per_h over "
-                          "the last window_s (a temperature-rise test's end; a held case: one window), at most max_s",
+    "hold_until_settled": "keep every setpoint until the case thermometer's readings over the last window_s change "
+                          "by at most rate_k_per_h (their least-squares slope; a temperature-rise test's end; a held "
+                          "case: one window), at most max_s; window_s must hold 5 readings",
     "lock_input": "clamp the input where it stands (hysteresis and lost-motion tests)",
     "release_input": "back to speed control at zero speed",
     "torque_cycle": "the load 0 -> +A -> 0 -> -A -> 0 (A = amplitude_percent_rated), cycles times, at "
@@ -207,8 +208,8 @@ class Segment:
     brake_nm: float = 0.0
     end_speed_rad_s: float = 0.0
     end_load_nm: float = 0.0
-    # hold_until_settled: the step ends once the case temperature has changed by at most settle_rate_k_per_s times
-    # settle_window_s over the last settle_window_s (None: the step lasts duration_s)
+    # hold_until_settled: the step ends once the least-squares slope of the case thermometer's readings over the last
+    # settle_window_s is at most settle_rate_k_per_s (rig.settling; None: the step lasts duration_s)
     settle_rate_k_per_s: float | None = None
     settle_window_s: float = 0.0
 

@@ -12,7 +12,6 @@ Streams (all SI):
 
 from __future__ import annotations
 
-import bisect
 import copy
 import math
 import time
@@ -32,6 +31,7 @@ from rv_sim_node.params.schema import range_problems
 from rv_sim_node.params.reducer import Reducer, walther_viscosity_m2_s
 from rv_sim_node.rig.config import RigConfig, default_rig_config, sensor_rate_problems
 from rv_sim_node.rig.program import Program, Segment, segments, top_input_speed_rad_s
+from rv_sim_node.rig.settling import TrailingSlope, settling_window_problems
 from rv_sim_node.rig.sensors import Accelerometer, Clock, Encoder, Thermometer, TorqueSensor, true_signals
 from rv_sim_node.rig.thermal import CaseThermal
 
@@ -78,9 +78,10 @@ class RigRun:
 def describe_settling(entry: dict) -> str:
     """One line for a hold_until_settled step's outcome (an entry of Rig.settle_log)."""
     how = "settled" if entry["settled"] else "did not settle"
+    rate = "-" if not math.isfinite(entry["rate_k_per_h"]) else f"{entry['rate_k_per_h']:.4g}"
     return (f"{entry['step']} {how} after {entry['after_s']:.1f} s at t = {entry['t_s']:.1f} s: case "
-            f"{kelvin_to_celsius(entry['case_temperature_k']):.3f} C, changing {entry['rate_k_per_h']:.4g} K/h over "
-            "its window")
+            f"{kelvin_to_celsius(entry['case_temperature_k']):.3f} C, its thermometer's readings changing {rate} K/h "
+            f"over the last {entry['window_s']:g} s ({entry['readings']} readings, least squares)")
 
 
 class Rig:
@@ -97,9 +98,16 @@ class Rig:
         if problems:
             raise ParameterError("rig config", problems)
         m = self.model
+        # one segment per program step
+        self.segments: list[Segment] = segments(program, reducer.rated.torque_nm, m.ratio) if program else []
+        problems = settling_window_problems(
+            [(f"steps[{i}] ({seg.step.kind}).window_s", seg.settle_window_s) for i, seg in enumerate(self.segments)
+             if seg.settle_rate_k_per_s is not None], self.config.sensors.case_thermometer.rate_hz)
+        if problems:  # the program and the rig config are each valid alone; a settling step needs both
+            raise ParameterError(f"program {program.name if program else ''} on this rig's case thermometer",
+                                 problems)
         f_max = max(modal_analysis(m).frequencies_hz())
         enc_rate = self.config.sensors.input_encoder.rate_hz
-        self.segments: list[Segment] = segments(program, reducer.rated.torque_nm, m.ratio) if program else []
         # the step resolves the meshes' stiffness harmonics up to the program's top speed, or the rated input speed
         # if that is higher (the rig obeys commands after its program, and without one)
         rated_rad_s = reducer.rated.output_speed_rad_s * m.ratio
@@ -121,10 +129,10 @@ class Rig:
         self.seg_t0 = 0.0
         self.seg_end_s = 0.0  # the current step's end (a step that ends on a condition: its latest, until it does)
         self._program_end_s = 0.0  # where the program ended (once done)
-        # hold_until_settled: the case temperature's (t, T) since the step began, and each such step's outcome
-        self._settle_knots: tuple[list[float], list[float]] = ([], [])
-        self._settle_checked_t = -math.inf  # the last knot checked
-        self._settle_change_k = math.nan  # the change over the last window checked
+        # hold_until_settled: the slope of the thermometer's readings since the step began, the last one judged
+        # (K/s, with its number of readings), and each such step's outcome
+        self._settling: TrailingSlope | None = None
+        self._settle_rate: tuple[float, int] = (math.nan, 0)
         self.settle_log: list[dict] = []
         self.seg_angle0 = 0.0
         self.lock_angle = 0.0
@@ -241,8 +249,8 @@ class Rig:
             if seg.drive == "locked":
                 self.lock_angle = self.seg_angle0
             self.step_log.append((self.t, seg.step.describe()))
-            self._settle_knots = ([self.t], [self.case_temperature_k])
-            self._settle_checked_t, self._settle_change_k = -math.inf, math.nan
+            self._settling = TrailingSlope(seg.settle_window_s) if seg.settle_rate_k_per_s is not None else None
+            self._settle_rate = (math.nan, 0)
             if seg.duration_s > 0.5 * self.h:
                 return
             self._end_segment_state(seg)
@@ -315,6 +323,30 @@ class Rig:
     def advance(self, duration_s: float) -> list[SampleBlock]:
         """Step the rig by duration_s (rounded to whole steps); returns the sensor blocks of that interval."""
         n_total = max(1, round(duration_s / self.h))
+        rounds = []
+        while n_total > 0:  # one round, unless a settling step's longest duration ends inside the interval
+            parts, n_total, settle_due = self._advance_parts(n_total)
+            # the sensors need t, q, v, a of every step (not the controller outputs, parts[4])
+            if len(parts) == 1:  # a control period inside one program step (the usual case)
+                blocks = self._sense(*parts[0][:4])
+            else:
+                t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
+                blocks = self._sense(t, q, v, a)
+            if self._settling is not None and not self.program_done:
+                self._judge_settling(blocks, settle_due)
+            rounds.append(blocks)
+        if len(rounds) == 1:
+            return rounds[0]
+        joined: dict[str, list[SampleBlock]] = {}
+        for blocks in rounds:
+            for b in blocks:
+                joined.setdefault(b.stream, []).append(b)
+        return [concatenate(bs) for bs in joined.values()]
+
+    def _advance_parts(self, n_total: int) -> tuple[list[tuple[np.ndarray, ...]], int, bool]:
+        """Step up to n_total steps, one part per program step met; stop early where a settling step's longest
+        duration ends, so that its readings up to there are judged first. Returns the parts, the steps left and
+        whether it stopped there."""
         parts = []
         while n_total > 0:
             n = n_total
@@ -324,19 +356,17 @@ class Rig:
             parts.append(self._advance_steps(n))
             self._warm(*parts[-1][:3])
             n_total -= n
-            if not self.program_done:
+            if not self.program_done and self.t >= self.seg_end_s - 0.5 * self.h:
                 seg = self.segments[self.seg_index]
                 if seg.settle_rate_k_per_s is not None:
-                    self._check_settled(seg)
-                if self.t >= self.seg_end_s - 0.5 * self.h:
-                    self._end_segment_state(seg)
-                    self.seg_index += 1
-                    self._begin_segment()
-        # the sensors need t, q, v, a of every step (not the controller outputs, parts[4])
-        if len(parts) == 1:  # a control period inside one program step (the usual case)
-            return self._sense(*parts[0][:4])
-        t, q, v, a = (np.concatenate([p[i] for p in parts]) for i in range(4))
-        return self._sense(t, q, v, a)
+                    return parts, n_total, True
+                self._next_segment(seg)
+        return parts, 0, False
+
+    def _next_segment(self, seg: Segment) -> None:
+        self._end_segment_state(seg)
+        self.seg_index += 1
+        self._begin_segment()
 
     def _warm(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
         """The case's heat balance over the steps just taken (times t, states q, v): every THERMAL_PERIOD_S of sim
@@ -358,40 +388,39 @@ class Rig:
         self.case_temperature_k = self.thermal.temperature_after_k(self.case_temperature_k, self.heat_w, dt)
         self._thermal_t = float(t[-1])
         self._temperature_knots.append((self._thermal_t, self.case_temperature_k))
-        if not self.program_done and self.segments[self.seg_index].settle_rate_k_per_s is not None:
-            self._settle_knots[0].append(self._thermal_t)
-            self._settle_knots[1].append(self.case_temperature_k)
         if self._viscosity_follows and abs(self.case_temperature_k - self._viscosity_k) >= VISCOSITY_UPDATE_K:
             fr = self.reducer.friction
             self._viscosity_k = self.case_temperature_k
             self.stepper.set_lubricant_viscosity(walther_viscosity_m2_s(
                 self.case_temperature_k, fr.lubricant_viscosity_40c_m2_s, fr.lubricant_viscosity_100c_m2_s))
 
-    def _check_settled(self, seg: Segment) -> None:
-        """hold_until_settled, after each heat-balance update (a held case: after each advance): end the step now if
-        the case temperature has changed by at most its rate times its window over the last window (linear between
-        the updates: a held case settles one window after the step began), or log that it did not settle once its
-        longest duration is up. Each such step's outcome goes to settle_log."""
-        ts, temps = self._settle_knots
-        window = seg.settle_window_s
-        now_t = self.t
-        fresh = self.thermal is None or ts[-1] > self._settle_checked_t
-        if fresh and now_t - self.seg_t0 >= window - 0.5 * self.h:
-            self._settle_checked_t = ts[-1]
-            t_then = now_t - window
-            self._settle_change_k = self.case_temperature_k - float(np.interp(t_then, ts, temps))
-            if abs(self._settle_change_k) <= seg.settle_rate_k_per_s * window:
-                self.seg_end_s = now_t
-            j = bisect.bisect_right(ts, t_then)  # ts[j - 1] <= t_then < ts[j]
-            if j > 1024:  # the knots before the window's are no longer needed
-                del ts[:j - 1], temps[:j - 1]
-        if now_t >= self.seg_end_s - 0.5 * self.h:
-            # the last check decides: it met the criterion (and ended the step), or the longest duration is up
-            settled = abs(self._settle_change_k) <= seg.settle_rate_k_per_s * window
-            self.settle_log.append({
-                "step": seg.step.describe(), "t_s": now_t, "after_s": now_t - self.seg_t0, "settled": settled,
-                "case_temperature_k": self.case_temperature_k,
-                "rate_k_per_h": self._settle_change_k / window * 3600.0})
+    def _judge_settling(self, blocks: list[SampleBlock], due: bool) -> None:
+        """hold_until_settled, at the end of each advance that brought case thermometer readings and where its longest
+        duration ends (due): once the step has lasted its window, end it now if the least-squares slope of its
+        readings over the last window (their noise and resolution included: what a bench's controller has) is at
+        most its rate, as a controller acting on the reading at the end of the period it arrived in would; where it
+        is due, end it either way. Each such step's outcome goes to settle_log."""
+        seg = self.segments[self.seg_index]
+        temp = next((b for b in blocks if b.stream == "temperature"), None)
+        if temp is not None:
+            t = temp.times_s()
+            keep = t >= self.seg_t0 - 1e-9  # readings of the step before this one are not its
+            assert self._settling is not None
+            self._settling.add(t[keep], temp.data[keep, 0])
+            if self.t - self.seg_t0 >= seg.settle_window_s - 0.5 * self.h:
+                self._settle_rate = self._settling.slope(self.t)
+        settled = abs(self._settle_rate[0]) <= seg.settle_rate_k_per_s  # False while NaN: not judged yet
+        if settled or due:
+            self.seg_end_s = min(self.seg_end_s, self.t)
+            self._log_settling(seg, settled)
+            self._next_segment(seg)
+
+    def _log_settling(self, seg: Segment, settled: bool) -> None:
+        rate_k_s, readings = self._settle_rate
+        self.settle_log.append({
+            "step": seg.step.describe(), "t_s": self.t, "after_s": self.t - self.seg_t0, "settled": settled,
+            "case_temperature_k": self.case_temperature_k, "rate_k_per_h": rate_k_s * 3600.0,
+            "window_s": seg.settle_window_s, "readings": readings})
 
     def _sense(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[SampleBlock]:
         t0, q0, v0, a0 = self._last
