@@ -434,6 +434,17 @@ class SimNode(Node):
         self.qos_watch.check()
         self._diagnostics()
 
+    def _settling_values(self) -> list[tuple[str, str]]:
+        """While a hold_until_settled step runs, how its judgement stands (the rig's settling_status): the slope of
+        the case thermometer's readings over its window (K/h; nan before one window), their number, its limit."""
+        status = self.rig.settling_status()
+        if status is None:
+            return []
+        return [("settling_rate_k_per_h", f"{status['rate_k_per_h']:.6g}"),
+                ("settling_readings", str(status["readings"])),
+                ("settling_limit_k_per_h", f"{status['limit_k_per_h']:.6g}"),
+                ("settling_window_s", f"{status['window_s']:g}")]
+
     def _diagnostics(self) -> None:
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
@@ -454,7 +465,8 @@ class SimNode(Node):
                      ("commands_applied", str(len(self.cmd_offsets_s))),
                      ("command_offset_max_s", f"{max(self.cmd_offsets_s, default=0.0):.6f}"),
                      *zip(("period_work_p50_s", "period_work_p99_s", "period_work_max_s"),
-                          (f"{x:.6f}" for x in self._work_figures_s()))):
+                          (f"{x:.6f}" for x in self._work_figures_s())),
+                     *self._settling_values()):
             st.values.append(KeyValue(key=k, value=v))
         arr.status.append(st)
         self.pub_diag.publish(arr)

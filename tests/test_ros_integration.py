@@ -104,6 +104,55 @@ def test_the_sim_node_ends_its_program_when_a_settling_step_settles_and_logs_it(
         float(settled.group(2)), abs=0.06), out
 
 
+def test_the_sim_node_s_diagnostics_say_how_a_settling_step_s_judgement_stands(ros_env, tmp_path):
+    """Realtime, rv40e_class with a 1 J/K case (R C = 0.6 s): while hold_until_settled runs, /diagnostics carries
+    the slope of the thermometer's readings over its window, their number and its limit (nan and 0 before one
+    window), falling toward the limit; the step ends ~3.3 s after it begins, once the slope is within it."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
+
+    from rv_msgs_py.contract import qos_blocks, qos_figures
+    from rv_sim_node.params import preset_path
+
+    data = yaml.safe_load(preset_path("rv40e_class").read_text(encoding="utf-8"))
+    data["housing"]["thermal_capacity_j_per_k"] = 1.0
+    preset = tmp_path / "rv40e_tiny_case.yaml"
+    preset.write_text(yaml.safe_dump(data), encoding="utf-8")
+    program = _program(tmp_path, {"name": "settle", "steps": [
+        {"ramp_speed": {"to_rpm": 1215, "over_s": 0.1}}, {"ramp_load": {"to_percent_rated": 100, "over_s": 0.1}},
+        {"hold_until_settled": {"rate_k_per_h": 360, "window_s": 1.0, "max_s": 30.0}}]})
+    rclpy.init()
+    node = rclpy.create_node("rv_test_settling_listener")
+    reports: list[dict[str, str]] = []  # the settling step's reports
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            kv = {v.key: v.value for v in st.values}
+            if st.name == "rv_sim_node" and kv.get("program_step_index") == "2":
+                reports.append(kv)
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
+    for s in BLOCK_STREAMS:  # the sim waits for them: its program starts once discovery has matched this node
+        node.create_subscription(PointCloud2, f"/rv/blocks/{s}", lambda m: None, qos_blocks())
+    sim = start("rv_sim_node.node", ros_env, preset=str(preset), program=program, pacing="realtime",
+                exit_when_done=True, wait_for_subscribers=1)
+    try:
+        out = spin_while_running(node, sim, after_s=1.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    assert sim.returncode == 0, out
+    settled = re.search(r"hold_until_settled\(.*\) settled after ([0-9.]+) s", out)
+    assert settled and 2.5 < float(settled.group(1)) < 4.5, out
+    during = [r for r in reports if "settling_rate_k_per_h" in r]
+    assert during and during[0]["settling_readings"] == "0" and during[0]["settling_rate_k_per_h"] == "nan", reports
+    judged = [float(r["settling_rate_k_per_h"]) for r in during if r["settling_readings"] == "11"]
+    assert len(judged) >= 2 and all(rate > 360.0 for rate in judged), during  # before it ended, above its limit
+    assert judged == sorted(judged, reverse=True)  # the case warming ever more slowly
+    assert all(r["settling_limit_k_per_h"] == "360" and r["settling_window_s"] == "1" for r in during)
+
+
 def test_the_sim_node_warns_of_peers_that_cannot_match_without_per_spin_event_handlers(ros_env):
     """The sim node's endpoints carry none of rclpy's QoS event handlers (waitables its executor takes through on
     every spin: ~190 us of a 1 ms period), and its 1 Hz look at the graph gives their warnings instead, once per
@@ -285,8 +334,8 @@ def test_replayed_bag_gives_the_live_figures(ros_env, tmp_path):
     analysis = start("rv_analysis.node", replay_env, summary_file=str(summary))
     try:
         rep = subprocess.run([sys.executable, "-m", "rv_rig.cli", "replay", str(bag), "--topics",
-                              *(f"/rv/blocks/{s}" for s in BLOCK_STREAMS), "--wait-for-subscribers", "1"], env=replay_env, capture_output=True, text=True,
-                             timeout=120)
+                              *(f"/rv/blocks/{s}" for s in BLOCK_STREAMS), "--wait-for-subscribers", "1"],
+                             env=replay_env, capture_output=True, text=True, timeout=120)
         assert rep.returncode == 0, rep.stderr
         time.sleep(1.0)
     finally:

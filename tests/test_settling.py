@@ -153,6 +153,25 @@ def test_a_coarse_noisy_thermometer_s_readings_are_what_the_step_judges():
     assert ends[0] != ends[1] and abs(ends[1] - ends[0]) < 1.5, ends
 
 
+def test_the_settling_status_tells_how_the_judgement_stands_while_the_step_runs():
+    settle = {"rate_k_per_h": RATE_K_PER_H, "window_s": WINDOW_S, "max_s": 60.0}
+    rig = Rig(_warming_rv40e(), parse_program(_program(settle), "x"), config=_thermometer())
+    statuses = []
+    while not rig.program_done:
+        before = rig.settling_status()
+        rig.advance(0.1)
+        statuses.append((rig.t, before, rig.settling_status()))
+    assert statuses[0][1] is None and statuses[-1][2] is None  # none before the step, none once it ended
+    during = [(t, st) for t, st, _ in statuses[1:] if st is not None]
+    first = [st for t, st in during if st["after_s"] < WINDOW_S - 1e-9]
+    assert first and all(math.isnan(st["rate_k_per_h"]) and st["readings"] == 0 for st in first)
+    judged = [st["rate_k_per_h"] for t, st in during if st["readings"]]
+    assert len(judged) > 50 and all(r > RATE_K_PER_H for r in judged) and judged == sorted(judged, reverse=True)
+    assert {(st["limit_k_per_h"], st["window_s"]) for t, st in during} == {(RATE_K_PER_H, WINDOW_S)}
+    (entry,) = rig.settle_log
+    assert entry["rate_k_per_h"] <= RATE_K_PER_H < judged[-1]
+
+
 def test_a_held_case_settles_one_window_after_the_step_begins():
     settle = {"rate_k_per_h": 1.0, "window_s": 0.5, "max_s": 10.0}
     rig = Rig(_warming_rv40e(None), parse_program(_program(settle), "x"), config=_thermometer())

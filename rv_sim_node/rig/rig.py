@@ -415,6 +415,18 @@ class Rig:
             self._log_settling(seg, settled)
             self._next_segment(seg)
 
+    def settling_status(self) -> dict | None:
+        """While a hold_until_settled step runs: its judgement so far (the readings' slope over the last window, K/h,
+        NaN before the step has lasted one window; how many readings it fitted; the step's rate and window), for a
+        live display; None otherwise."""
+        if self._settling is None or self.program_done:
+            return None
+        seg = self.segments[self.seg_index]
+        rate_k_s, readings = self._settle_rate
+        return {"rate_k_per_h": rate_k_s * 3600.0, "readings": readings,
+                "limit_k_per_h": seg.settle_rate_k_per_s * 3600.0, "window_s": seg.settle_window_s,
+                "after_s": self.t - self.seg_t0}
+
     def _log_settling(self, seg: Segment, settled: bool) -> None:
         rate_k_s, readings = self._settle_rate
         self.settle_log.append({

@@ -53,7 +53,7 @@ class TrailingSlope:
         sxy = sty - st * sy / count
         if lo > len(self._ty) // 2:  # the readings before the window are no longer needed
             self._drop(lo)
-        return (sxy / sxx if sxx > 0.0 else math.nan), count
+        return (float(sxy / sxx) if sxx > 0.0 else math.nan), count
 
     def _append(self, tt: np.ndarray, yy: np.ndarray) -> None:
         k, n = len(tt), self._n
