@@ -253,7 +253,7 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
                 t_prog = num(st, 't_end_s') - t_origin(st)  # the window's end, s from the program's start
                 # a difference of two ROS-time stamps (1.8e9 s, each rounded to 0.24 us): within a microsecond
                 step = step_at(segs, t_prog, tol_s=1e-6, starts=starts) if t_prog == t_prog else None
-                print(f"{t_prog:10.3f} {step.describe() if step else '':28.28s} "
+                print(f"{t_prog:10.3f} {_step_text(step, s):28.28s} "
                       f"{_cell(num(st, 'mean_nm_per_arcmin'), 9, 2)} "
                       f"{_cell(num(st, 'peak_to_peak_nm_per_arcmin'), 8, 3)} "
                       f"{_cell(num(te, 'peak_to_peak_arcsec'), 9, 3)} {_cell(num(vib, 'rms_g'), 9, 4)} "
@@ -301,6 +301,23 @@ def _sim_schedule(values: dict[str, str]) -> dict[str, float] | None:
         return None
     out["overruns"] = int(out["overruns"])
     return out
+
+
+def _step_text(step: object | None, sim: dict[str, str]) -> str:
+    """A live row's step (a program Step or None): its description; a settling step while the sim's /diagnostics
+    say how its judgement stands: the thermometer's fitted slope over the limit, K/h."""
+    if step is None:
+        return ""
+    if getattr(step, "kind", "") == "hold_until_settled" and "settling_rate_k_per_h" in sim:
+        try:
+            rate, limit = float(sim["settling_rate_k_per_h"]), float(sim["settling_limit_k_per_h"])
+            window_s = float(sim["settling_window_s"])
+        except (KeyError, ValueError):
+            return step.describe()
+        if not math.isfinite(rate):
+            return f"settling: first {window_s:g} s window"
+        return f"settling {rate:.0f} / {limit:g} K/h" if abs(rate) >= 100.0 else f"settling {rate:.3g} / {limit:g} K/h"
+    return step.describe()
 
 
 def _cell(value: float, width: int, decimals: int) -> str:

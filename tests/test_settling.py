@@ -229,3 +229,17 @@ def test_simulate_reports_each_settling_step(tmp_path, capsys):
     (entry,) = summary["settling"]
     assert entry["settled"] and 10.0 < entry["after_s"] < 15.0
     assert summary["sim_s"] == pytest.approx(entry["t_s"]) and math.isfinite(entry["rate_k_per_h"])
+
+
+def test_the_live_table_shows_a_settling_step_s_judgement_from_the_sim_s_diagnostics():
+    from rv_rig.run import _step_text
+
+    step = parse_program(_program({"rate_k_per_h": 2.0, "window_s": 600.0, "max_s": 3600.0}), "x").steps[2]
+    sim = {"settling_rate_k_per_h": "3.214", "settling_readings": "6001", "settling_limit_k_per_h": "2",
+           "settling_window_s": "600"}
+    assert _step_text(step, sim) == "settling 3.21 / 2 K/h"
+    assert _step_text(step, sim | {"settling_rate_k_per_h": "nan"}) == "settling: first 600 s window"
+    assert _step_text(step, sim | {"settling_rate_k_per_h": "10215.7"}) == "settling 10216 / 2 K/h"
+    assert _step_text(step, {}) == step.describe()  # a sim that does not say (or not yet)
+    hold = parse_program(_program({"rate_k_per_h": 2.0, "window_s": 600.0, "max_s": 3600.0}), "x").steps[0]
+    assert _step_text(hold, sim) == hold.describe() and _step_text(None, sim) == ""
