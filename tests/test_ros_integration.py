@@ -6,6 +6,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -81,19 +82,57 @@ def test_fast_pacing_with_clock_gives_the_realtime_figures(ros_env, tmp_path):
         assert a == pytest.approx(b, rel=1e-6), (fam, key)
 
 
-def test_the_sim_node_ends_its_program_when_a_settling_step_settles_and_logs_it(ros_env, tmp_path):
-    """hold_until_settled in the node (fast pacing, no subscribers): rv40e_class with a 5 J/K case settles at
-    0.1 K/s over 1 s about 12 s after its load comes on; the program, planned for up to 60.2 s, ends there."""
+def _run_sim_watching_diagnostics(ros_env: dict, on_status: Callable[[dict[str, str]], object], **params
+                                  ) -> tuple[int, str]:
+    """The sim node with params (exit_when_done; waiting for this process's block subscriptions, so that discovery
+    has matched it before its program starts) beside a /diagnostics listener: on_status(the values of each
+    rv_sim_node status). Its exit code and output."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
+
+    from rv_msgs_py.contract import qos_blocks, qos_figures
+
+    rclpy.init()
+    node = rclpy.create_node("rv_test_diagnostics_listener")
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "rv_sim_node":
+                on_status({v.key: v.value for v in st.values})
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
+    for s in BLOCK_STREAMS:
+        node.create_subscription(PointCloud2, f"/rv/blocks/{s}", lambda m: None, qos_blocks())
+    sim = start("rv_sim_node.node", ros_env, exit_when_done=True, wait_for_subscribers=1, **params)
+    try:
+        out = spin_while_running(node, sim, after_s=1.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return sim.returncode, out
+
+
+def _settling_case(tmp_path: Path, capacity_j_k: float, max_s: float) -> tuple[str, str]:
+    """rv40e_class with a case of capacity_j_k (R C = 0.6 s per J/K, 14.6 K rise at rated load) as a preset file, and
+    a program that runs it up and holds until the case settles at 0.1 K/s over 1 s: their paths."""
     from rv_sim_node.params import preset_path
 
     data = yaml.safe_load(preset_path("rv40e_class").read_text(encoding="utf-8"))
-    data["housing"]["thermal_capacity_j_per_k"] = 5.0
+    data["housing"]["thermal_capacity_j_per_k"] = capacity_j_k
     preset = tmp_path / "rv40e_small_case.yaml"
     preset.write_text(yaml.safe_dump(data), encoding="utf-8")
     program = _program(tmp_path, {"name": "settle", "steps": [
         {"ramp_speed": {"to_rpm": 1215, "over_s": 0.1}}, {"ramp_load": {"to_percent_rated": 100, "over_s": 0.1}},
-        {"hold_until_settled": {"rate_k_per_h": 360, "window_s": 1.0, "max_s": 60.0}}]})
-    sim = start("rv_sim_node.node", ros_env, preset=str(preset), program=program, pacing="fast",
+        {"hold_until_settled": {"rate_k_per_h": 360, "window_s": 1.0, "max_s": max_s}}]})
+    return str(preset), program
+
+
+def test_the_sim_node_ends_its_program_when_a_settling_step_settles_and_logs_it(ros_env, tmp_path):
+    """hold_until_settled in the node (fast pacing, no subscribers): rv40e_class with a 5 J/K case settles at
+    0.1 K/s over 1 s about 12 s after its load comes on; the program, planned for up to 60.2 s, ends there."""
+    preset, program = _settling_case(tmp_path, capacity_j_k=5.0, max_s=60.0)
+    sim = start("rv_sim_node.node", ros_env, preset=preset, program=program, pacing="fast",
                 exit_when_done=True)
     out = wait(sim, 300)
     assert sim.returncode == 0, out
@@ -108,41 +147,12 @@ def test_the_sim_node_s_diagnostics_say_how_a_settling_step_s_judgement_stands(r
     """Realtime, rv40e_class with a 1 J/K case (R C = 0.6 s): while hold_until_settled runs, /diagnostics carries
     the slope of the thermometer's readings over its window, their number and its limit (nan and 0 before one
     window), falling toward the limit; the step ends ~3.3 s after it begins, once the slope is within it."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from sensor_msgs.msg import PointCloud2
-
-    from rv_msgs_py.contract import qos_blocks, qos_figures
-    from rv_sim_node.params import preset_path
-
-    data = yaml.safe_load(preset_path("rv40e_class").read_text(encoding="utf-8"))
-    data["housing"]["thermal_capacity_j_per_k"] = 1.0
-    preset = tmp_path / "rv40e_tiny_case.yaml"
-    preset.write_text(yaml.safe_dump(data), encoding="utf-8")
-    program = _program(tmp_path, {"name": "settle", "steps": [
-        {"ramp_speed": {"to_rpm": 1215, "over_s": 0.1}}, {"ramp_load": {"to_percent_rated": 100, "over_s": 0.1}},
-        {"hold_until_settled": {"rate_k_per_h": 360, "window_s": 1.0, "max_s": 30.0}}]})
-    rclpy.init()
-    node = rclpy.create_node("rv_test_settling_listener")
+    preset, program = _settling_case(tmp_path, capacity_j_k=1.0, max_s=30.0)
     reports: list[dict[str, str]] = []  # the settling step's reports
-
-    def on_diag(msg: DiagnosticArray) -> None:
-        for st in msg.status:
-            kv = {v.key: v.value for v in st.values}
-            if st.name == "rv_sim_node" and kv.get("program_step_index") == "2":
-                reports.append(kv)
-
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
-    for s in BLOCK_STREAMS:  # the sim waits for them: its program starts once discovery has matched this node
-        node.create_subscription(PointCloud2, f"/rv/blocks/{s}", lambda m: None, qos_blocks())
-    sim = start("rv_sim_node.node", ros_env, preset=str(preset), program=program, pacing="realtime",
-                exit_when_done=True, wait_for_subscribers=1)
-    try:
-        out = spin_while_running(node, sim, after_s=1.0)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    assert sim.returncode == 0, out
+    returncode, out = _run_sim_watching_diagnostics(
+        ros_env, lambda kv: reports.append(kv) if kv.get("program_step_index") == "2" else None,
+        preset=preset, program=program, pacing="realtime")
+    assert returncode == 0, out
     settled = re.search(r"hold_until_settled\(.*\) settled after ([0-9.]+) s", out)
     assert settled and 2.5 < float(settled.group(1)) < 4.5, out
     during = [r for r in reports if "settling_rate_k_per_h" in r]
@@ -198,37 +208,15 @@ def test_the_sim_node_reports_each_program_step_on_diagnostics_as_it_begins(ros_
     """/diagnostics names each program step within the control period it begins in, not at the next 1 Hz status:
     four steps in 1 s of sim time, run in fast pacing (well under a second of wall time), are each reported, with
     their starts."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from sensor_msgs.msg import PointCloud2
-
-    from rv_msgs_py.contract import qos_blocks, qos_figures
-
     program = _program(tmp_path, {"name": "four_steps", "steps": [
         {"ramp_speed": {"to_rpm": 600, "over_s": 0.2}}, {"hold": {"duration_s": 0.3}},
         {"ramp_load": {"to_nm": 100, "over_s": 0.2}}, {"hold": {"duration_s": 0.3}}]})
-    rclpy.init()
-    node = rclpy.create_node("rv_test_step_listener")
     seen: dict[int, tuple[float, float]] = {}  # step index: (its start, the sim time of its first report)
-
-    def on_diag(msg: DiagnosticArray) -> None:
-        for st in msg.status:
-            if st.name == "rv_sim_node":
-                kv = {v.key: v.value for v in st.values}
-                seen.setdefault(int(kv["program_step_index"]), (float(kv["program_step_start_s"]),
-                                                                float(kv["sim_time_s"])))
-
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, qos_figures())
-    for s in BLOCK_STREAMS:  # the sim waits for them: the program starts once discovery has matched this node
-        node.create_subscription(PointCloud2, f"/rv/blocks/{s}", lambda m: None, qos_blocks())
-    sim = start("rv_sim_node.node", ros_env, program=program, pacing="fast", exit_when_done=True,
-                wait_for_subscribers=1)
-    try:
-        out = spin_while_running(node, sim, after_s=1.0)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    assert sim.returncode == 0, out
+    returncode, out = _run_sim_watching_diagnostics(
+        ros_env, lambda kv: seen.setdefault(int(kv["program_step_index"]), (float(kv["program_step_start_s"]),
+                                                                         float(kv["sim_time_s"]))),
+        program=program, pacing="fast")
+    assert returncode == 0, out
     assert {1, 2, 3} <= seen.keys(), (seen, out)
     for k, start_s in ((1, 0.2), (2, 0.5), (3, 0.7)):
         reported_start_s, at_s = seen[k]
