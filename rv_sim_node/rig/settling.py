@@ -41,7 +41,7 @@ class TrailingSlope:
 
     def slope(self, now_s: float) -> tuple[float, int]:
         """The slope of the readings at times in [now_s - window_s, now_s] (unit/s) and how many there are; NaN with
-        fewer than two."""
+        fewer than two. Queries go forward in time: the readings before a query's window may be dropped."""
         n = self._n
         # (1 ns of slack: a reading whose time is the window's start, as sums of periods round it, is in it)
         lo = int(np.searchsorted(self._ty[:n, 0], now_s - self.window_s - self._origin[0] - 1e-9, side="left"))
