@@ -15,7 +15,7 @@ from rv_analysis.efficiency import efficiency_figures
 from rv_sim_node.dynamics import Simulator, SteadyCase, build_model
 from rv_sim_node.dynamics.elements import NO_DOF
 from rv_sim_node.dynamics.linearize import forces
-from rv_sim_node.dynamics.outputs import element_outputs, friction_power_by_group_w, friction_power_w
+from rv_sim_node.dynamics.outputs import FrictionHeat, element_outputs, friction_power_by_group_w, friction_power_w
 from rv_sim_node.params import load_reducer, preset_path
 from rv_sim_node.params.reducer import BearingFriction, Friction, reducer_from_dict
 
@@ -87,7 +87,10 @@ def test_friction_heat_is_the_rigs_power_balance_and_sets_the_efficiency():
         model, res, eff, by_group = _steady(load_reducer("rv40e_class"), fidelity, 1215.0, 412.0, by_group=True)
         assert list(by_group) == groups[fidelity]
         heat = sum(by_group.values())
-        assert np.array_equal(heat, friction_power_w(model, res.q[res.t_s > 0.15], res.v[res.t_s > 0.15]))
+        # the groups' sum is the total's two force evaluations (friction_power_w, the rig's FrictionHeat), to rounding
+        total = friction_power_w(model, res.q[res.t_s > 0.15], res.v[res.t_s > 0.15])
+        assert np.allclose(heat, total, rtol=1e-9, atol=1e-9 * np.max(np.abs(total)))
+        assert np.array_equal(res.friction_power_w[res.t_s > 0.15], total)
         assert float(np.mean(by_group["crank_bearings"])) > 0.5 * float(np.mean(heat))  # the crank bearings lead
         loss = eff.input_power_w - eff.output_power_w
         assert loss == pytest.approx(float(np.mean(heat)), rel=0.01), fidelity
@@ -449,6 +452,14 @@ def test_dahl_state_is_the_backward_euler_step_of_dahls_law_and_sets_the_moment(
     assert np.allclose(res.f[k], expected_f, rtol=1e-12, atol=1e-12 * np.max(np.abs(expected_f)))
     # the static and modal solutions carry no friction: the model's own tables have no Dahl history
     assert np.array_equal(forces(model, res.q[k], res.v[k])[0], forces(without, res.q[k], res.v[k])[0])
+    # the rig's heat balance (FrictionHeat: the tables' Dahl states now, at the states of the stretch ending there)
+    # is the record's heat at the last state, and the groups' sum
+    tables = dataclasses.replace(model.tables, brg_f=model.tables.brg_f.copy())
+    tables.brg_f[:, 7] = z[k]
+    rig_heat = FrictionHeat(model)(tables, res.q[k], res.v[k])
+    assert np.array_equal(rig_heat, res.friction_power_w[k:])
+    assert rig_heat[0] == pytest.approx(sum(p[k] for p in res.friction_power_by_group_w.values()), rel=1e-9)
+    assert rig_heat[0] > 0.0
 
 
 def test_dahl_friction_is_coulombs_at_low_speed_where_the_tanh_law_fades():

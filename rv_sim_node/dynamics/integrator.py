@@ -27,7 +27,7 @@ from rv_sim_node.dynamics.kernel import RING_FRICTION, forces_at, friction_tange
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
 from rv_sim_node.dynamics.modal import modal_analysis
 from rv_sim_node.dynamics.outputs import (ANGLE_SUFFIXES, ElementOutputs, dahl_rows, element_outputs,
-                                          friction_power_by_group_w, total_power_w)
+                                          friction_power_by_group_w, friction_power_w)
 from rv_sim_node.params import ParameterError, Problem
 from rv_sim_node.params.schema import check_fields, range_problems, spec
 
@@ -166,6 +166,7 @@ class RunResult:
     _f: np.ndarray | None = field(default=None, repr=False)
     _elements: ElementOutputs | None = field(default=None, repr=False)
     _friction: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    _friction_total: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def f(self) -> np.ndarray:
@@ -241,8 +242,11 @@ class RunResult:
 
     @property
     def friction_power_w(self) -> np.ndarray:
-        """The heat the friction makes at each sample, W (0 without friction: params.Friction)."""
-        return total_power_w(self.friction_power_by_group_w, len(self.t_s))
+        """The heat the friction makes at each sample, W (0 without friction: params.Friction;
+        outputs.friction_power_w)."""
+        if self._friction_total is None:
+            self._friction_total = friction_power_w(self.model, self.q, self.v, self.dahl_z)
+        return self._friction_total
 
     def series(self) -> dict[str, np.ndarray]:
         """The derived per-sample series that both writers carry (SI units, named with them)."""

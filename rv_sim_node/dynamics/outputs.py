@@ -117,6 +117,17 @@ def _tables_without_friction(model: Model, groups: list[str]) -> Tables:
     return dataclasses.replace(t, mesh_f=mesh_f, ring_f=ring_f, brg_f=brg_f)
 
 
+def _friction_power_w(q: np.ndarray, v: np.ndarray, z: np.ndarray, with_friction: tuple,
+                      without_friction: tuple) -> np.ndarray:
+    """The heat the friction makes at each state (q[k], v[k]) with the Dahl states z (dahl_rows), W: minus the power of
+    the generalized forces under the tables with_friction less those under without_friction (Tables.as_tuple()s
+    that differ only in the friction taken out)."""
+    f_with, f_without = np.zeros_like(v), np.zeros_like(v)
+    forces_at(q, v, z, f_with, *with_friction)
+    forces_at(q, v, z, f_without, *without_friction)
+    return -np.sum((f_with - f_without) * v, axis=1)
+
+
 def friction_power_by_group_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarray,
                               dahl_z: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The heat each friction group makes at each state (q_rows[k], v_rows[k]), W, by params.Friction group
@@ -124,27 +135,20 @@ def friction_power_by_group_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarr
     own law: minus the power of the generalized forces with all the friction less those with that group's taken out.
     No entry for a group without friction. dahl_z: the Dahl states there (RunResult.dahl_z). Under the tanh law the
     heat is >= 0; under Dahl's it is the power the friction takes, which in presliding is partly stored and given
-    back."""
+    back. The groups' sum is friction_power_w's total (to rounding: a test holds them together)."""
     q = np.ascontiguousarray(np.atleast_2d(q_rows), dtype=float)
     v = np.ascontiguousarray(np.atleast_2d(v_rows), dtype=float)
-    groups = friction_groups(model)
-    if not groups:
-        return {}
     z = dahl_rows(model, dahl_z, q.shape[0])
-    f_all = np.zeros_like(v)
-    forces_at(q, v, z, f_all, *model.tables.as_tuple())
-    power = {}
-    for g in groups:
-        f = np.zeros_like(v)
-        forces_at(q, v, z, f, *_tables_without_friction(model, [g]).as_tuple())
-        power[g] = -np.sum((f_all - f) * v, axis=1)
-    return power
+    every = model.tables.as_tuple()
+    return {g: _friction_power_w(q, v, z, every, _tables_without_friction(model, [g]).as_tuple())
+            for g in friction_groups(model)}
 
 
 class FrictionHeat:
     """The heat all the friction makes at states of a run under its own tables (a Stepper's: their viscosity and
-    Dahl states as the run has them), W: the power of the generalized forces with the friction less those without
-    (friction_power_by_group_w's sum, in two force evaluations per state). The rig's heat balance takes it."""
+    Dahl states as the run has them), W: the power of the generalized forces with the friction less those without,
+    in two force evaluations per state. The rig's heat balance takes it; friction_power_w is it for a run's record,
+    friction_power_by_group_w splits it by group."""
 
     def __init__(self, model: Model):
         self.model = model
@@ -155,28 +159,25 @@ class FrictionHeat:
         self._dahl = bool(model.tables.n_dahl_states)  # Dahl bearings: a property of the model, not of a run
 
     def __call__(self, tables: Tables, q_rows: np.ndarray, v_rows: np.ndarray) -> np.ndarray:
+        """The heat at each state (q_rows[k], v_rows[k]) under `tables`, W, with the Dahl states the tables hold now
+        (the run's last step) at every one: the heat of a stretch of steps ending there."""
+        samples = np.atleast_2d(q_rows).shape[0]
+        z = np.tile(tables.brg_f[:, 7], (samples, 1)) if self._dahl else None
+        return self.at(tables, q_rows, v_rows, dahl_rows(self.model, z, samples))
+
+    def at(self, tables: Tables, q_rows: np.ndarray, v_rows: np.ndarray, z_rows: np.ndarray) -> np.ndarray:
+        """The heat at each state under `tables`, W, with the kernel's Dahl rows z_rows (dahl_rows)."""
         q = np.ascontiguousarray(np.atleast_2d(q_rows), dtype=float)
         v = np.ascontiguousarray(np.atleast_2d(v_rows), dtype=float)
         if not self.groups:
             return np.zeros(q.shape[0])
-        # the Dahl states as the tables hold them now (the run's last step) for every state: the heat of a stretch
-        # of steps ending there
-        z = dahl_rows(self.model, np.tile(tables.brg_f[:, 7], (q.shape[0], 1)) if self._dahl else None, q.shape[0])
-        f_all, f_none = np.zeros_like(v), np.zeros_like(v)
-        forces_at(q, v, z, f_all, *tables.as_tuple())
-        forces_at(q, v, z, f_none, *self._frictionless)
-        return -np.sum((f_all - f_none) * v, axis=1)
-
-
-def total_power_w(by_group: dict[str, np.ndarray], samples: int) -> np.ndarray:
-    """The sum of friction_power_by_group_w's groups at each of `samples` states, W (zeros without friction)."""
-    total = np.zeros(samples)
-    for p in by_group.values():
-        total += p
-    return total
+        return _friction_power_w(q, v, z_rows, tables.as_tuple(), self._frictionless)
 
 
 def friction_power_w(model: Model, q_rows: np.ndarray, v_rows: np.ndarray,
                      dahl_z: np.ndarray | None = None) -> np.ndarray:
-    """The heat all the friction makes at each state, W (zeros without friction): friction_power_by_group_w's sum."""
-    return total_power_w(friction_power_by_group_w(model, q_rows, v_rows, dahl_z), np.atleast_2d(v_rows).shape[0])
+    """The heat all the friction makes at each state of a run's record, W (zeros without friction), with the Dahl
+    states dahl_z there (RunResult.dahl_z; None: none recorded): FrictionHeat under the model's tables, so the
+    rig's heat and a record's are one formula."""
+    return FrictionHeat(model).at(model.tables, q_rows, v_rows,
+                                  dahl_rows(model, dahl_z, np.atleast_2d(q_rows).shape[0]))

@@ -104,8 +104,8 @@ class Rig:
             [(f"steps[{i}] ({seg.step.kind}).window_s", seg.settle_window_s) for i, seg in enumerate(self.segments)
              if seg.settle_rate_k_per_s is not None], self.config.sensors.case_thermometer.rate_hz)
         if problems:  # the program and the rig config are each valid alone; a settling step needs both
-            raise ParameterError(f"program {program.name if program else ''} on this rig's case thermometer",
-                                 problems)
+            assert program is not None  # only a program has settling steps
+            raise ParameterError(f"program {program.name} on this rig's case thermometer", problems)
         f_max = max(modal_analysis(m).frequencies_hz())
         enc_rate = self.config.sensors.input_encoder.rate_hz
         # the step resolves the meshes' stiffness harmonics up to the program's top speed, or the rated input speed

@@ -103,7 +103,7 @@ class _Filtered:
 
     def prime(self, x: np.ndarray) -> None:
         """Before the first samples x: start from the steady state of the first one (a sensor that was on before
-        the run)."""
+        the run). Later calls, and a call with no samples, leave the state alone: each measure() makes it."""
         if not self.primed and len(x):
             zi1 = scipy.signal.sosfilt_zi(self.sos)
             self.zi = np.ascontiguousarray(zi1[:, None, :] * x[0][None, :, None])
@@ -129,8 +129,7 @@ class TorqueSensor:
     def measure(self, torque_nm: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Readings (N.m) of the torques torque_nm (1-D), into out (1-D, e.g. a block's column) if given."""
         x = np.asarray(torque_nm, dtype=float)
-        if not self.filt.primed:
-            self.filt.prime(x[:, None])
+        self.filt.prime(x[:, None])
         noise = self.rng.normal(0.0, self.cfg.noise_rms_nm, len(x))
         y = np.empty_like(x) if out is None else out
         _torque_reading(x[:, None], self.filt.sos, self.filt.zi, self.cfg.offset_nm, noise, self.cfg.range_nm,
@@ -196,8 +195,7 @@ class Accelerometer:
 
     def measure(self, accel_m_s2: np.ndarray) -> np.ndarray:
         x = np.ascontiguousarray(accel_m_s2, dtype=float)
-        if not self.filt.primed:
-            self.filt.prime(x)
+        self.filt.prime(x)
         noise = self.rng.normal(0.0, self.noise_v, x.shape)
         y = np.empty_like(x)
         _accelerometer_reading(x, self.filt.sos, self.filt.zi, self.range_m_s2, self.true_v_per_m_s2, noise,
