@@ -196,6 +196,9 @@ def _simulate_program(args: argparse.Namespace) -> int:
         text += (f"\n  case {summary['case_temperature_end_c']:.3f} C at the end ({rig.heat_w:.3g} W of friction heat; "
                  f"heat balance: time constant {rig.thermal.time_constant_s:.0f} s, room "
                  f"{kelvin_to_celsius(rig.thermal.ambient_k):g} C)")
+        if rig.thermal.two_nodes:  # the lubricant's node of its own
+            summary["lubricant_temperature_end_c"] = kelvin_to_celsius(rig.lubricant_temperature_k)
+            text += f"; lubricant {summary['lubricant_temperature_end_c']:.3f} C"
     if run.stats["settling"]:  # hold_until_settled steps
         summary["settling"] = run.stats["settling"]
         text += "".join(f"\n  {describe_settling(e)}" for e in run.stats["settling"])

@@ -38,6 +38,7 @@ from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
                                  qos_commands, qos_display, qos_figures, topic)
 from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace
+from rv_msgs_py.units import kelvin_to_celsius
 from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import kernel_cache_note
 from rv_sim_node.params import load_reducer
@@ -445,6 +446,14 @@ class SimNode(Node):
                 ("settling_limit_k_per_h", f"{status['limit_k_per_h']:.6g}"),
                 ("settling_window_s", f"{status['window_s']:g}")]
 
+    def _thermal_values(self) -> list[tuple[str, str]]:
+        """Where the heat balance has a lubricant's node (rig.thermal): the model's lubricant temperature, C (no
+        sensor reads it; the case thermometer's stream is the case's)."""
+        thermal = self.rig.thermal
+        if thermal is None or not thermal.two_nodes:
+            return []
+        return [("lubricant_temperature_c", f"{kelvin_to_celsius(self.rig.lubricant_temperature_k):.4f}")]
+
     def _diagnostics(self) -> None:
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
@@ -466,7 +475,7 @@ class SimNode(Node):
                      ("command_offset_max_s", f"{max(self.cmd_offsets_s, default=0.0):.6f}"),
                      *zip(("period_work_p50_s", "period_work_p99_s", "period_work_max_s"),
                           (f"{x:.6f}" for x in self._work_figures_s())),
-                     *self._settling_values()):
+                     *self._settling_values(), *self._thermal_values()):
             st.values.append(KeyValue(key=k, value=v))
         arr.status.append(st)
         self.pub_diag.publish(arr)

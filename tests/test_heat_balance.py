@@ -46,6 +46,44 @@ def test_the_case_law_is_the_exact_solution_of_its_ode_whatever_the_steps():
     assert 293.15 < case.temperature_after_k(330.0, 0.0, 3000.0) < 330.0
 
 
+def test_the_lubricant_s_node_is_the_exact_solution_of_its_two_odes_whatever_the_steps():
+    """With a lubricant's node (C_l 300 J/K, R_l 0.05 K/W to the case): the exact update against solve_ivp of
+    C_l T_l' = P - (T_l - T) / R_l, C T' = (T_l - T) / R_l - (T - T_room) / R, in one step and in 1000; the steady
+    state (the case at P R above the room, the oil P R_l above the case); a tight lubricant-to-case path gives one
+    node of the summed capacity; one node is the case law's, bit for bit, at both temperatures."""
+    two = CaseThermal(4000.0, 0.6, 293.15, lubricant_capacity_j_k=300.0, lubricant_resistance_k_w=0.05)
+    assert two.two_nodes and not CaseThermal(4000.0, 0.6, 293.15).two_nodes
+
+    def rhs(t, y):
+        flow = (y[0] - y[1]) / 0.05
+        return [(25.0 - flow) / 300.0, (flow - (y[1] - 293.15) / 0.6) / 4000.0]
+
+    sol = scipy.integrate.solve_ivp(rhs, (0.0, 3000.0), [300.0, 295.0], method="LSODA", rtol=1e-12, atol=1e-12)
+    assert two.temperatures_after_k(300.0, 295.0, 25.0, 3000.0) == pytest.approx(tuple(sol.y[:, -1]), abs=1e-8)
+    state = (300.0, 295.0)
+    for _ in range(1000):
+        state = two.temperatures_after_k(*state, 25.0, 3.0)
+    assert state == pytest.approx(tuple(sol.y[:, -1]), abs=1e-8)
+    # the oil leads the case while it warms, and both settle: the case P R above the room, the oil P R_l above that
+    early = two.temperatures_after_k(293.15, 293.15, 25.0, 60.0)
+    assert early[0] - 293.15 > 3.0 * (early[1] - 293.15) > 0.0
+    lub, case = two.temperatures_after_k(293.15, 293.15, 25.0, 1e6)
+    assert case == pytest.approx(293.15 + 15.0, abs=1e-9) and lub == pytest.approx(293.15 + 15.0 + 1.25, abs=1e-9)
+    assert two.steady_lubricant_temperature_k(25.0) == pytest.approx(lub, abs=1e-9)
+    # the slow mode's time constant: a little above the summed capacity's R C (the oil's path adds its R_l)
+    assert 4300.0 * 0.6 < two.time_constant_s < 4300.0 * 0.65
+    tight = CaseThermal(4000.0, 0.6, 293.15, lubricant_capacity_j_k=300.0, lubricant_resistance_k_w=1e-5)
+    lumped = CaseThermal(4300.0, 0.6, 293.15)
+    for dt in (10.0, 600.0, 3000.0):
+        lub, case = tight.temperatures_after_k(300.0, 300.0, 25.0, dt)
+        assert case == pytest.approx(lumped.temperature_after_k(300.0, 25.0, dt), abs=1e-3)
+        assert lub - case == pytest.approx(25.0 * 1e-5, rel=0.05)
+    one = CaseThermal(4000.0, 0.6, 293.15)
+    assert one.temperatures_after_k(300.0, 300.0, 25.0, 30.0) == (one.temperature_after_k(300.0, 25.0, 30.0),) * 2
+    with pytest.raises(ValueError, match="both"):
+        CaseThermal(4000.0, 0.6, 293.15, lubricant_capacity_j_k=300.0)
+
+
 def _preset_data(name: str) -> dict:
     """A preset's file as data, without its heat balance (rv40e_class has one): the case held."""
     data = yaml.safe_load(preset_path(name).read_text(encoding="utf-8"))
@@ -66,6 +104,14 @@ def _held(red):
      "allowed [1.0,"),
     ({"thermal_capacity_j_per_k": 4000, "thermal_resistance_k_w": 0.0}, "housing.thermal_resistance_k_w",
      "allowed [0.001,"),
+    ({"thermal_capacity_j_per_k": 4000, "thermal_resistance_k_w": 0.6, "lubricant_thermal_capacity_j_per_k": 300},
+     "housing.lubricant_to_case_resistance_k_w", "required with"),
+    ({"thermal_capacity_j_per_k": 4000, "thermal_resistance_k_w": 0.6, "lubricant_to_case_resistance_k_w": 0.05},
+     "housing.lubricant_thermal_capacity_j_per_k", "required with"),
+    ({"lubricant_thermal_capacity_j_per_k": 300, "lubricant_to_case_resistance_k_w": 0.05},
+     "housing.lubricant_thermal_capacity_j_per_k", "needs the heat balance"),
+    ({"thermal_capacity_j_per_k": 4000, "thermal_resistance_k_w": 0.6, "lubricant_thermal_capacity_j_per_k": 300,
+      "lubricant_to_case_resistance_k_w": -1}, "housing.lubricant_to_case_resistance_k_w", "allowed [1e-05,"),
 ])
 def test_bad_thermal_fields_name_the_field(housing, field, words):
     data = _preset_data("rv40e_class")
@@ -178,6 +224,39 @@ def test_the_oil_thins_as_the_case_warms_and_the_running_torque_falls_with_it():
     assert held.case_temperature_k == celsius_to_kelvin(0.0) and held_late == pytest.approx(held_early, rel=0.02)
 
 
+def test_with_a_lubricant_s_node_the_oil_runs_hotter_than_the_case_and_the_bearings_follow_the_oil():
+    """rv40e_class with Palmgren's moment from 0 C at no load, 1215 rpm, a 5 J/K case (R 100 K/W) and a lubricant's
+    node of 0.5 J/K at 2 K/W from it (time constant ~1 s): after 3 s the oil is about P R_l above the case, the
+    bearings' moment is the viscosity's at the oil's temperature, the thermometer reads the case, and the simulate
+    summary and the sim's figures name both. Without the node the two temperatures are one."""
+    data = yaml.safe_load(preset_path("rv40e_class").read_text(encoding="utf-8"))
+    oiled = _oiled_rv40e(0.0, 5.0)
+    two = dataclasses.replace(oiled, housing=dataclasses.replace(
+        oiled.housing, lubricant_thermal_capacity_j_per_k=0.5, lubricant_to_case_resistance_k_w=2.0))
+    assert data["housing"].get("lubricant_thermal_capacity_j_per_k") is None  # the preset keeps one node
+    rig = Rig(two)
+    assert rig.thermal is not None and rig.thermal.two_nodes
+    rig.command(input_speed_rpm=1215.0, load_torque_nm=0.0)
+    run = rig.collect(duration_s=3.0)
+    rise_k = rig.lubricant_temperature_k - rig.case_temperature_k
+    assert rig.heat_w > 1.0 and rise_k == pytest.approx(rig.heat_w * 2.0, rel=0.1)
+    assert abs(rig._viscosity_k - rig.lubricant_temperature_k) < 0.011  # the oil's temperature sets the moment
+    coeff, _ = rig.reducer.friction.crank_bearings.viscous_moment_law(walther_viscosity_m2_s(rig._viscosity_k, *VG100))
+    rows = [n for n, b in enumerate(rig.model.bearings) if b.friction_group == "crank_bearings"]
+    assert np.allclose(rig.stepper.tables.brg_f[rows, 9], coeff)
+    temp = run.streams["temperature"]
+    assert abs(temp.data[-1, 0] - rig.case_temperature_k) < 0.06  # the case's thermometer (0.01 K noise)
+    assert run.stats["lubricant_temperature_k"] == rig.lubricant_temperature_k
+    # the case warms from the oil's flow alone: its energy C dT plus what the oil holds is the heat put in
+    stored_j = 5.0 * (rig.case_temperature_k - celsius_to_kelvin(0.0)) + 0.5 * (rig.lubricant_temperature_k
+                                                                                 - celsius_to_kelvin(0.0))
+    assert 0.5 * rig.heat_w * 3.0 < stored_j < 2.0 * rig.heat_w * 3.0
+    one = Rig(oiled)
+    one.command(input_speed_rpm=1215.0, load_torque_nm=0.0)
+    one.advance(0.5)
+    assert one.lubricant_temperature_k == one.case_temperature_k > celsius_to_kelvin(0.0)
+
+
 def test_the_efficiency_reports_the_case_temperature_and_data_without_a_thermometer_reports_none():
     red = _with_case(load_reducer("rv40e_class"), capacity_j_k=20.0)
     cfg = RigConfig(ambient_temperature_k=celsius_to_kelvin(25.0))
@@ -267,6 +346,14 @@ def test_simulate_a_program_reports_the_case_it_warmed(tmp_path, capsys):
     assert summary["friction_heat_w"] > 0.0 and 20.0 < summary["case_temperature_end_c"] < 20.01
     streams, _ = load_blocks_npz(str(tmp_path / "run.npz"))
     assert streams["temperature"].units == ("K",)
+    assert "lubricant_temperature_end_c" not in summary  # one node
+    # with a lubricant's node (set for the run): both temperatures, the oil ahead of the case
+    argv[-1] = str(tmp_path / "run2.npz")
+    argv += ["--set", "housing.lubricant_thermal_capacity_j_per_k=0.5", "--set",
+             "housing.lubricant_to_case_resistance_k_w=2"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["lubricant_temperature_end_c"] > summary["case_temperature_end_c"] + 1.0, summary
 
 
 def _warming_samples(tau_s: float, span_s: float, rise_k: float = 15.0, rate_hz: float = 10.0, seed: int = 3):

@@ -113,13 +113,16 @@ def _run_sim_watching_diagnostics(ros_env: dict, on_status: Callable[[dict[str, 
     return sim.returncode, out
 
 
-def _settling_case(tmp_path: Path, capacity_j_k: float, max_s: float) -> tuple[str, str]:
-    """rv40e_class with a case of capacity_j_k (R C = 0.6 s per J/K, 14.6 K rise at rated load) as a preset file, and
-    a program that runs it up and holds until the case settles at 0.1 K/s over 1 s: their paths."""
+def _settling_case(tmp_path: Path, capacity_j_k: float, max_s: float, lubricant: dict | None = None
+                   ) -> tuple[str, str]:
+    """rv40e_class with a case of capacity_j_k (R C = 0.6 s per J/K, 14.6 K rise at rated load; lubricant: its
+    housing's lubricant-node fields) as a preset file, and a program that runs it up and holds until the case settles
+    at 0.1 K/s over 1 s: their paths."""
     from rv_sim_node.params import preset_path
 
     data = yaml.safe_load(preset_path("rv40e_class").read_text(encoding="utf-8"))
     data["housing"]["thermal_capacity_j_per_k"] = capacity_j_k
+    data["housing"].update(lubricant or {})
     preset = tmp_path / "rv40e_small_case.yaml"
     preset.write_text(yaml.safe_dump(data), encoding="utf-8")
     program = _program(tmp_path, {"name": "settle", "steps": [
@@ -146,8 +149,11 @@ def test_the_sim_node_ends_its_program_when_a_settling_step_settles_and_logs_it(
 def test_the_sim_node_s_diagnostics_say_how_a_settling_step_s_judgement_stands(ros_env, tmp_path):
     """Realtime, rv40e_class with a 1 J/K case (R C = 0.6 s): while hold_until_settled runs, /diagnostics carries
     the slope of the thermometer's readings over its window, their number and its limit (nan and 0 before one
-    window), falling toward the limit; the step ends ~3.3 s after it begins, once the slope is within it."""
-    preset, program = _settling_case(tmp_path, capacity_j_k=1.0, max_s=30.0)
+    window), falling toward the limit; the step ends ~3.3 s after it begins, once the slope is within it. A
+    lubricant's node of 0.1 J/K, 0.01 K/W from the case (a lead of ~0.24 K at rated load) puts the oil's temperature
+    beside them, rising."""
+    preset, program = _settling_case(tmp_path, capacity_j_k=1.0, max_s=30.0, lubricant={
+        "lubricant_thermal_capacity_j_per_k": 0.1, "lubricant_to_case_resistance_k_w": 0.01})
     reports: list[dict[str, str]] = []  # the settling step's reports
     returncode, out = _run_sim_watching_diagnostics(
         ros_env, lambda kv: reports.append(kv) if kv.get("program_step_index") == "2" else None,
@@ -161,6 +167,8 @@ def test_the_sim_node_s_diagnostics_say_how_a_settling_step_s_judgement_stands(r
     assert len(judged) >= 2 and all(rate > 360.0 for rate in judged), during  # before it ended, above its limit
     assert judged == sorted(judged, reverse=True)  # the case warming ever more slowly
     assert all(r["settling_limit_k_per_h"] == "360" and r["settling_window_s"] == "1" for r in during)
+    oil_c = [float(r["lubricant_temperature_c"]) for r in during]
+    assert oil_c == sorted(oil_c) and oil_c[-1] > oil_c[0] + 1.0 and oil_c[-1] > 20.0, oil_c
 
 
 def test_the_sim_node_warns_of_peers_that_cannot_match_without_per_spin_event_handlers(ros_env):

@@ -201,6 +201,15 @@ class Housing:
     thermal_resistance_k_w: float | None = spec(
         None, lo=1e-3, hi=100.0, doc="thermal resistance from the case to the room, 1 / (h A) (K/W); given with "
                                      "thermal_capacity_j_per_k")
+    lubricant_thermal_capacity_j_per_k: float | None = spec(
+        None, lo=0.1, hi=1e6, doc="heat capacity of the lubricant's node (the oil and the bearings and gears it "
+                                  "wets, where the friction's heat is made; ~1.9 kJ/(kg K) for a mineral oil), "
+                                  "J/K; with lubricant_to_case_resistance_k_w the heat balance has two nodes and "
+                                  "thermal_capacity_j_per_k is the case's alone; none: one node")
+    lubricant_to_case_resistance_k_w: float | None = spec(
+        None, lo=1e-5, hi=100.0, doc="thermal resistance from the lubricant's node to the case (K/W): the oil runs "
+                                     "P times it warmer than the case at steady heat P; given with "
+                                     "lubricant_thermal_capacity_j_per_k")
 
     @property
     def heat_balance(self) -> bool:
@@ -215,6 +224,19 @@ class Housing:
                 problems.append(Problem(f"{path}.{name}", None,
                                         f"required with {path}.{other} = {other_value:g}: the heat balance takes "
                                         "both (C dT/dt = P - (T - T_room) / R)"))
+        lubricant = (("lubricant_thermal_capacity_j_per_k", self.lubricant_thermal_capacity_j_per_k),
+                     ("lubricant_to_case_resistance_k_w", self.lubricant_to_case_resistance_k_w))
+        for (name, value), (other, other_value) in (lubricant, lubricant[::-1]):
+            if value is None and other_value is not None:
+                problems.append(Problem(f"{path}.{name}", None,
+                                        f"required with {path}.{other} = {other_value:g}: the lubricant's node "
+                                        "takes both (C_l dT_l/dt = P - (T_l - T) / R_l)"))
+        if not self.heat_balance:
+            for name, value in lubricant:
+                if value is not None:
+                    problems.append(Problem(f"{path}.{name}", value,
+                                            f"needs the heat balance ({path}.thermal_capacity_j_per_k and "
+                                            f"{path}.thermal_resistance_k_w): the lubricant's node is one of its two"))
 
 
 @dataclass(frozen=True, kw_only=True)

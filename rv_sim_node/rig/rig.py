@@ -154,12 +154,15 @@ class Rig:
         given_k = reducer.friction.case_temperature_k
         self.case_temperature_k = given_k if given_k is not None else self.config.ambient_temperature_k
         self.thermal = CaseThermal(hs.thermal_capacity_j_per_k, hs.thermal_resistance_k_w,
-                                   self.config.ambient_temperature_k) if hs.heat_balance else None
+                                   self.config.ambient_temperature_k, hs.lubricant_thermal_capacity_j_per_k,
+                                   hs.lubricant_to_case_resistance_k_w) if hs.heat_balance else None
+        # the lubricant's node (rig.thermal): at the case's temperature at the start, and always with one node
+        self.lubricant_temperature_k = self.case_temperature_k
         self._friction_heat = FrictionHeat(m) if self.thermal is not None else None
         # whether the bearings' lubricant moment follows the warming case (a property of the model, taken once)
         self._viscosity_follows = self.thermal is not None and m.viscosity_follows_temperature
         self.heat_w = 0.0  # the friction's heat in the last steps (W; the heat balance's)
-        self._viscosity_k = self.case_temperature_k  # where the bearings' lubricant moment was last taken
+        self._viscosity_k = self.lubricant_temperature_k  # where the bearings' lubricant moment was last taken
         self._last_temperature_k = self.case_temperature_k  # at the last sensed time (self._last[0])
         self._temperature_knots: list[tuple[float, float]] = []  # (t, T) of the updates since the last block
         self._thermal_t = 0.0  # the heat balance's last update, s
@@ -370,9 +373,10 @@ class Rig:
 
     def _warm(self, t: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
         """The case's heat balance over the steps just taken (times t, states q, v): every THERMAL_PERIOD_S of sim
-        time, the temperature after the friction's mean heat since the last update (at every HEAT_STRIDE-th step of
-        the run; none of those steps: the last heat), and the bearings' lubricant moment at the new temperature. Each
-        update's (t, T) is a knot of the thermometer's readings."""
+        time, the temperatures (the lubricant's and the case's, rig.thermal) after the friction's mean heat since the
+        last update (at every HEAT_STRIDE-th step of the run; none of those steps: the last heat), and the bearings'
+        lubricant moment at the lubricant's new temperature. Each update's (t, T_case) is a knot of the
+        thermometer's readings."""
         if self.thermal is None or self._friction_heat is None:
             return
         first = (-(self.stepper.step_count - len(t) + 1)) % HEAT_STRIDE  # the row of the run's next HEAT_STRIDE-th
@@ -385,14 +389,15 @@ class Rig:
             qs, vs = (np.concatenate([r[i] for r in self._heat_rows]) for i in range(2))
             self.heat_w = float(np.mean(self._friction_heat(self.stepper.tables, qs, vs)))
             self._heat_rows = []
-        self.case_temperature_k = self.thermal.temperature_after_k(self.case_temperature_k, self.heat_w, dt)
+        self.lubricant_temperature_k, self.case_temperature_k = self.thermal.temperatures_after_k(
+            self.lubricant_temperature_k, self.case_temperature_k, self.heat_w, dt)
         self._thermal_t = float(t[-1])
         self._temperature_knots.append((self._thermal_t, self.case_temperature_k))
-        if self._viscosity_follows and abs(self.case_temperature_k - self._viscosity_k) >= VISCOSITY_UPDATE_K:
+        if self._viscosity_follows and abs(self.lubricant_temperature_k - self._viscosity_k) >= VISCOSITY_UPDATE_K:
             fr = self.reducer.friction
-            self._viscosity_k = self.case_temperature_k
+            self._viscosity_k = self.lubricant_temperature_k
             self.stepper.set_lubricant_viscosity(walther_viscosity_m2_s(
-                self.case_temperature_k, fr.lubricant_viscosity_40c_m2_s, fr.lubricant_viscosity_100c_m2_s))
+                self.lubricant_temperature_k, fr.lubricant_viscosity_40c_m2_s, fr.lubricant_viscosity_100c_m2_s))
 
     def _judge_settling(self, blocks: list[SampleBlock], due: bool) -> None:
         """hold_until_settled, at the end of each advance that brought case thermometer readings and where its longest
@@ -492,6 +497,7 @@ class Rig:
                 progress(self.t, self._run_end_s(duration_s), time.perf_counter() - wall0)
         wall = time.perf_counter() - wall0
         stats = dict(self.stepper.stats, sim_s=self.t, wall_s=wall, realtime_factor=self.t / wall if wall else 0.0,
-                     h_s=self.h, case_temperature_k=self.case_temperature_k, friction_heat_w=self.heat_w,
+                     h_s=self.h, case_temperature_k=self.case_temperature_k,
+                     lubricant_temperature_k=self.lubricant_temperature_k, friction_heat_w=self.heat_w,
                      settling=list(self.settle_log))
         return RigRun({k: concatenate(v) for k, v in acc.items()}, self.step_log, stats)
