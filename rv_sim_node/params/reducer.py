@@ -217,20 +217,16 @@ class Housing:
         return self.thermal_capacity_j_per_k is not None and self.thermal_resistance_k_w is not None
 
     def check(self, path: str, problems: list[Problem]) -> None:
-        pair = (("thermal_capacity_j_per_k", self.thermal_capacity_j_per_k),
+        case = (("thermal_capacity_j_per_k", self.thermal_capacity_j_per_k),
                 ("thermal_resistance_k_w", self.thermal_resistance_k_w))
-        for (name, value), (other, other_value) in (pair, pair[::-1]):
-            if value is None and other_value is not None:
-                problems.append(Problem(f"{path}.{name}", None,
-                                        f"required with {path}.{other} = {other_value:g}: the heat balance takes "
-                                        "both (C dT/dt = P - (T - T_room) / R)"))
         lubricant = (("lubricant_thermal_capacity_j_per_k", self.lubricant_thermal_capacity_j_per_k),
                      ("lubricant_to_case_resistance_k_w", self.lubricant_to_case_resistance_k_w))
-        for (name, value), (other, other_value) in (lubricant, lubricant[::-1]):
-            if value is None and other_value is not None:
-                problems.append(Problem(f"{path}.{name}", None,
-                                        f"required with {path}.{other} = {other_value:g}: the lubricant's node "
-                                        "takes both (C_l dT_l/dt = P - (T_l - T) / R_l)"))
+        for pair, what in ((case, "the heat balance takes both (C dT/dt = P - (T - T_room) / R)"),
+                           (lubricant, "the lubricant's node takes both (C_l dT_l/dt = P - (T_l - T) / R_l)")):
+            for (name, value), (other, other_value) in (pair, pair[::-1]):
+                if value is None and other_value is not None:
+                    problems.append(Problem(f"{path}.{name}", None,
+                                            f"required with {path}.{other} = {other_value:g}: {what}"))
         if not self.heat_balance:
             for name, value in lubricant:
                 if value is not None:
