@@ -71,6 +71,27 @@ def peer_node_name(peer: object) -> str:
     return f"{peer.node_namespace.rstrip('/')}/{peer.node_name}"
 
 
+def new_peer_endpoints(peers: list, topic_name: str, seen: set[tuple[str, bytes]]) -> list:
+    """The discovered endpoints (TopicEndpointInfo) on topic_name not looked at before, each marked in `seen` as
+    (topic, endpoint gid); an endpoint whose node the graph does not know yet is left for a later look."""
+    new = []
+    for peer in peers:
+        key = (topic_name, bytes(peer.endpoint_gid))
+        if key not in seen and peer_node_known(peer):
+            seen.add(key)
+            new.append(peer)
+    return new
+
+
+def other_type_text(topic_name: str, peer: object, type_name: str, ours: str, theirs: str) -> str | None:
+    """The warning for a peer endpoint of another message type than this node's `ours` ("publisher" or
+    "subscription") of type_name, without the consequence; None where the types agree."""
+    if peer.topic_type == type_name:
+        return None
+    return (f"{topic_name}: a {theirs} of {peer_node_name(peer)} has type {peer.topic_type}, this node's {ours} "
+            f"{type_name}")
+
+
 def _infinite_as_default(profile: object) -> object:
     """A discovered endpoint's QoS profile with its infinite durations (deadline, lifespan, liveliness lease) as
     the default (0), which means the same to DDS and is how an endpoint created here holds them: rmw's check would
@@ -132,21 +153,16 @@ class QosWatch:
             peers = node.get_subscriptions_info_by_topic(name) if publishes else \
                 node.get_publishers_info_by_topic(name)
             ours, theirs = ("publisher", "subscription") if publishes else ("subscription", "publisher")
-            for peer in peers:
-                key = (name, bytes(peer.endpoint_gid))
-                if key in self._seen or not peer_node_known(peer):
-                    continue  # (an endpoint discovered before its node's name: at a later look)
-                self._seen.add(key)
-                who = peer_node_name(peer)
-                if peer.topic_type != type_name:
-                    why = f"has type {peer.topic_type}, this node's {ours} {type_name}"
-                else:
+            for peer in new_peer_endpoints(peers, name, self._seen):
+                text = other_type_text(name, peer, type_name, ours, theirs)
+                if text is None:
                     peer_qos = _infinite_as_default(peer.qos_profile)
                     compat, reason = qos_check_compatible(*((qos, peer_qos) if publishes else (peer_qos, qos)))
                     if compat != QoSCompatibility.ERROR:
                         continue
-                    why = f"has a QoS this node's {ours} cannot match ({reason.strip().rstrip(';')})"
-                text = f"{name}: a {theirs} of {who} {why}: no messages pass between them"
+                    text = (f"{name}: a {theirs} of {peer_node_name(peer)} has a QoS this node's {ours} cannot match "
+                            f"({reason.strip().rstrip(';')})")
+                text += ": no messages pass between them"
                 self.problems.append(text)
                 node.get_logger().warn(text)
 

@@ -27,7 +27,7 @@ from rclpy.qos import QoSProfile
 from rv_msgs_py.blocks import SequenceTracker
 from rv_msgs_py.contract import (BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
-from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, param_descriptor, peer_node_known, peer_node_name, topic_namespace
+from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, new_peer_endpoints, other_type_text, param_descriptor, topic_namespace
 from rv_rig.qos import from_rclpy
 
 OFFER_POLL_S = 0.5  # s between looks at each topic's publishers and their offered QoS
@@ -89,7 +89,7 @@ class RecorderNode(Node):
         self._pc2 = PointCloud2
         self.subs: dict[str, tuple] = {}  # topic: (subscription, type, QoS)
         self.offers: dict[str, dict[bytes, dict]] = {}  # topic: {publisher gid: its offered QoS}
-        self.type_warned: set[tuple[str, bytes]] = set()  # (topic, publisher gid) of another type, warned of
+        self.looked_at: set[tuple[str, bytes]] = set()  # (topic, publisher gid) whose type was checked
         for name, rtype, qos in contract_topics(topic_namespace(self, g("namespace"))):
             # no offers until its publishers are discovered (a topic nobody published records none, as the replay
             # then says; it falls back to the contract's QoS)
@@ -118,11 +118,10 @@ class RecorderNode(Node):
 
         infos = self.get_publishers_info_by_topic(name)
         sub, rtype, qos = self.subs[name]
-        for i in infos:  # (an endpoint discovered before its node's name: named at a later look)
-            if i.topic_type != rtype and (name, bytes(i.endpoint_gid)) not in self.type_warned and peer_node_known(i):
-                self.type_warned.add((name, bytes(i.endpoint_gid)))
-                self.get_logger().warning(f"{name}: a publisher of {peer_node_name(i)} has type {i.topic_type}, the "
-                                          f"contract's is {rtype}: it is not recorded")
+        for i in new_peer_endpoints(infos, name, self.looked_at):  # (as QosWatch names a publisher of another type)
+            text = other_type_text(name, i, rtype, "subscription", "publisher")
+            if text is not None:
+                self.get_logger().warning(f"{text} (the contract's): it is not recorded")
         infos = [i for i in infos if i.topic_type == rtype]
         known = self.offers.setdefault(name, {})
         new = {bytes(i.endpoint_gid): asdict(from_rclpy(i.qos_profile)) for i in infos}

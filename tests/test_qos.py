@@ -271,8 +271,8 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
         node.destroy_node()
         rclpy.try_shutdown()
     assert "/rv/blocks/torque: a publisher offers best effort, so it is recorded best effort" in out, out
-    assert out.count("/rv/cmd/input_speed: a publisher of /rig_like has type std_msgs/msg/String, the contract's is "
-                     "std_msgs/msg/Float64: it is not recorded") == 1, out
+    assert out.count("/rv/cmd/input_speed: a publisher of /rig_like has type std_msgs/msg/String, this node's "
+                     "subscription std_msgs/msg/Float64 (the contract's): it is not recorded") == 1, out
     meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
     assert topics["/rv/blocks/encoders"]["message_count"] == sent
