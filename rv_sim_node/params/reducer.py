@@ -197,7 +197,7 @@ class Housing:
     thermal_capacity_j_per_k: float | None = spec(
         None, lo=1.0, hi=1e7, doc="heat capacity of the reducer with its lubricant (the rig's heat balance, "
                                   "rig.thermal): its parts' masses times their specific heats (steel ~460 J/(kg K)); "
-                                  "none: the case temperature is held")
+                                  "with a lubricant's node, the case's alone; none: the case temperature is held")
     thermal_resistance_k_w: float | None = spec(
         None, lo=1e-3, hi=100.0, doc="thermal resistance from the case to the room, 1 / (h A) (K/W); given with "
                                      "thermal_capacity_j_per_k")
