@@ -555,6 +555,22 @@ def _pin_arm_ratio(stage, psi_rel_rad: float, side: float) -> float:
     return float(np.sum(np.abs(lever[loaded]) * lam[loaded]) / np.sum(lever[loaded] ** 2))
 
 
+def test_the_pins_friction_steps_through_the_same_compiled_loop():
+    """The pins' friction puts its tangent into the iteration matrix and inverts it in numpy; that inverse keeps the
+    layout of iteration_matrix's own (Fortran order), so that kernel.newmark_chunk sees the same argument types with
+    and without it: a C-ordered one made numba compile the stepping loop a second time (150 s of a cold suite on
+    this host, 2026-12-24)."""
+    from rv_sim_node.dynamics.integrator import Stepper
+
+    layouts = []
+    for red in (load_reducer("seed002_rv"), _with_pin_friction("seed002_rv", 0.05)):
+        model = build_model(red, "torsional")
+        q0, v0, _ = Simulator(model).steady_initial_state(SteadyCase(1215.0, 412.0, 1e-3))
+        st = Stepper(model, 5e-5, q0, v0, [model.drive] + model.held)
+        layouts.append((st.s_inv.flags.f_contiguous, st.s_inv.flags.c_contiguous, st.s_inv.dtype))
+    assert layouts[0] == layouts[1] == (True, False, np.dtype(float)), layouts
+
+
 def test_pin_friction_heat_is_the_power_balance_and_the_pin_geometry_s_sliding():
     """seed002_rv (linear pins, no clearance) with mu = 0.05 at the cycloid pins, 1215 rpm and rated load, both ways:
     the rig's power balance is the pins' heat (outputs.friction_power_by_group_w, from the kernel's generalized

@@ -425,7 +425,9 @@ class Stepper:
         if np.any(self.tables.ring_f[:, RING_FRICTION] > 0.0):
             # the pins' friction's tangent, which the rank update cannot hold (kernel._add_friction_tangent)
             friction_tangent_into(self.q, self.v, self.h, self.free, s_mat, *self.tables.as_tuple())
-            self.s_inv = np.linalg.inv(s_mat)
+            # in Fortran order, as iteration_matrix's own inverse is: numpy's C-ordered one would be another type to
+            # newmark_chunk, which numba then compiles a second time (2.5 min on a cold cache)
+            self.s_inv = np.asfortranarray(np.linalg.inv(s_mat))
         free = self.free.tolist()
         cranks = [self.model.dof(n) for n in self.model.dof_names if n.startswith("crank") and n.endswith(".theta")]
         self.spin = np.array([free.index(d) for d in cranks if d in free], dtype=np.int64)
