@@ -107,7 +107,10 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
         wanted = {"encoders": 2, "torque": 1, "accel": 1, "temperature": 1}
         while any(node.count_subscribers(f"/rv/blocks/{s}") < n for s, n in wanted.items()) and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.1)
-        spin(0.5)  # and the sim's publishers matched to them
+        # and the sim's publishers matched to them: the graph shows a subscription before the sim's writer has
+        # matched it, and on a slow stretch (a cold suite, 2026-12-24) 0.5 s was not enough: the analysis node then
+        # saw only the first run's last block and none of its thermometer readings
+        spin(2.0)
         assert "running" in call("sim/start")
         spin(0.5)
         assert "stopped" in call("sim/stop")
