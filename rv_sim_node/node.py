@@ -77,10 +77,11 @@ class SimNode(Node):
         p("duration_s", 0.0, d("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
         p("autostart", True, d("start the program at once"))
         p("exit_when_done", False, d("shut down when the program (or duration) ends"))
-        p("wait_for_subscribers", 0, d("start only when every block topic has this many subscribers (reliable "
-                                       "topics lose what is published before a subscriber matches)", 0, 100,
-                                       integer=True))
-        p("wait_timeout_s", 30.0, d("give up waiting for subscribers after this long, s", 0.0, 3600.0))
+        p("wait_for_subscribers", 0, d("start only when this node's writer on every block topic has matched this "
+                                       "many subscribers (reliable topics lose what is published before a "
+                                       "subscriber matches)", 0, 100, integer=True))
+        p("wait_timeout_s", 30.0, d("give up waiting for subscribers after this long from the model being ready "
+                                    "(autostart) or from sim/start, s", 0.0, 3600.0))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         self.ns = topic_namespace(self, g("namespace"))
         self.pacing = g("pacing")
@@ -218,8 +219,13 @@ class SimNode(Node):
         self.pending_cmds = keep
 
     def _srv_start(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        if not self.running:
+            # a wait for subscribers counts from the start request (without autostart the node may idle for long)
+            self.wait_started = time.monotonic()
         self.running, self.wall0 = True, None
         resp.success, resp.message = True, f"running from t = {self.rig.t:.4f} s"
+        if self.wait_for:
+            resp.message += f" once every block topic has {self.wait_for} matched subscriber(s)"
         return resp
 
     def _srv_stop(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
@@ -459,7 +465,8 @@ class SimNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         st = DiagnosticStatus(name="rv_sim_node", hardware_id=self.reducer.name)
         st.level = DiagnosticStatus.WARN if self.overruns else DiagnosticStatus.OK
-        st.message = "done" if self.done else ("running" if self.running else "stopped")
+        st.message = "done" if self.done else ("stopped" if not self.running else
+                                               "waiting for subscribers" if self.wait_for else "running")
         if self.failure:
             st.level, st.message = DiagnosticStatus.ERROR, f"failed: {self.failure}"
         seg_start_s, seg = self.rig.step_log[-1] if self.rig.step_log else (0.0, "")

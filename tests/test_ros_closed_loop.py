@@ -71,7 +71,12 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
 
     from rv_msgs_py.contract import qos_blocks, qos_figures
 
-    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", autostart=False)
+    # the sim starts on the service call, once its own writers have matched this node's block subscriptions and the
+    # analysis node's (the graph lists a subscription before the writer has matched it: on a slow stretch, a cold
+    # suite of 2026-12-24, the analysis node then saw only the first run's last block and none of its thermometer
+    # readings, and so no restart of that stream)
+    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", autostart=False,
+                wait_for_subscribers=2, wait_timeout_s=120.0)
     summary = tmp_path / "analysis.json"
     analysis = start("rv_analysis.node", ros_env, summary_file=str(summary))
     rclpy.init()
@@ -87,6 +92,8 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
     encoder_samples = []
     node.create_subscription(PointCloud2, "/rv/blocks/encoders", lambda m: encoder_samples.append(m.width),
                              qos_blocks())
+    for stream in ("torque", "accel", "temperature"):  # the sim waits for 2 on every block topic
+        node.create_subscription(PointCloud2, f"/rv/blocks/{stream}", lambda m: None, qos_blocks())
 
     call = lambda name: call_trigger(node, f"/rv/{name}")  # noqa: E731
 
@@ -100,19 +107,13 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
         while not status and time.monotonic() < end:  # the node's first diagnostics (startup takes a few s)
             rclpy.spin_once(node, timeout_sec=0.1)
         assert status.get("message") == "stopped" and float(status["sim_time_s"]) == 0.0
-        # the analysis node subscribed before the first run starts (on a slow stretch its start-up outlasted the
-        # sim's, and it saw the second run alone)
-        # this node's encoder subscription, and the analysis node's (the thermometer's too: the first run's one or two
-        # readings are all the stream has of it, and missing them, the node saw no restart of that stream)
-        wanted = {"encoders": 2, "torque": 1, "accel": 1, "temperature": 1}
-        while any(node.count_subscribers(f"/rv/blocks/{s}") < n for s, n in wanted.items()) and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        # and the sim's publishers matched to them: the graph shows a subscription before the sim's writer has
-        # matched it, and on a slow stretch (a cold suite, 2026-12-24) 0.5 s was not enough: the analysis node then
-        # saw only the first run's last block and none of its thermometer readings
-        spin(2.0)
-        assert "running" in call("sim/start")
-        spin(0.5)
+        assert "once every block topic has 2 matched subscriber(s)" in call("sim/start")
+        # the first block says the run began (the wait for the matches is the sim's): it stops some 0.4 s later
+        end = time.monotonic() + 120.0
+        while not encoder_samples and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+        assert encoder_samples, status
+        spin(0.4)
         assert "stopped" in call("sim/stop")
         spin(1.5)
         t_stopped = float(status["sim_time_s"])
@@ -135,8 +136,9 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        stop(sim)
+        sim_out = stop(sim)
         analysis_out = stop(analysis)
+    assert "2 subscriber(s) on every block topic: starting" in sim_out, sim_out
     got = json.loads(summary.read_text())
     assert all(c["restarts"] == 1 and c["missing"] == 0 for c in got["counts"].values()), got["counts"]
     assert "sequence numbers restart at 0 (a new run)" in analysis_out

@@ -253,6 +253,48 @@ def test_the_wait_for_subscribers_times_out_from_when_the_model_is_ready(ros_env
     assert "done at t = 0.0500 s" in out
 
 
+def test_without_autostart_the_wait_for_subscribers_counts_from_the_start_request(ros_env):
+    """A sim that idles (autostart false) longer than wait_timeout_s still waits that long after `sim/start`: the wait
+    counted from when the model was ready, so a later start gave up at once. Meanwhile /diagnostics say it waits."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from rv_msgs_py.contract import qos_figures
+
+    from rosproc import call_trigger
+
+    p = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", duration_s=0.05, exit_when_done=True,
+              autostart=False, wait_for_subscribers=1, wait_timeout_s=2.0)
+    rclpy.init()
+    node = rclpy.create_node("rv_test_wait_from_start")
+    messages: list[str] = []
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda m: messages.extend(st.message for st in m.status if st.name == "rv_sim_node"),
+                             qos_figures())
+    try:
+        end = time.monotonic() + 300.0
+        while not messages and time.monotonic() < end:  # the model is ready
+            rclpy.spin_once(node, timeout_sec=0.1)
+        idle_end = time.monotonic() + 3.0  # idle past the timeout
+        while time.monotonic() < idle_end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        assert set(messages) == {"stopped"}, messages
+        start_request_s = time.time()  # the log's stamps are the system clock's
+        answer = call_trigger(node, "/rv/sim/start")
+        assert "once every block topic has 1 matched subscriber(s)" in answer, answer
+        out = spin_while_running(node, p, timeout=60.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop(p)
+    assert p.returncode == 0, out
+    gave_up = re.search(r"\[WARN\] \[(\d+\.\d+)\].*only \[0, 0, 0, 0\] subscriber\(s\) after 2.0 s: starting anyway", out)
+    assert gave_up, out
+    assert float(gave_up[1]) - start_request_s >= 1.9, (start_request_s, out)
+    assert "waiting for subscribers" in messages and messages[-1] == "done", messages
+    assert "done at t = 0.0500 s" in out
+
+
 def test_bad_startup_parameters_refuse_to_start(ros_env):
     """Each node refuses a bad parameter at start-up, naming it, its value and what it must be, with exit code 2.
     The cases start together (each refusal is a process's start-up: ~2.5 s of imports, one after the other 21 s)."""
