@@ -427,17 +427,18 @@ class Rig:
         if self._settling is None or self.program_done:
             return None
         seg = self.segments[self.seg_index]
+        return {**self._settling_judgement(seg), "limit_k_per_h": seg.settle_rate_k_per_s * 3600.0}
+
+    def _settling_judgement(self, seg: Segment) -> dict:
+        """The settling step's judgement as it stands: the readings' slope (K/h), how many it fitted, its window (s)
+        and how long the step has run (s)."""
         rate_k_s, readings = self._settle_rate
-        return {"rate_k_per_h": rate_k_s * 3600.0, "readings": readings,
-                "limit_k_per_h": seg.settle_rate_k_per_s * 3600.0, "window_s": seg.settle_window_s,
+        return {"rate_k_per_h": rate_k_s * 3600.0, "readings": readings, "window_s": seg.settle_window_s,
                 "after_s": self.t - self.seg_t0}
 
     def _log_settling(self, seg: Segment, settled: bool) -> None:
-        rate_k_s, readings = self._settle_rate
-        self.settle_log.append({
-            "step": seg.step.describe(), "t_s": self.t, "after_s": self.t - self.seg_t0, "settled": settled,
-            "case_temperature_k": self.case_temperature_k, "rate_k_per_h": rate_k_s * 3600.0,
-            "window_s": seg.settle_window_s, "readings": readings})
+        self.settle_log.append({"step": seg.step.describe(), "t_s": self.t, "settled": settled,
+                                "case_temperature_k": self.case_temperature_k, **self._settling_judgement(seg)})
 
     def _sense(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[SampleBlock]:
         t0, q0, v0, a0 = self._last

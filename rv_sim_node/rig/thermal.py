@@ -60,8 +60,9 @@ class CaseThermal:
     @property
     def time_constant_s(self) -> float:
         """The case's R C; with the lubricant's node, the slower of the two modes' time constants."""
-        if self._modes is None:
+        if not self.two_nodes:
             return self.capacity_j_k * self.resistance_k_w
+        assert self._modes is not None
         return 1.0 / float(self._modes[0][0])
 
     def steady_temperature_k(self, heat_w: float) -> float:
@@ -84,9 +85,10 @@ class CaseThermal:
         """The lubricant's and the case's temperatures (K) dt_s after (lubricant_k, case_k) under a constant heat_w,
         the heat made in the lubricant's node: the exact solution of the linear system over the step, as
         temperature_after_k's (one node: both the case's)."""
-        if self._modes is None:
+        if not self.two_nodes:
             t = self.temperature_after_k(case_k, heat_w, dt_s)
             return t, t
+        assert self._modes is not None
         rates, shapes, root_c = self._modes
         x_inf = np.array([self.steady_lubricant_temperature_k(heat_w), self.steady_temperature_k(heat_w)])
         y = shapes.T @ (root_c * (np.array([lubricant_k, case_k]) - x_inf))
