@@ -219,6 +219,10 @@ class SimNode(Node):
         self.pending_cmds = keep
 
     def _srv_start(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        if self.done:  # nothing would run: say so, and what would
+            how = "failed" if self.failure else "ended"
+            resp.success, resp.message = False, f"the run {how} at t = {self.rig.t:.4f} s: sim/reset starts it over"
+            return resp
         if not self.running:
             # a wait for subscribers counts from the start request (without autostart the node may idle for long)
             self.wait_started = time.monotonic()
