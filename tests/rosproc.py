@@ -52,9 +52,9 @@ def spin_while_running(node, proc: subprocess.Popen, timeout: float = 300.0, aft
     return wait(proc, 30)
 
 
-def call_trigger(node, service: str) -> str:
-    """Call a std_srvs/Trigger service from node (waits up to 30 s for it, 10 s for the answer); asserts success and
-    returns the answer's message."""
+def call_trigger(node, service: str, success: bool = True) -> str:
+    """Call a std_srvs/Trigger service from node (waits up to 30 s for it, 10 s for the answer); asserts the answer's
+    success is `success` and returns its message."""
     import rclpy
     from std_srvs.srv import Trigger
 
@@ -62,7 +62,7 @@ def call_trigger(node, service: str) -> str:
     assert cli.wait_for_service(timeout_sec=30.0), f"no service {service}"
     fut = cli.call_async(Trigger.Request())
     rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
-    assert fut.result() is not None and fut.result().success, (service, fut.result())
+    assert fut.result() is not None and fut.result().success == success, (service, fut.result())
     node.destroy_client(cli)
     return fut.result().message
 

@@ -133,13 +133,8 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
             rclpy.spin_once(node, timeout_sec=0.1)
         assert status.get("message") == "done", status
         # a start after the end is refused, naming the way on (an answer of "running" ran nothing)
-        from std_srvs.srv import Trigger
-
-        cli = node.create_client(Trigger, "/rv/sim/start")
-        fut = cli.call_async(Trigger.Request())
-        rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
-        assert fut.result() is not None and not fut.result().success, fut.result()
-        assert "the run ended at t = 0.8000 s: sim/reset starts it over" == fut.result().message
+        assert call_trigger(node, "/rv/sim/start", success=False) == \
+            "the run ended at t = 0.8000 s: sim/reset starts it over"
         spin(1.0)
     finally:
         node.destroy_node()

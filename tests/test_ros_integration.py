@@ -14,7 +14,7 @@ import yaml
 
 from rv_msgs_py.contract import BLOCK_STREAMS
 
-from rosproc import run_rig, spin_while_running, start, stop, wait
+from rosproc import call_trigger, run_rig, spin_while_running, start, stop, wait
 
 pytest.importorskip("rclpy")
 
@@ -261,8 +261,6 @@ def test_without_autostart_the_wait_for_subscribers_counts_from_the_start_reques
 
     from rv_msgs_py.contract import qos_figures
 
-    from rosproc import call_trigger
-
     p = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", duration_s=0.05, exit_when_done=True,
               autostart=False, wait_for_subscribers=1, wait_timeout_s=2.0)
     rclpy.init()
@@ -288,7 +286,8 @@ def test_without_autostart_the_wait_for_subscribers_counts_from_the_start_reques
         rclpy.try_shutdown()
         stop(p)
     assert p.returncode == 0, out
-    gave_up = re.search(r"\[WARN\] \[(\d+\.\d+)\].*only \[0, 0, 0, 0\] subscriber\(s\) after 2.0 s: starting anyway", out)
+    gave_up = re.search(r"\[WARN\] \[(\d+\.\d+)\].*only \[0, 0, 0, 0\] subscriber\(s\) after 2.0 s: "
+                        r"starting anyway", out)
     assert gave_up, out
     assert float(gave_up[1]) - start_request_s >= 1.9, (start_request_s, out)
     assert "waiting for subscribers" in messages and messages[-1] == "done", messages
