@@ -17,5 +17,5 @@ rv_sim_node:
     duration_s: 0.0              # 0 = the program's length
     autostart: true              # start the program at once (else on the sim/start service)
     exit_when_done: false
-    wait_for_subscribers: 0      # start only when every block topic has this many subscribers (0-100)
-    wait_timeout_s: 30.0         # ...or this long after the model is ready, s
+    wait_for_subscribers: 0      # start each run only when every block topic has this many subscribers (0-100)
+    wait_timeout_s: 30.0         # ...or this long after the model is ready, sim/start or sim/reset, s

@@ -77,11 +77,12 @@ class SimNode(Node):
         p("duration_s", 0.0, d("stop after this sim time (0: the program's length, or run on)", 0.0, 1e7))
         p("autostart", True, d("start the program at once"))
         p("exit_when_done", False, d("shut down when the program (or duration) ends"))
-        p("wait_for_subscribers", 0, d("start only when this node's writer on every block topic has matched this "
-                                       "many subscribers (reliable topics lose what is published before a "
-                                       "subscriber matches)", 0, 100, integer=True))
+        p("wait_for_subscribers", 0, d("start each run (the first, and each after sim/reset) only when this node's "
+                                       "writer on every block topic has matched this many subscribers (reliable "
+                                       "topics lose what is published before a subscriber matches)", 0, 100,
+                                       integer=True))
         p("wait_timeout_s", 30.0, d("give up waiting for subscribers after this long from the model being ready "
-                                    "(autostart) or from sim/start, s", 0.0, 3600.0))
+                                    "(autostart), from sim/start or from sim/reset, s", 0.0, 3600.0))
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         self.ns = topic_namespace(self, g("namespace"))
         self.pacing = g("pacing")
@@ -100,7 +101,8 @@ class SimNode(Node):
         self.rig_config_file = str(g("rig_config"))
         self.duration_s = float(g("duration_s"))
         self.exit_when_done = bool(g("exit_when_done"))
-        self.wait_for = int(g("wait_for_subscribers"))
+        self.wait_for = int(g("wait_for_subscribers"))  # the configured count (0: no wait)
+        self.waiting = self.wait_for > 0  # this run has not yet started on its subscribers (or the timeout)
         self.wait_timeout_s = float(g("wait_timeout_s"))
         self.rates = {name: float(g(name)) for name, *_ in RATE_PARAMETERS}  # 0: the rig config's
         for name, rate in self.rates.items():
@@ -228,9 +230,12 @@ class SimNode(Node):
             self.wait_started = time.monotonic()
         self.running, self.wall0 = True, None
         resp.success, resp.message = True, f"running from t = {self.rig.t:.4f} s"
-        if self.wait_for:
-            resp.message += f" once every block topic has {self.wait_for} matched subscriber(s)"
+        if self.waiting:
+            resp.message += self._wait_note()
         return resp
+
+    def _wait_note(self) -> str:
+        return f" once every block topic has {self.wait_for} matched subscriber(s)"
 
     def _srv_stop(self, req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         self.running = False
@@ -245,14 +250,19 @@ class SimNode(Node):
         self._new_rig()
         self.time_offset_s = epoch_s
         self.done, self.wall0, self.failure = False, None, ""
+        # the new run waits for its subscribers as the first did (a recorder that left would miss its start),
+        # its timeout counting from here (or from sim/start, if it is stopped)
+        self.waiting, self.wait_started = self.wait_for > 0, time.monotonic()
         resp.success, resp.message = True, "program reset to t = 0"
+        if self.waiting and self.running:
+            resp.message += f": running{self._wait_note()}"
         return resp
 
     # stepping
     def _tick(self) -> None:
         if not self.running or self.done:
             return
-        if self.wait_for and not self._subscribers_ready():
+        if self.waiting and not self._subscribers_ready():
             return
         if self.wall0 is None:
             # this call's place on the timer's own schedule (the timer is steady: calls are late, never early)
@@ -353,11 +363,11 @@ class SimNode(Node):
         counts = [pub.get_subscription_count() for pub in self.pub_blocks.values()]
         if min(counts) >= self.wait_for:
             self.get_logger().info(f"{min(counts)} subscriber(s) on every block topic: starting")
-            self.wait_for = 0
+            self.waiting = False
             return True
         if time.monotonic() - self.wait_started > self.wait_timeout_s:
             self.get_logger().warn(f"only {counts} subscriber(s) after {self.wait_timeout_s} s: starting anyway")
-            self.wait_for = 0
+            self.waiting = False
             return True
         return False
 
@@ -470,7 +480,7 @@ class SimNode(Node):
         st = DiagnosticStatus(name="rv_sim_node", hardware_id=self.reducer.name)
         st.level = DiagnosticStatus.WARN if self.overruns else DiagnosticStatus.OK
         st.message = "done" if self.done else ("stopped" if not self.running else
-                                               "waiting for subscribers" if self.wait_for else "running")
+                                               "waiting for subscribers" if self.waiting else "running")
         if self.failure:
             st.level, st.message = DiagnosticStatus.ERROR, f"failed: {self.failure}"
         seg_start_s, seg = self.rig.step_log[-1] if self.rig.step_log else (0.0, "")

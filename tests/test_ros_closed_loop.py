@@ -161,7 +161,7 @@ def test_fast_pacing_sim_time_goes_on_across_a_reset(ros_env, tmp_path):
     from sensor_msgs.msg import PointCloud2
 
     from rv_msgs_py.codec import stamp_to_s
-    from rv_msgs_py.contract import qos_blocks, qos_clock
+    from rv_msgs_py.contract import BLOCK_STREAMS, qos_blocks, qos_clock
 
     summary = tmp_path / "analysis.json"
     analysis = start("rv_analysis.node", ros_env, summary_file=str(summary), use_sim_time=True)
@@ -178,9 +178,10 @@ def test_fast_pacing_sim_time_goes_on_across_a_reset(ros_env, tmp_path):
 
     node.create_subscription(PointCloud2, "/rv/blocks/encoders", on_block, qos_blocks())
     # the sim starts once the analysis node and this one subscribed to every block topic
-    for s in ("torque", "accel"):
+    for s in [s for s in BLOCK_STREAMS if s != "encoders"]:  # all: one short, the sim would wait out its timeout
         node.create_subscription(PointCloud2, f"/rv/blocks/{s}", lambda m: None, qos_blocks())
-    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", wait_for_subscribers=2)
+    sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", wait_for_subscribers=2,
+                wait_timeout_s=120.0)
 
     def spin_until(pred, seconds):
         end = time.monotonic() + seconds
@@ -196,8 +197,10 @@ def test_fast_pacing_sim_time_goes_on_across_a_reset(ros_env, tmp_path):
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        stop(sim)
+        out = stop(sim)
         stop(analysis)
+    # each run (the reset's too) started on its 2 subscribers, not on the wait's timeout
+    assert out.count("2 subscriber(s) on every block topic: starting") == 2, out[-3000:]
     assert len(stamps) == 160 and stamps[80][1] == 0
     assert stamps[80][0] == pytest.approx(0.801, abs=1e-9)  # the old run's end, 0.8 s, and a control period
     assert all(b[0] > a[0] for a, b in zip(stamps, stamps[1:]))

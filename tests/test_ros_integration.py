@@ -294,6 +294,50 @@ def test_without_autostart_the_wait_for_subscribers_counts_from_the_start_reques
     assert "done at t = 0.0500 s" in out
 
 
+def test_after_a_reset_the_run_waits_for_subscribers_again(ros_env):
+    """Each run waits for its subscribers, the one after sim/reset too, its timeout counted from the reset: the wait's
+    count used to drop to 0 once the first run had started, so the run after a reset began at once, to nobody."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from rv_msgs_py.contract import qos_figures
+
+    p = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", duration_s=0.05,
+              wait_for_subscribers=1, wait_timeout_s=2.0)
+    rclpy.init()
+    node = rclpy.create_node("rv_test_wait_after_reset")
+    messages: list[str] = []
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda m: messages.extend(st.message for st in m.status if st.name == "rv_sim_node"),
+                             qos_figures())
+
+    def spin_until(pred, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not pred():
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+    try:
+        spin_until(lambda: "done" in messages, 300.0)  # the first run: the wait's timeout, then 0.05 s
+        assert "done" in messages, stop(p)[-2000:]
+        first_run = list(messages)
+        reset_request_s = time.time()  # the log's stamps are the system clock's
+        answer = call_trigger(node, "/rv/sim/reset")
+        assert answer == "program reset to t = 0: running once every block topic has 1 matched subscriber(s)"
+        del messages[:]
+        spin_until(lambda: "waiting for subscribers" in messages and messages[-1] == "done", 60.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        out = stop(p)
+    assert "waiting for subscribers" in first_run, first_run
+    assert "waiting for subscribers" in messages and messages[-1] == "done", messages
+    gave_up = [float(m[1]) for m in re.finditer(r"\[WARN\] \[(\d+\.\d+)\].*only \[0, 0, 0, 0\] subscriber\(s\) "
+                                                r"after 2.0 s: starting anyway", out)]
+    assert len(gave_up) == 2, out
+    assert gave_up[1] - reset_request_s >= 1.9, (reset_request_s, out)
+    assert out.count("done at t = 0.0500 s") == 2, out
+
+
 def test_bad_startup_parameters_refuse_to_start(ros_env):
     """Each node refuses a bad parameter at start-up, naming it, its value and what it must be, with exit code 2.
     The cases start together (each refusal is a process's start-up: ~2.5 s of imports, one after the other 21 s)."""
