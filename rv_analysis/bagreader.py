@@ -54,19 +54,37 @@ def block_namespaces(topics: list[str]) -> list[str]:
     return sorted(found)
 
 
-def blocks_from_bag(path: str | Path, namespace: str | None = None) -> dict[str, list[SampleBlock]]:
-    """{stream: blocks} for every contract block topic in the bag under `namespace` (None: the one namespace the
-    bag's block topics are under, /rv unless the run set another); BagError with a clear message otherwise."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
+def open_bag(path: str | Path):
+    """An opened rosbags AnyReader on the bag at `path` (its directory, or one of its .mcap files); the caller closes
+    it. BagError, naming the path and why, where it cannot: no such path; a directory without metadata.yaml (a
+    recorder that was killed leaves none, or MCAP files cut short: the error then names `rv-rig bag recover`);
+    anything rosbags cannot read."""
+    from rosbags.highlevel import AnyReader
 
     p = Path(path)
     if not p.exists():
         raise BagError(f"{p}: no such file or directory")
+    has_mcap = any(p.glob("*.mcap")) if p.is_dir() else p.suffix == ".mcap"
+    recover = f"`rv-rig bag recover {p if p.is_dir() else p.parent}` rebuilds it"
+    if p.is_dir() and not (p / "metadata.yaml").exists():
+        if has_mcap:
+            raise BagError(f"{p}: MCAP files but no metadata.yaml (a recorder killed before it closed the bag "
+                           f"leaves none): {recover}")
+        raise BagError(f"{p}: not a rosbag2 bag (its directory would hold metadata.yaml)")
+    reader = AnyReader([p])
     try:
-        reader = AnyReader([p])
         reader.open()
-    except (AnyReaderError, OSError, ValueError, KeyError) as exc:
-        raise BagError(f"{p}: not a readable rosbag2 bag ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - rosbags' errors for an unreadable file vary: one clear error
+        hint = f"; if its recorder was killed, {recover}" if has_mcap else ""
+        raise BagError(f"{p}: not a readable rosbag2 bag ({exc}){hint}") from None
+    return reader
+
+
+def blocks_from_bag(path: str | Path, namespace: str | None = None) -> dict[str, list[SampleBlock]]:
+    """{stream: blocks} for every contract block topic in the bag under `namespace` (None: the one namespace the
+    bag's block topics are under, /rv unless the run set another); BagError with a clear message otherwise."""
+    p = Path(path)
+    reader = open_bag(p)
     out: dict[str, list[SampleBlock]] = {}
     try:
         if namespace is None:

@@ -242,6 +242,8 @@ def recover(bag_dir: str | Path) -> RecoveryReport:
     from mcap.writer import CompressionType, Writer
 
     d = Path(bag_dir)
+    if not d.is_dir():
+        raise FileNotFoundError(f"{d}: no such directory (a bag is a directory of .mcap files)")
     files = sorted(d.glob("*.mcap"))
     if not files:
         raise FileNotFoundError(f"{d}: no .mcap files to recover")

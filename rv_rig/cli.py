@@ -672,18 +672,18 @@ def cmd_bag(args: argparse.Namespace) -> int:
         _emit(args, rep.__dict__, f"recovered {rep.messages} messages in {len(rep.files)} file(s) of {rep.bag} "
                                   f"({rep.truncated_files} file(s) were cut short); metadata.yaml rebuilt")
         return 0
-    from rv_analysis.bagreader import BagError
+    from contextlib import closing
+
+    from rv_analysis.bagreader import BagError, open_bag
 
     try:
-        from rosbags.highlevel import AnyReader
-
-        with AnyReader([Path(args.dir)]) as reader:
+        with closing(open_bag(args.dir)) as reader:
             info = {"duration_s": (reader.end_time - reader.start_time) * 1e-9, "messages": reader.message_count,
                     "topics": {c.topic: {"type": c.msgtype, "messages": c.msgcount, "offered_qos": [
                         asdict(profile_from_offer(q)) for q in getattr(c.ext, "offered_qos_profiles", None) or []]}
                                for c in reader.connections}}
-    except Exception as exc:  # noqa: BLE001 - one clear line
-        print(f"rv-rig bag info: {BagError(f'{args.dir}: not a readable rosbag2 bag ({exc})')}", file=sys.stderr)
+    except BagError as exc:
+        print(f"rv-rig bag info: {exc}", file=sys.stderr)
         return 2
 
     def offered(v: dict) -> str:

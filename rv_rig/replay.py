@@ -41,9 +41,9 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
            wait_for_subscribers: int = 0, quiet: bool = False, qos_mode: str = "recorded",
            qos_overrides: str | None = None, wait_timeout_s: float = WAIT_FOR_SUBSCRIBERS_S) -> int:
     import rclpy
-    from rosbags.highlevel import AnyReader
     from rosgraph_msgs.msg import Clock
 
+    from rv_analysis.bagreader import BagError, open_bag
     from rv_msgs_py.codec import set_stamp
     from rv_rig.recorder import message_class
 
@@ -56,10 +56,9 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
         return 2
     path = Path(bag)
     try:
-        reader = AnyReader([path])
-        reader.open()
-    except Exception as exc:  # noqa: BLE001 - one clear line for any unreadable source
-        print(f"rv-rig replay: {path}: not a readable rosbag2 bag ({exc})", file=sys.stderr)
+        reader = open_bag(path)
+    except BagError as exc:
+        print(f"rv-rig replay: {exc}", file=sys.stderr)
         return 2
     remap = remap or {}
     conns = [c for c in reader.connections if topics is None or c.topic in topics]

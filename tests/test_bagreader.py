@@ -1,6 +1,7 @@
 """Offline analysis of rosbag2 bags: a bag of the contract's blocks reads back exactly; bad files give clear errors."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -200,7 +201,7 @@ def test_bag_killed_with_sigkill_recovers_95_percent(tmp_path):
     p.send_signal(signal.SIGKILL)
     p.wait()
     assert written >= 1500
-    with pytest.raises(BagError):  # the cut file is not a valid bag before recovery
+    with pytest.raises(BagError, match="if its recorder was killed, `rv-rig bag recover "):  # not a bag before recovery
         blocks_from_bag(tmp_path / "killed")
     rep = recover(tmp_path / "killed")
     assert rep.truncated_files == 1
@@ -210,13 +211,19 @@ def test_bag_killed_with_sigkill_recovers_95_percent(tmp_path):
     assert n >= 0.95 * written
 
 
-@pytest.mark.parametrize("kind", ["truncated", "corrupt", "empty", "foreign", "missing", "other_suffix"])
-def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind):
+@pytest.mark.parametrize("kind", ["truncated", "corrupt", "empty", "foreign", "missing", "other_suffix",
+                                  "no_metadata"])
+def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind, capsys):
+    """`analyze` and `bag info` on what is not a readable bag: exit code 2 and one line saying why (a bag directory
+    without metadata.yaml, as a killed recorder leaves, names `rv-rig bag recover`)."""
+    import shutil
     import subprocess
     import sys
 
+    from rv_rig.cli import main
+
     if kind == "truncated":
-        data = next(iter(__import__("pathlib").Path("bags/seed002_run").glob("*.mcap"))).read_bytes()
+        data = next(iter(Path("bags/seed002_run").glob("*.mcap"))).read_bytes()
         src = tmp_path / "t.mcap"
         src.write_bytes(data[: len(data) // 3])
     elif kind == "corrupt":
@@ -231,14 +238,30 @@ def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind):
     elif kind == "other_suffix":  # e.g. an HDF5 export: not read as an npz (numpy's pickle error)
         src = tmp_path / "run.h5"
         src.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 100)
+    elif kind == "no_metadata":
+        src = tmp_path / "killed"
+        src.mkdir()
+        for f in Path("bags/seed002_run").glob("*.mcap"):
+            shutil.copy(f, src / f.name)
     else:
         src = tmp_path / "nothing.mcap"
     p = subprocess.run([sys.executable, "-m", "rv_rig.cli", "analyze", str(src), "--preset", "seed002_rv"],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2, p.stderr
     assert "Traceback" not in p.stderr and p.stderr.startswith("rv-rig analyze:")
-    said = {"foreign": "simulate --program", "other_suffix": "rosbag2 bag"}
+    said = {"foreign": "simulate --program", "other_suffix": "rosbag2 bag", "missing": "no such file or directory",
+            "empty": "not a rosbag2 bag", "no_metadata": f"no metadata.yaml (a recorder killed before it closed the "
+                                                       f"bag leaves none): `rv-rig bag recover {src}` rebuilds it"}
     assert said.get(kind, "") in p.stderr
+    if kind in ("foreign", "other_suffix"):  # not bags at all: `bag info` names only a bag's problems
+        return
+    assert main(["bag", "info", str(src)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rv-rig bag info: ") and err.count("\n") == 1 and said.get(kind, "") in err, err
+    if kind == "missing":
+        assert main(["bag", "recover", str(src)]) == 2
+        err = capsys.readouterr().err
+        assert err == f"rv-rig bag recover: {src}: no such directory (a bag is a directory of .mcap files)\n", err
 
 
 def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig_blocks, capsys):

@@ -214,6 +214,22 @@ def test_replay_rejects_a_bad_override_file(ros_env, tmp_path):
     assert "/rv/blocks/torque: reliability = 'maybe', allowed:" in rep.stderr
 
 
+def test_replay_of_a_killed_recorder_s_bag_names_bag_recover(ros_env, tmp_path):
+    """A bag directory whose metadata.yaml is gone (a recorder killed before it closed the bag): one line, exit code
+    2, naming the command that rebuilds it; after `bag recover` it replays."""
+    bag = _torque_bag(tmp_path / "b", 2)
+    (bag / "metadata.yaml").unlink()
+    replay = [sys.executable, "-m", "rv_rig.cli", "replay", str(bag)]
+    rep = subprocess.run(replay, env=ros_env, capture_output=True, text=True, timeout=60)
+    assert rep.returncode == 2 and "Traceback" not in rep.stderr, rep.stderr
+    assert rep.stderr == (f"rv-rig replay: {bag}: MCAP files but no metadata.yaml (a recorder killed before it closed "
+                          f"the bag leaves none): `rv-rig bag recover {bag}` rebuilds it\n")
+    assert subprocess.run([sys.executable, "-m", "rv_rig.cli", "bag", "recover", str(bag)], env=ros_env,
+                          capture_output=True, timeout=60).returncode == 0
+    rep = subprocess.run(replay, env=ros_env, capture_output=True, text=True, timeout=60)
+    assert rep.returncode == 0, rep.stderr
+
+
 def test_replay_waits_for_subscribers_at_most_its_timeout_and_says_so(ros_env, tmp_path):
     """--wait-for-subscribers with nobody listening: after --wait-timeout the replay publishes anyway, naming the
     topics short of subscribers; a timeout that is not a positive number is refused before anything is read."""
