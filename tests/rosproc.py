@@ -52,6 +52,30 @@ def spin_while_running(node, proc: subprocess.Popen, timeout: float = 300.0, aft
     return wait(proc, 30)
 
 
+def spin_until(node, pred, seconds: float, period_s: float = 0.05) -> bool:
+    """Spin `node` until pred() holds or `seconds` have passed; whether it holds."""
+    import rclpy
+
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and not pred():
+        rclpy.spin_once(node, timeout_sec=period_s)
+    return bool(pred())
+
+
+def sim_status_messages(node) -> list[str]:
+    """A list that fills, as `node` spins, with the sim node's /diagnostics status messages (`stopped`, `waiting for
+    subscribers`, `running`, `done`, ...), in arrival order."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from rv_msgs_py.contract import qos_figures
+
+    messages: list[str] = []
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda m: messages.extend(st.message for st in m.status if st.name == "rv_sim_node"),
+                             qos_figures())
+    return messages
+
+
 def call_trigger(node, service: str, success: bool = True) -> str:
     """Call a std_srvs/Trigger service from node (waits up to 30 s for it, 10 s for the answer); asserts the answer's
     success is `success` and returns its message."""

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from rosproc import call_trigger, run_position_loop, start, stop
+from rosproc import call_trigger, run_position_loop, spin_until, start, stop
 
 pytest.importorskip("rclpy")
 
@@ -97,21 +97,14 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
 
     call = lambda name: call_trigger(node, f"/rv/{name}")  # noqa: E731
 
-    def spin(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+    spin = lambda seconds: spin_until(node, lambda: False, seconds)  # noqa: E731
 
     try:
-        end = time.monotonic() + 60.0
-        while not status and time.monotonic() < end:  # the node's first diagnostics (startup takes a few s)
-            rclpy.spin_once(node, timeout_sec=0.1)
+        spin_until(node, lambda: bool(status), 60.0, 0.1)  # the node's first diagnostics (startup takes a few s)
         assert status.get("message") == "stopped" and float(status["sim_time_s"]) == 0.0
         assert "once every block topic has 2 matched subscriber(s)" in call("sim/start")
         # the first block says the run began (the wait for the matches is the sim's): it stops some 0.4 s later
-        end = time.monotonic() + 120.0
-        while not encoder_samples and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.01)
+        spin_until(node, lambda: bool(encoder_samples), 120.0, 0.01)
         assert encoder_samples, status
         spin(0.4)
         assert "stopped" in call("sim/stop")
@@ -128,9 +121,7 @@ def test_start_stop_reset_and_tare_services(ros_env, tmp_path):
         assert "tare cleared" in call("analysis/tare")
         # the whole program after the reset: 0.8 s
         assert "running" in call("sim/start")
-        end = time.monotonic() + 60.0
-        while status.get("message") != "done" and time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.1)
+        spin_until(node, lambda: status.get("message") == "done", 60.0, 0.1)
         assert status.get("message") == "done", status
         # a start after the end is refused, naming the way on (an answer of "running" ran nothing)
         assert call_trigger(node, "/rv/sim/start", success=False) == \
@@ -183,17 +174,12 @@ def test_fast_pacing_sim_time_goes_on_across_a_reset(ros_env, tmp_path):
     sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", wait_for_subscribers=2,
                 wait_timeout_s=120.0)
 
-    def spin_until(pred, seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end and not pred():
-            rclpy.spin_once(node, timeout_sec=0.05)
-
     try:
-        spin_until(lambda: len(stamps) >= 80, 120.0)
+        spin_until(node, lambda: len(stamps) >= 80, 120.0)
         assert len(stamps) == 80, stop(sim)[-2000:]
         assert "reset" in call_trigger(node, "/rv/sim/reset")
-        spin_until(lambda: len(stamps) >= 160, 60.0)
-        spin_until(lambda: False, 1.5)
+        spin_until(node, lambda: len(stamps) >= 160, 60.0)
+        spin_until(node, lambda: False, 1.5)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -235,26 +221,21 @@ def test_commands_act_after_a_stop_and_restart(ros_env):
 
     call = lambda name: call_trigger(node, f"/rv/{name}")  # noqa: E731
 
-    def spin_until(pred, seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end and not pred():
-            rclpy.spin_once(node, timeout_sec=0.01)
-
     try:
-        spin_until(lambda: len(seen) > 200, 60.0)
+        spin_until(node, lambda: len(seen) > 200, 60.0, 0.01)
         assert len(seen) > 200, stop(sim)[-2000:]
         # the sim's pace over its last 100 joint states (sim seconds per wall second; 1 on a host that keeps up)
         pace = (seen[-1][2] - seen[-101][2]) / max(seen[-1][0] - seen[-101][0], 1e-9)
         bound_s = 0.5 / min(1.0, max(pace, 0.05))
         call("sim/stop")
-        spin_until(lambda: False, 2.0)
+        spin_until(node, lambda: False, 2.0, 0.01)
         call("sim/start")
-        spin_until(lambda: False, 0.3)
+        spin_until(node, lambda: False, 0.3, 0.01)
         sent = time.monotonic()
         for _ in range(5):
             pub.publish(Float64(data=10.0))
-            spin_until(lambda: False, 0.01)
-        spin_until(lambda: any(t > sent and abs(w - 10.0) < 0.5 for t, w, _ in seen), 3.0 * bound_s)
+            spin_until(node, lambda: False, 0.01, 0.01)
+        spin_until(node, lambda: any(t > sent and abs(w - 10.0) < 0.5 for t, w, _ in seen), 3.0 * bound_s, 0.01)
         acted = [t for t, w, _ in seen if t > sent and abs(w - 10.0) < 0.5]
         assert acted, [w for t, w, _ in seen if t > sent][-10:]
         print(f"\ncommand after a 2 s stop: input speed reached in {(acted[0] - sent) * 1e3:.1f} ms (sim pace "

@@ -14,7 +14,8 @@ import yaml
 
 from rv_msgs_py.contract import BLOCK_STREAMS
 
-from rosproc import call_trigger, run_rig, spin_while_running, start, stop, wait
+from rosproc import (call_trigger, run_rig, sim_status_messages, spin_until, spin_while_running, start, stop,
+                     wait)
 
 pytest.importorskip("rclpy")
 
@@ -257,25 +258,15 @@ def test_without_autostart_the_wait_for_subscribers_counts_from_the_start_reques
     """A sim that idles (autostart false) longer than wait_timeout_s still waits that long after `sim/start`: the wait
     counted from when the model was ready, so a later start gave up at once. Meanwhile /diagnostics say it waits."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    from rv_msgs_py.contract import qos_figures
 
     p = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", duration_s=0.05, exit_when_done=True,
               autostart=False, wait_for_subscribers=1, wait_timeout_s=2.0)
     rclpy.init()
     node = rclpy.create_node("rv_test_wait_from_start")
-    messages: list[str] = []
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: messages.extend(st.message for st in m.status if st.name == "rv_sim_node"),
-                             qos_figures())
+    messages = sim_status_messages(node)
     try:
-        end = time.monotonic() + 300.0
-        while not messages and time.monotonic() < end:  # the model is ready
-            rclpy.spin_once(node, timeout_sec=0.1)
-        idle_end = time.monotonic() + 3.0  # idle past the timeout
-        while time.monotonic() < idle_end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+        spin_until(node, lambda: bool(messages), 300.0)  # the model is ready
+        spin_until(node, lambda: False, 3.0)  # idle past the timeout
         assert set(messages) == {"stopped"}, messages
         start_request_s = time.time()  # the log's stamps are the system clock's
         answer = call_trigger(node, "/rv/sim/start")
@@ -298,33 +289,21 @@ def test_after_a_reset_the_run_waits_for_subscribers_again(ros_env):
     """Each run waits for its subscribers, the one after sim/reset too, its timeout counted from the reset: the wait's
     count used to drop to 0 once the first run had started, so the run after a reset began at once, to nobody."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    from rv_msgs_py.contract import qos_figures
 
     p = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="fast", duration_s=0.05,
               wait_for_subscribers=1, wait_timeout_s=2.0)
     rclpy.init()
     node = rclpy.create_node("rv_test_wait_after_reset")
-    messages: list[str] = []
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: messages.extend(st.message for st in m.status if st.name == "rv_sim_node"),
-                             qos_figures())
-
-    def spin_until(pred, seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end and not pred():
-            rclpy.spin_once(node, timeout_sec=0.05)
-
+    messages = sim_status_messages(node)
     try:
-        spin_until(lambda: "done" in messages, 300.0)  # the first run: the wait's timeout, then 0.05 s
+        spin_until(node, lambda: "done" in messages, 300.0)  # the first run: the wait's timeout, then 0.05 s
         assert "done" in messages, stop(p)[-2000:]
         first_run = list(messages)
         reset_request_s = time.time()  # the log's stamps are the system clock's
         answer = call_trigger(node, "/rv/sim/reset")
         assert answer == "program reset to t = 0: running once every block topic has 1 matched subscriber(s)"
         del messages[:]
-        spin_until(lambda: "waiting for subscribers" in messages and messages[-1] == "done", 60.0)
+        spin_until(node, lambda: "waiting for subscribers" in messages and messages[-1] == "done", 60.0)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
