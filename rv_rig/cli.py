@@ -128,10 +128,18 @@ def _reducer(args: argparse.Namespace) -> Reducer:
     return apply_settings(red, args.set)
 
 
-def _preparing(args: argparse.Namespace) -> None:
+def _preparing(args: argparse.Namespace):
+    """Says that the model is being prepared (what a cold kernel cache costs), and returns a PreparingHeartbeat, not
+    yet started, that says every 30 s that it still is (nothing with --quiet)."""
+    from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note, still_preparing_note
+
+    def report(elapsed_s: float) -> None:
+        if not args.quiet:
+            print(f"rv-rig simulate: {still_preparing_note(elapsed_s)}", file=sys.stderr, flush=True)
+
     if not args.quiet:
-        from rv_sim_node.dynamics.integrator import kernel_cache_note
         print(f"rv-rig simulate: preparing the model; {kernel_cache_note()}", file=sys.stderr, flush=True)
+    return PreparingHeartbeat(report)
 
 
 def _simulate_program(args: argparse.Namespace) -> int:
@@ -152,8 +160,9 @@ def _simulate_program(args: argparse.Namespace) -> int:
     from rv_sim_node.rig.config import load_rig_config
 
     cfg = load_rig_config(args.rig_config, red) if args.rig_config else None
-    _preparing(args)
-    rig = Rig(red, prog, config=cfg, fidelity=args.fidelity, resolve_hz=args.resolve_hz, seed=args.seed)
+    with _preparing(args):
+        rig = Rig(red, prog, config=cfg, fidelity=args.fidelity, resolve_hz=args.resolve_hz, seed=args.seed)
+        rig.warm_up()  # loads (or compiles) the kernel first, so that the real-time factor reported is the run's
     throttle = _Throttle()
 
     def progress(t: float, end: float, wall: float) -> None:
@@ -164,7 +173,6 @@ def _simulate_program(args: argparse.Namespace) -> int:
                   f"({t / wall if wall else 0:.2f} x real time)",
                   end="", file=sys.stderr, flush=True)
 
-    rig.warm_up()  # loads (or compiles) the kernel first, so that the real-time factor reported is the run's
     run = rig.collect(duration_s=args.duration, progress=progress)
     if not args.quiet:
         print(file=sys.stderr)
@@ -318,16 +326,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     load = red.rated.torque_nm if args.load_nm is None else args.load_nm
     model = build_model(red, args.fidelity)
     case = SteadyCase(args.input_rpm, load, args.duration, args.output_rate)
-    _preparing(args)
-
+    heartbeat = _preparing(args).start()  # until the first chunk is out: the kernel is then loaded or compiled
     throttle = _Throttle()
 
     def progress(t: float, wall: float) -> None:
+        heartbeat.stop()
         if not args.quiet and throttle.due(wall, final=t >= args.duration - 1e-9):
             print(f"\r  simulated {t:8.3f} / {args.duration:g} s  ({t / wall if wall else 0:.2f} x real time)",
                   end="", file=sys.stderr, flush=True)
 
-    res = Simulator(model, resolve_hz=args.resolve_hz).run_steady(case, progress=progress)
+    try:
+        res = Simulator(model, resolve_hz=args.resolve_hz).run_steady(case, progress=progress)
+    finally:
+        heartbeat.stop()
     if not args.quiet:
         print(file=sys.stderr)
     out = Path(args.out)

@@ -40,7 +40,7 @@ from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY
 from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace
 from rv_msgs_py.units import kelvin_to_celsius
 from rv_sim_node.dynamics import SimulationDiverged
-from rv_sim_node.dynamics.integrator import kernel_cache_note
+from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note, still_preparing_note
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
 from rv_sim_node.rig.rig import describe_settling
@@ -112,9 +112,10 @@ class SimNode(Node):
         self.display_rate_hz = float(g("display_rate_hz"))
         prepare_t0 = time.monotonic()
         self.get_logger().info(f"preparing the model ({self.reducer.name}, {self.fidelity}): {kernel_cache_note()}")
-        self._new_rig()
-        self.block_msgs = codec.BlockMessages()
-        self._warm_up()  # so that the first periods, and the schedule's start, wait for neither
+        with PreparingHeartbeat(lambda s: self.get_logger().info(still_preparing_note(s))):
+            self._new_rig()
+            self.block_msgs = codec.BlockMessages()
+            self._warm_up()  # so that the first periods, and the schedule's start, wait for neither
         prepare_s = time.monotonic() - prepare_t0
         # the wait for subscribers counts from here: a cold kernel compile (minutes) must not use up its timeout
         self.wait_started = time.monotonic()
@@ -315,12 +316,15 @@ class SimNode(Node):
             o_min, o_p50, o_p99, o_max = np.percentile(offs, [0, 50, 99, 100]) if len(offs) else (0.0,) * 4
             lag_med = float(np.median(self.lag_last)) if self.lag_last else 0.0
             drift = (lag_med - float(np.median(self.lag_first))) if self.lag_first else 0.0
-            self.get_logger().info(
-                f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, {self.overruns} overruns, drift "
-                f"{drift * 1e3:.3f} ms (median lag {lag_med * 1e3:.3f} ms, last vs first {LAG_SAMPLES} periods), "
-                f"final lag {lag * 1e3:.3f} ms, max lag {self.max_lag_s * 1e3:.3f} ms, {len(offs)} commands applied "
-                f"{o_min:.3f}-{o_max:.3f} ms after arrival, p50 {o_p50:.3f} ms, p99 {o_p99:.3f} ms; "
-                f"{self._work_summary()})")
+            if self.pacing == "realtime":
+                schedule = (f"{self.overruns} overruns, drift {drift * 1e3:.3f} ms (median lag {lag_med * 1e3:.3f} ms, "
+                            f"last vs first {LAG_SAMPLES} periods), final lag {lag * 1e3:.3f} ms, max lag "
+                            f"{self.max_lag_s * 1e3:.3f} ms, {len(offs)} commands applied {o_min:.3f}-{o_max:.3f} ms "
+                            f"after arrival, p50 {o_p50:.3f} ms, p99 {o_p99:.3f} ms")
+            else:  # no wall-clock schedule to lag behind: as fast as the host goes, commands at once
+                schedule = "fast pacing: no schedule to lag behind"
+            self.get_logger().info(f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, {schedule}; "
+                                   f"{self._work_summary()})")
             self._diagnostics()
             if self.exit_when_done:
                 # reliable topics: a writer destroyed before its readers acknowledged drops what is in flight

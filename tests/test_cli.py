@@ -188,6 +188,43 @@ def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     assert 0.01 < summary["mean_twist_arcmin"] < 10.0
 
 
+def test_the_preparing_heartbeat_reports_while_it_runs_and_never_after():
+    """A cold kernel compile takes minutes: PreparingHeartbeat says every every_s that it still goes, with the time so
+    far, and not once after the preparation ended; one shorter than every_s says nothing."""
+    import time
+
+    from rv_sim_node.dynamics.integrator import PreparingHeartbeat, still_preparing_note
+
+    beats: list[float] = []
+    with PreparingHeartbeat(beats.append, every_s=0.05):
+        time.sleep(0.33)
+    n = len(beats)
+    time.sleep(0.2)
+    assert 4 <= n == len(beats) <= 7, beats
+    assert all(b > a for a, b in zip(beats, beats[1:])) and beats[0] == pytest.approx(0.05, abs=0.04)
+    quiet: list[float] = []
+    with PreparingHeartbeat(quiet.append, every_s=10.0):
+        time.sleep(0.05)
+    assert quiet == []
+    assert still_preparing_note(61.4) == ("still preparing the model after 61 s (compiling the dynamics kernel, once "
+                                          "per install)")
+
+
+@pytest.mark.parametrize("program", [None, "seed002_run"])
+def test_simulate_says_while_it_prepares_the_model_and_stops_saying_it_once_it_runs(tmp_path, capsys, monkeypatch,
+                                                                                     program):
+    """The heartbeat's lines come before the progress lines and none after them (a heartbeat of 1 ms here: the
+    warm preparation takes tens of ms)."""
+    from rv_sim_node.dynamics import integrator
+
+    monkeypatch.setattr(integrator, "PREPARING_HEARTBEAT_S", 0.001)
+    argv = ["simulate", "seed002_rv", "--duration", "0.02", "--out", str(tmp_path / "r.npz")]
+    assert main(argv + (["--program", program] if program else [])) == 0
+    err = capsys.readouterr().err
+    assert "rv-rig simulate: still preparing the model after 0 s" in err, err
+    assert "simulated" in err and "still preparing" not in err[err.index("simulated"):], err
+
+
 def test_simulate_at_rest_reports_no_dynamic_stiffness_rather_than_nan(tmp_path, capsys):
     # no speed, no load: twist and torque are both 0, and K = T / twist (seed 000 eq. 8) is undefined
     argv = ["simulate", "seed002_rv", "--input-rpm", "0", "--load-nm", "0", "--duration", "0.005", "--quiet", "--out",

@@ -251,7 +251,8 @@ def test_the_wait_for_subscribers_times_out_from_when_the_model_is_ready(ros_env
             stamp["start"] = float(m[1])
     assert "only [0, 0, 0, 0] subscriber(s) after 1.0 s: starting anyway" in out, out
     assert stamp["start"] - stamp["ready"] >= 0.9, (stamp, out)
-    assert "done at t = 0.0500 s" in out
+    # fast pacing has no wall-clock schedule: the sim's account names no lag (it gave a negative one)
+    assert re.search(r"done at t = 0\.0500 s \(\d+ blocks, fast pacing: no schedule to lag behind; ", out), out
 
 
 def test_without_autostart_the_wait_for_subscribers_counts_from_the_start_request(ros_env):

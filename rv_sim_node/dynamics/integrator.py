@@ -84,6 +84,51 @@ def kernel_cache_note() -> str:
             f"later runs load it from {where}")
 
 
+PREPARING_HEARTBEAT_S = 30.0  # how often a long model preparation (a cold kernel compile) says it is still going
+
+
+class PreparingHeartbeat:
+    """While a model is being prepared (the kernel compiled or loaded, the first steps taken), calls report(elapsed_s)
+    every `every_s` seconds from a daemon thread, so that a cold compile (minutes) is not minutes of silence; a warm
+    preparation (about a second) reports nothing. A context manager; stop() ends it early (idempotent)."""
+
+    def __init__(self, report: Callable[[float], None], every_s: float | None = None) -> None:
+        import threading
+
+        self._report = report
+        self._every_s = PREPARING_HEARTBEAT_S if every_s is None else every_s
+        self._stopped = threading.Event()
+        self._t0 = time.monotonic()
+        self._thread = threading.Thread(target=self._beat, name="preparing-heartbeat", daemon=True)
+
+    def _beat(self) -> None:
+        while not self._stopped.wait(self._every_s):
+            self._report(time.monotonic() - self._t0)
+
+    def start(self) -> PreparingHeartbeat:
+        self._t0 = time.monotonic()
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        import threading
+
+        self._stopped.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join()
+
+    def __enter__(self) -> PreparingHeartbeat:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def still_preparing_note(elapsed_s: float) -> str:
+    """The heartbeat's line: how long the preparation has taken so far."""
+    return f"still preparing the model after {elapsed_s:.0f} s (compiling the dynamics kernel, once per install)"
+
+
 def default_tol_q(model: Model) -> float:
     """The Newton tolerance for `model` (rad or m): TOL_Q_SMOOTH when no contact can open or close, else
     TOL_Q_WITH_CLEARANCES."""
