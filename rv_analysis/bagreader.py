@@ -6,10 +6,14 @@ Decoding uses rosbags (no ROS install needed), so a bag from a real rig analyzes
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.codec import BlockDecodeError, pointcloud2_to_block
 from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, block_topic
+
+if TYPE_CHECKING:
+    from rosbags.highlevel import AnyReader
 
 
 class BagError(ValueError):
@@ -54,7 +58,7 @@ def block_namespaces(topics: list[str]) -> list[str]:
     return sorted(found)
 
 
-def open_bag(path: str | Path):
+def open_bag(path: str | Path) -> AnyReader:
     """An opened rosbags AnyReader on the bag at `path` (its directory, or one of its .mcap files); the caller closes
     it. BagError, naming the path and why, where it cannot: no such path; a directory without metadata.yaml (a
     recorder that was killed leaves none, or MCAP files cut short: the error then names `rv-rig bag recover`);

@@ -17,6 +17,7 @@ from rv_rig.replay import WAIT_FOR_SUBSCRIBERS_S
 
 if TYPE_CHECKING:  # the analysis and the model are imported by the commands that use them (start-up time)
     from rv_analysis.figures import ReducerInfo
+    from rv_sim_node.dynamics.integrator import PreparingHeartbeat
     from rv_sim_node.dynamics.outputs import ElementOutputs
     from rv_sim_node.params.reducer import Friction, Reducer
 
@@ -128,7 +129,7 @@ def _reducer(args: argparse.Namespace) -> Reducer:
     return apply_settings(red, args.set)
 
 
-def _preparing(args: argparse.Namespace):
+def _preparing(args: argparse.Namespace) -> PreparingHeartbeat:
     """Says that the model is being prepared (what a cold kernel cache costs), and returns a PreparingHeartbeat, not
     yet started, that says every 30 s that it still is (nothing with --quiet)."""
     from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note, still_preparing_note

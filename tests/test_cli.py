@@ -206,8 +206,8 @@ def test_the_preparing_heartbeat_reports_while_it_runs_and_never_after():
     with PreparingHeartbeat(quiet.append, every_s=10.0):
         time.sleep(0.05)
     assert quiet == []
-    assert still_preparing_note(61.4) == ("still preparing the model after 61 s (compiling the dynamics kernel, once "
-                                          "per install)")
+    assert still_preparing_note(61.4) == ("still preparing the model after 61 s (the first run after an install "
+                                          "compiles the dynamics kernel)")
 
 
 @pytest.mark.parametrize("program", [None, "seed002_run"])

@@ -126,7 +126,8 @@ class PreparingHeartbeat:
 
 def still_preparing_note(elapsed_s: float) -> str:
     """The heartbeat's line: how long the preparation has taken so far."""
-    return f"still preparing the model after {elapsed_s:.0f} s (compiling the dynamics kernel, once per install)"
+    return (f"still preparing the model after {elapsed_s:.0f} s (the first run after an install compiles the dynamics "
+            f"kernel)")
 
 
 def default_tol_q(model: Model) -> float:
