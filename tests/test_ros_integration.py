@@ -299,7 +299,6 @@ def test_after_a_reset_the_run_waits_for_subscribers_again(ros_env):
     try:
         spin_until(node, lambda: "done" in messages, 300.0)  # the first run: the wait's timeout, then 0.05 s
         assert "done" in messages, stop(p)[-2000:]
-        first_run = list(messages)
         reset_request_s = time.time()  # the log's stamps are the system clock's
         answer = call_trigger(node, "/rv/sim/reset")
         assert answer == "program reset to t = 0: running once every block topic has 1 matched subscriber(s)"
@@ -309,7 +308,7 @@ def test_after_a_reset_the_run_waits_for_subscribers_again(ros_env):
         node.destroy_node()
         rclpy.try_shutdown()
         out = stop(p)
-    assert "waiting for subscribers" in first_run, first_run
+    # (the first run's own `waiting` status may come before this node's subscription matched: not judged here)
     assert "waiting for subscribers" in messages and messages[-1] == "done", messages
     gave_up = [float(m[1]) for m in re.finditer(r"\[WARN\] \[(\d+\.\d+)\].*only \[0, 0, 0, 0\] subscriber\(s\) "
                                                 r"after 2.0 s: starting anyway", out)]
