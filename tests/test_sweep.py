@@ -277,6 +277,23 @@ def test_resume_computes_only_unfinished_cases(tmp_path):
     assert full["slopes"]["errors.e_theta_eg_deg"]["te_pp_arcsec"]["slope"] > 0
 
 
+def test_a_study_says_what_it_runs_and_while_no_case_has_finished(tmp_path, capsys, monkeypatch):
+    """The progress says at the start how many cases run where, and what a cold kernel cache costs; until the first
+    case is in, a line every 30 s (1 ms here) that none has finished; none of those after it."""
+    from rv_sim_node.dynamics import integrator
+
+    monkeypatch.setattr(integrator, "PREPARING_HEARTBEAT_S", 0.001)
+    st = parse_study(SMALL, "small.yaml")
+    run_study(st, tmp_path / "a", LocalExecutor(1), progress=True)
+    err = capsys.readouterr().err
+    assert err.startswith(f"  {st.name}: 4 case(s) to run on local (0 resumed); the first run after an install"), err
+    assert f"  {st.name}: no case finished yet after 0 s (on the first run after an install each worker compiles" in err
+    first_progress = err.index("cases (")
+    assert "no case finished yet" not in err[first_progress:], err
+    run_study(st, tmp_path / "a", LocalExecutor(1), progress=True)  # everything resumed: nothing to run, nothing said
+    assert "no case finished yet" not in capsys.readouterr().err
+
+
 @pytest.mark.filterwarnings("error:.*use of fork\\(\\) may lead to deadlocks:DeprecationWarning")
 def test_monte_carlo_study_end_to_end(tmp_path):
     data = dict(SMALL, monte_carlo={"samples": 6, "seed": 3, "parameters": {

@@ -14,6 +14,7 @@ import scipy.stats
 
 from rv_analysis.results import dumps_strict
 from rv_rig.sweep.executors import Executor
+from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note
 from rv_rig.sweep.study import Case, Study, cases as make_cases
 
 
@@ -46,8 +47,20 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor, progress: b
     todo = [c for c in all_cases if c.index not in done]
     t0 = time.perf_counter()
     n_new = 0
-    with jl.open("a", encoding="utf-8") as f:
+    if progress and todo:
+        print(f"  {study.name}: {len(todo)} case(s) to run on {executor.name} ({len(all_cases) - len(todo)} resumed); "
+              f"{kernel_cache_note()}", file=sys.stderr, flush=True)
+
+    def no_case_yet(elapsed_s: float) -> None:
+        if progress:
+            print(f"  {study.name}: no case finished yet after {elapsed_s:.0f} s (on the first run after an install "
+                  f"each worker compiles the dynamics kernel first)", file=sys.stderr, flush=True)
+
+    # until the first case is in, a line every 30 s (a cold kernel compile in each worker is minutes of nothing else)
+    first_case = PreparingHeartbeat(no_case_yet)
+    with jl.open("a", encoding="utf-8") as f, first_case:
         for row in executor.run(study, todo):
+            first_case.stop()
             f.write(json.dumps(row, default=float) + "\n")
             f.flush()
             done[int(row["case"])] = row
