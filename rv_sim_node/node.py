@@ -311,20 +311,8 @@ class SimNode(Node):
         if self.rig.t >= self.end_s - 1e-9 and not self.done:
             self._collect([], flush=True)
             self.done = True
-            lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0)) if self.wall0 is not None else 0.0
-            offs = np.array(self.cmd_offsets_s) * 1e3
-            o_min, o_p50, o_p99, o_max = np.percentile(offs, [0, 50, 99, 100]) if len(offs) else (0.0,) * 4
-            lag_med = float(np.median(self.lag_last)) if self.lag_last else 0.0
-            drift = (lag_med - float(np.median(self.lag_first))) if self.lag_first else 0.0
-            if self.pacing == "realtime":
-                schedule = (f"{self.overruns} overruns, drift {drift * 1e3:.3f} ms (median lag {lag_med * 1e3:.3f} ms, "
-                            f"last vs first {LAG_SAMPLES} periods), final lag {lag * 1e3:.3f} ms, max lag "
-                            f"{self.max_lag_s * 1e3:.3f} ms, {len(offs)} commands applied {o_min:.3f}-{o_max:.3f} ms "
-                            f"after arrival, p50 {o_p50:.3f} ms, p99 {o_p99:.3f} ms")
-            else:  # no wall-clock schedule to lag behind: as fast as the host goes, commands at once
-                schedule = "fast pacing: no schedule to lag behind"
-            self.get_logger().info(f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, {schedule}; "
-                                   f"{self._work_summary()})")
+            self.get_logger().info(f"done at t = {self.rig.t:.4f} s ({self.blocks_published} blocks, "
+                                   f"{self._schedule_account()}; {self._work_summary()})")
             self._diagnostics()
             if self.exit_when_done:
                 # reliable topics: a writer destroyed before its readers acknowledged drops what is in flight
@@ -337,6 +325,21 @@ class SimNode(Node):
                 if not self.pub_diag.wait_for_all_acked(Duration(seconds=2.0)):
                     self.get_logger().warn("/diagnostics: the final status was not acknowledged within 2 s")
                 raise SystemExit(0)
+
+    def _schedule_account(self) -> str:
+        """The run's account of its realtime schedule at its end (overruns, drift, lags, the commands' offsets); in
+        fast pacing there is no wall-clock schedule to lag behind (commands act at once)."""
+        if self.pacing != "realtime":
+            return "fast pacing: no schedule to lag behind"
+        lag = time.monotonic() - (self.wall0 + (self.rig.t - self.sim0)) if self.wall0 is not None else 0.0
+        offs = np.array(self.cmd_offsets_s) * 1e3
+        o_min, o_p50, o_p99, o_max = np.percentile(offs, [0, 50, 99, 100]) if len(offs) else (0.0,) * 4
+        lag_med = float(np.median(self.lag_last)) if self.lag_last else 0.0
+        drift = (lag_med - float(np.median(self.lag_first))) if self.lag_first else 0.0
+        return (f"{self.overruns} overruns, drift {drift * 1e3:.3f} ms (median lag {lag_med * 1e3:.3f} ms, last vs "
+                f"first {LAG_SAMPLES} periods), final lag {lag * 1e3:.3f} ms, max lag {self.max_lag_s * 1e3:.3f} ms, "
+                f"{len(offs)} commands applied {o_min:.3f}-{o_max:.3f} ms after arrival, p50 {o_p50:.3f} ms, p99 "
+                f"{o_p99:.3f} ms")
 
     def _advance(self) -> bool:
         """One control period of the rig, its blocks published. A simulation that diverged ends the program with an

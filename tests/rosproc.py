@@ -38,20 +38,6 @@ def wait(proc: subprocess.Popen, timeout: float) -> str:
     return out or ""
 
 
-def spin_while_running(node, proc: subprocess.Popen, timeout: float = 300.0, after_s: float = 0.0) -> str:
-    """Spin `node` (its callbacks run) while proc runs, at most timeout s, and after_s more for what is still in
-    flight; then proc's output (rclpy shut down by the caller)."""
-    import rclpy
-
-    end = time.monotonic() + timeout
-    while proc.poll() is None and time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    end = time.monotonic() + after_s
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    return wait(proc, 30)
-
-
 def spin_until(node, pred, seconds: float, period_s: float = 0.05) -> bool:
     """Spin `node` until pred() holds or `seconds` have passed; whether it holds."""
     import rclpy
@@ -60,6 +46,14 @@ def spin_until(node, pred, seconds: float, period_s: float = 0.05) -> bool:
     while time.monotonic() < end and not pred():
         rclpy.spin_once(node, timeout_sec=period_s)
     return bool(pred())
+
+
+def spin_while_running(node, proc: subprocess.Popen, timeout: float = 300.0, after_s: float = 0.0) -> str:
+    """Spin `node` (its callbacks run) while proc runs, at most timeout s, and after_s more for what is still in
+    flight; then proc's output (rclpy shut down by the caller)."""
+    spin_until(node, lambda: proc.poll() is not None, timeout)
+    spin_until(node, lambda: False, after_s)
+    return wait(proc, 30)
 
 
 def sim_status_messages(node) -> list[str]:

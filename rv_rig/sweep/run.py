@@ -14,8 +14,8 @@ import scipy.stats
 
 from rv_analysis.results import dumps_strict
 from rv_rig.sweep.executors import Executor
-from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note
 from rv_rig.sweep.study import Case, Study, cases as make_cases
+from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note
 
 
 def _fingerprint(study: Study) -> dict:
