@@ -134,12 +134,13 @@ def _preparing(args: argparse.Namespace) -> PreparingHeartbeat:
     yet started, that says every 30 s that it still is (nothing with --quiet)."""
     from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note, still_preparing_note
 
-    def report(elapsed_s: float) -> None:
-        if not args.quiet:
-            print(f"rv-rig simulate: {still_preparing_note(elapsed_s)}", file=sys.stderr, flush=True)
+    if args.quiet:
+        return PreparingHeartbeat(None)
 
-    if not args.quiet:
-        print(f"rv-rig simulate: preparing the model; {kernel_cache_note()}", file=sys.stderr, flush=True)
+    def report(elapsed_s: float) -> None:
+        print(f"rv-rig simulate: {still_preparing_note(elapsed_s)}", file=sys.stderr, flush=True)
+
+    print(f"rv-rig simulate: preparing the model; {kernel_cache_note()}", file=sys.stderr, flush=True)
     return PreparingHeartbeat(report)
 
 

@@ -206,6 +206,10 @@ def test_the_preparing_heartbeat_reports_while_it_runs_and_never_after():
     with PreparingHeartbeat(quiet.append, every_s=10.0):
         time.sleep(0.05)
     assert quiet == []
+    import threading
+
+    with PreparingHeartbeat(None, every_s=0.01):  # a quiet run: nothing to report, so no thread to run
+        assert "preparing-heartbeat" not in [t.name for t in threading.enumerate()]
     assert still_preparing_note(61.4) == ("still preparing the model after 61 s (the first run after an install "
                                           "compiles the dynamics kernel)")
 

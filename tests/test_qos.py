@@ -254,7 +254,7 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.highlevel import AnyReader
 
-    from rosproc import start, stop
+    from rosproc import spin_until, start, stop
     from rv_msgs_py.blocks import SampleBlock
     from rv_msgs_py.codec import block_to_pointcloud2
     from sensor_msgs.msg import PointCloud2
@@ -270,10 +270,9 @@ def test_recorder_records_the_offered_qos_and_follows_a_best_effort_publisher(ro
     node.create_publisher(String, "/rv/cmd/input_speed", 10)  # another type on a contract topic: named, not recorded
     sent = 0
     try:
-        end = time.monotonic() + 30
         # until the recorder's subscriptions match both publishers (the torque one after its switch)
-        while time.monotonic() < end and not all(p.get_subscription_count() for p in pubs.values()):
-            rclpy.spin_once(node, timeout_sec=0.05)
+        assert spin_until(node, lambda: all(p.get_subscription_count() for p in pubs.values()), 30.0), \
+            "the recorder's subscriptions did not match both publishers in 30 s"
         time.sleep(1.0)
         for k in range(50):
             for s, p in pubs.items():

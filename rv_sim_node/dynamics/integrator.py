@@ -90,9 +90,10 @@ PREPARING_HEARTBEAT_S = 30.0  # how often a long model preparation (a cold kerne
 class PreparingHeartbeat:
     """While a model is being prepared (the kernel compiled or loaded, the first steps taken), calls report(elapsed_s)
     every `every_s` seconds from a daemon thread, so that a cold compile (minutes) is not minutes of silence; a warm
-    preparation (about a second) reports nothing. A context manager; stop() ends it early (idempotent)."""
+    preparation (about a second) reports nothing. report None: nothing to report, no thread (a quiet run). A context
+    manager; stop() ends it early (idempotent)."""
 
-    def __init__(self, report: Callable[[float], None], every_s: float | None = None) -> None:
+    def __init__(self, report: Callable[[float], None] | None, every_s: float | None = None) -> None:
         import threading
 
         self._report = report
@@ -102,12 +103,14 @@ class PreparingHeartbeat:
         self._thread = threading.Thread(target=self._beat, name="preparing-heartbeat", daemon=True)
 
     def _beat(self) -> None:
+        assert self._report is not None  # started only with one
         while not self._stopped.wait(self._every_s):
             self._report(time.monotonic() - self._t0)
 
     def start(self) -> PreparingHeartbeat:
         self._t0 = time.monotonic()
-        self._thread.start()
+        if self._report is not None:
+            self._thread.start()
         return self
 
     def stop(self) -> None:
