@@ -165,13 +165,34 @@ def save_blocks_npz(path: str, blocks: dict[str, SampleBlock], meta: dict | None
 
 
 def load_blocks_npz(path: str) -> tuple[dict[str, SampleBlock], dict]:
-    """Read a file written by save_blocks_npz: (streams, meta)."""
+    """Read a file written by save_blocks_npz: (streams, meta). ValueError naming the file for one that is not an
+    npz archive (truncated, or another format) or whose contents are corrupt."""
+    import os
+    import zipfile
+    import zlib
+
+    if os.path.isfile(path) and not zipfile.is_zipfile(path):
+        raise ValueError(f"{path}: not an npz archive (a zip of .npy arrays): the file is truncated or of another "
+                         f"format")
+    try:
+        return _read_blocks_npz(path)
+    except _NotAStreamFile:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, KeyError) as exc:  # a damaged or missing member
+        raise ValueError(f"{path}: a corrupt npz archive ({exc})") from None
+
+
+class _NotAStreamFile(ValueError):
+    """An npz archive that holds no sensor streams."""
+
+
+def _read_blocks_npz(path: str) -> tuple[dict[str, SampleBlock], dict]:
     import json
 
     with np.load(path, allow_pickle=False) as z:
         if "streams" not in z.files:
-            raise ValueError(f"{path}: not an rv-rig sensor-stream file (no 'streams' entry): `rv-rig simulate "
-                             f"--program` writes one; a constant case's file holds the model's series instead")
+            raise _NotAStreamFile(f"{path}: not an rv-rig sensor-stream file (no 'streams' entry): `rv-rig "
+                                  f"simulate --program` writes one; a constant case's file holds the model's series instead")
         out = {}
         for name in z["streams"].tolist():
             t0, period, seq0 = z[f"{name}.header"].tolist()

@@ -536,7 +536,10 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
             bag_preset = recorded if isinstance(recorded, str) else None
             meta = {"preset": bag_preset} if bag_preset else {}
         elif src.suffix.lower() == ".npz" or not src.exists():
-            streams, meta = load_blocks_npz(source)
+            try:
+                streams, meta = load_blocks_npz(source)
+            except ValueError as exc:  # its messages name the file
+                raise SourceError(str(exc)) from None
         else:
             raise SourceError(f"{src}: not a source analyze reads: a rosbag2 bag (its directory, an .mcap or a .db3), "
                               f"an .npz or a directory of Parquet tables of `rv-rig simulate --program`, or a "

@@ -328,6 +328,34 @@ def test_simulate_program_as_parquet_tables_reads_back_as_its_npz(tmp_path, caps
         tmp_path / "notes" / "readme.txt"]
 
 
+def test_analyze_names_a_truncated_corrupt_or_foreign_npz_and_reads_no_stream_of_it(tmp_path, capsys):
+    """A sensor-stream .npz cut short (a copy that stopped), one with a damaged byte range, a text file named .npz and
+    a constant case's .npz (the model's series, no streams): each is one line naming the file and what is wrong with it (exit 2), not numpy's pickle advice or a
+    zipfile traceback; compare says the same of its runs."""
+    good = tmp_path / "run.npz"
+    assert main(["simulate", "seed002_rv", "--program", "seed002_run", "--duration", "0.02", "--quiet", "--out",
+                 str(good)]) == 0
+    data = good.read_bytes()
+    (tmp_path / "cut.npz").write_bytes(data[: len(data) // 2])
+    damaged = bytearray(data)
+    damaged[len(data) // 2: len(data) // 2 + 200] = bytes(200)
+    (tmp_path / "damaged.npz").write_bytes(bytes(damaged))
+    (tmp_path / "notes.npz").write_text("not an archive")
+    assert main(["simulate", "seed002_rv", "--duration", "0.005", "--quiet", "--out", str(tmp_path / "case.npz")]) == 0
+    capsys.readouterr()
+    for name, why in (("case", "not an rv-rig sensor-stream file (no 'streams' entry)"),("cut", "not an npz archive (a zip of .npy arrays): the file is truncated or of another format"),
+                      ("notes", "not an npz archive"), ("damaged", "a corrupt npz archive (")):
+        path = str(tmp_path / f"{name}.npz")
+        assert main(["analyze", path]) == 2
+        captured = capsys.readouterr()
+        assert captured.err.startswith(f"rv-rig analyze: {path}: {why}") and captured.err.count("\n") == 1, (
+            captured.err)
+        assert captured.out == ""
+    assert main(["compare", str(good), str(tmp_path / "damaged.npz"), "--out", str(tmp_path / "report.md")]) == 2
+    assert "damaged.npz: a corrupt npz archive" in capsys.readouterr().err
+    assert not (tmp_path / "report.md").exists()
+
+
 def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_path, capsys):
     import pyarrow as pa
     import pyarrow.parquet as pq
