@@ -55,7 +55,7 @@ class MappingError(ValueError):
 def load_mapping(path: str | Path) -> dict:
     try:
         m = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise MappingError(f"{path}: cannot read the mapping: {exc}") from None
     if not isinstance(m, dict) or not isinstance(m.get("channels"), dict) or not m["channels"]:
         raise MappingError(f"{path}: a mapping needs a 'channels' mapping")

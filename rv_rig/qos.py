@@ -158,8 +158,8 @@ def load_qos_overrides(path: str | Path, defaults: dict[str, QosProfile]) -> dic
     """parse_qos_overrides of a YAML file; a missing or unparsable file raises QosOverrideError too."""
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
-    except (OSError, yaml.YAMLError) as exc:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise QosOverrideError(f"QoS overrides {p}: cannot read ({exc})") from exc
     return parse_qos_overrides(data, defaults, source=f"QoS overrides {p}")
 

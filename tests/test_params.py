@@ -102,6 +102,44 @@ def test_top_level_not_mapping(tmp_path):
         load_reducer(f)
 
 
+def _file_loaders():
+    from rv_rig.sweep.study import load_study
+    from rv_sim_node.rig.config import load_rig_config
+    from rv_sim_node.rig.program import load_program
+
+    red = load_reducer("seed002_rv")
+    return {"reducer": load_reducer, "rig config": lambda f: load_rig_config(f, red), "test program": load_program,
+            "study": load_study}
+
+
+@pytest.mark.parametrize("kind", ["reducer", "rig config", "test program", "study"])
+@pytest.mark.parametrize("content, value, reason", [
+    (b"\xff\xfe\x00k: 1\n", "byte 0", "not UTF-8 text (invalid start byte): a {kind} file is YAML"),
+    (b"a: [1,\n", "line 2, column 1", "not valid YAML: expected the node content"),
+    (b"- 1\n- 2\n", "a list", "top level must be a mapping of fields"),
+    (b"", "the file is empty", "top level must be a mapping of fields"),
+    (None, "{path}", "cannot read {kind}: No such file or directory"),
+])
+def test_every_parameter_file_kind_names_a_file_it_cannot_take_and_why(tmp_path, kind, content, value, reason):
+    """Reducer, rig configuration, test program and study files fail alike, with the file, where and why, before any
+    field is looked at: a binary (or UTF-16) file, broken YAML, a top level that is no mapping, an empty file (a rig
+    config takes it: every field its default), a missing file."""
+    f = tmp_path / "p.yaml"
+    if content is not None:
+        f.write_bytes(content)
+    if kind == "rig config" and content == b"":
+        _file_loaders()[kind](f)
+        return
+    with pytest.raises(ParameterError) as exc:
+        _file_loaders()[kind](f)
+    assert exc.value.source == str(f) and len(exc.value.problems) == 1, str(exc.value)
+    (problem,) = exc.value.problems
+    assert (problem.field, problem.value) == ("<file>", value.format(path=f)), str(exc.value)
+    if content is None and kind == "study":  # a study's name may also be a shipped one's
+        reason = "no such study file or shipped study"
+    assert problem.reason.startswith(reason.format(kind=kind)), str(exc.value)
+
+
 def test_unknown_preset():
     with pytest.raises(ParameterError, match="unknown preset"):
         load_reducer("rv9000")

@@ -12,13 +12,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from rv_sim_node.dynamics import SteadyCase
 from rv_sim_node.dynamics.integrator import SETTING_RULES
 from rv_sim_node.params import ParameterError, Problem, load_reducer
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.params.schema import _find_key, check_range_as_given, range_problems, rule_problems
+from rv_sim_node.params.yamlfile import read_yaml_file, require_mapping
 
 # the figures that need the study's stiffness_lowpass_hz
 LOWPASS_FIGURES = ("dynamic_stiffness_lowpass_mean_nm_per_arcmin", "dynamic_stiffness_lowpass_pp_nm_per_arcmin")
@@ -262,8 +262,7 @@ def _integrator_settings(block: object, problems: list[Problem]) -> dict[str, fl
 
 def parse_study(data: object, source: str) -> Study:
     problems: list[Problem] = []
-    if not isinstance(data, dict):
-        raise ParameterError(source, [Problem("<file>", type(data).__name__, "top level must be a mapping")])
+    data = require_mapping(data, source)
     known = {"name", "description", "source", "preset", "operating_point", "figures", "grid", "monte_carlo",
              "specs", "paper_slopes", "paper_slopes_figure", "stiffness_lowpass_hz", "integrator"}
     for k in sorted(set(data) - known):
@@ -392,11 +391,7 @@ def load_study(path: str | Path) -> Study:
         if not q.exists():
             raise ParameterError(str(path), [Problem("<file>", str(path), "no such study file or shipped study")])
         p = q
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except yaml.YAMLError as exc:
-        raise ParameterError(str(p), [Problem("<file>", str(p), f"not valid YAML: {exc}")]) from None
-    return parse_study(data, str(p))
+    return parse_study(read_yaml_file(p, "study"), str(p))
 
 
 @dataclass(frozen=True)

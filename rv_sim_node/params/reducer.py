@@ -13,11 +13,10 @@ from importlib import resources
 from pathlib import Path
 from typing import ClassVar, Literal
 
-import yaml
-
 from rv_msgs_py.units import celsius_to_kelvin
 from rv_sim_node.params.errors import ParameterError, Problem
 from rv_sim_node.params.schema import build, spec
+from rv_sim_node.params.yamlfile import read_yaml_file, require_mapping
 
 POS = {"lo": 0.0, "lo_open": True}
 
@@ -496,8 +495,7 @@ def preset_path(name: str) -> Path:
 
 def reducer_from_dict(data: object, source: str = "<dict>") -> Reducer:
     """Validate a parsed mapping into a Reducer, raising ParameterError with every problem found."""
-    if not isinstance(data, dict):
-        raise ParameterError(source, [Problem("<file>", type(data).__name__, "top level must be a mapping")])
+    data = require_mapping(data, source)
     problems: list[Problem] = []
     reducer = build(Reducer, data, "", problems)
     if problems:
@@ -510,15 +508,4 @@ def load_reducer(name_or_path: str | Path) -> Reducer:
     path = Path(name_or_path)
     if not (path.suffix in (".yaml", ".yml") or path.exists()):
         path = preset_path(str(name_or_path))
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError(str(path), [Problem("<file>", str(path), f"cannot read: {exc.strerror}")]) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown position"
-        raise ParameterError(str(path), [Problem("<file>", where, f"not valid YAML: {getattr(exc, 'problem', exc)}")]
-                             ) from None
-    return reducer_from_dict(data, str(path))
+    return reducer_from_dict(read_yaml_file(path, "reducer"), str(path))

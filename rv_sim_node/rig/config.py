@@ -7,12 +7,11 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from rv_msgs_py.units import celsius_to_kelvin
 from rv_sim_node.params.errors import ParameterError, Problem
 from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.params.schema import build, spec
+from rv_sim_node.params.yamlfile import read_yaml_file, require_mapping
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -179,12 +178,8 @@ def default_rig_config(reducer: Reducer, base: RigConfig | None = None, seed: in
 
 def load_rig_config(path: str | Path, reducer: Reducer) -> RigConfig:
     """Rig configuration from a YAML file (every field optional), completed by default_rig_config."""
-    try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterError(str(path), [Problem("<file>", str(path), f"cannot read rig config: {exc}")]) from None
-    if not isinstance(data, dict):
-        raise ParameterError(str(path), [Problem("<file>", type(data).__name__, "top level must be a mapping")])
+    data = read_yaml_file(path, "rig config")
+    data = {} if data is None else require_mapping(data, str(path))  # an empty file: every field its default
     problems: list[Problem] = []
     cfg = build(RigConfig, data, "", problems)
     if problems:

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
-import yaml
 
 from rv_sim_node.params.errors import ParameterError, Problem
 from rv_sim_node.params.reducer import Reducer
+from rv_sim_node.params.yamlfile import read_yaml_file, require_mapping
 
 RPM = 2.0 * math.pi / 60.0
 
@@ -94,8 +94,7 @@ def _profile(name: str) -> Callable[[np.ndarray], np.ndarray]:
 def parse_program(data: object, source: str) -> Program:
     """Validate a parsed program; every problem names the step and what is wrong."""
     problems: list[Problem] = []
-    if not isinstance(data, dict):
-        raise ParameterError(source, [Problem("<file>", type(data).__name__, "top level must be a mapping")])
+    data = require_mapping(data, source)
     unknown = set(data) - {"name", "description", "source", "steps", "variants"}
     for k in sorted(unknown):
         problems.append(Problem(k, data[k], "unknown field (known: name, description, source, steps, variants)"))
@@ -183,13 +182,7 @@ def load_program(name_or_path: str | Path) -> Program:
         if not path.is_file():
             raise ParameterError(str(name_or_path), [Problem(
                 "program", str(name_or_path), f"unknown program; shipped: {', '.join(list_programs())}")])
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParameterError(str(path), [Problem("<file>", str(path), f"cannot read: {exc.strerror}")]) from None
-    except yaml.YAMLError as exc:
-        raise ParameterError(str(path), [Problem("<file>", str(path), f"not valid YAML: {exc}")]) from None
-    return parse_program(data, str(path))
+    return parse_program(read_yaml_file(path, "test program"), str(path))
 
 
 @dataclass
