@@ -47,8 +47,12 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
     from rv_msgs_py.codec import set_stamp
     from rv_rig.recorder import message_class
 
-    if not rate > 0:
-        print(f"rv-rig replay: --rate must be positive, got {rate}", file=sys.stderr)
+    if not (rate > 0 and math.isfinite(rate)):
+        print(f"rv-rig replay: --rate must be a positive finite factor, got {rate}", file=sys.stderr)
+        return 2
+    if not (start_offset_s >= 0 and math.isfinite(start_offset_s)):
+        print(f"rv-rig replay: --start-offset must be a finite number of seconds >= 0, got {start_offset_s}",
+              file=sys.stderr)
         return 2
     if not (wait_timeout_s > 0 and math.isfinite(wait_timeout_s)):
         print(f"rv-rig replay: --wait-timeout must be a positive number of seconds, got {wait_timeout_s}",
@@ -59,6 +63,12 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, start_offset_s: floa
         reader = open_bag(path)
     except BagError as exc:
         print(f"rv-rig replay: {exc}", file=sys.stderr)
+        return 2
+    span_s = (reader.end_time - reader.start_time) * 1e-9
+    if start_offset_s > span_s:
+        print(f"rv-rig replay: --start-offset {start_offset_s:g} s is past the end of {path}: its messages span "
+              f"{span_s:.3f} s", file=sys.stderr)
+        reader.close()
         return 2
     remap = remap or {}
     conns = [c for c in reader.connections if topics is None or c.topic in topics]

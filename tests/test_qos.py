@@ -214,6 +214,27 @@ def test_replay_rejects_a_bad_override_file(ros_env, tmp_path):
     assert "/rv/blocks/torque: reliability = 'maybe', allowed:" in rep.stderr
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--rate", "0"], "--rate must be a positive finite factor, got 0.0"),
+    (["--rate", "nan"], "--rate must be a positive finite factor, got nan"),
+    (["--rate", "inf"], "--rate must be a positive finite factor, got inf"),
+    (["--start-offset", "-1"], "--start-offset must be a finite number of seconds >= 0, got -1.0"),
+    (["--start-offset", "5"], "--start-offset 5 s is past the end of {bag}: its messages span 0.010 s"),
+    (["--topics", "/rv/blocks/accel"], "{bag}: no matching topics (has ['/rv/blocks/torque'])"),
+    (["--remap", "/rv/blocks/torque"], "--remap takes OLD:=NEW, got '/rv/blocks/torque'"),
+])
+def test_replay_refuses_bad_arguments_in_one_line_before_it_publishes(tmp_path, monkeypatch, capsys, args, message):
+    """Each bad argument is one line naming it and its value, exit code 2, before rclpy starts (an offset past the
+    bag's end used to replay nothing and exit 0)."""
+    from rv_rig.cli import main
+
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # the network rule, though no node starts
+    monkeypatch.setenv("ROS_DOMAIN_ID", "187")
+    bag = _torque_bag(tmp_path / "b", 2)
+    assert main(["replay", str(bag), *args]) == 2
+    assert capsys.readouterr().err == f"rv-rig replay: {message.format(bag=bag)}\n"
+
+
 def test_replay_of_a_killed_recorder_s_bag_names_bag_recover(ros_env, tmp_path):
     """A bag directory whose metadata.yaml is gone (a recorder killed before it closed the bag): one line, exit code
     2, naming the command that rebuilds it; after `bag recover` it replays."""
