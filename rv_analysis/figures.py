@@ -14,8 +14,8 @@ import numpy as np
 
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result, invalid
-from rv_analysis.signals import (DEFAULT_TARE_BAND, Aligned, AngleTare, Stream, StreamReport, align, assemble,
-                                 in_window, no_load_tare, steady_tail_start, unwrap_stream)
+from rv_analysis.signals import (DEFAULT_TARE_BAND, Aligned, AngleTare, NoOverlapError, Stream, StreamReport, align,
+                                 assemble, in_window, no_load_tare, steady_tail_start, unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
                                    dynamic_stiffness, hysteresis_figures, lost_motion_at_positions)
 from rv_analysis.te import TEResult, transmission_error
@@ -126,9 +126,14 @@ def analyze(data: dict[str, SampleBlock | list[SampleBlock] | Stream], info: Red
     for name, chans in ((ENC, (IN_ANGLE, OUT_ANGLE)), (TQ, (IN_TQ, OUT_TQ)), (ACC, ())):
         if name not in streams:
             rep.missing_channels.append(name if not chans else ", ".join(f"{name}.{c}" for c in chans))
+    al = None
     if ENC in streams:
         torque_streams = {k: streams[k] for k in (ENC, TQ) if k in streams}
-        al = align(torque_streams, t_range=t_range)
+        try:
+            al = align(torque_streams, t_range=t_range)
+        except NoOverlapError as exc:  # e.g. a window after the encoders' last sample: the other figures stand
+            rep.missing_channels.append(f"{' and '.join(torque_streams)}: {exc} (no stiffness, TE or efficiency)")
+    if al is not None:
         ok = al.valid
         rep.t_start_s, rep.t_end_s = float(al.t_s[0]), float(al.t_s[-1])
         th_in, th_out = al[f"{ENC}.{IN_ANGLE}"], al[f"{ENC}.{OUT_ANGLE}"]

@@ -357,10 +357,15 @@ class Aligned:
         return self.columns[key]
 
 
+class NoOverlapError(ValueError):
+    """Streams (within a time range) that share no stretch of time to align on."""
+
+
 def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tuple[float, float] | None = None
           ) -> Aligned:
     """Put streams on one time base (default: the slowest stream's clock) by linear interpolation between
-    neighbouring valid samples; a base instant whose neighbours straddle a gap or a NaN is invalid."""
+    neighbouring valid samples; a base instant whose neighbours straddle a gap or a NaN is invalid. NoOverlapError
+    where they share no time (within t_range)."""
     if not streams:
         raise ValueError("no streams to align")
     base = min(streams.values(), key=lambda s: 1.0 / s.period_s)
@@ -369,7 +374,7 @@ def align(streams: dict[str, Stream], rate_hz: float | None = None, t_range: tup
     if t_range is not None:
         lo, hi = max(lo, t_range[0]), min(hi, t_range[1])
     if hi <= lo:
-        raise ValueError("the streams do not overlap in time")
+        raise NoOverlapError("the streams do not overlap in time" + (" within the window" if t_range else ""))
     if rate_hz is None:
         # the slowest stream's own sample instants: no interpolation for it, nor for streams on the same clock
         rate = 1.0 / base.period_s

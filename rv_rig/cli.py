@@ -55,6 +55,20 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _positive_finite(text: str) -> float:
+    value = float(text)
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {value}")
+    return value
+
+
+def _seconds_from_first_sample(text: str) -> float:
+    value = float(text)
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite time >= 0 s (from the first sample), got {value}")
+    return value
+
+
 def _nice_increment(text: str) -> int:
     from rv_rig.run import MAX_NICE  # here, not at the top: every command would pay for run's imports
 
@@ -434,7 +448,7 @@ def _fmt(v: object, unit: str = "") -> str:
 def format_report(d: dict) -> str:
     """Human-readable text of an AnalysisReport dict."""
     t0 = d.get("source_start_s", 0.0)
-    lines = [f"window {d['t_start_s'] - t0:.6g} - {d['t_end_s'] - t0:.6g} s, input {d['input_speed_rpm']:.5g} rpm"]
+    lines = [f"window {d['t_start_s'] - t0:.6g} - {d['t_end_s'] - t0:.6g} s, input {_fmt(d['input_speed_rpm'], 'rpm')}"]
     for name, s in d["streams"].items():
         flag = "ok" if not (s["gaps"] or s["duplicates"] or s["nan_samples"] or s["out_of_order_blocks"]) else \
             f"{s['gaps']} gap(s) ({s['missing_samples']} missing), {s['duplicates']} duplicate(s), " \
@@ -505,8 +519,8 @@ class SourceError(ValueError):
 
 
 def _load_source(source: str, mapping: str | None, preset: str | None, ratio: float | None,
-                 rated: float | None, namespace: str | None = None) -> tuple[dict, ReducerInfo, float]:
-    """(streams, ReducerInfo, time of the first sample) from a bag (its block topics under `namespace`; None: the
+                 rated: float | None, namespace: str | None = None) -> tuple[dict, ReducerInfo, tuple[float, float]]:
+    """(streams, ReducerInfo, (times of the first and the last sample, s)) from a bag (its block topics under `namespace`; None: the
     one they are under), a simulate file or a CSV with its mapping."""
     from rv_analysis.bagreader import BagError, blocks_from_bag, run_context
     from rv_analysis.csvsource import MappingError, load_mapping, read_csv, read_parquet
@@ -576,8 +590,31 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     if ratio is None or rated is None:
         raise SourceError(f"{source} does not state the ratio and rated torque: give --preset (or --ratio and "
                           "--rated-torque-nm)")
-    first = min((v[0] if isinstance(v, list) else v).t0_s for v in streams.values())
-    return streams, ReducerInfo(float(ratio), float(rated), teeth), first
+    blocks = [b for v in streams.values() for b in (v if isinstance(v, list) else [v])]
+    span = (min(b.t0_s for b in blocks), max(b.t_last_s for b in blocks))
+    return streams, ReducerInfo(float(ratio), float(rated), teeth), span
+
+
+def _window(source: str, span: tuple[float, float], start_s: float, end_s: float | None, names: tuple[str, str]
+            ) -> tuple[float, float]:
+    """The analysis window (start_s, end_s: s from the first sample; end None: to the end) in the source's own
+    times; SourceError for one that ends before it starts or starts after the source's last sample."""
+    first, last = span
+    if end_s is not None and not end_s > start_s:
+        raise SourceError(f"{names[1]} {end_s:g} s must be after {names[0]} {start_s:g} s")
+    if start_s > last - first:
+        raise SourceError(f"{names[0]} {start_s:g} s is past the end of {source}: its samples span "
+                          f"{last - first:.3f} s")
+    return first + start_s, first + end_s if end_s is not None else math.inf
+
+
+def _writable_directory(path: str, flag: str) -> None:
+    """Creates the directory `path` (with its parents) before any work that writes into it; SourceError naming
+    `flag` where it cannot be."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SourceError(f"{flag} {path}: cannot create the directory: {exc.strerror or exc}") from None
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -585,18 +622,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from rv_analysis.figures import analyze
     from rv_msgs_py.blocks import concatenate
 
-    reps, sts = [], []
-    for src, win in ((args.a, args.window_a), (args.b, args.window_b)):
-        try:
-            streams, info, first = _load_source(src, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
-                                                args.namespace)
-        except SourceError as exc:
-            print(f"rv-rig compare: {exc}", file=sys.stderr)
-            return 2
-        t_range = (first + win[0], first + win[1]) if win else None
-        reps.append(analyze(streams, info, t_range=t_range))
-        sts.append({k: concatenate(v) if isinstance(v, list) else v for k, v in streams.items()})
-    path, rows, missing = write_report(reps[0], reps[1], sts[0], sts[1], info.ratio, args.out,
+    sources = []
+    try:
+        for src, win, flag in ((args.a, args.window_a, "--window-a"), (args.b, args.window_b, "--window-b")):
+            streams, info, span = _load_source(src, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
+                                               args.namespace)
+            t_range = _window(src, span, win[0], win[1], (f"{flag} START", f"{flag} END")) if win else None
+            sources.append((streams, info, t_range))
+        _writable_directory(args.out, "--out")
+    except SourceError as exc:
+        print(f"rv-rig compare: {exc}", file=sys.stderr)
+        return 2
+    reps = [analyze(streams, info, t_range=t_range) for streams, info, t_range in sources]
+    sts = [{k: concatenate(v) if isinstance(v, list) else v for k, v in streams.items()} for streams, _, _ in sources]
+    path, rows, missing = write_report(reps[0], reps[1], sts[0], sts[1], sources[-1][1].ratio, args.out,
                                        (Path(args.a).name, Path(args.b).name), args.format)
     text = "\n".join([f"{r['metric']:26s} A {figure_text(r['A'], '.5g')}  B {figure_text(r['B'], '.5g')}  B-A "
                       f"{figure_text(r['difference'], '.4g')} ({figure_text(r['relative'], '.2%')}) {r['unit']}"
@@ -610,16 +649,18 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     from rv_analysis.figures import analyze
 
     try:
-        streams, info, first = _load_source(args.source, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
-                                            args.namespace)
+        streams, info, span = _load_source(args.source, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
+                                           args.namespace)
+        # --t-start / --t-end count from the first sample of the source (bags carry ROS time stamps)
+        t_range = _window(args.source, span, args.t_start, args.t_end, ("--t-start", "--t-end"))
+        if args.plots:
+            _writable_directory(args.plots, "--plots")
     except SourceError as exc:
         print(f"rv-rig analyze: {exc}", file=sys.stderr)
         return 2
-    # --t-start / --t-end count from the first sample of the source (bags carry ROS time stamps)
-    t_range = (first + args.t_start, first + args.t_end if args.t_end is not None else float("inf"))
     rep = analyze(streams, info, t_range=t_range)
     d = rep.to_dict()
-    d["source_start_s"] = first
+    d["source_start_s"] = span[0]
     if args.plots:
         from rv_analysis.plots import write_plots
 
@@ -894,11 +935,13 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--namespace", default=None, help=NAMESPACE_HELP)
     sp.add_argument("--preset", default=None,
                     help="the reducer (default: the preset in the sources' recorded context, if any)")
-    sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the sources do not say)")
-    sp.add_argument("--rated-torque-nm", type=float, default=None, help="rated torque (when the sources do not say)")
-    sp.add_argument("--window-a", type=float, nargs=2, default=None, metavar=("START", "END"),
+    sp.add_argument("--ratio", type=_positive_finite, default=None,
+                    help="reduction ratio (when the sources do not say)")
+    sp.add_argument("--rated-torque-nm", type=_positive_finite, default=None,
+                    help="rated torque (when the sources do not say)")
+    sp.add_argument("--window-a", type=_seconds_from_first_sample, nargs=2, default=None, metavar=("START", "END"),
                     help="window of A, s from its first sample")
-    sp.add_argument("--window-b", type=float, nargs=2, default=None, metavar=("START", "END"),
+    sp.add_argument("--window-b", type=_seconds_from_first_sample, nargs=2, default=None, metavar=("START", "END"),
                     help="window of B, s from its first sample")
     sp.add_argument("--format", choices=["md", "html"], default="md", help="report format (default md)")
     sp.add_argument("--out", required=True, help="report directory")
@@ -932,10 +975,14 @@ def build_parser() -> argparse.ArgumentParser:
                                                    "the preset in the source's recorded context, if any)")
     sp.add_argument("--mapping", default=None, help="mapping YAML for a CSV or Parquet rig export")
     sp.add_argument("--namespace", default=None, help=NAMESPACE_HELP)
-    sp.add_argument("--t-start", type=float, default=0.0, help="start of the window, s from the first sample")
-    sp.add_argument("--t-end", type=float, default=None, help="end of the window, s from the first sample")
-    sp.add_argument("--ratio", type=float, default=None, help="reduction ratio (when the source does not say)")
-    sp.add_argument("--rated-torque-nm", type=float, default=None, help="rated torque (when the source does not say)")
+    sp.add_argument("--t-start", type=_seconds_from_first_sample, default=0.0,
+                    help="start of the window, s from the first sample")
+    sp.add_argument("--t-end", type=_seconds_from_first_sample, default=None,
+                    help="end of the window, s from the first sample")
+    sp.add_argument("--ratio", type=_positive_finite, default=None,
+                    help="reduction ratio (when the source does not say)")
+    sp.add_argument("--rated-torque-nm", type=_positive_finite, default=None,
+                    help="rated torque (when the source does not say)")
     sp.add_argument("--plots", default=None, help="directory for PNG plots")
     sp = add("bench", cmd_bench, "speed benchmarks (core: the dynamics kernel against solve_ivp; rig: the whole "
                                  "rig with its sensors)")

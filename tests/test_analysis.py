@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rv_analysis.figures import STEADY_LOAD_FRACTION, ReducerInfo, analyze
-from rv_analysis.signals import align, assemble, lowpass, steady_tail_start
+from rv_analysis.signals import NoOverlapError, align, assemble, lowpass, steady_tail_start
 from rv_analysis.spectra import amplitude_spectrum, order_spectrum
 from rv_analysis.stiffness import dynamic_stiffness, hysteresis_figures, lost_motion_at_positions
 from rv_analysis.streaming import StreamingFigures
@@ -424,6 +424,23 @@ def test_live_figures_before_the_first_encoder_block_span_the_other_streams():
     window = analyze(_by_stream(accel), INFO, t_range=(0.05, 0.1))  # a window: the samples inside it
     assert window.t_start_s == pytest.approx(0.05, abs=1 / 25600) and window.t_end_s == pytest.approx(0.1, abs=1 / 25600)
     assert math.isnan(analyze(_by_stream(accel), INFO, t_range=(5.0, 6.0)).t_end_s)  # no samples: no span
+
+
+def test_encoders_and_torque_that_share_no_time_in_the_window_leave_the_other_figures_standing():
+    """A window after the encoders' last sample (or encoder and torque blocks from different stretches of time):
+    align() raises NoOverlapError, which analyze() turns into a missing-figures note, and the accelerometer's
+    figures are still computed (the whole analysis raised before)."""
+    blocks = _by_stream(_rig_like_blocks(0.4))
+    late_accel = [dataclasses.replace(b, t0_s=b.t0_s + 1.0) for b in blocks["accel"]]
+    rep = analyze({"encoders": blocks["encoders"], "torque": blocks["torque"], "accel": blocks["accel"] + late_accel},
+                  INFO, t_range=(1.0, 1.4))
+    assert rep.stiffness is None and rep.te is None and rep.efficiency is None
+    assert "encoders and torque: the streams do not overlap in time within the window (no stiffness, TE or " \
+           "efficiency)" in rep.missing_channels
+    assert rep.vibration is not None and rep.vibration.rms_m_s2 == pytest.approx(0.1 / math.sqrt(2), rel=1e-2)
+    later_torque = [dataclasses.replace(b, t0_s=b.t0_s + 5.0) for b in blocks["torque"]]
+    with pytest.raises(NoOverlapError, match="do not overlap in time$"):
+        align({"encoders": assemble(blocks["encoders"]), "torque": assemble(later_torque)})
 
 
 def test_steady_tail_starts_after_the_last_excursion():

@@ -264,6 +264,52 @@ def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind, 
         assert err == f"rv-rig bag recover: {src}: no such directory (a bag is a directory of .mcap files)\n", err
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["analyze", "bags/seed002_run", "--t-start", "5"],
+     "rv-rig analyze: --t-start 5 s is past the end of bags/seed002_run: its samples span 0.800 s"),
+    (["analyze", "bags/seed002_run", "--t-start", "0.5", "--t-end", "0.2"],
+     "rv-rig analyze: --t-end 0.2 s must be after --t-start 0.5 s"),
+    (["analyze", "bags/seed002_run", "--plots", "{tmp}/a_file/plots"],
+     "rv-rig analyze: --plots {tmp}/a_file/plots: cannot create the directory: Not a directory"),
+    (["compare", "bags/seed002_run", "bags/seed002_run", "--window-a", "0.5", "0.1", "--out", "{tmp}/c"],
+     "rv-rig compare: --window-a END 0.1 s must be after --window-a START 0.5 s"),
+    (["compare", "bags/seed002_run", "bags/seed002_run", "--window-b", "3", "4", "--out", "{tmp}/c"],
+     "rv-rig compare: --window-b START 3 s is past the end of bags/seed002_run: its samples span 0.800 s"),
+    (["compare", "bags/seed002_run", "bags/seed002_run", "--out", "{tmp}/a_file/c"],
+     "rv-rig compare: --out {tmp}/a_file/c: cannot create the directory: Not a directory"),
+])
+def test_analysis_windows_and_output_directories_that_cannot_be_are_one_line_before_any_work(tmp_path, capsys, argv,
+                                                                                             message):
+    """A window that starts after the source's last sample or ends before it starts, and a plots or report
+    directory that cannot be made: exit code 2 and one line naming the option (they raised a traceback from the
+    alignment, or from the plots after the whole analysis)."""
+    from rv_rig.cli import main
+
+    (tmp_path / "a_file").write_text("in the way of a directory")
+    assert main([a.format(tmp=tmp_path) for a in argv]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == message.format(tmp=tmp_path) + "\n" and captured.out == ""
+    assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["analyze", "bags/seed002_run", "--t-start", "nan"], "argument --t-start: must be a finite time >= 0 s (from "
+                                                          "the first sample), got nan"),
+    (["analyze", "bags/seed002_run", "--t-end", "-1"], "argument --t-end: must be a finite time >= 0 s"),
+    (["analyze", "bags/seed002_run", "--ratio", "-3"], "argument --ratio: must be a positive finite number, got -3.0"),
+    (["analyze", "bags/seed002_run", "--rated-torque-nm", "inf"], "argument --rated-torque-nm: must be a positive "
+                                                                  "finite number, got inf"),
+    (["compare", "a", "b", "--window-a", "0", "nan", "--out", "c"], "argument --window-a: must be a finite time"),
+    (["compare", "a", "b", "--ratio", "0", "--out", "c"], "argument --ratio: must be a positive finite number"),
+])
+def test_analysis_options_out_of_range_are_refused_by_the_parser(capsys, argv, message):
+    from rv_rig.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
 def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig_blocks, capsys):
     """rv-rig's recorder keeps the run's context (preset, program, ...) in the MCAP metadata: `analyze` needs no
     --preset for such a bag; a preset this install lacks is named, and --ratio/--rated-torque-nm stand in for it."""
