@@ -192,7 +192,8 @@ def _read_blocks_npz(path: str) -> tuple[dict[str, SampleBlock], dict]:
     with np.load(path, allow_pickle=False) as z:
         if "streams" not in z.files:
             raise _NotAStreamFile(f"{path}: not an rv-rig sensor-stream file (no 'streams' entry): `rv-rig "
-                                  f"simulate --program` writes one; a constant case's file holds the model's series instead")
+                                  f"simulate --program` writes one; a constant case's file holds the model's series "
+                                  f"instead")
         out = {}
         for name in z["streams"].tolist():
             t0, period, seq0 = z[f"{name}.header"].tolist()

@@ -317,6 +317,20 @@ SIMULATE_OUT_RULES = {
     "constant": "must end in .npz or .parquet (a constant case)"}
 
 
+def _unwritable(directory: Path) -> str | None:
+    """Why files cannot be written into `directory` (made with its parents if missing), or None if they can."""
+    import tempfile
+
+    if directory.exists() and not directory.is_dir():
+        return f"{directory} is a file, not a directory"
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=directory):
+            return None
+    except OSError as exc:
+        return f"cannot write into {directory}: {exc.strerror or exc}"
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from rv_sim_node.params import ParameterError, Problem
 
@@ -331,6 +345,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         problem = target_problem(args.out)
         if problem:
             raise ParameterError("simulate", [Problem("--out", args.out, problem)])
+    problem = _unwritable(Path(args.out) if suffix == "" else Path(args.out).parent)
+    if problem:  # found now, not after the run
+        raise ParameterError("simulate", [Problem("--out", args.out, problem)])
     if args.program is not None:
         return _simulate_program(args)
     if args.duration is None:
@@ -520,8 +537,8 @@ class SourceError(ValueError):
 
 def _load_source(source: str, mapping: str | None, preset: str | None, ratio: float | None,
                  rated: float | None, namespace: str | None = None) -> tuple[dict, ReducerInfo, tuple[float, float]]:
-    """(streams, ReducerInfo, (times of the first and the last sample, s)) from a bag (its block topics under `namespace`; None: the
-    one they are under), a simulate file or a CSV with its mapping."""
+    """(streams, ReducerInfo, (times of the first and the last sample, s)) from a bag (its block topics under
+    `namespace`; None: the one they are under), a simulate file or a CSV with its mapping."""
     from rv_analysis.bagreader import BagError, blocks_from_bag, run_context
     from rv_analysis.csvsource import MappingError, load_mapping, read_csv, read_parquet
     from rv_analysis.figures import ReducerInfo
@@ -610,11 +627,10 @@ def _window(source: str, span: tuple[float, float], start_s: float, end_s: float
 
 def _writable_directory(path: str, flag: str) -> None:
     """Creates the directory `path` (with its parents) before any work that writes into it; SourceError naming
-    `flag` where it cannot be."""
-    try:
-        Path(path).mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SourceError(f"{flag} {path}: cannot create the directory: {exc.strerror or exc}") from None
+    `flag` where files cannot be written into it."""
+    problem = _unwritable(Path(path))
+    if problem:
+        raise SourceError(f"{flag}: {problem}")
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

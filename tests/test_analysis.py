@@ -422,7 +422,8 @@ def test_live_figures_before_the_first_encoder_block_span_the_other_streams():
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, round(last_s * 1e9))
     assert [st.name for st in msg.status][:1] == ["rv_analysis/vibration"]
     window = analyze(_by_stream(accel), INFO, t_range=(0.05, 0.1))  # a window: the samples inside it
-    assert window.t_start_s == pytest.approx(0.05, abs=1 / 25600) and window.t_end_s == pytest.approx(0.1, abs=1 / 25600)
+    assert window.t_start_s == pytest.approx(0.05, abs=1 / 25600)
+    assert window.t_end_s == pytest.approx(0.1, abs=1 / 25600)
     assert math.isnan(analyze(_by_stream(accel), INFO, t_range=(5.0, 6.0)).t_end_s)  # no samples: no span
 
 

@@ -328,10 +328,29 @@ def test_simulate_program_as_parquet_tables_reads_back_as_its_npz(tmp_path, caps
         tmp_path / "notes" / "readme.txt"]
 
 
+@pytest.mark.parametrize("program", [None, "seed002_run"])
+def test_simulate_refuses_an_out_it_cannot_write_before_it_runs(tmp_path, capsys, program):
+    """--out under a file, or where the OS refuses a write: one line naming --out and why, exit code 2, before the
+    model is built (it raised after the whole run, from the writer); a missing parent directory is made."""
+    (tmp_path / "a_file").write_text("in the way of a directory")
+    kind = ["--program", program] if program else []
+    base = ["simulate", "seed002_rv", *kind, "--duration", "0.005", "--quiet", "--out"]
+    name = "tables" if program else "run.npz"
+    for out in (tmp_path / "a_file" / name, tmp_path / "a_file" / "sub" / name):
+        assert main(base + [str(out)]) == 2
+        err = capsys.readouterr().err
+        assert f"--out = '{out}': " in err and "not a directory" in err.lower() and err.count("\n") == 2, err
+    in_a_file = str(tmp_path / "a_file" / "x.npz")
+    assert main(["simulate", "seed002_rv", "--duration", "0.005", "--quiet", "--out", in_a_file]) == 2
+    assert f"{tmp_path / 'a_file'} is a file, not a directory" in capsys.readouterr().err
+    assert main(base + [str(tmp_path / "new" / "dir" / name)]) == 0
+    assert (tmp_path / "new" / "dir" / name).exists()
+
+
 def test_analyze_names_a_truncated_corrupt_or_foreign_npz_and_reads_no_stream_of_it(tmp_path, capsys):
     """A sensor-stream .npz cut short (a copy that stopped), one with a damaged byte range, a text file named .npz and
-    a constant case's .npz (the model's series, no streams): each is one line naming the file and what is wrong with it (exit 2), not numpy's pickle advice or a
-    zipfile traceback; compare says the same of its runs."""
+    a constant case's .npz (the model's series, no streams): each is one line naming the file and what is wrong
+    with it (exit 2), not numpy's pickle advice or a zipfile traceback; compare says the same of its runs."""
     good = tmp_path / "run.npz"
     assert main(["simulate", "seed002_rv", "--program", "seed002_run", "--duration", "0.02", "--quiet", "--out",
                  str(good)]) == 0
@@ -343,7 +362,8 @@ def test_analyze_names_a_truncated_corrupt_or_foreign_npz_and_reads_no_stream_of
     (tmp_path / "notes.npz").write_text("not an archive")
     assert main(["simulate", "seed002_rv", "--duration", "0.005", "--quiet", "--out", str(tmp_path / "case.npz")]) == 0
     capsys.readouterr()
-    for name, why in (("case", "not an rv-rig sensor-stream file (no 'streams' entry)"),("cut", "not an npz archive (a zip of .npy arrays): the file is truncated or of another format"),
+    for name, why in (("case", "not an rv-rig sensor-stream file (no 'streams' entry)"),
+                      ("cut", "not an npz archive (a zip of .npy arrays): the file is truncated or of another format"),
                       ("notes", "not an npz archive"), ("damaged", "a corrupt npz archive (")):
         path = str(tmp_path / f"{name}.npz")
         assert main(["analyze", path]) == 2
