@@ -689,6 +689,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from rv_rig.run import BACKGROUND_NICE, run
 
     nice = BACKGROUND_NICE if args.background_nice is None else args.background_nice
+    problem = _unwritable(Path(args.bags))
+    if problem:  # found now, not by the recorder after the nodes have started
+        print(f"rv-rig run: --bags: {problem}", file=sys.stderr)
+        return 2
     return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json,
                nice, rig_config=args.rig_config, settings=args.set)
 
@@ -716,6 +720,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     study = load_study(args.study)  # every problem is reported here, before any case runs
     ex = DaskExecutor(args.scheduler, args.workers or 2) if args.executor == "dask" else LocalExecutor(args.workers)
     out = args.out or f"out/sweep_{study.name}"
+    problem = _unwritable(Path(out))
+    if problem:
+        print(f"rv-rig sweep: --out: {problem}", file=sys.stderr)
+        return 2
     try:
         s = run_study(study, out, ex, progress=not args.quiet)
     except ValueError as exc:

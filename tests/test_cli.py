@@ -347,6 +347,20 @@ def test_simulate_refuses_an_out_it_cannot_write_before_it_runs(tmp_path, capsys
     assert (tmp_path / "new" / "dir" / name).exists()
 
 
+@pytest.mark.parametrize("argv, flag", [(["run", "--bags"], "--bags"),
+                                        (["sweep", "studies/seed000_errors.yaml", "--quiet", "--out"], "--out")])
+def test_run_and_sweep_refuse_an_output_directory_they_cannot_write_before_they_start(tmp_path, capsys, argv,
+                                                                                     flag):
+    """The main job's bag directory and a sweep's output: under a file, one line naming the option, exit code 2,
+    before any node or case starts (the recorder failed after the sim had run; the sweep raised a traceback)."""
+    (tmp_path / "a_file").write_text("in the way of a directory")
+    assert main(argv + [str(tmp_path / "a_file")]) == 2
+    assert capsys.readouterr().err == f"rv-rig {argv[0]}: {flag}: {tmp_path / 'a_file'} is a file, not a directory\n"
+    assert main(argv + [str(tmp_path / "a_file" / "sub")]) == 2
+    assert capsys.readouterr().err == (f"rv-rig {argv[0]}: {flag}: cannot write into {tmp_path / 'a_file' / 'sub'}: "
+                                       f"Not a directory\n")
+
+
 def test_analyze_names_a_truncated_corrupt_or_foreign_npz_and_reads_no_stream_of_it(tmp_path, capsys):
     """A sensor-stream .npz cut short (a copy that stopped), one with a damaged byte range, a text file named .npz and
     a constant case's .npz (the model's series, no streams): each is one line naming the file and what is wrong
