@@ -75,9 +75,13 @@ class RecorderNode(Node):
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         out = Path(g("output"))
         context = json.loads(Path(g("context_file")).read_text()) if g("context_file") else {}
-        self.writer = Rosbag2Writer(out, context=context, split_size_bytes=int(g("split_size_mb") * 2 ** 20),
-                                    split_duration_s=float(g("split_duration_s")),
-                                    min_free_bytes=int(g("min_free_mb") * 2 ** 20))
+        try:
+            self.writer = Rosbag2Writer(out, context=context, split_size_bytes=int(g("split_size_mb") * 2 ** 20),
+                                        split_duration_s=float(g("split_duration_s")),
+                                        min_free_bytes=int(g("min_free_mb") * 2 ** 20))
+        except OSError as exc:  # it exists, or cannot be made: the parameter and the OS's reason
+            why = "it exists, and a bag is never overwritten" if out.exists() else exc.strerror or str(exc)
+            raise ValueError(f"output = {str(out)!r}: cannot start a bag there: {why}") from None
         self.path = out
         self.offer_grace_s = float(g("offer_grace_s"))
         self.held: dict[str, list[tuple[int, bytes]]] = {}  # topic: its messages while its publishers are unknown

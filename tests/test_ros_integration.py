@@ -317,10 +317,14 @@ def test_after_a_reset_the_run_waits_for_subscribers_again(ros_env):
     assert out.count("done at t = 0.0500 s") == 2, out
 
 
-def test_bad_startup_parameters_refuse_to_start(ros_env):
+def test_bad_startup_parameters_refuse_to_start(ros_env, tmp_path):
     """Each node refuses a bad parameter at start-up, naming it, its value and what it must be, with exit code 2.
     The cases start together (each refusal is a process's start-up: ~2.5 s of imports, one after the other 21 s)."""
+    (tmp_path / "binary.yaml").write_bytes(b"\x89PNG\r\n\x1a\n")
+    (tmp_path / "old_bag").mkdir()
     cases = [
+        ("rv_sim_node.node", {"preset": str(tmp_path / "binary.yaml")},
+         ["refusing to start", "<file> = 'byte 0': not UTF-8 text"]),
         ("rv_sim_node.node", {"preset": "rv9000"}, ["unknown preset"]),
         ("rv_sim_node.node", {"pacing": "warp"}, ["pacing"]),
         ("rv_sim_node.node", {"block_s": 5.0}, ["refusing to start"]),
@@ -335,6 +339,8 @@ def test_bad_startup_parameters_refuse_to_start(ros_env):
         ("rv_analysis.node", {"window_s": 10.0, "thermal_window_s": 5.0},
          ["refusing to start", "thermal_window_s = 5: must not be below window_s = 10"]),
         ("rv_rig.recorder", {"split_size_mb": -1.0}, ["refusing to start", "split_size_mb", "-1.0", "Min: 0.0"]),
+        ("rv_rig.recorder", {"output": str(tmp_path / "old_bag")},
+         [f"refusing to start: output = '{tmp_path / 'old_bag'}': cannot start a bag there: it exists"]),
     ]
     procs = [start(module, ros_env, **params) for module, params, _ in cases]
     for p, (module, params, words) in zip(procs, cases):
