@@ -10,8 +10,10 @@ only through its parameters (ratio, rated torque, teeth).
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
+from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -66,6 +68,11 @@ class AnalysisNode(Node):
                                      float(g("thermal_window_s")))
         self.warn_g, self.error_g = float(g("vibration_warn_g")), float(g("vibration_error_g"))
         self.summary_file = g("summary_file")
+        if self.summary_file:  # written at shutdown: a place it cannot go is refused now, not after the run
+            folder = Path(self.summary_file).resolve().parent
+            if not (folder.is_dir() and os.access(folder, os.W_OK)) or Path(self.summary_file).is_dir():
+                raise ValueError(f"summary_file = {self.summary_file!r}: cannot be written (its directory must exist "
+                                 f"and be writable; it must not be a directory)")
         self.counts = {s: {"messages": 0, "samples": 0, "missing": 0, "gaps": 0, "duplicates": 0, "bad": 0,
                            "restarts": 0} for s in BLOCK_STREAMS}
         self.sequences = SequenceTracker()

@@ -336,6 +336,8 @@ def test_bad_startup_parameters_refuse_to_start(ros_env, tmp_path):
         # the analysis node's and the recorder's parameters
         ("rv_analysis.node", {"ratio": 0.5}, ["refusing to start", "ratio", "0.5", "Min: 1.0"]),
         ("rv_analysis.node", {"teeth": [16, 32]}, ["refusing to start", "teeth = [16, 32]", "4 tooth counts"]),
+        ("rv_analysis.node", {"summary_file": str(tmp_path / "no_such_dir" / "summary.json")},
+         ["refusing to start", "no_such_dir/summary.json': cannot be written"]),
         ("rv_analysis.node", {"window_s": 10.0, "thermal_window_s": 5.0},
          ["refusing to start", "thermal_window_s = 5: must not be below window_s = 10"]),
         ("rv_rig.recorder", {"split_size_mb": -1.0}, ["refusing to start", "split_size_mb", "-1.0", "Min: 0.0"]),
