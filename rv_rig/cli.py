@@ -318,17 +318,20 @@ SIMULATE_OUT_RULES = {
 
 
 def _unwritable(directory: Path) -> str | None:
-    """Why files cannot be written into `directory` (made with its parents if missing), or None if they can."""
+    """Why files could not be written into `directory` (its missing parts made by the writer), or None if they can:
+    the nearest part of it that exists must be a directory that takes a file. Nothing is left on disk."""
     import tempfile
 
-    if directory.exists() and not directory.is_dir():
-        return f"{directory} is a file, not a directory"
+    there = directory.absolute()
+    while not there.exists() and there != there.parent:
+        there = there.parent
+    if not there.is_dir():
+        return f"{there} is a file, not a directory"
     try:
-        directory.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=directory):
+        with tempfile.TemporaryFile(dir=there):
             return None
     except OSError as exc:
-        return f"cannot write into {directory}: {exc.strerror or exc}"
+        return f"cannot write into {there}: {exc.strerror or exc}"
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -626,8 +629,8 @@ def _window(source: str, span: tuple[float, float], start_s: float, end_s: float
 
 
 def _writable_directory(path: str, flag: str) -> None:
-    """Creates the directory `path` (with its parents) before any work that writes into it; SourceError naming
-    `flag` where files cannot be written into it."""
+    """Before any work that writes into the directory `path`: SourceError naming `flag` where files could not be
+    written into it (_unwritable)."""
     problem = _unwritable(Path(path))
     if problem:
         raise SourceError(f"{flag}: {problem}")

@@ -357,8 +357,8 @@ def test_run_and_sweep_refuse_an_output_directory_they_cannot_write_before_they_
     assert main(argv + [str(tmp_path / "a_file")]) == 2
     assert capsys.readouterr().err == f"rv-rig {argv[0]}: {flag}: {tmp_path / 'a_file'} is a file, not a directory\n"
     assert main(argv + [str(tmp_path / "a_file" / "sub")]) == 2
-    assert capsys.readouterr().err == (f"rv-rig {argv[0]}: {flag}: cannot write into {tmp_path / 'a_file' / 'sub'}: "
-                                       f"Not a directory\n")
+    assert capsys.readouterr().err == f"rv-rig {argv[0]}: {flag}: {tmp_path / 'a_file'} is a file, not a directory\n"
+    assert sorted(tmp_path.iterdir()) == [tmp_path / "a_file"]  # nothing made on the way
 
 
 def test_analyze_names_a_truncated_corrupt_or_foreign_npz_and_reads_no_stream_of_it(tmp_path, capsys):
