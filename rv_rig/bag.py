@@ -243,7 +243,8 @@ def recover(bag_dir: str | Path) -> RecoveryReport:
 
     d = Path(bag_dir)
     if not d.is_dir():
-        raise FileNotFoundError(f"{d}: no such directory (a bag is a directory of .mcap files)")
+        what = "not a directory" if d.exists() else "no such directory"
+        raise FileNotFoundError(f"{d}: {what} (a bag is a directory of .mcap files)")
     files = sorted(d.glob("*.mcap"))
     if not files:
         raise FileNotFoundError(f"{d}: no .mcap files to recover")

@@ -262,6 +262,10 @@ def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind, 
         assert main(["bag", "recover", str(src)]) == 2
         err = capsys.readouterr().err
         assert err == f"rv-rig bag recover: {src}: no such directory (a bag is a directory of .mcap files)\n", err
+        (tmp_path / "a_file").write_text("no bag")
+        assert main(["bag", "recover", str(tmp_path / "a_file")]) == 2
+        assert capsys.readouterr().err == (f"rv-rig bag recover: {tmp_path / 'a_file'}: not a directory (a bag is a "
+                                           f"directory of .mcap files)\n")
 
 
 @pytest.mark.parametrize("argv, message", [
