@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterable
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import TextIO
@@ -43,6 +44,9 @@ def _stderr_fd() -> int | None:
 # 1.05-1.93 ms, 0-9 overruns at +10, against 1.70-4.72 ms, 0-129 overruns at the same priority; every sample received
 # either way.
 BACKGROUND_NICE = 10
+# after an interrupt, how long the nodes have to end by themselves (a terminal's Ctrl-C reached them too) before they
+# are sent a SIGINT from here, s
+INTERRUPT_GRACE_S = 2.0
 MAX_NICE = 19
 
 
@@ -129,6 +133,13 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
                "rv_rig_version": __version__, "namespace": namespace}
     context_file = summary_file.parent / "context.json"
     context_file.write_text(json.dumps(context, default=str, indent=1))
+    # Ctrl-C (SIGINT to the whole process group) or a SIGTERM to this process: the nodes stop as at the program's
+    # end, the bag closes and the summary says what was recorded (a default SIGTERM would orphan the nodes). Set
+    # before the nodes start, so that they start with SIGINT's default action, not an ignored SIGINT this process
+    # may have inherited (a shell's background job), which they would keep until their own handlers are set.
+    interrupted: list[int] = []
+    previous = {sig: signal.signal(sig, lambda signum, frame: interrupted.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     procs = {
         "recorder": subprocess.Popen([py, "-m", "rv_rig.recorder", *_params(
             output=str(bag), namespace=namespace, context_file=str(context_file))], env=env, stdout=out),
@@ -149,48 +160,80 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         wait_for_subscribers=2)], env=env, stdout=out)
     code = 1
     sim_health: dict[str, str] = {}
+    stopped: set[str] = set()  # the nodes sent a SIGINT from here
     try:
-        time.sleep(0.5)
+        _sleep_unless(0.5, interrupted)
         for name in ("recorder", "analysis"):
-            if procs[name].poll() is not None:
+            if procs[name].poll() is not None and not interrupted:
                 raise RuntimeError(f"the {name} exited at start (code {procs[name].returncode}): "
                                    "see its messages above")
-        code, sim_health = _watch(procs, namespace, env, segments(prog, red.rated.torque_nm, reduction_ratio(red)),
-                                  log)
+        if not interrupted:
+            code, sim_health = _watch(procs, namespace, env, segments(prog, red.rated.torque_nm,
+                                                                      reduction_ratio(red)), log, interrupted)
+        if interrupted:
+            print(f"rv-rig run: interrupted ({signal.Signals(interrupted[0]).name}): stopping the nodes; the bag "
+                  f"keeps what was recorded", file=log)
+            # a terminal's Ctrl-C reached the nodes too: a second SIGINT while one exits could kill it outright
+            _stop(procs, procs, stopped, grace_s=INTERRUPT_GRACE_S)
     except RuntimeError as exc:
         print(f"rv-rig run: {exc}", file=log)
-        for p in procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
+        _stop(procs, procs, stopped)
         code = 1
     finally:
-        for name in ("analysis", "recorder"):
-            p = procs[name]
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
+        _stop(procs, ("analysis", "recorder"), stopped)  # the sim ends by itself at its program's end (exit_when_done)
         for p in procs.values():
             try:
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 p.kill()
-    return _summary(bag, summary_file, code, json_out,
-                    {name: procs[name].returncode for name in ("analysis", "recorder")}, sim_health)
+                p.wait()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if interrupted:
+        code = procs["sim"].returncode if procs["sim"].returncode is not None else code
+    rc = _summary(bag, summary_file, code, json_out,
+                  {name: procs[name].returncode for name in ("analysis", "recorder")}, sim_health,
+                  interrupted=signal.Signals(interrupted[0]).name if interrupted else None)
+    return 128 + interrupted[0] if interrupted else rc
 
 
-def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, str], segs: list, log: TextIO
-           ) -> tuple[int | None, dict[str, str]]:
-    """Print a live table from <ns>/figures until the sim node exits (rclpy in this process too, same domain); each
-    row names the program step its window ends in (segs: the program's segments). Returns the sim's exit code and
-    its last /diagnostics values (overruns, lag, a period's work: its own account of its schedule)."""
+def _stop(procs: dict[str, subprocess.Popen], names: Iterable[str], stopped: set[str], grace_s: float = 0.0
+          ) -> None:
+    """SIGINT each of the named processes still running grace_s from now, unless `stopped` says it has had one from
+    here already (a second SIGINT while a node exits can kill it with SIGINT's default action); adds them to it."""
+    names = list(names)
+    end = time.monotonic() + grace_s
+    while time.monotonic() < end and any(procs[n].poll() is None for n in names):
+        time.sleep(0.05)
+    for n in names:
+        if procs[n].poll() is None and n not in stopped:
+            procs[n].send_signal(signal.SIGINT)
+            stopped.add(n)
+
+
+def _sleep_unless(seconds: float, interrupted: list[int]) -> None:
+    """time.sleep(seconds), cut short once `interrupted` holds a signal."""
+    end = time.monotonic() + seconds
+    while not interrupted and time.monotonic() < end:
+        time.sleep(min(0.05, max(0.0, end - time.monotonic())))
+
+
+def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, str], segs: list, log: TextIO,
+           interrupted: list[int]) -> tuple[int | None, dict[str, str]]:
+    """Print a live table from <ns>/figures until the sim node exits (rclpy in this process too, same domain), or
+    until `interrupted` holds a signal (rclpy's own handlers are not installed); each row names the program step its
+    window ends in (segs: the program's segments). Returns the sim's exit code (None if it still runs) and its last
+    /diagnostics values (overruns, lag, a period's work: its own account of its schedule)."""
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.signals import SignalHandlerOptions
 
     from rv_msgs_py.codec import diagnostics_to_figures
     from rv_msgs_py.contract import TOPICS, qos_figures, topic
     from rv_sim_node.rig.program import step_at
 
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("rv_rig_run")
     state: dict = {"fig": {}, "sim": {}}
 
@@ -227,7 +270,7 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
     ended: list[float] = []
     try:
         # until the sim ends, and 2 s more for the analysis's last figures
-        while True:
+        while not interrupted:
             if procs["sim"].poll() is not None:
                 if not ended:
                     ended.append(time.monotonic())
@@ -261,7 +304,7 @@ def _watch(procs: dict[str, subprocess.Popen], namespace: str, env: dict[str, st
                       # the case now (the thermal window's fitted end) and how fast it warms, where that is known
                       f"{_cell(num(thermal, 'case_temperature_end_c'), 6, 2)} "
                       f"{_cell(num(thermal, 'rise_rate_end_k_per_min'), 6, 3)} {s.get('overruns', ''):>8}", file=log)
-        return procs["sim"].returncode, state["sim"]
+        return procs["sim"].poll(), state["sim"]
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -347,11 +390,11 @@ def _figure_text(figures: dict, family: str, key: str, label: str, value_text: s
     return f"{label} {value_text.format(v)}"
 
 
-def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_codes: dict[str, int | None],
-             sim_health: dict[str, str] | None = None) -> int:
+def _summary(bag: Path, summary_file: Path, code: int | None, json_out: bool, exit_codes: dict[str, int | None],
+             sim_health: dict[str, str] | None = None, interrupted: str | None = None) -> int:
     """Print the bag's topics, the sim's account of its schedule (sim_health: its last /diagnostics values) and the
     analysis's counts and last figures; 0 only if the sim, the analysis and the recorder all ended cleanly, the bag
-    reads back and no sample was lost."""
+    reads back and no sample was lost. interrupted: the signal's name that cut the run short, if one did."""
     counts = {}
     recorded_health: dict[str, str] = {}
     try:
@@ -369,6 +412,8 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
     failures = [f"the {name} exited with code {rc}" for name, rc in exit_codes.items() if rc != 0]
     if code != 0:
         failures.insert(0, f"the sim exited with code {code}")
+    if interrupted:
+        failures.insert(0, f"interrupted ({interrupted}) before the program's end")
     if "error" in counts:
         failures.append(f"the bag does not read back: {counts['error']}")
     if not analysis:
@@ -378,7 +423,8 @@ def _summary(bag: Path, summary_file: Path, code: int, json_out: bool, exit_code
     # the sim's last status as the bag recorded it (the recorder subscribed before the sim started), else as this
     # process saw it: a late-matched subscriber can miss a short program's only, final /diagnostics
     sim = _sim_schedule(recorded_health) or _sim_schedule(sim_health or {})
-    summary = {"bag": str(bag), "sim_exit_code": code, "exit_codes": exit_codes, "bag_message_counts": counts,
+    summary = {"bag": str(bag), "sim_exit_code": code, "interrupted": interrupted, "exit_codes": exit_codes,
+               "bag_message_counts": counts,
                "sim_schedule": sim, "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures"),
                "failures": failures}
     if json_out:

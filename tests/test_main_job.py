@@ -103,3 +103,56 @@ def test_rv_rig_run_on_a_rig_config_samples_at_its_rates_and_records_them(ros_en
     assert "with friction.crank_bearings.coefficient=0.003" in proc.stderr
     eff = summary["final_figures"]["efficiency"]
     assert eff["valid"] and 0.9 < eff["efficiency"] < 0.999, eff
+
+
+@pytest.mark.parametrize("how", ["ctrl_c", "sigterm"])
+def test_an_interrupted_main_job_stops_its_nodes_closes_the_bag_and_says_so(ros_env, tmp_path, how):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or a SIGTERM to `rv-rig run` alone, in
+    the middle of a 20 s program: the nodes stop, the bag is closed and reads back, the summary says the run was
+    interrupted, and the exit code is 128 + the signal. rclpy's handler raised ExternalShutdownException out of the
+    live table before (no summary), and a SIGTERM left the three nodes running."""
+    import os
+    import signal
+    import time
+
+    from rosbags.highlevel import AnyReader
+
+    program = tmp_path / "long_hold.yaml"
+    program.write_text(yaml.safe_dump({"name": "long_hold", "steps": [
+        {"ramp_speed": {"to_rpm": 300, "over_s": 0.2}}, {"hold": {"duration_s": 20.0}}]}))
+    proc = subprocess.Popen([sys.executable, "-m", "rv_rig.cli", "run", "--program", str(program), "--bags",
+                             str(tmp_path / "bags"), "--json"], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines: list[str] = []
+    try:
+        for line in proc.stderr:  # until the live table has a row: the program runs
+            lines.append(line)
+            if re.match(r"^\s*\d+\.\d{3}\s+hold\(", line):
+                break
+        if how == "ctrl_c":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGTERM)
+        sent = time.monotonic()
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    took_s = time.monotonic() - sent
+    err = "".join(lines) + err
+    sig = signal.SIGINT if how == "ctrl_c" else signal.SIGTERM
+    assert proc.returncode == 128 + sig, err[-3000:]
+    assert "Traceback" not in err, err[-3000:]
+    assert f"rv-rig run: interrupted ({sig.name}): stopping the nodes; the bag keeps what was recorded" in err
+    summary = json.loads(out)
+    assert summary["interrupted"] == sig.name
+    assert summary["failures"][0] == f"interrupted ({sig.name}) before the program's end"
+    assert summary["exit_codes"]["recorder"] == 0, summary
+    assert took_s < 15.0  # they stopped, not waited out
+    time.sleep(0.5)
+    nodes = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert nodes == [], f"processes left in the run's session: {nodes}"
+    bag_dir = next((tmp_path / "bags").glob("*_long_hold_*"))
+    with AnyReader([bag_dir]) as reader:  # closed: metadata.yaml written, the MCAP's summary readable
+        n_blocks = sum(1 for c, _, _ in reader.messages() if c.topic == "/rv/blocks/encoders")
+    assert 0 < n_blocks == summary["bag_message_counts"]["/rv/blocks/encoders"] < 2000
