@@ -22,6 +22,7 @@ import numpy as np
 
 from rv_analysis.results import dumps_strict
 from rv_msgs_py.blocks import SampleBlock
+from rv_msgs_py.files import written_whole
 
 META_KEY = b"rv_rig"
 SUFFIX = ".parquet"
@@ -84,7 +85,8 @@ def save_stream_tables(directory: str | Path, streams: dict[str, SampleBlock], m
                                              for k in range(len(b.channels))]
         table = pa.table(columns, schema=pa.schema(fields, metadata={META_KEY: dumps_strict(layout, default=str)}))
         path = d / f"{name}{SUFFIX}"
-        pq.write_table(table, path, compression="zstd")
+        with written_whole(path) as temp:
+            pq.write_table(table, temp, compression="zstd")
         paths.append(path)
     return paths
 

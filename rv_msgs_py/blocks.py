@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rv_msgs_py.files import written_whole
+
 
 @dataclass(frozen=True)
 class SampleBlock:
@@ -161,7 +163,8 @@ def save_blocks_npz(path: str, blocks: dict[str, SampleBlock], meta: dict | None
         arrays[f"{name}.channels"] = np.array(b.channels)
         arrays[f"{name}.units"] = np.array(b.units)
     arrays["meta_json"] = np.array(json.dumps(meta or {}, default=str))
-    np.savez_compressed(path, **arrays)
+    with written_whole(path) as temp:
+        np.savez_compressed(temp, **arrays)
 
 
 def load_blocks_npz(path: str) -> tuple[dict[str, SampleBlock], dict]:

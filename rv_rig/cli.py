@@ -1036,6 +1036,13 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationDiverged as exc:
         print(f"rv-rig {args.command}: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # Ctrl-C: no traceback; the files a command writes are whole or not there
+        print(f"rv-rig {args.command}: interrupted{INTERRUPTED_NOTES.get(args.command, '')}", file=sys.stderr)
+        return 130
+
+
+# what an interrupted command leaves, where it is more than nothing
+INTERRUPTED_NOTES = {"sweep": " (the cases finished so far are kept: the same command resumes from them)"}
 
 
 if __name__ == "__main__":

@@ -586,3 +586,42 @@ def test_programs_lists_the_shipped_programs_and_with_steps_every_step_kind(caps
     assert main(["programs", "--steps"]) == 0
     text = capsys.readouterr().out
     assert "ramp_speed         {to_rpm, over_s, profile?}" in text and "(p? optional;" in text
+
+
+def test_an_interrupted_simulate_says_so_and_leaves_no_file_behind(tmp_path):
+    """Ctrl-C during `rv-rig simulate`: one line, exit code 130, no traceback, and no output file (a result file is
+    written under a temporary name and renamed when whole: rv_msgs_py.files.written_whole)."""
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "long.npz"
+    proc = subprocess.Popen([sys.executable, "-m", "rv_rig.cli", "simulate", "seed002_rv", "--duration", "600",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        for line in proc.stderr:  # once it steps: the progress line
+            if "simulated" in line:
+                break
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130 and err.strip().splitlines()[-1] == "rv-rig simulate: interrupted", err
+    assert "Traceback" not in err and list(tmp_path.iterdir()) == []
+
+
+def test_a_result_file_is_written_whole_or_not_at_all(tmp_path):
+    from rv_msgs_py.files import written_whole
+
+    target = tmp_path / "sub" / "r.npz"
+    with pytest.raises(RuntimeError):
+        with written_whole(target) as temp:
+            assert temp.endswith(".npz") and Path(temp).parent == target.parent
+            Path(temp).write_bytes(b"half")
+            raise RuntimeError("the writer failed")
+    assert list(target.parent.iterdir()) == []  # neither the target nor the temporary file
+    with written_whole(target) as temp:
+        np.savez(temp, x=np.arange(3))
+    assert sorted(target.parent.iterdir()) == [target] and np.load(target)["x"].tolist() == [0, 1, 2]

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, transmission_error_rad, twist_rad
+from rv_msgs_py.files import written_whole
 from rv_msgs_py.units import rpm_to_rad_s
 from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import RING_FRICTION, forces_at, friction_tangent_into, iteration_matrix, newmark_chunk
@@ -306,7 +307,11 @@ class RunResult:
                 "friction_power_w": self.friction_power_w}
 
     def to_npz(self, path: str, extra: dict | None = None) -> None:
-        """Write the time series (SI units) and the channel names to an .npz file."""
+        """Write the time series (SI units) and the channel names to an .npz file (whole or not at all)."""
+        with written_whole(path) as temp:
+            self._write_npz(temp, extra)
+
+    def _write_npz(self, path: str, extra: dict | None) -> None:
         np.savez_compressed(
             path, t_s=self.t_s, q=self.q, v=self.v, a=self.a, f=self.f, dof_names=np.array(self.model.dof_names),
             ratio=self.model.ratio, preset=self.model.reducer.name, fidelity=self.model.fidelity.value,
@@ -360,7 +365,8 @@ class RunResult:
                "h_s": self.plan.h_s, **(extra or {})}
         schema = pa.schema(fields, metadata={"rv_rig": json.dumps(run)})
         table = pa.table([np.ascontiguousarray(x, dtype=float) for x, _, _ in cols.values()], schema=schema)
-        pq.write_table(table, path, compression="zstd")
+        with written_whole(path) as temp:
+            pq.write_table(table, temp, compression="zstd")
 
 
 def _unit_of_series(name: str) -> str:
