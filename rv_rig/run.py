@@ -44,8 +44,8 @@ def _stderr_fd() -> int | None:
 # 1.05-1.93 ms, 0-9 overruns at +10, against 1.70-4.72 ms, 0-129 overruns at the same priority; every sample received
 # either way.
 BACKGROUND_NICE = 10
-# after an interrupt, how long the nodes have to end by themselves (a terminal's Ctrl-C reached them too) before they
-# are sent a SIGINT from here, s
+# after a SIGINT, how long the nodes have to end by themselves (a terminal's Ctrl-C reaches them too) before they are
+# sent one from here, s
 INTERRUPT_GRACE_S = 2.0
 MAX_NICE = 19
 
@@ -173,8 +173,9 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         if interrupted:
             print(f"rv-rig run: interrupted ({signal.Signals(interrupted[0]).name}): stopping the nodes; the bag "
                   f"keeps what was recorded", file=log)
-            # a terminal's Ctrl-C reached the nodes too: a second SIGINT while one exits could kill it outright
-            _stop(procs, procs, stopped, grace_s=INTERRUPT_GRACE_S)
+            # a terminal's Ctrl-C reached the nodes too: a second SIGINT while one exits could kill it outright (a
+            # SIGTERM is this process's alone)
+            _stop(procs, procs, stopped, grace_s=INTERRUPT_GRACE_S if interrupted[0] == signal.SIGINT else 0.0)
     except RuntimeError as exc:
         print(f"rv-rig run: {exc}", file=log)
         _stop(procs, procs, stopped)
