@@ -596,8 +596,12 @@ def test_an_interrupted_simulate_says_so_and_leaves_no_file_behind(tmp_path):
     import sys
 
     out = tmp_path / "long.npz"
-    proc = subprocess.Popen([sys.executable, "-m", "rv_rig.cli", "simulate", "seed002_rv", "--duration", "600",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    # with Python's own SIGINT handler, as a terminal's foreground command has it (a process started from a
+    # background job, as CI may be, inherits an ignored SIGINT, and Python then keeps it ignored)
+    argv = ["rv-rig", "simulate", "seed002_rv", "--duration", "600", "--out", str(out)]
+    code = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            f"sys.argv = {argv!r}; runpy.run_module('rv_rig.cli', run_name='__main__')")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
         for line in proc.stderr:  # once it steps: the progress line
