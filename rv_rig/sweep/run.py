@@ -52,12 +52,12 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor, progress: b
               f"{kernel_cache_note()}", file=sys.stderr, flush=True)
 
     def no_case_yet(elapsed_s: float) -> None:
-        if progress:
-            print(f"  {study.name}: no case finished yet after {elapsed_s:.0f} s (on the first run after an install "
-                  f"each worker compiles the dynamics kernel first)", file=sys.stderr, flush=True)
+        print(f"  {study.name}: no case finished yet after {elapsed_s:.0f} s (on the first run after an install "
+              f"each worker compiles the dynamics kernel first)", file=sys.stderr, flush=True)
 
-    # until the first case is in, a line every 30 s (a cold kernel compile in each worker is minutes of nothing else)
-    first_case = PreparingHeartbeat(no_case_yet)
+    # until the first case is in, a line every 30 s (a cold kernel compile in each worker is minutes of nothing
+    # else); without progress output, no thread at all
+    first_case = PreparingHeartbeat(no_case_yet if progress else None)
     with jl.open("a", encoding="utf-8") as f, first_case:
         for row in executor.run(study, todo):
             first_case.stop()
