@@ -535,7 +535,8 @@ def format_report(d: dict) -> str:
 
 
 class SourceError(ValueError):
-    """A run source that cannot be read, or lacks what the analysis needs to know."""
+    """A run source that cannot be read, or lacks what the analysis needs to know, or an output place a command
+    cannot write into; main() prints it as one line, exit code 2."""
 
 
 def _load_source(source: str, mapping: str | None, preset: str | None, ratio: float | None,
@@ -641,17 +642,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from rv_analysis.figures import analyze
     from rv_msgs_py.blocks import concatenate
 
-    sources = []
-    try:
-        for src, win, flag in ((args.a, args.window_a, "--window-a"), (args.b, args.window_b, "--window-b")):
-            streams, info, span = _load_source(src, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
-                                               args.namespace)
-            t_range = _window(src, span, win[0], win[1], (f"{flag} START", f"{flag} END")) if win else None
-            sources.append((streams, info, t_range))
-        _writable_directory(args.out, "--out")
-    except SourceError as exc:
-        print(f"rv-rig compare: {exc}", file=sys.stderr)
-        return 2
+    sources = []  # both read and their windows checked, and the report's directory, before either is analysed
+    for src, win, flag in ((args.a, args.window_a, "--window-a"), (args.b, args.window_b, "--window-b")):
+        streams, info, span = _load_source(src, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
+                                           args.namespace)
+        t_range = _window(src, span, win[0], win[1], (f"{flag} START", f"{flag} END")) if win else None
+        sources.append((streams, info, t_range))
+    _writable_directory(args.out, "--out")
     reps = [analyze(streams, info, t_range=t_range) for streams, info, t_range in sources]
     sts = [{k: concatenate(v) if isinstance(v, list) else v for k, v in streams.items()} for streams, _, _ in sources]
     path, rows, missing = write_report(reps[0], reps[1], sts[0], sts[1], sources[-1][1].ratio, args.out,
@@ -667,16 +664,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_analyze(args: argparse.Namespace) -> int:
     from rv_analysis.figures import analyze
 
-    try:
-        streams, info, span = _load_source(args.source, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
-                                           args.namespace)
-        # --t-start / --t-end count from the first sample of the source (bags carry ROS time stamps)
-        t_range = _window(args.source, span, args.t_start, args.t_end, ("--t-start", "--t-end"))
-        if args.plots:
-            _writable_directory(args.plots, "--plots")
-    except SourceError as exc:
-        print(f"rv-rig analyze: {exc}", file=sys.stderr)
-        return 2
+    streams, info, span = _load_source(args.source, args.mapping, args.preset, args.ratio, args.rated_torque_nm,
+                                       args.namespace)
+    # --t-start / --t-end count from the first sample of the source (bags carry ROS time stamps)
+    t_range = _window(args.source, span, args.t_start, args.t_end, ("--t-start", "--t-end"))
+    if args.plots:
+        _writable_directory(args.plots, "--plots")
     rep = analyze(streams, info, t_range=t_range)
     d = rep.to_dict()
     d["source_start_s"] = span[0]
@@ -692,10 +685,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from rv_rig.run import BACKGROUND_NICE, run
 
     nice = BACKGROUND_NICE if args.background_nice is None else args.background_nice
-    problem = _unwritable(Path(args.bags))
-    if problem:  # found now, not by the recorder after the nodes have started
-        print(f"rv-rig run: --bags: {problem}", file=sys.stderr)
-        return 2
+    _writable_directory(args.bags, "--bags")  # found now, not by the recorder after the nodes have started
     return run(args.preset, args.program, args.fidelity, args.pacing, args.bags, args.seed, args.namespace, args.json,
                nice, rig_config=args.rig_config, settings=args.set)
 
@@ -723,10 +713,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     study = load_study(args.study)  # every problem is reported here, before any case runs
     ex = DaskExecutor(args.scheduler, args.workers or 2) if args.executor == "dask" else LocalExecutor(args.workers)
     out = args.out or f"out/sweep_{study.name}"
-    problem = _unwritable(Path(out))
-    if problem:
-        print(f"rv-rig sweep: --out: {problem}", file=sys.stderr)
-        return 2
+    _writable_directory(out, "--out")
     try:
         s = run_study(study, out, ex, progress=not args.quiet)
     except ValueError as exc:
@@ -1036,6 +1023,9 @@ def main(argv: list[str] | None = None) -> int:
     except SimulationDiverged as exc:
         print(f"rv-rig {args.command}: {exc}", file=sys.stderr)
         return 1
+    except SourceError as exc:  # a source or an output place a command cannot take, found before its work
+        print(f"rv-rig {args.command}: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:  # Ctrl-C: no traceback; the files a command writes are whole or not there
         print(f"rv-rig {args.command}: interrupted{INTERRUPTED_NOTES.get(args.command, '')}", file=sys.stderr)
         return 130
