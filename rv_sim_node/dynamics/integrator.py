@@ -309,16 +309,13 @@ class RunResult:
     def to_npz(self, path: str, extra: dict | None = None) -> None:
         """Write the time series (SI units) and the channel names to an .npz file (whole or not at all)."""
         with written_whole(path) as temp:
-            self._write_npz(temp, extra)
-
-    def _write_npz(self, path: str, extra: dict | None) -> None:
-        np.savez_compressed(
-            path, t_s=self.t_s, q=self.q, v=self.v, a=self.a, f=self.f, dof_names=np.array(self.model.dof_names),
-            ratio=self.model.ratio, preset=self.model.reducer.name, fidelity=self.model.fidelity.value,
-            **self.series(), h_s=self.plan.h_s, element_names=np.array(self.elements.names),
-            element_kinds=np.array(self.elements.kinds), element_deformation=self.elements.deformation,
-            element_force=self.elements.force, element_extra=self.elements.extra, **self._dahl_arrays(),
-            **(extra or {}))
+            np.savez_compressed(
+                temp, t_s=self.t_s, q=self.q, v=self.v, a=self.a, f=self.f, dof_names=np.array(self.model.dof_names),
+                ratio=self.model.ratio, preset=self.model.reducer.name, fidelity=self.model.fidelity.value,
+                **self.series(), h_s=self.plan.h_s, element_names=np.array(self.elements.names),
+                element_kinds=np.array(self.elements.kinds), element_deformation=self.elements.deformation,
+                element_force=self.elements.force, element_extra=self.elements.extra, **self._dahl_arrays(),
+                **(extra or {}))
 
     def _dahl_arrays(self) -> dict[str, np.ndarray]:
         """The Dahl friction states of the run's Dahl bearings (none without): dahl_z (samples, bearings) and their
