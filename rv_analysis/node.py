@@ -10,7 +10,6 @@ only through its parameters (ratio, rated torque, teeth).
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ from rv_analysis.streaming import FiguresPace, StreamingFigures
 from rv_msgs_py import codec
 from rv_msgs_py.blocks import SequenceTracker
 from rv_msgs_py.contract import BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_figures, topic
+from rv_msgs_py.files import unwritable, written_whole
 from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace
 
 
@@ -70,7 +70,7 @@ class AnalysisNode(Node):
         self.summary_file = g("summary_file")
         if self.summary_file:  # written at shutdown: a place it cannot go is refused now, not after the run
             folder = Path(self.summary_file).resolve().parent
-            if not (folder.is_dir() and os.access(folder, os.W_OK)) or Path(self.summary_file).is_dir():
+            if not folder.is_dir() or unwritable(folder) or Path(self.summary_file).is_dir():
                 raise ValueError(f"summary_file = {self.summary_file!r}: cannot be written (its directory must exist "
                                  f"and be writable; it must not be a directory)")
         self.counts = {s: {"messages": 0, "samples": 0, "missing": 0, "gaps": 0, "duplicates": 0, "bad": 0,
@@ -190,9 +190,9 @@ class AnalysisNode(Node):
         if self.summary_file:
             lat = sorted(self.latency_s)
             pct = {f"p{q}": lat[min(len(lat) - 1, int(q / 100 * len(lat)))] for q in (50, 99)} if lat else {}
-            with open(self.summary_file, "w", encoding="utf-8") as f:
-                f.write(dumps_strict({"counts": self.counts, "figures": self.last_report, "block_latency_s": pct},
-                                     indent=1))
+            with written_whole(self.summary_file) as temp:  # `rv-rig run` reads it: never half of it
+                Path(temp).write_text(dumps_strict({"counts": self.counts, "figures": self.last_report,
+                                                    "block_latency_s": pct}, indent=1), encoding="utf-8")
 
 
 def main(argv: list[str] | None = None) -> int:

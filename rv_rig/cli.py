@@ -317,23 +317,6 @@ SIMULATE_OUT_RULES = {
     "constant": "must end in .npz or .parquet (a constant case)"}
 
 
-def _unwritable(directory: Path) -> str | None:
-    """Why files could not be written into `directory` (its missing parts made by the writer), or None if they can:
-    the nearest part of it that exists must be a directory that takes a file. Nothing is left on disk."""
-    import tempfile
-
-    there = directory.absolute()
-    while not there.exists() and there != there.parent:
-        there = there.parent
-    if not there.is_dir():
-        return f"{there} is a file, not a directory"
-    try:
-        with tempfile.TemporaryFile(dir=there):
-            return None
-    except OSError as exc:
-        return f"cannot write into {there}: {exc.strerror or exc}"
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
     from rv_sim_node.params import ParameterError, Problem
 
@@ -348,7 +331,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         problem = target_problem(args.out)
         if problem:
             raise ParameterError("simulate", [Problem("--out", args.out, problem)])
-    problem = _unwritable(Path(args.out) if suffix == "" else Path(args.out).parent)
+    from rv_msgs_py.files import unwritable
+
+    problem = unwritable(Path(args.out) if suffix == "" else Path(args.out).parent)
     if problem:  # found now, not after the run
         raise ParameterError("simulate", [Problem("--out", args.out, problem)])
     if args.program is not None:
@@ -631,8 +616,10 @@ def _window(source: str, span: tuple[float, float], start_s: float, end_s: float
 
 def _writable_directory(path: str, flag: str) -> None:
     """Before any work that writes into the directory `path`: SourceError naming `flag` where files could not be
-    written into it (_unwritable)."""
-    problem = _unwritable(Path(path))
+    written into it (rv_msgs_py.files.unwritable)."""
+    from rv_msgs_py.files import unwritable
+
+    problem = unwritable(path)
     if problem:
         raise SourceError(f"{flag}: {problem}")
 
