@@ -7,6 +7,7 @@ import dataclasses
 import inspect
 import logging
 import os
+import select
 import subprocess
 import sys
 import time
@@ -145,3 +146,31 @@ def process_state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except (FileNotFoundError, ProcessLookupError):
         return "gone"
+
+
+def test_helpers_on_one_cache_compile_the_loop_one_at_a_time(tmp_path):
+    """While another process holds the cache's compile lock, a helper waits and says so (it would only compile the
+    loop a second time); once the lock is free it goes on."""
+    import fcntl
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    with open(cache / precompile.LOCK_FILE, "a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        helper = subprocess.Popen([sys.executable, "-m", "rv_sim_node.dynamics.precompile"], env=env,
+                                  stdout=subprocess.PIPE, text=True)
+        try:
+            assert next_line(helper, 60.0) == "waiting for another process's compile of the stepping loop"
+            assert next_line(helper, 2.0) is None  # still waiting
+            fcntl.flock(held, fcntl.LOCK_UN)
+            assert next_line(helper, 30.0) == "compiling the stepping loop (or loading it from the cache)"
+        finally:
+            helper.kill()
+            helper.wait()
+
+
+def next_line(proc: subprocess.Popen, timeout_s: float) -> str | None:
+    """The process's next line of output within timeout_s, or None."""
+    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
+    return proc.stdout.readline().strip() if ready else None

@@ -14,7 +14,8 @@ One helper per process (module state, as numba's compiled code is the process's)
 is set up (Rig, Simulator, Stepper) and does nothing when the loop is in the cache already (it then loads it, which
 the first chunk would have done), on a single CPU, where RV_RIG_BACKGROUND_COMPILE=0, or when the helper was started
 before; `wait()` before the first chunk. Should the helper fail, or outlast HELPER_TIMEOUT_S, the chunk compiles the
-loop itself, as without a helper.
+loop itself, as without a helper. Helpers started at once on one cache (a sweep's workers on a new install) compile
+the loop once: each takes a lock file in the cache first (LOCK_FILE), and the later ones then load it.
 
     python -m rv_sim_node.dynamics.precompile   # the helper: compiles the stepping loop into the cache
 """
@@ -22,6 +23,7 @@ loop itself, as without a helper.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import logging
 import os
 import subprocess
@@ -29,6 +31,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 
 from numba.core import event, sigutils
 
@@ -39,6 +42,7 @@ LOG = logging.getLogger(__name__)
 SWITCH_ENV = "RV_RIG_BACKGROUND_COMPILE"  # "0": no helper (the first chunk compiles the loop in this process)
 PARENT_ENV = "RV_RIG_COMPILE_FOR_PID"  # the helper's: the process it compiles for (it ends when that one has gone)
 HELPER_TIMEOUT_S = 1800.0
+LOCK_FILE = "rv-rig-stepping-loop.lock"  # in the numba cache: one helper compiles the loop at a time (see main)
 HELPER_ARGV = [sys.executable, "-m", __name__]
 
 # kernel.newmark_chunk's arguments and the types every caller passes (integrator.Stepper.advance), in numba's
@@ -176,13 +180,38 @@ def _exit_with_parent(parent_pid: int, poll_s: float = 1.0) -> None:
             os._exit(1)
 
 
+@contextlib.contextmanager
+def _one_compile_per_cache() -> Iterator[None]:
+    """Held while the loop compiles: an exclusive lock on a file in the numba cache, so that helpers started at
+    once on one cold cache (a sweep's workers, two runs) compile the loop once; the others wait, then load it. Where
+    the lock cannot be taken (no fcntl, an unwritable cache), each compiles, as without it."""
+    try:
+        import fcntl
+
+        directory = os.environ["NUMBA_CACHE_DIR"]  # set on rv_sim_node's import unless given
+        os.makedirs(directory, exist_ok=True)
+        lock = open(os.path.join(directory, LOCK_FILE), "a")
+    except (ImportError, KeyError, OSError):
+        yield
+        return
+    with lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print("waiting for another process's compile of the stepping loop", flush=True)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        yield  # the lock goes with the file's closing
+
+
 def main() -> int:
     parent = os.environ.get(PARENT_ENV)
     if parent:
         threading.Thread(target=_exit_with_parent, args=(int(parent),), daemon=True).start()
-    t0 = time.perf_counter()
-    kernel.newmark_chunk.compile(stepping_types())
-    print(f"stepping loop compiled in {time.perf_counter() - t0:.1f} s", flush=True)
+    with _one_compile_per_cache():
+        print("compiling the stepping loop (or loading it from the cache)", flush=True)
+        t0 = time.perf_counter()
+        kernel.newmark_chunk.compile(stepping_types())
+    print(f"stepping loop ready in {time.perf_counter() - t0:.1f} s", flush=True)
     return 0
 
 
