@@ -94,10 +94,17 @@ class RecorderNode(Node):
         self.subs: dict[str, tuple] = {}  # topic: (subscription, type, QoS)
         self.offers: dict[str, dict[bytes, dict]] = {}  # topic: {publisher gid: its offered QoS}
         self.looked_at: set[tuple[str, bytes]] = set()  # (topic, publisher gid) whose type was checked
-        for name, rtype, qos in contract_topics(topic_namespace(self, g("namespace"))):
+        ns = topic_namespace(self, g("namespace"))
+        topics = contract_topics(ns)
+        block_topics = {block_topic(ns, s) for s in BLOCK_STREAMS}
+        for name, rtype, qos in topics:
             # no offers until its publishers are discovered (a topic nobody published records none, as the replay
             # then says; it falls back to the contract's QoS)
             self.writer.add_topic(name, rtype, None, deferred=True)
+        # the block topics' subscriptions last: the sim starts a run once each block topic has its subscribers, and
+        # discovery announces a node's subscriptions in the order they are made, so that the others are matched by
+        # then (made first, the display topics' were matched up to 0.3 s into a run: its first readings lost)
+        for name, rtype, qos in sorted(topics, key=lambda t: t[0] in block_topics):
             self._subscribe(name, rtype, qos)
         self.create_timer(OFFER_POLL_S, self._follow_offers)
         self.get_logger().info(f"recording {len(self.writer.topics)} topics to {out}")

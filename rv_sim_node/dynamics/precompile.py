@@ -48,7 +48,7 @@ HELPER_ARGV = [sys.executable, "-m", __name__]
 # kernel.newmark_chunk's arguments and the types every caller passes (integrator.Stepper.advance), in numba's
 # signature syntax: [::1] contiguous (C order; [::1, :] Fortran order, the iteration matrix's inverse). numba
 # compiles and caches one machine-code version per signature, so this must be the one the runs use:
-# tests/test_dynamics.py checks it against what they compile.
+# tests/test_precompile.py checks it against what they compile.
 STEPPING_ARGUMENTS: tuple[tuple[str, str], ...] = (
     ("q", "float64[::1]"), ("v", "float64[::1]"), ("a", "float64[::1]"), ("h", "float64"), ("n_steps", "int64"),
     ("free", "int64[::1]"), ("s_inv", "float64[::1, :]"), ("mass", "float64[::1]"), ("held", "int64[::1]"),
