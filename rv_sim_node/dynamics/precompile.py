@@ -96,10 +96,10 @@ class _StopCompiling(event.Listener):
 def stepping_loop_ready() -> bool:
     """Whether this process has the stepping loop for STEPPING_SIGNATURE, compiled or loaded from the cache (which
     this loads it from if it can). It never compiles it: numba's compile event for the loop, which follows a miss in
-    the cache, is stopped. False also where numba's JIT is off (nothing to compile)."""
+    the cache, is stopped. True also where numba's JIT is off (nothing to compile)."""
     chunk = kernel.newmark_chunk
     if not hasattr(chunk, "compile"):  # NUMBA_DISABLE_JIT=1: a plain Python function
-        return False
+        return True
     with event.install_listener("numba:compile", _StopCompiling(chunk)):
         try:
             chunk.compile(stepping_types())
@@ -155,9 +155,7 @@ def start() -> None:
     if _decided:
         return
     _decided = True
-    if os.environ.get(SWITCH_ENV, "1") == "0" or _cpus() < 2 or not hasattr(kernel.newmark_chunk, "compile"):
-        return
-    if stepping_loop_ready():
+    if os.environ.get(SWITCH_ENV, "1") == "0" or _cpus() < 2 or stepping_loop_ready():
         return
     _helper = _Helper(HELPER_ARGV)
     atexit.register(_helper.kill)  # a run that ends (or fails) during the compile leaves no process behind
