@@ -3,7 +3,10 @@ SIGINT/SIGTERM or the node asks to exit, clean up, shut down.
 
 Signals are handled in Python (rclpy's own handlers are off): SIGINT and SIGTERM only set a flag, which the spin
 loop checks at least every 0.1 s, so a node always ends within that time and never in the middle of a callback
-(a recorder's half-written message). With rclpy's handlers, a SIGTERM arriving while spin() waited with no timeout
+(a recorder's half-written message). For a node run with stop_while_building (the sim, whose model preparation
+takes minutes where the kernel compiles on a cold cache), a signal while it is still being built ends the build
+where it is instead (StartupInterrupted): the node exits with code 0 as a stopped node does, having published
+nothing, and says so on stderr. With rclpy's handlers, a SIGTERM arriving while spin() waited with no timeout
 was occasionally not acted upon (the recorder's SIGTERM test, about 1 run in 4).
 
 A consumer (the analysis node, the recorder) passes drain_s: on a signal it first takes, for that long, what DDS has
@@ -167,18 +170,47 @@ class QosWatch:
                 node.get_logger().warn(text)
 
 
+class StartupInterrupted(BaseException):
+    """A SIGINT or SIGTERM while a node was still being built: raised from the signal handler into whatever the
+    build was doing (a BaseException, as KeyboardInterrupt is, so that no `except Exception` on the way keeps it)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+    def __str__(self) -> str:
+        return f"stopped while starting ({signal.Signals(self.signum).name}), before the node's first spin"
+
+
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
-             argv: list[str] | None = None, drain_s: float = 0.0) -> int:
+             argv: list[str] | None = None, drain_s: float = 0.0, stop_while_building: bool = False) -> int:
+    """Run a node (see the module's docstring). stop_while_building: a signal while factory() runs ends it there
+    (for a node whose build holds nothing that needs closing, and can take long: the sim's model preparation);
+    otherwise the signal is acted upon once the node is built, so that its cleanup runs (a recorder's bag)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []
+    starting = [stop_while_building]
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.append(signum)
+        if starting[0]:  # the node is still being built (a cold compile takes minutes): leave now, not after it
+            raise StartupInterrupted(signum)
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: stop.append(signum))
+        signal.signal(sig, on_signal)
     try:
-        node = factory()
+        try:
+            node = factory()
+        finally:
+            starting[0] = False
+    except StartupInterrupted as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 0
     except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
         print(f"{name}: refusing to start: {exc}", file=sys.stderr)
         rclpy.try_shutdown()

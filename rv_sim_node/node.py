@@ -512,7 +512,7 @@ class SimNode(Node):
 def main(argv: list[str] | None = None) -> int:
     from rv_msgs_py.ros import run_node
 
-    return run_node(SimNode, "rv_sim_node", None, argv)
+    return run_node(SimNode, "rv_sim_node", None, argv, stop_while_building=True)
 
 
 if __name__ == "__main__":

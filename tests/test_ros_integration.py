@@ -1,7 +1,9 @@
 """Integration over real DDS (localhost only, a test-chosen domain): nodes in separate processes, a real MCAP bag read
 back by two independent readers."""
 
+import os
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -350,6 +352,58 @@ def test_bad_startup_parameters_refuse_to_start(ros_env, tmp_path):
         assert p.returncode == 2 and all(w in out for w in words), (module, params, out)
 
 
+def _compile_helpers_of(pid: int) -> list[int]:
+    """The stepping loop's compile helpers (rv_sim_node.dynamics.precompile) running for process `pid`."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            environ = (proc / "environ").read_bytes().split(b"\0")
+        except (OSError, ValueError):  # not a process, or gone, or not ours
+            continue
+        if f"RV_RIG_COMPILE_FOR_PID={pid}".encode() in environ:
+            found.append(int(proc.name))
+    return found
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["sigterm", "sigint"])
+def test_a_signal_during_a_cold_model_preparation_stops_the_sim_node_at_once(ros_env, tmp_path, signum):
+    """On a cold kernel cache the sim node prepares its model for minutes (the compile) before its first spin: a
+    SIGTERM or Ctrl-C then must not wait for the compile's end. It ends within seconds, code 0 as a stopped node,
+    saying it stopped while starting, and leaves no compile helper behind."""
+    env = dict(ros_env, NUMBA_CACHE_DIR=str(tmp_path / "cold_cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "rv_sim_node.node"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
+    end = time.monotonic() + 60.0
+    while not any("preparing the model" in line for line in lines) and time.monotonic() < end:
+        time.sleep(0.05)
+    assert any("preparing the model" in line for line in lines), "".join(lines)
+    time.sleep(4.0)  # into the compile (it takes minutes on a cold cache)
+    helpers = _compile_helpers_of(proc.pid)
+    assert proc.poll() is None, "".join(lines)
+    assert helpers or len(os.sched_getaffinity(0)) < 2  # the loop compiles beside the set-up where there are 2 CPUs
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    try:
+        proc.wait(timeout=20.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        raise AssertionError("the node went on preparing its model after the signal:\n" + "".join(lines))
+    took_s = time.monotonic() - sent
+    reader.join(timeout=5.0)
+    out = "".join(lines)
+    assert proc.returncode == 0, out
+    assert f"rv_sim_node: stopped while starting ({signum.name}), before the node's first spin" in out, out
+    assert "Traceback" not in out and "model ready" not in out, out
+    assert took_s < 20.0
+    time.sleep(1.5)  # a helper notices its parent's exit within a second, where atexit did not end it
+    assert [h for h in helpers if Path(f"/proc/{h}").exists() and
+            "precompile" in Path(f"/proc/{h}/cmdline").read_text(errors="replace")] == [], out
+
+
 def test_nan_command_and_malformed_block_are_logged_and_survived(ros_env, tmp_path):
     import rclpy
     from sensor_msgs.msg import PointCloud2, PointField
@@ -556,8 +610,6 @@ def test_every_node_runs_from_its_example_params_file(ros_env, tmp_path):
 
 
 def test_recorder_sigterm_closes_the_bag_and_disk_floor_stops_cleanly(ros_env, tmp_path):
-    import signal
-
     rec = start("rv_rig.recorder", ros_env, output=str(tmp_path / "bag"))
     sim = start("rv_sim_node.node", ros_env, program="seed002_run", pacing="realtime", exit_when_done=True,
                 wait_for_subscribers=1)
