@@ -52,7 +52,7 @@ def alternate(script: Path, ref: str, rounds: int, warm_args: list[str], args: l
         envs = {"this tree": (REPO, dict(os.environ)),
                 f"baseline {ref}": (base, dict(os.environ) | {"NUMBA_CACHE_DIR": cache})}
         for label, (source, env) in envs.items():
-            print(f"{label}: loading or compiling its kernel (a cold compile takes 2-5 min) ...", file=sys.stderr,
+            print(f"{label}: loading or compiling its kernel (a cold compile takes 1-3 min) ...", file=sys.stderr,
                   flush=True)
             run_json(script, warm_args, source, env)
         for k in range(rounds):

@@ -143,14 +143,18 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
     """Compile-time rules of kernel.py, read from its source: a constant True/False passed to a compiled function
     that is not inlined makes numba compile a Literal[bool] version of it (the iteration matrix's call to
     forces_at_trig with a literal True took 202 s of a 447 s cold compile), so constant flags go through
-    _plain_bool; and the element forces (~40 s per copy) are inlined at one call site, the stepping loop's."""
+    _plain_bool; and the element forces are inlined at one call site, the stepping loop's (each inlined copy
+    costs compile time: ~40 s when numba inlined them in its IR). The helpers are inlined (numba's forceinline:
+    LLVM's), the functions the set-up calls are not."""
     import ast
     import inspect
 
     from rv_sim_node.dynamics import kernel
-    called = {name for name, obj in vars(kernel).items()
-              if hasattr(obj, "targetoptions") and obj.targetoptions.get("inline") != "always"}
+    compiled = {name: obj for name, obj in vars(kernel).items() if hasattr(obj, "targetoptions")}
+    called = {name for name, obj in compiled.items() if not obj.targetoptions.get("forceinline")}
     assert {"forces_at_trig", "internal_forces", "_iteration_matrix_into", "_element_forces_called"} <= called
+    assert {"_element_forces_inline", "point_state", "_mesh_k", "_woodbury_solve"} <= set(compiled) - called
+    assert all(obj.targetoptions.get("inline", "never") == "never" for obj in compiled.values())
     tree = ast.parse(inspect.getsource(kernel))
     literal_calls, inlined_at = [], []
     for fn in (n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)):
@@ -162,6 +166,25 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
                 inlined_at.append(fn.name)
     assert literal_calls == []
     assert inlined_at == ["_newmark_steps"]
+
+
+def test_every_run_steps_through_one_compiled_version_of_the_stepping_loop():
+    """Both fidelities, the pins' friction (its own iteration-matrix inverse), a rig's program: every path that steps
+    calls newmark_chunk with the same argument types, so numba compiles (and caches) one version of it. Another
+    would be a second compile of the largest function on a cold cache (the loop is ~40 s of its ~65 s)."""
+    import dataclasses
+
+    from rv_sim_node.dynamics import kernel
+    from rv_sim_node.params.reducer import Friction
+    from rv_sim_node.rig import Rig, load_program
+
+    red = load_reducer("seed002_rv")
+    with_pin_friction = dataclasses.replace(red, friction=Friction(pin_coefficient=0.05))
+    for r, fid in ((red, "torsional"), (red, "bending_torsional"), (with_pin_friction, "torsional")):
+        run = Simulator(build_model(r, fid)).run_steady(SteadyCase(1215.0, 412.0, 1e-3))
+        assert np.all(np.isfinite(run.q))
+    Rig(load_reducer("rv40e_class"), load_program("hysteresis")).advance(2e-3)
+    assert len(kernel.newmark_chunk.signatures) == 1, kernel.newmark_chunk.signatures
 
 
 @pytest.mark.parametrize("name", ["seed002_rv", "seed000_prvt"])

@@ -1,7 +1,6 @@
 """Integration over real DDS (localhost only, a test-chosen domain): nodes in separate processes, a real MCAP bag read
 back by two independent readers."""
 
-import os
 import re
 import signal
 import subprocess
@@ -352,24 +351,11 @@ def test_bad_startup_parameters_refuse_to_start(ros_env, tmp_path):
         assert p.returncode == 2 and all(w in out for w in words), (module, params, out)
 
 
-def _compile_helpers_of(pid: int) -> list[int]:
-    """The stepping loop's compile helpers (rv_sim_node.dynamics.precompile) running for process `pid`."""
-    found = []
-    for proc in Path("/proc").iterdir():
-        try:
-            environ = (proc / "environ").read_bytes().split(b"\0")
-        except (OSError, ValueError):  # not a process, or gone, or not ours
-            continue
-        if f"RV_RIG_COMPILE_FOR_PID={pid}".encode() in environ:
-            found.append(int(proc.name))
-    return found
-
-
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["sigterm", "sigint"])
 def test_a_signal_during_a_cold_model_preparation_stops_the_sim_node_at_once(ros_env, tmp_path, signum):
-    """On a cold kernel cache the sim node prepares its model for minutes (the compile) before its first spin: a
-    SIGTERM or Ctrl-C then must not wait for the compile's end. It ends within seconds, code 0 as a stopped node,
-    saying it stopped while starting, and leaves no compile helper behind."""
+    """On a cold kernel cache the sim node prepares its model for a minute or more (the compile) before its first
+    spin: a SIGTERM or Ctrl-C then must not wait for the compile's end. It ends within seconds, code 0 as a stopped
+    node, saying it stopped while starting."""
     env = dict(ros_env, NUMBA_CACHE_DIR=str(tmp_path / "cold_cache"))
     proc = subprocess.Popen([sys.executable, "-m", "rv_sim_node.node"], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
@@ -380,10 +366,8 @@ def test_a_signal_during_a_cold_model_preparation_stops_the_sim_node_at_once(ros
     while not any("preparing the model" in line for line in lines) and time.monotonic() < end:
         time.sleep(0.05)
     assert any("preparing the model" in line for line in lines), "".join(lines)
-    time.sleep(4.0)  # into the compile (it takes minutes on a cold cache)
-    helpers = _compile_helpers_of(proc.pid)
+    time.sleep(4.0)  # into the compile (over a minute on a cold cache)
     assert proc.poll() is None, "".join(lines)
-    assert helpers or len(os.sched_getaffinity(0)) < 2  # the loop compiles beside the set-up where there are 2 CPUs
     sent = time.monotonic()
     proc.send_signal(signum)
     try:
@@ -398,10 +382,7 @@ def test_a_signal_during_a_cold_model_preparation_stops_the_sim_node_at_once(ros
     assert proc.returncode == 0, out
     assert f"rv_sim_node: stopped while starting ({signum.name}), before the node's first spin" in out, out
     assert "Traceback" not in out and "model ready" not in out, out
-    assert took_s < 20.0
-    time.sleep(1.5)  # a helper notices its parent's exit within a second, where atexit did not end it
-    assert [h for h in helpers if Path(f"/proc/{h}").exists() and
-            "precompile" in Path(f"/proc/{h}/cmdline").read_text(errors="replace")] == [], out
+    assert took_s < 10.0, took_s  # 1.1-1.6 s measured here
 
 
 def test_nan_command_and_malformed_block_are_logged_and_survived(ros_env, tmp_path):
@@ -595,7 +576,7 @@ def test_every_node_runs_from_its_example_params_file(ros_env, tmp_path):
                                                duration_s=0.3, exit_when_done=True, wait_for_subscribers=2,
                                                rig_config=str(tmp_path / "rig.yaml")))
     try:
-        sim_out = wait(sim, 600)  # run alone on a cold cache, the sim compiles the kernel first (2-6 min)
+        sim_out = wait(sim, 600)  # run alone on a cold cache, the sim compiles the kernel first (1-3 min)
         time.sleep(1.0)
     finally:
         ana_out, rec_out = stop(ana), stop(rec)

@@ -23,7 +23,6 @@ import numpy as np
 from rv_msgs_py.definitions import dynamic_torsional_stiffness_nm_per_rad, transmission_error_rad, twist_rad
 from rv_msgs_py.files import written_whole
 from rv_msgs_py.units import rpm_to_rad_s
-from rv_sim_node.dynamics import precompile
 from rv_sim_node.dynamics.assembly import Model
 from rv_sim_node.dynamics.kernel import RING_FRICTION, forces_at, friction_tangent_into, iteration_matrix, newmark_chunk
 from rv_sim_node.dynamics.linearize import fd_steps, forces, static_equilibrium
@@ -82,7 +81,7 @@ SETTING_RULES: dict[str, dict] = {
 def kernel_cache_note() -> str:
     """For a process about to build its first model: what a cold kernel cache costs, and where the cache lives."""
     where = os.environ.get("NUMBA_CACHE_DIR") or "numba's default cache directory"
-    return (f"the first run after an install or an upgrade compiles the dynamics kernel (2-6 min on a 2-core host); "
+    return (f"the first run after an install or an upgrade compiles the dynamics kernel (1-3 min on a 2-core host); "
             f"later runs load it from {where}")
 
 
@@ -397,7 +396,6 @@ class Stepper:
     def __init__(self, model: Model, h_s: float, q0: np.ndarray, v0: np.ndarray, held: list[int],
                  tol_q: float | None = None, max_iter: int = 40, refresh_deg: float | None = None,
                  spin_refresh_deg: float | None = None):
-        precompile.start()  # on a cold cache: the stepping loop compiles in a helper process beside this set-up
         self.model = model
         self.h = float(h_s)
         self.q = np.array(q0, float)
@@ -508,7 +506,6 @@ class Stepper:
             ctrl = NO_CONTROL.copy()
         if ctrl_sp is None:
             ctrl_sp = np.zeros((1, 2))
-        precompile.wait()  # for the helper's compile (precompile.start), if it runs: the cache then has the loop
         it, worst, unconv = newmark_chunk(
             self.q, self.v, self.a, self.h, n_steps, self.free, self.s_inv, self.model.mass, self.held,
             np.ascontiguousarray(hq), np.ascontiguousarray(hv), np.ascontiguousarray(ha), ext, self.tol_q,
@@ -558,7 +555,6 @@ class Simulator:
                                    "spin_refresh_deg": spin_refresh_deg}, SETTING_RULES)
         if problems:
             raise ParameterError("simulator settings", problems)
-        precompile.start()  # before the modes and the statics compile the set-up's functions (see precompile)
         self.model = model
         self.resolve_hz = resolve_hz
         self.points_per_period = points_per_period

@@ -68,10 +68,15 @@ FASTMATH = {"contract"}
 # them (partial sums, added at the end). They change by roundoff, and are the same in every run; NaN and inf keep
 # their meaning there too. 40 pins in ~60 ns (the square-root loop's two passes: ~130 ns).
 PIN_SUM_FASTMATH = {"contract", "reassoc"}
-# The helpers are inlined into their callers (numba's IR inlining) for speed, but for the bounds-checked build
+# The helpers are compiled as functions of their own and inlined into their callers by LLVM (numba's forceinline:
+# LLVM's alwaysinline, honoured where numba links the callee into its caller's module), for speed: called, the
+# steps take 2.4x their time. Before round 40 numba inlined them itself, in its IR (inline="always"), which gave the
+# same machine code's speed (seed002_rv, best of 3 processes each by turns: 0.499 against 0.524 us a torsional step,
+# 1.520 against 1.481 us bending-torsional) but made the stepping loop's cold compile 2.4x as long (156 s against
+# 66 s): numba copied and re-typed each inlined callee's IR at each call site. The bounds-checked build
 # (NUMBA_BOUNDSCHECK=1: tests/test_kernel_bounds.py), which checks the same code's indexing and whose speed does not
-# matter: there they are compiled as calls, which compiles several times faster.
-INLINE = "never" if numba_config.BOUNDSCHECK else "always"
+# matter, leaves them as calls, which LLVM compiles faster still.
+FORCE_INLINE = not numba_config.BOUNDSCHECK
 TWO_PI = 2.0 * math.pi
 INV_TWO_PI = 1.0 / TWO_PI
 
@@ -87,12 +92,12 @@ def _plain_bool(typingctx, flag):
     return types.boolean(types.boolean), codegen
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _val(x, i):
     return x[i] if i >= 0 else 0.0
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def fill_trig(q, trig, angle_dofs):
     for k in range(angle_dofs.shape[0]):
         d = angle_dofs[k]
@@ -111,7 +116,7 @@ MAX_OFFSETS = 4  # offsets per body point (pt_dof's columns); point_state_arms u
 TRIG_ANCHOR_EVERY = 1024  # steps between exact (libm) cos/sin of the stepping loop's base angles and mesh phases
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _turned(c0, s0, dl):
     """(cos, sin) of a + dl from (c0, s0) = (cos a, sin a), |dl| < TRIG_SERIES_MAX."""
     d2 = dl * dl
@@ -120,7 +125,7 @@ def _turned(c0, s0, dl):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _turned_far(c0, s0, dl):
     """(cos, sin) of a + dl from (c0, s0) = (cos a, sin a), |dl| < PHASE_SERIES_MAX."""
     d2 = dl * dl
@@ -131,7 +136,7 @@ def _turned_far(c0, s0, dl):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def fill_trig_near(q, trig, base_q, base_trig, angle_dofs):
     """trig[d] = (cos, sin) of q[d] for the angle DOFs, by turning the known (cos, sin) of a nearby base angle
     (base_trig[d] at base_q[d]) through the difference (_turned); libm beyond TRIG_SERIES_MAX. trig may be
@@ -146,13 +151,13 @@ def fill_trig_near(q, trig, base_q, base_trig, angle_dofs):
             trig[d, 1] = math.sin(q[d])
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _mesh_phase(q, n, mesh_i, mesh_f):
     """Mesh n's phase (rad): z_mesh (theta_sun - theta_carrier) + phase."""
     return mesh_f[n, 4] * (q[mesh_i[n, 0]] - q[mesh_i[n, 2]]) + mesh_f[n, 5]
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, exact):
     """mesh_cs[n] = (cos, sin, phase) of mesh n's phase at q: turned from mesh_base[n], the same of a nearby state
     (_turned_far), or by libm where exact or beyond PHASE_SERIES_MAX."""
@@ -167,7 +172,7 @@ def fill_mesh_cs(q, mesh_cs, mesh_base, mesh_i, mesh_f, exact):
         mesh_cs[n, 2] = phi
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs):
     """The stepping loop's trig base at q: base_q and base_trig of the angle DOFs, mesh_base of the meshes' phases,
     from the cos/sin filled at q (trig, mesh_cs)."""
@@ -181,7 +186,7 @@ def _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs):
             mesh_base[n, c] = mesh_cs[n, c]
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs, mesh_i, mesh_f):
     """_set_trig_base at q with libm's cos/sin there (filled into the work arrays trig and mesh_cs)."""
     fill_trig(q, trig, angle_dofs)
@@ -189,7 +194,7 @@ def _set_exact_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_d
     _set_trig_base(q, trig, mesh_cs, base_q, base_trig, mesh_base, angle_dofs)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     """Position and velocity of body point p."""
     px = _val(q, pt_t[p, 0])
@@ -216,7 +221,7 @@ def point_state(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     return px, py, vx, vy
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
     """Add the generalized forces of force (fx, fy) acting at body point p (the transposed point Jacobian)."""
     if pt_t[p, 0] >= 0:
@@ -234,7 +239,7 @@ def point_force(out, trig, p, fx, fy, pt_t, pt_n, pt_dof, pt_rf):
             out[dof] += r * (-s * fx + c * fy)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _offset_arm(v, trig, p, o, pt_n, pt_dof, pt_rf):
     """Offset o of body point p: its arm (r cos, r sin) at the current angles and its DOF's speed (0 for a fixed
     offset; (0, 0, 0) past the point's offsets)."""
@@ -249,7 +254,7 @@ def _offset_arm(v, trig, p, o, pt_n, pt_dof, pt_rf):
     return (r * (trig[dof, 0] * cf - trig[dof, 1] * sf), r * (trig[dof, 1] * cf + trig[dof, 0] * sf), v[dof])
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def point_state_arms(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     """point_state, and the arms of the point's MAX_OFFSETS (4) offsets as one tuple (ax0, ay0, ..., ax3, ay3),
     so that point_force_arms applies a force at the point without turning them again (a fifth of a bearing's
@@ -269,7 +274,7 @@ def point_state_arms(q, v, trig, p, pt_t, pt_n, pt_dof, pt_rf):
     return px, py, vx, vy, (x0, y0, x1, y1, x2, y2, x3, y3)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _arm_force(out, p, o, pt_n, pt_dof, ax, ay, fx, fy):
     if o < pt_n[p]:
         dof = pt_dof[p, o]
@@ -277,7 +282,7 @@ def _arm_force(out, p, o, pt_n, pt_dof, ax, ay, fx, fy):
             out[dof] += ax * fy - ay * fx
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def point_force_arms(out, p, fx, fy, pt_t, pt_n, pt_dof, arms):
     """point_force with the point's arms from point_state_arms."""
     if pt_t[p, 0] >= 0:
@@ -290,7 +295,7 @@ def point_force_arms(out, p, fx, fy, pt_t, pt_n, pt_dof, arms):
     _arm_force(out, p, 3, pt_n, pt_dof, arms[6], arms[7], fx, fy)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _mesh_k(k_mean, row, offset, nh, c1, s1, mean_only):
     """Mesh stiffness k(phi) = k_mean + sum a_n cos(n phi) (seed 001's series) and its derivative dk/dphi, from
     c1, s1 = cos(phi), sin(phi)."""
@@ -316,7 +321,7 @@ def _mesh_k(k_mean, row, offset, nh, c1, s1, mean_only):
     return k, dk
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _pitch_row(ring_tab, rel_angle, z_ring):
     """The row i of a table over one pin pitch (ring_tab's rows) below orbit angle rel_angle (rad), the fraction fr
     of the way to row i + 1, and the number of row intervals nt."""
@@ -334,7 +339,7 @@ def _pitch_row(ring_tab, rel_angle, z_ring):
     return i, xi - i, nt
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     """Linear interpolation of ring_tab[n, :, side] over one pin pitch at orbit angle rel_angle (rad), and its
     slope."""
@@ -345,7 +350,7 @@ def _pin_table(ring_tab, n, rel_angle, z_ring, side):
     return lo * (1.0 - fr) + hi * fr, (hi - lo) * nt * z_ring * INV_TWO_PI
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _pin_slot_weights(ring_tab, rel_angle, z_ring):
     """Row j of the pin geometry table below rel_angle (rad: the orbit angle relative to the pins, within its pin
     pitch) and the cubic Hermite weights of rows j and j + 1 (values h00, slopes h10; h01, h11)."""
@@ -354,7 +359,7 @@ def _pin_slot_weights(ring_tab, rel_angle, z_ring):
     return j, (1.0 + 2.0 * w) * w1 * w1, w * w1 * w1, w * w * (3.0 - 2.0 * w), -w * w * w1
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _pin_normal(ring_tab, n, j, i, nz, h00, h10, h01, h11):
     """(un, cr) of slot i from ring n's pin geometry table, rows j and j + 1 (Hermite weights h..)."""
     un = (h00 * ring_tab[n, j, i] + h10 * ring_tab[n, j, 2 * nz + i]
@@ -410,7 +415,7 @@ PIVOT_MIN = 0.5  # least pivot of the Woodbury system's unpivoted elimination (i
 K_JUMP = 0.1  # relative change of a disc's pin stiffness between steps that counts as a contact change
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     """Disc pose relative to the ring: (ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi, psi_d)."""
     drot = ring_i[n, 1]
@@ -464,7 +469,7 @@ def _ring_pose(q, v, trig, n, ring_i, ring_f, pt_t, pt_n, pt_dof, pt_rf):
     return _disc_twist(q, v, ux, uy, rho, rho_d, inv_rho, psi, psi_d, drot, hrot, phase, zd, dz)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _disc_twist(q, v, ux, uy, rho, rho_d, inv_rho, psi, psi_d, drot, hrot, phase, zd, dz):
     """_ring_pose's result from the disc centre's direction (ux, uy) from the housing centre, its distance rho
     (inv_rho = 1 / rho) and orbit angle psi, and their rates: adds the twist eps of the disc against the ring and
@@ -479,7 +484,7 @@ def _disc_twist(q, v, ux, uy, rho, rho_d, inv_rho, psi, psi_d, drot, hrot, phase
     return ux, uy, rho, rho_d, gr, eps, eps_d, gpx, gpy, psi, psi_d
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _add_transposed_product(out, a_t, x, sign):
     """out[:m] += sign * A x, m = a_t.shape[1], given A's transpose a_t (len(x) x m), as a sum of a_t's rows: a loop
     the compiler vectorizes, adding up each out[j] in the same order as a row-times-vector loop would (sign = +-1
@@ -501,7 +506,7 @@ def _add_transposed_product(out, a_t, x, sign):
             out[j] += a_t[i, j] * xi
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_transposed_product(out, a_t, x):
     """out = A x, given A's transpose a_t (len(x) x len(out)); see _add_transposed_product."""
     for j in range(out.shape[0]):
@@ -509,7 +514,7 @@ def _set_transposed_product(out, a_t, x):
     _add_transposed_product(out, a_t, x, 1.0)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_sparse_product(out, a_t, x):
     """out = A x as _set_transposed_product, for a sparse x (a rank or phase direction: a few DOFs each): a row of
     a_t at a time, skipping x's zeros."""
@@ -522,14 +527,14 @@ def _set_sparse_product(out, a_t, x):
                 out[j] += a_t[i, j] * xi
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _newmark_qv(q, v, a, a1, h, c1, c2):
     """Newmark average acceleration: the end of a step's (q, v) from its start's (q, v, a) and its end acceleration
     a1 (c1 = h^2/4, c2 = h/2)."""
     return q + h * v + c1 * (a + a1), v + c2 * (a + a1)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1):
     """q1, v1 at the end of the step from the end acceleration a1 (Newmark average acceleration), every DOF, then
     the held ones set back to their imposed motion (a loop over all DOFs compiles to plain vector code, one over the
@@ -541,7 +546,7 @@ def _newmark_state(q, v, a, a1, h, c1, c2, held, held_q, held_v, step, q1, v1):
         v1[held[k]] = held_v[step, k]
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _newmark_accept(q, v, a, a1, h, c1, c2, held, held_q, held_v, step):
     """The step's end: q, v, a set in place to _newmark_state's q1, v1 and a1 (one pass instead of that and a
     copy)."""
@@ -553,7 +558,7 @@ def _newmark_accept(q, v, a, a1, h, c1, c2, held, held_q, held_v, step):
         v[held[k]] = held_v[step, k]
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _flank_onset(d):
     """A flank of a mesh without backlash: (s, s', E) at deflection d (m), its force k s, tangent k s' and potential
     k E. s = 0 below -D_MESH and d above +D_MESH; between, with x = d / D_MESH, s = D (x/2 + 3x^2/4 - x^4/4): C1 at
@@ -570,7 +575,7 @@ def _flank_onset(d):
             D_MESH * D_MESH * (0.25 * x2 + 0.25 * x2 * x - 0.05 * x2 * x2 * x - 0.05))
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e, ph_r):
     """A ring's rank rows: its eps row (row), and where its disc centre translates, its rho row, with the coupling
     of the two (k_er, c_er) in columns 2 and 3 of both, and each row's force derivative along the ring's phase
@@ -591,7 +596,7 @@ def _set_ring_rank(kcur, row, rho_row, k_ee, c_ee, k_er, c_er, k_rr, c_rr, ph_e,
         kcur[row, 3] = 0.0
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def n_rank_rows(mesh_i, ring_i):
     """The kernel's rank rows: one per mesh, one per ring (its eps direction), one more per ring whose disc centre
     translates (its rho direction, ring_i[n, 6]), one more per mesh whose gears translate (its reverse flank's
@@ -620,14 +625,14 @@ def rank_rows_written(mesh_i, ring_i):
     return nr
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _ring_turn(x, brg_i, n):
     """Bearing n's ring A less ring B in x (q: their relative angle; v: their relative speed), 0 for a ring that
     does not turn (angle DOF -1)."""
     return _val(x, brg_i[n, 2]) - _val(x, brg_i[n, 3])
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _dahl_z(phi, brg_f, n):
     """Bearing n's Dahl friction state at relative angle phi of its rings: z = (z_0 + d) / (1 + |d|), d their
     relative turning since the accepted step where z_0 was taken, over the presliding angle phi_0. That is the
@@ -654,7 +659,7 @@ def _dahl_accept(q, brg_i, brg_f):
             brg_f[n, 8] = phi
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _bearing_friction(out, q, v, brg_i, brg_f, n, force):
     """Bearing n's friction moment M = (drag + arm |F|) s (+ the lubricant's, below) against its rings' relative
     turning (their angle DOFs brg_i[n, 2:4], -1 for a ring that does not turn): -M on ring A, +M on ring B. s =
@@ -686,7 +691,7 @@ def _bearing_friction(out, q, v, brg_i, brg_f, n, force):
         out[rb] += m
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _mesh_friction(out, q, v, mesh_i, mesh_f, n, fpos, fneg):
     """Mesh n's flank friction. The pairs in contact are a mesh period apart along the path of contact: the drive
     flank's at s = s_A + (u + k) p_b <= s_E, u the reference pair's place in its period (the two-pair zone centred on
@@ -734,7 +739,7 @@ def _mesh_friction(out, q, v, mesh_i, mesh_f, n, fpos, fneg):
     out[cc] -= qs + qp
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _pin_friction(v, ring_i, ring_f, n, un, cr, wl, rpitch, arm, rho, rho_d, psi_d):
     """The sliding of one loaded pin of ring n: (tanh(v_t / v_s), (Q - C) . n, (Q - H) . n); the friction force
     on the disc along t = z x n at the contact Q is ff = -mu F tanh(v_t / v_s) (the opposite on the ring), n the unit
@@ -755,7 +760,7 @@ def _pin_friction(v, ring_i, ring_f, n, un, cr, wl, rpitch, arm, rho, rho_d, psi
     return math.tanh(vt / ring_f[n, RING_FRICTION + 1]), qc_n, qh_n
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _add_sliding(acc_u, acc_c, acc_d, acc_h, w, cr, un, qc_n, qh_n):
     """(acc_u, acc_c, acc_d, acc_h) + w times one pin's direction of sliding in _apply_pin_friction's terms: along
     u (t . u = -cr) and across it (t . u_perp = un) at the disc centre, its moment arms about the disc centre
@@ -763,7 +768,7 @@ def _add_sliding(acc_u, acc_c, acc_d, acc_h, w, cr, un, qc_n, qh_n):
     return acc_u - w * cr, acc_c + w * un, acc_d + w * qc_n, acc_h - w * qh_n
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _apply_pin_friction(out, trig, n, ring_i, e, ux, uy, fr_u, fr_c, fr_md, fr_mh, pt_t, pt_n, pt_dof, pt_rf):
     """Ring n's pins' friction (_pin_friction, summed) as generalized forces: fr_u, fr_c its force on the disc centre
     along u and along u_perp = z x u (the opposite on the housing centre), fr_md its moment on the disc about its
@@ -781,7 +786,7 @@ def _apply_pin_friction(out, trig, n, ring_i, e, ux, uy, fr_u, fr_c, fr_md, fr_m
         point_force(out, trig, ring_i[n, 4], -fx, -fy, pt_t, pt_n, pt_dof, pt_rf)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_friction_row(fric_g, row, trig, n, ring_i, e, ux, uy, g_u, g_c, g_d, g_h, pt_t, pt_n, pt_dof, pt_rf):
     """fric_g[row] = ring n's pins' sum of w J, J each pin's direction of sliding (its friction's generalized
     direction), w its friction's change per unit of the row's deflection: the left vector of the friction's
@@ -1249,9 +1254,10 @@ def _element_forces(q, v, mean_only, out, trig, mesh_cs, kcur, pin_w, spr_i, spr
 
 # The element forces are compiled twice: inlined into the stepping loop (its one call site there, which fills trig
 # itself: a call passing ~20 array arguments costs about 0.1 us per torsional step), and as one function that every
-# other caller calls (an inlined copy costs ~40 s of compile time; a cold compile of the kernel took 6 min with four).
+# other caller calls (each copy that numba's IR inlining made cost ~40 s of compile time; a cold compile of the kernel
+# took 6 min with four; LLVM's inlining of the forceinline copy is cheaper, but one call site needs no more).
 _element_forces_inline = njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False,
-                              inline=INLINE)(_element_forces)
+                              forceinline=FORCE_INLINE)(_element_forces)
 _element_forces_called = njit(cache=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)(_element_forces)
 
 
@@ -1275,7 +1281,7 @@ def internal_forces(q, v, mean_only, out, trig, kcur, pin_w, spr_i, spr_f, pt_t,
                           brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_trig_of(q, trig, j, angle_dofs):
     """trig[j] = (cos, sin) of q[j] if j is an angle DOF."""
     for k in range(angle_dofs.shape[0]):
@@ -1292,7 +1298,7 @@ def force_work(n_dof: int, tables) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.zeros((n_dof, 2)), np.zeros((max(n_rows, 1), 5)), np.zeros((PIN_W_ROWS, tables.ring_cs.shape[2]))
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _set_dahl_state(q, z_rows, k, brg_i, brg_f):
     """brg_f's Dahl states as recorded at state k (z_rows[k, n], taken at q): the moment of that state, with no
     turning since. Nothing without records (z_rows without rows)."""
@@ -1632,7 +1638,7 @@ def _woodbury(q, free, s_inv, w_t, p_t, ut, ut_ft, vphi, vphi_ft, q_t, m_all_t, 
         _set_transposed_product(q_t[b], vphi_ft, w_t[b])
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _pivot_row(a, col, m):
     """The row (col or below, of the first m) whose entry in column col is largest in magnitude (partial
     pivoting)."""
@@ -1643,7 +1649,7 @@ def _pivot_row(a, col, m):
     return piv
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _swap_rows(a, i, j, c0, c1):
     """Swap rows i and j of a in columns c0 to c1 - 1."""
     for c in range(c0, c1):
@@ -1652,7 +1658,7 @@ def _swap_rows(a, i, j, c0, c1):
         a[j, c] = t
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _solve_augmented(g, m):
     """Solve the m x m system whose right-hand side is column m of g (m x (m + 1)), in place, by Gaussian
     elimination with partial pivoting; the solution is left in that column. One array, so that the compiled loops
@@ -1714,7 +1720,7 @@ StepWork = namedtuple("StepWork", ["q1", "v1", "f", "r", "allv", "a1", "trig", "
                                    "fric_g", "fr_rows"])
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _woodbury_system(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
     """The Woodbury system I + D P (with the phase terms) into gz[:, :nr] and its right-hand side D U^T x0 into
     gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the rank rows' current stiffness and damping (kcur)."""
@@ -1742,7 +1748,7 @@ def _woodbury_system(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
         gz[mi, mi] += 1.0
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _solve_augmented_unpivoted(g, m):
     """_solve_augmented without pivoting: True if every pivot was at least PIVOT_MIN in magnitude (and finite), else
     False, g then holding no solution. Branch-free (a small pivot is only noted), so that the unrolled elimination
@@ -1777,7 +1783,7 @@ def _woodbury_solve_pivoted(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nph):
     _solve_augmented(gz, nr)
 
 
-@njit(cache=True, fastmath=FASTMATH, error_model="numpy", inline=INLINE)
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _woodbury_solve(gz, kcur, allv, p_t, q_t, partner, c1, c2, nf, nr, nph):
     """z = (I + D P)^-1 D U^T x0 (with the phase terms) into gz[:, nr], from allv = (x0, U^T x0, Vphi^T x0) and the
     rank rows' current stiffness and damping (kcur). Inlined with nr a constant (the number of rank rows: 4 to 10 for

@@ -22,7 +22,6 @@ import numpy as np
 
 from rv_msgs_py.blocks import SampleBlock, concatenate
 from rv_msgs_py.units import kelvin_to_celsius, rad_s_to_rpm
-from rv_sim_node.dynamics import precompile
 from rv_sim_node.dynamics.assembly import Fidelity, build_model
 from rv_sim_node.dynamics.integrator import NO_CONTROL, Stepper, plan_step
 from rv_sim_node.dynamics.modal import modal_analysis
@@ -92,7 +91,6 @@ class Rig:
     def __init__(self, reducer: Reducer, program: Program | None = None, config: RigConfig | None = None,
                  fidelity: Fidelity | str = Fidelity.TORSIONAL, resolve_hz: float | None = None,
                  seed: int | None = None):
-        precompile.start()  # on a cold cache: the stepping loop compiles in a helper process beside this set-up
         self.reducer = reducer
         self.model = build_model(reducer, fidelity)
         self.config = default_rig_config(reducer, config, seed)
