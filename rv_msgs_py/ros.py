@@ -4,10 +4,10 @@ SIGINT/SIGTERM or the node asks to exit, clean up, shut down.
 Signals are handled in Python (rclpy's own handlers are off): SIGINT and SIGTERM only set a flag, which the spin
 loop checks at least every 0.1 s, so a node always ends within that time and never in the middle of a callback
 (a recorder's half-written message). For a node run with stop_while_building (the sim, whose model preparation
-takes minutes where the kernel compiles on a cold cache), a signal while it is still being built ends the build
-where it is instead (StartupInterrupted): the node exits with code 0 as a stopped node does, having published
-nothing, and says so on stderr. With rclpy's handlers, a SIGTERM arriving while spin() waited with no timeout
-was occasionally not acted upon (the recorder's SIGTERM test, about 1 run in 4).
+takes a minute or more where the kernel compiles on a cold cache), a signal while it is still being built ends the
+build where it is instead (StartupInterrupted, see _StopWhileBuilding): the node exits with code 0 as a stopped
+node does, having published nothing, and says so on stderr. With rclpy's handlers, a SIGTERM arriving while
+spin() waited with no timeout was occasionally not acted upon (the recorder's SIGTERM test, about 1 run in 4).
 
 A consumer (the analysis node, the recorder) passes drain_s: on a signal it first takes, for that long, what DDS has
 already delivered, so that a run's last blocks are counted and recorded rather than dropped with the process.
@@ -15,8 +15,11 @@ already delivered, so that a run's last blocks are counted and recorded rather t
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -182,6 +185,49 @@ class StartupInterrupted(BaseException):
         return f"stopped while starting ({signal.Signals(self.signum).name}), before the node's first spin"
 
 
+STOP_WATCHDOG_S = 3.0  # a build that has not unwound this long after a stop signal: the process ends (code 0)
+
+
+class _StopWhileBuilding:
+    """Held while a node is built: a SIGINT or SIGTERM raises StartupInterrupted into the build. Where the build's
+    Python code runs as a callback from C at that moment (llvmlite's object-cache hook, during a numba compile), the
+    exception cannot unwind through C: Python hands it to sys.unraisablehook and the callback returns. The build
+    then fails on what the callback left undone (numba: "no compiled object yet"), which run_node reads as the stop,
+    or it goes on. So the hook keeps such a StartupInterrupted quiet, and a watchdog ends the process, code 0,
+    should the build not have unwound STOP_WATCHDOG_S after the signal."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.active = False
+        self.unwound = threading.Event()
+        self._previous_hook = sys.unraisablehook
+
+    def __enter__(self) -> _StopWhileBuilding:
+        self._previous_hook = sys.unraisablehook
+        sys.unraisablehook = self._unraisable
+        self.active = True
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.active = False
+        sys.unraisablehook = self._previous_hook
+        self.unwound.set()
+
+    def on_signal(self, signum: int) -> None:
+        if self.active:
+            threading.Thread(target=self._watchdog, args=(signum,), daemon=True).start()
+            raise StartupInterrupted(signum)
+
+    def _unraisable(self, unraisable: sys.UnraisableHookArgs) -> None:
+        if not isinstance(unraisable.exc_value, StartupInterrupted):
+            self._previous_hook(unraisable)
+
+    def _watchdog(self, signum: int) -> None:
+        if not self.unwound.wait(STOP_WATCHDOG_S):
+            print(f"{self.name}: {StartupInterrupted(signum)}", file=sys.stderr, flush=True)
+            os._exit(0)
+
+
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
              argv: list[str] | None = None, drain_s: float = 0.0, stop_while_building: bool = False) -> int:
     """Run a node (see the module's docstring). stop_while_building: a signal while factory() runs ends it there
@@ -193,25 +239,27 @@ def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object
 
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop: list[int] = []
-    starting = [stop_while_building]
+    building = _StopWhileBuilding(name) if stop_while_building else None
 
     def on_signal(signum: int, frame: object) -> None:
         stop.append(signum)
-        if starting[0]:  # the node is still being built (a cold compile takes minutes): leave now, not after it
-            raise StartupInterrupted(signum)
+        if building is not None:  # while the node is still being built (a cold compile): leave now, not after it
+            building.on_signal(signum)
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
     try:
-        try:
+        with building if building is not None else contextlib.nullcontext():
             node = factory()
-        finally:
-            starting[0] = False
     except StartupInterrupted as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 0
     except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
+        if stop and building is not None:  # what a StartupInterrupted in a callback from C left undone
+            print(f"{name}: {StartupInterrupted(stop[0])}", file=sys.stderr)
+            rclpy.try_shutdown()
+            return 0
         print(f"{name}: refusing to start: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2

@@ -140,12 +140,12 @@ def test_deterministic_bit_identical(seed002):
 
 
 def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
-    """Compile-time rules of kernel.py, read from its source: a constant True/False passed to a compiled function
-    that is not inlined makes numba compile a Literal[bool] version of it (the iteration matrix's call to
-    forces_at_trig with a literal True took 202 s of a 447 s cold compile), so constant flags go through
-    _plain_bool; and the element forces are inlined at one call site, the stepping loop's (each inlined copy
-    costs compile time: ~40 s when numba inlined them in its IR). The helpers are inlined (numba's forceinline:
-    LLVM's), the functions the set-up calls are not."""
+    """Compile-time rules of kernel.py, read from its source: a constant True/False (or int) passed to a compiled
+    function that is not inlined makes numba compile a Literal[bool] (Literal[int]) version of it (the iteration
+    matrix's call to forces_at_trig with a literal True took 202 s of a 447 s cold compile), so constants go through
+    _plain_bool (_plain_int); and the element forces are inlined at one call site, the stepping loop's (each
+    inlined copy costs compile time: ~40 s when numba inlined them in its IR). The helpers are inlined (numba's
+    forceinline: LLVM's), the functions the set-up calls are not."""
     import ast
     import inspect
 
@@ -160,7 +160,7 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
     for fn in (n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)):
         for call in (n for n in ast.walk(fn) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)):
             args = list(call.args) + [k.value for k in call.keywords]
-            if call.func.id in called and any(isinstance(a, ast.Constant) and isinstance(a.value, bool) for a in args):
+            if call.func.id in called and any(isinstance(a, ast.Constant) and isinstance(a.value, int) for a in args):
                 literal_calls.append(f"{fn.name} -> {call.func.id} (line {call.lineno})")
             if call.func.id == "_element_forces_inline":
                 inlined_at.append(fn.name)

@@ -648,3 +648,52 @@ def test_nodes_in_a_ros_namespace_put_the_contract_under_it(ros_env, tmp_path):
         topics = {c.topic for c in r.connections}
     assert "/rig2/blocks/encoders" in topics and "/diagnostics" in topics and not any(
         t.startswith("/rv/") for t in topics), topics
+
+
+# A node whose build is stopped while its code runs as a callback from C (as numba's compile runs llvmlite's
+# object-cache hook): the callback signals the process itself, so that the handler raises inside it, where the
+# exception cannot unwind. Then the build either fails on it (numba: "no compiled object yet") or goes on.
+_BUILD_STOPPED_IN_A_C_CALLBACK = """
+import ctypes, os, signal, sys, time
+from rv_msgs_py.ros import run_node
+
+def in_a_c_callback():
+    compare = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p)
+    def hook(a, b):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.2)  # the handler runs here, inside the callback
+        return 0
+    items = (ctypes.c_int * 2)(2, 1)
+    ctypes.CDLL(None).qsort(items, 2, ctypes.sizeof(ctypes.c_int), compare(hook))
+
+def fails_after():
+    in_a_c_callback()
+    raise RuntimeError("no compiled object yet")
+
+def goes_on():
+    in_a_c_callback()
+    time.sleep(60.0)
+
+sys.exit(run_node({"fails": fails_after, "goes_on": goes_on}[sys.argv[1]], "probe_node", None, [],
+                  stop_while_building=True))
+"""
+
+
+@pytest.mark.parametrize("after", ["fails", "goes_on"])
+def test_a_stop_inside_a_callback_from_c_still_stops_the_build(ros_env, after):
+    """The exception the stop raises is swallowed by the C caller (handed to sys.unraisablehook): the node still
+    ends, code 0, with its one line and no traceback; a build that fails on it right after is read as the stop, one
+    that goes on is ended by the watchdog (STOP_WATCHDOG_S)."""
+    from rv_msgs_py.ros import STOP_WATCHDOG_S
+
+    t0 = time.monotonic()
+    out = subprocess.run([sys.executable, "-c", _BUILD_STOPPED_IN_A_C_CALLBACK, after], env=ros_env,
+                         capture_output=True, text=True, timeout=60)
+    took_s = time.monotonic() - t0
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.strip().splitlines()[-1] == "probe_node: stopped while starting (SIGTERM), before the node's " \
+        "first spin", out.stderr
+    assert "Traceback" not in out.stderr and "Exception ignored" not in out.stderr, out.stderr
+    assert out.stderr.count("stopped while starting") == 1, out.stderr
+    if after == "goes_on":
+        assert STOP_WATCHDOG_S <= took_s < STOP_WATCHDOG_S + 10.0, took_s

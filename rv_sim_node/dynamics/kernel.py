@@ -92,6 +92,16 @@ def _plain_bool(typingctx, flag):
     return types.boolean(types.boolean), codegen
 
 
+@intrinsic
+def _plain_int(typingctx, value):
+    """value, typed as a plain int64, as _plain_bool does for a flag: a constant int is a Literal[int], and a callee
+    that is not inlined compiles once more for each one (step_work with n_spin a literal 0 compiled a second
+    version)."""
+    def codegen(context, builder, signature, args):
+        return args[0]
+    return types.int64(types.int64), codegen
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
 def _val(x, i):
     return x[i] if i >= 0 else 0.0
@@ -1526,7 +1536,7 @@ def friction_tangent_into(q, v, h, free, s_mat, spr_i, spr_f, pt_t, pt_n, pt_dof
     """_add_friction_tangent with its own work arrays: s_mat (the iteration matrix on the free DOFs, e.g.
     iteration_matrix's) += the pins' friction's tangent at (q, v). Nothing without friction at the pins."""
     n = q.shape[0]
-    work = step_work(q, np.zeros(n), free.shape[0], mesh_i, ring_i, ring_f, ring_cs, 0)
+    work = step_work(q, np.zeros(n), free.shape[0], mesh_i, ring_i, ring_f, ring_cs, _plain_int(0))  # no spin rows
     _add_friction_tangent(q, v, h, free, s_mat, work.fric_g, work.fr_rows, work.ut, np.empty(n), np.zeros((n, 2)),
                           np.zeros((rank_rows_written(mesh_i, ring_i), 5)), work.pin_w, np.zeros(n), spr_i, spr_f,
                           pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
