@@ -189,43 +189,63 @@ STOP_WATCHDOG_S = 3.0  # a build that has not unwound this long after a stop sig
 
 
 class _StopWhileBuilding:
-    """Held while a node is built: a SIGINT or SIGTERM raises StartupInterrupted into the build. Where the build's
-    Python code runs as a callback from C at that moment (llvmlite's object-cache hook, during a numba compile), the
-    exception cannot unwind through C: Python hands it to sys.unraisablehook and the callback returns. The build
-    then fails on what the callback left undone (numba: "no compiled object yet"), which run_node reads as the stop,
-    or it goes on. So the hook keeps such a StartupInterrupted quiet, and a watchdog ends the process, code 0,
-    should the build not have unwound STOP_WATCHDOG_S after the signal."""
+    """Held while a node is built (in the main thread): a SIGINT or SIGTERM raises StartupInterrupted into the
+    build, and a watchdog ends the process, code 0, should the build not have unwound STOP_WATCHDOG_S after the
+    signal. Two ways a build may not unwind:
+    - Python runs a signal's handler only between bytecodes of the main thread, so not during a long C call (one
+      LLVM pass of a numba compile). The watchdog therefore hears of the signal from signal.set_wakeup_fd, which
+      the C-level handler writes to at once, in a thread of its own.
+    - Where the build's Python code runs as a callback from C when the handler raises (llvmlite's object-cache hook,
+      during a numba compile), the exception cannot unwind through C: Python hands it to sys.unraisablehook, kept
+      quiet here, and the callback returns. The build then fails on what the callback left undone (numba: "no
+      compiled object yet"), which run_node reads as the stop, or goes on until the watchdog ends it."""
 
     def __init__(self, name: str) -> None:
         self.name = name
         self.active = False
         self.unwound = threading.Event()
         self._previous_hook = sys.unraisablehook
+        self._previous_fd = -1
+        self._pipe: tuple[int, int] | None = None
 
     def __enter__(self) -> _StopWhileBuilding:
         self._previous_hook = sys.unraisablehook
         sys.unraisablehook = self._unraisable
+        read_fd, write_fd = self._pipe = os.pipe()
+        os.set_blocking(write_fd, False)
+        self._previous_fd = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+        threading.Thread(target=self._watch, args=(read_fd,), daemon=True).start()
         self.active = True
         return self
 
     def __exit__(self, *exc_info: object) -> None:
         self.active = False
-        sys.unraisablehook = self._previous_hook
         self.unwound.set()
+        signal.set_wakeup_fd(self._previous_fd)
+        sys.unraisablehook = self._previous_hook
+        if self._pipe is not None:
+            os.close(self._pipe[1])  # the watch thread's read ends (the read end closes there)
 
     def on_signal(self, signum: int) -> None:
         if self.active:
-            threading.Thread(target=self._watchdog, args=(signum,), daemon=True).start()
             raise StartupInterrupted(signum)
 
     def _unraisable(self, unraisable: sys.UnraisableHookArgs) -> None:
         if not isinstance(unraisable.exc_value, StartupInterrupted):
             self._previous_hook(unraisable)
 
-    def _watchdog(self, signum: int) -> None:
-        if not self.unwound.wait(STOP_WATCHDOG_S):
-            print(f"{self.name}: {StartupInterrupted(signum)}", file=sys.stderr, flush=True)
-            os._exit(0)
+    def _watch(self, read_fd: int) -> None:
+        try:
+            while True:
+                got = os.read(read_fd, 16)
+                if not got:
+                    return
+                stops = [b for b in got if b in (signal.SIGINT, signal.SIGTERM)]
+                if stops and not self.unwound.wait(STOP_WATCHDOG_S):
+                    print(f"{self.name}: {StartupInterrupted(stops[0])}", file=sys.stderr, flush=True)
+                    os._exit(0)
+        finally:
+            os.close(read_fd)
 
 
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,

@@ -674,16 +674,23 @@ def goes_on():
     in_a_c_callback()
     time.sleep(60.0)
 
-sys.exit(run_node({"fails": fails_after, "goes_on": goes_on}[sys.argv[1]], "probe_node", None, [],
-                  stop_while_building=True))
+def in_one_long_c_call():  # no bytecode runs in the main thread, so neither does the signal's Python handler
+    import hashlib, threading
+    threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGTERM)).start()
+    hashlib.pbkdf2_hmac("sha256", b"p", b"s", 200_000_000)  # one C call of a minute or more, the GIL released
+
+sys.exit(run_node({"fails": fails_after, "goes_on": goes_on, "in_c": in_one_long_c_call}[sys.argv[1]],
+                  "probe_node", None, [], stop_while_building=True))
 """
 
 
-@pytest.mark.parametrize("after", ["fails", "goes_on"])
-def test_a_stop_inside_a_callback_from_c_still_stops_the_build(ros_env, after):
-    """The exception the stop raises is swallowed by the C caller (handed to sys.unraisablehook): the node still
-    ends, code 0, with its one line and no traceback; a build that fails on it right after is read as the stop, one
-    that goes on is ended by the watchdog (STOP_WATCHDOG_S)."""
+@pytest.mark.parametrize("after", ["fails", "goes_on", "in_c"])
+def test_a_stop_inside_a_callback_from_c_or_a_long_c_call_still_stops_the_build(ros_env, after):
+    """A stop inside a callback from C: the exception it raises is swallowed by the C caller (handed to
+    sys.unraisablehook); a build that fails on it right after is read as the stop, one that goes on is ended by the
+    watchdog (STOP_WATCHDOG_S). A stop during one long C call, where no Python handler can run: the watchdog, told
+    by the C-level handler (signal.set_wakeup_fd), ends it. Each time the node ends, code 0, with its one line and
+    no traceback."""
     from rv_msgs_py.ros import STOP_WATCHDOG_S
 
     t0 = time.monotonic()
@@ -695,5 +702,5 @@ def test_a_stop_inside_a_callback_from_c_still_stops_the_build(ros_env, after):
         "first spin", out.stderr
     assert "Traceback" not in out.stderr and "Exception ignored" not in out.stderr, out.stderr
     assert out.stderr.count("stopped while starting") == 1, out.stderr
-    if after == "goes_on":
+    if after != "fails":
         assert STOP_WATCHDOG_S <= took_s < STOP_WATCHDOG_S + 10.0, took_s
