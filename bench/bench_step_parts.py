@@ -59,7 +59,7 @@ N_REFRESH = 200  # re-linearizations per timed call
 PARTS = {"shafts and couplings": "springs", "bearings": "bearings", "first-stage meshes": "meshes",
          "second-stage contacts": "rings"}
 # kernel functions the algebra's measurement needs (a revision without them reports it as n/a)
-ALGEBRA_API = ("_plain_bool", "rank_row_partners", "_woodbury_solve_pivoted", "_woodbury", "_set_transposed_product",
+ALGEBRA_API = ("rank_row_partners", "_woodbury_solve_pivoted", "_woodbury", "_set_transposed_product",
                "_add_transposed_product", "_iteration_matrix_into", "_spin_update", "_solve_in_place")
 
 
@@ -116,7 +116,9 @@ def _evaluate_rows(q_rows, v_rows, mean_only, out, trig, kcur, pin_w, spr_i, spr
                         pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
 
 
-if all(hasattr(K, name) for name in ALGEBRA_API):
+# a constant as its plain type (kernel._plain; before round 40 kernel._plain_bool, for flags)
+PLAIN = getattr(K, "_plain", None) or getattr(K, "_plain_bool", None)
+if PLAIN is not None and all(hasattr(K, name) for name in ALGEBRA_API):
     @njit
     def _corrections(reps, allv, m_all_t, r, gz, kcur, p_t, q_t, partner, c1, c2, nf, nph, w_t):
         """`reps` Newton corrections' algebra as kernel._newmark_steps does it: S^-1 r and its projections in one
@@ -149,7 +151,7 @@ if all(hasattr(K, name) for name in ALGEBRA_API):
         update, then the Woodbury terms."""
         no_mesh_i, no_mesh_f, no_ring_i, no_ring_f = mesh_i[:0], mesh_f[:0], ring_i[:0], ring_f[:0]
         nf = free.shape[0]
-        forward = K._plain_bool(False)
+        forward = PLAIN(False)
         for _ in range(reps):
             K._iteration_matrix_into(q, v, h, free, cols, mass, fd_step, forward, s_mat, fp, fm, qq, vv, trig, kc,
                                      pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, ref_brg_f, no_mesh_i,

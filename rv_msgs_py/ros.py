@@ -202,18 +202,18 @@ class _StopWhileBuilding:
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self.active = False
+        self.active = False  # between __enter__ and __exit__: a signal raises
         self.unwound = threading.Event()
         self._previous_hook = sys.unraisablehook
         self._previous_fd = -1
-        self._pipe: tuple[int, int] | None = None
+        self._write_fd = -1
 
     def __enter__(self) -> _StopWhileBuilding:
         self._previous_hook = sys.unraisablehook
         sys.unraisablehook = self._unraisable
-        read_fd, write_fd = self._pipe = os.pipe()
-        os.set_blocking(write_fd, False)
-        self._previous_fd = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+        read_fd, self._write_fd = os.pipe()
+        os.set_blocking(self._write_fd, False)
+        self._previous_fd = signal.set_wakeup_fd(self._write_fd, warn_on_full_buffer=False)
         threading.Thread(target=self._watch, args=(read_fd,), daemon=True).start()
         self.active = True
         return self
@@ -223,8 +223,7 @@ class _StopWhileBuilding:
         self.unwound.set()
         signal.set_wakeup_fd(self._previous_fd)
         sys.unraisablehook = self._previous_hook
-        if self._pipe is not None:
-            os.close(self._pipe[1])  # the watch thread's read ends (the read end closes there)
+        os.close(self._write_fd)  # the watch thread's read ends (the read end closes there)
 
     def on_signal(self, signum: int) -> None:
         if self.active:
@@ -271,18 +270,14 @@ def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object
     try:
         with building if building is not None else contextlib.nullcontext():
             node = factory()
-    except StartupInterrupted as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
+    except (StartupInterrupted, Exception) as exc:  # noqa: BLE001 - any bad startup parameter: a clear line
+        if stop and building is not None:  # its StartupInterrupted, or the error one swallowed by C code left
+            text, code = str(StartupInterrupted(stop[0])), 0
+        else:
+            text, code = f"refusing to start: {exc}", 2
+        print(f"{name}: {text}", file=sys.stderr)
         rclpy.try_shutdown()
-        return 0
-    except Exception as exc:  # noqa: BLE001 - any bad startup parameter: a clear line and a non-zero exit
-        if stop and building is not None:  # what a StartupInterrupted in a callback from C left undone
-            print(f"{name}: {StartupInterrupted(stop[0])}", file=sys.stderr)
-            rclpy.try_shutdown()
-            return 0
-        print(f"{name}: refusing to start: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
+        return code
     code = 0
     executor = SingleThreadedExecutor()
     executor.add_node(node)

@@ -143,7 +143,7 @@ def test_kernel_passes_no_literal_flags_and_inlines_the_element_forces_once():
     """Compile-time rules of kernel.py, read from its source: a constant True/False (or int) passed to a compiled
     function that is not inlined makes numba compile a Literal[bool] (Literal[int]) version of it (the iteration
     matrix's call to forces_at_trig with a literal True took 202 s of a 447 s cold compile), so constants go through
-    _plain_bool (_plain_int); and the element forces are inlined at one call site, the stepping loop's (each
+    _plain; and the element forces are inlined at one call site, the stepping loop's (each
     inlined copy costs compile time: ~40 s when numba inlined them in its IR). The helpers are inlined (numba's
     forceinline: LLVM's), the functions the set-up calls are not."""
     import ast

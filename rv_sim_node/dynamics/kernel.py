@@ -82,24 +82,16 @@ INV_TWO_PI = 1.0 / TWO_PI
 
 
 @intrinsic
-def _plain_bool(typingctx, flag):
-    """flag, typed as a plain bool. numba types a constant True or False as a Literal[bool] and compiles a callee
-    that is not inlined once more for each literal it is called with; a literal also made the compile itself slow
-    (forces_at_trig with mean_only a literal True: 202 s, with a plain bool: 39 s). Where the callee is inlined,
-    LLVM still folds the constant."""
+def _plain(typingctx, value):
+    """value, typed as its plain type: a constant True/False as a bool, a constant int as an int64. numba types a
+    constant as a Literal (Literal[bool], Literal[int]) and compiles a callee that is not inlined once more for each
+    literal it is called with; a literal also made the compile itself slow (forces_at_trig with mean_only a literal
+    True: 202 s, with a plain bool: 39 s; step_work with n_spin a literal 0 compiled a second version). Where the
+    callee is inlined, LLVM still folds the constant."""
     def codegen(context, builder, signature, args):
         return args[0]
-    return types.boolean(types.boolean), codegen
-
-
-@intrinsic
-def _plain_int(typingctx, value):
-    """value, typed as a plain int64, as _plain_bool does for a flag: a constant int is a Literal[int], and a callee
-    that is not inlined compiles once more for each one (step_work with n_spin a literal 0 compiled a second
-    version)."""
-    def codegen(context, builder, signature, args):
-        return args[0]
-    return types.int64(types.int64), codegen
+    plain = types.unliteral(value)
+    return plain(plain), codegen
 
 
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy", forceinline=FORCE_INLINE)
@@ -1329,7 +1321,7 @@ def forces_at(q_rows, v_rows, z_rows, out_rows, spr_i, spr_f, pt_t, pt_n, pt_dof
     trig = np.zeros((n, 2))
     kcur = np.zeros((rank_rows_written(mesh_i, ring_i), 5))
     pin_w = np.zeros((PIN_W_ROWS, ring_cs.shape[2]))
-    full = _plain_bool(False)
+    full = _plain(False)
     brg_f = brg_f.copy()
     for k in range(q_rows.shape[0]):
         _set_dahl_state(q_rows[k], z_rows, k, brg_i, brg_f)
@@ -1349,7 +1341,7 @@ def element_outputs_at(q_rows, v_rows, z_rows, elem_rows, spr_i, spr_f, pt_t, pt
     kcur = np.zeros((rank_rows_written(mesh_i, ring_i), 5))
     pin_w = np.zeros((PIN_W_ROWS, ring_cs.shape[2]))
     out = np.zeros(n)
-    full = _plain_bool(False)
+    full = _plain(False)
     brg_f = brg_f.copy()
     for k in range(q_rows.shape[0]):
         _set_dahl_state(q_rows[k], z_rows, k, brg_i, brg_f)
@@ -1452,7 +1444,7 @@ def _iteration_matrix_into(q, v, h, free, cols, mass, fd_step, central, s_mat, f
         qq[k] = q[k]
         vv[k] = v[k]
     fill_trig(q, trig, angle_dofs)
-    mean = _plain_bool(True)
+    mean = _plain(True)
     if not central:
         forces_at_trig(q, v, mean, fm, trig, kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i,
                        mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs)
@@ -1488,7 +1480,7 @@ def iteration_matrix(q, v, h, free, mass, fd_step, spr_i, spr_f, pt_t, pt_n, pt_
     n = q.shape[0]
     nf = free.shape[0]
     s_mat = np.zeros((nf, nf))
-    central = _plain_bool(True)
+    central = _plain(True)
     _iteration_matrix_into(q, v, h, free, np.arange(nf), mass, fd_step, central, s_mat, np.empty(n), np.empty(n),
                            np.empty(n), np.empty(n), np.zeros((n, 2)), np.zeros((rank_rows_written(mesh_i, ring_i), 5)),
                            np.zeros((PIN_W_ROWS, ring_cs.shape[2])), spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf, brg_i,
@@ -1512,7 +1504,7 @@ def _add_friction_tangent(q, v, h, free, s_mat, fric_g, fr_rows, ut, f_work, tri
     if fr_rows.shape[0] == 0:
         return
     fill_trig(q, trig, angle_dofs)
-    full = _plain_bool(False)
+    full = _plain(False)
     _element_forces_called(q, v, full, f_work, trig, trig[:0], kc, pw, spr_i, spr_f, pt_t, pt_n, pt_dof, pt_rf,
                            brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs, ring_tab, angle_dofs,
                            kc[:0], fric_g)
@@ -1536,7 +1528,7 @@ def friction_tangent_into(q, v, h, free, s_mat, spr_i, spr_f, pt_t, pt_n, pt_dof
     """_add_friction_tangent with its own work arrays: s_mat (the iteration matrix on the free DOFs, e.g.
     iteration_matrix's) += the pins' friction's tangent at (q, v). Nothing without friction at the pins."""
     n = q.shape[0]
-    work = step_work(q, np.zeros(n), free.shape[0], mesh_i, ring_i, ring_f, ring_cs, _plain_int(0))  # no spin rows
+    work = step_work(q, np.zeros(n), free.shape[0], mesh_i, ring_i, ring_f, ring_cs, _plain(0))  # no spin rows
     _add_friction_tangent(q, v, h, free, s_mat, work.fric_g, work.fr_rows, work.ut, np.empty(n), np.zeros((n, 2)),
                           np.zeros((rank_rows_written(mesh_i, ring_i), 5)), work.pin_w, np.zeros(n), spr_i, spr_f,
                           pt_t, pt_n, pt_dof, pt_rf, brg_i, brg_f, mesh_i, mesh_f, ring_i, ring_f, ring_pins, ring_cs,
@@ -2074,7 +2066,7 @@ def _newmark_steps(q, v, a, h, n_steps, free, s_inv, mass, held, held_q, held_v,
             if full:
                 refresh_state[0] = 0
                 cols = all_cols
-            forward = _plain_bool(False)
+            forward = _plain(False)
             if dahl:  # the Dahl bearings' states where it linearizes (brg_f's, taken at the accepted state q)
                 for k in range(brg_i.shape[0]):
                     ref_brg_f[k, 7] = brg_f[k, 7]
