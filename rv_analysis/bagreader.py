@@ -20,6 +20,7 @@ class BagError(ValueError):
     """The source is not a readable rosbag2 bag, or holds none of the contract's block topics."""
 
 
+BAG_FILE_SUFFIXES = (".mcap", ".db3")  # the storage files of a rosbag2 bag that rosbags reads
 CONTEXT_RECORD = "rv_rig_context"  # the MCAP metadata record in which rv-rig's recorder keeps the run's context
 
 
@@ -75,8 +76,11 @@ def open_bag(path: str | Path) -> AnyReader:
             raise BagError(f"{p}: MCAP files but no metadata.yaml (a recorder killed before it closed the bag "
                            f"leaves none): {recover}")
         raise BagError(f"{p}: not a rosbag2 bag (its directory would hold metadata.yaml)")
-    reader = AnyReader([p])
+    if p.is_file() and p.suffix not in BAG_FILE_SUFFIXES:
+        raise BagError(f"{p}: not a rosbag2 bag (a bag is a directory holding metadata.yaml, or one of its "
+                       f"{' or '.join(BAG_FILE_SUFFIXES)} files)")
     try:
+        reader = AnyReader([p])  # a file of a kind rosbags does not know fails here, before open()
         reader.open()
     except Exception as exc:  # noqa: BLE001 - rosbags' errors for an unreadable file vary: one clear error
         hint = f"; if its recorder was killed, {recover}" if has_mcap else ""

@@ -253,8 +253,10 @@ def test_cli_analyze_bad_sources_exit_nonzero_without_traceback(tmp_path, kind, 
             "empty": "not a rosbag2 bag", "no_metadata": f"no metadata.yaml (a recorder killed before it closed the "
                                                        f"bag leaves none): `rv-rig bag recover {src}` rebuilds it"}
     assert said.get(kind, "") in p.stderr
-    if kind in ("foreign", "other_suffix"):  # not bags at all: `bag info` names only a bag's problems
-        return
+    if kind in ("foreign", "other_suffix"):  # files of no bag at all: `bag info` says what a bag is (it raised
+        # rosbags' AnyReaderError, "Unrecognized storage format", as a traceback)
+        said[kind] = (f"rv-rig bag info: {src}: not a rosbag2 bag (a bag is a directory holding metadata.yaml, or "
+                      f"one of its .mcap or .db3 files)\n")
     assert main(["bag", "info", str(src)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("rv-rig bag info: ") and err.count("\n") == 1 and said.get(kind, "") in err, err
