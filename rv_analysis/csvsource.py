@@ -31,9 +31,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from rv_msgs_py.blocks import SampleBlock
+from rv_msgs_py.files import YamlFileError, read_yaml
 from rv_msgs_py.units import (RAD_PER_ARCMIN, RAD_PER_ARCSEC, RAD_PER_DEG, RAD_S_PER_RPM, STANDARD_GRAVITY_M_S2,
                               ZERO_CELSIUS_K)
 
@@ -54,9 +54,9 @@ class MappingError(ValueError):
 
 def load_mapping(path: str | Path) -> dict:
     try:
-        m = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise MappingError(f"{path}: cannot read the mapping: {exc}") from None
+        m = read_yaml(path, "mapping")
+    except YamlFileError as exc:
+        raise MappingError(str(exc)) from None
     if not isinstance(m, dict) or not isinstance(m.get("channels"), dict) or not m["channels"]:
         raise MappingError(f"{path}: a mapping needs a 'channels' mapping")
     problems = []

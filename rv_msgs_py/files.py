@@ -1,5 +1,6 @@
 """Writing a result file whole or not at all: an interrupted or failed write (Ctrl-C, a full disk, an exception in
-the writer) leaves no truncated file under the name a reader would take for a finished one."""
+the writer) leaves no truncated file under the name a reader would take for a finished one. Reading a YAML file with
+one error for every way the file itself can fail (read_yaml)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import contextlib
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 
 def unwritable(directory: str | Path) -> str | None:
@@ -41,3 +43,35 @@ def written_whole(path: str | Path) -> Iterator[str]:
     finally:
         with contextlib.suppress(FileNotFoundError):
             temp.unlink()
+
+
+class YamlFileError(ValueError):
+    """A YAML file that cannot be read or parsed: `where` (the path, a byte offset, or a line and column) and `why`;
+    each reader wraps it in its own error (a parameter file's ParameterError, a CSV mapping's MappingError, ...)."""
+
+    def __init__(self, path: str | Path, where: str, why: str) -> None:
+        super().__init__(f"{path}: {why}" if where == str(path) else f"{path}: {where}: {why}")
+        self.path = str(path)
+        self.where = where
+        self.why = why
+
+
+def read_yaml(path: str | Path, what: str) -> Any:
+    """The YAML document in `path` (None for an empty file); YamlFileError for a file that cannot be read (the OS's
+    reason), is not UTF-8 text (where the first bad byte is) or is not valid YAML (the line and column, pyyaml's
+    problem in one line). what: the kind of file, in the reasons ("rig config": "cannot read rig config: ...")."""
+    import yaml
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise YamlFileError(p, str(p), f"cannot read {what}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise YamlFileError(p, f"byte {exc.start}", f"not UTF-8 text ({exc.reason}): a {what} file is YAML") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown position"
+        raise YamlFileError(p, where, f"not valid YAML: {getattr(exc, 'problem', None) or exc}") from None

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import yaml
+from rv_msgs_py.files import YamlFileError, read_yaml
 
 if TYPE_CHECKING:  # rclpy only where a profile is converted: the QoS planning runs without ROS
     import rclpy.qos
@@ -158,9 +158,9 @@ def load_qos_overrides(path: str | Path, defaults: dict[str, QosProfile]) -> dic
     """parse_qos_overrides of a YAML file; a missing or unparsable file raises QosOverrideError too."""
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise QosOverrideError(f"QoS overrides {p}: cannot read ({exc})") from exc
+        data = read_yaml(p, "QoS overrides")
+    except YamlFileError as exc:
+        raise QosOverrideError(f"QoS overrides {exc}") from None
     return parse_qos_overrides(data, defaults, source=f"QoS overrides {p}")
 
 

@@ -153,6 +153,22 @@ def test_bad_mapping(tmp_path):
         load_mapping(f)
 
 
+@pytest.mark.parametrize("content, message", [
+    (b"channels: {output_angle: [a, deg}\n", "line 1, column 33: not valid YAML: expected ',' or ']', but got '}'"),
+    (b"channels:\n  te: {column: \xb5TE}\n", "byte 25: not UTF-8 text (invalid start byte): a mapping file is YAML"),
+    (None, "cannot read mapping: No such file or directory"),
+])
+def test_a_mapping_file_that_cannot_be_read_is_one_line_naming_where(tmp_path, content, message):
+    """A mapping that is not YAML, not UTF-8 or not there: one line naming the file and where in it, as the
+    parameter files' (pyyaml's own message took six lines, with the file's text)."""
+    f = tmp_path / "m.yaml"
+    if content is not None:
+        f.write_bytes(content)
+    with pytest.raises(MappingError) as err:
+        load_mapping(f)
+    assert str(err.value) == f"{f}: {message}"
+
+
 @pytest.mark.parametrize("fmt, quantum_s", [("{:.3f}", 1e-6), ("{:.6e}", 1e-7), ("{:.6f}", 1e-9)])
 def test_a_csv_s_times_printed_to_a_quantum_read_as_equally_spaced(tmp_path, fmt, quantum_s):
     """A DAQ export at 25.6 kHz with its time in ms printed to 3 decimals steps by 0.039 and 0.040 ms: the median

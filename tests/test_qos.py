@@ -77,11 +77,21 @@ def test_override_file_read_and_unreadable(tmp_path):
     f = tmp_path / "qos.yaml"
     f.write_text(yaml.safe_dump({"/t": {"reliability": "best_effort", "depth": 20}}))
     assert load_qos_overrides(f, {"/t": BLOCKS}) == {"/t": QosProfile(1, 20, 2, 2)}
+    # one line each, naming the file and where in it (pyyaml's own message took six lines, with the file's text)
     f.write_text("/t: {reliability: [")
-    with pytest.raises(QosOverrideError, match="cannot read"):
+    with pytest.raises(QosOverrideError) as err:
         load_qos_overrides(f, {"/t": BLOCKS})
-    with pytest.raises(QosOverrideError, match="cannot read"):
+    assert str(err.value) == (f"QoS overrides {f}: line 1, column 20: not valid YAML: expected the node content, "
+                              "but found '<stream end>'")
+    f.write_bytes(b"/t: {depth: \xe9}\n")
+    with pytest.raises(QosOverrideError) as err:
+        load_qos_overrides(f, {"/t": BLOCKS})
+    assert str(err.value) == (f"QoS overrides {f}: byte 12: not UTF-8 text (invalid continuation byte): a QoS "
+                              "overrides file is YAML")
+    with pytest.raises(QosOverrideError) as err:
         load_qos_overrides(tmp_path / "missing.yaml", {"/t": BLOCKS})
+    assert str(err.value) == (f"QoS overrides {tmp_path / 'missing.yaml'}: cannot read QoS overrides: No such file or "
+                              "directory")
 
 
 def _torque_bag(path, n_blocks: int = 20):

@@ -6,32 +6,19 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from rv_msgs_py.files import YamlFileError, read_yaml
 from rv_sim_node.params.errors import ParameterError, Problem
 
 
-def read_yaml_file(path: str | Path, what: str = "") -> Any:
+def read_yaml_file(path: str | Path, what: str) -> Any:
     """The YAML document in `path` (None for an empty file). ParameterError, field `<file>`, for a file that cannot
     be read (the OS's reason), is not UTF-8 text (where the first bad byte is) or is not valid YAML (the line and
-    column). what: the kind of file, in the message ("rig config": "cannot read rig config: ...")."""
-    p = Path(path)
-    kind = f" {what}" if what else ""
+    column): rv_msgs_py.files.read_yaml's. what: the kind of file, in the message ("rig config": "cannot read rig
+    config: ...")."""
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ParameterError(str(p), [Problem("<file>", str(p), f"cannot read{kind}: {exc.strerror or exc}")]
-                             ) from None
-    except UnicodeDecodeError as exc:
-        raise ParameterError(str(p), [Problem("<file>", f"byte {exc.start}", f"not UTF-8 text ({exc.reason}): "
-                                              f"a{kind or ' parameter'} file is YAML")]) from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown position"
-        raise ParameterError(str(p), [Problem("<file>", where, f"not valid YAML: {getattr(exc, 'problem', exc)}")]
-                             ) from None
+        return read_yaml(path, what)
+    except YamlFileError as exc:
+        raise ParameterError(str(path), [Problem("<file>", exc.where, exc.why)]) from None
 
 
 def require_mapping(data: object, source: str) -> dict:
