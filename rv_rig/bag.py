@@ -231,15 +231,37 @@ class RecoveryReport:
     files: list[str] = field(default_factory=list)
     messages: int = 0
     truncated_files: int = 0
+    rewritten_files: int = 0  # the files cut short or without their footer; the others are left as they were
+
+
+def _rewrite_mcap(fpath: Path, schemas: dict, channels: dict, msgs: list, metas: list) -> None:
+    """Write fpath anew (through a temporary file beside it) from its records read back: metadata, schemas,
+    channels and messages, with the summary and index a whole MCAP file ends with."""
+    from mcap.writer import CompressionType, Writer
+
+    tmp = fpath.with_suffix(".recovered")
+    with open(tmp, "wb") as fo:
+        w = Writer(fo, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="rv-rig recover")
+        for m in metas:
+            w.add_metadata(m.name, m.metadata)
+        sid = {k: w.register_schema(s.name, s.encoding, s.data) for k, s in schemas.items()}
+        cid = {k: w.register_channel(c.topic, c.message_encoding, sid.get(c.schema_id, 0), c.metadata)
+               for k, c in channels.items()}
+        for m in msgs:
+            w.add_message(cid[m.channel_id], log_time=m.log_time, data=m.data, publish_time=m.publish_time,
+                          sequence=m.sequence)
+        w.finish()
+    tmp.replace(fpath)
 
 
 def recover(bag_dir: str | Path) -> RecoveryReport:
     """Rebuild a valid bag from MCAP files cut short (SIGKILL, power loss): every message of every complete chunk is
-    kept; each file is rewritten with its summary and index, and metadata.yaml is rebuilt."""
+    kept; each file that was cut short or lacks its footer is rewritten with its summary and index (a whole file is
+    left as it is), and metadata.yaml is rebuilt."""
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.records import Channel, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
-    from mcap.writer import CompressionType, Writer
 
     d = Path(bag_dir)
     if not d.is_dir():
@@ -253,10 +275,13 @@ def recover(bag_dir: str | Path) -> RecoveryReport:
     for fpath in files:
         schemas, channels, msgs, metas = {}, {}, [], []
         truncated = False
+        whole = False  # read to its footer: the file has its summary and index already
         with open(fpath, "rb") as fh:
             try:
                 for rec in StreamReader(fh, skip_magic=False).records:
-                    if isinstance(rec, Schema):
+                    if isinstance(rec, Footer):
+                        whole = True
+                    elif isinstance(rec, Schema):
                         schemas[rec.id] = rec
                     elif isinstance(rec, Channel):
                         channels[rec.id] = rec
@@ -267,31 +292,21 @@ def recover(bag_dir: str | Path) -> RecoveryReport:
             except (McapError, EOFError, ValueError, OSError, Exception):  # noqa: BLE001 - the cut end of the file
                 truncated = True
         rep.truncated_files += truncated
-        tmp = fpath.with_suffix(".recovered")
-        with open(tmp, "wb") as fo:
-            w = Writer(fo, compression=CompressionType.ZSTD)
-            w.start(profile="ros2", library="rv-rig recover")
-            for m in metas:
-                w.add_metadata(m.name, m.metadata)
-            sid = {k: w.register_schema(s.name, s.encoding, s.data) for k, s in schemas.items()}
-            cid = {k: w.register_channel(c.topic, c.message_encoding, sid.get(c.schema_id, 0), c.metadata)
-                   for k, c in channels.items()}
-            f = _File(fpath)
-            for m in msgs:
-                if m.channel_id not in cid:
-                    continue
-                w.add_message(cid[m.channel_id], log_time=m.log_time, data=m.data, publish_time=m.publish_time,
-                              sequence=m.sequence)
-                c = channels[m.channel_id]
-                t = topics.setdefault(c.topic, _Topic(c.topic, schemas[c.schema_id].name if c.schema_id in schemas
-                                                      else "", yaml.safe_load(c.metadata.get("offered_qos_profiles",
-                                                                                             "[]")) or []))
-                t.count += 1
-                f.start_ns = m.log_time if not f.count else min(f.start_ns, m.log_time)
-                f.end_ns = max(f.end_ns, m.log_time)
-                f.count += 1
-            w.finish()
-        tmp.replace(fpath)
+        whole = whole and not truncated
+        rep.rewritten_files += not whole
+        msgs = [m for m in msgs if m.channel_id in channels]  # a message of a channel the cut took away is lost
+        if not whole:
+            _rewrite_mcap(fpath, schemas, channels, msgs, metas)
+        f = _File(fpath)
+        for m in msgs:
+            c = channels[m.channel_id]
+            t = topics.setdefault(c.topic, _Topic(c.topic, schemas[c.schema_id].name if c.schema_id in schemas
+                                                  else "", yaml.safe_load(c.metadata.get("offered_qos_profiles",
+                                                                                         "[]")) or []))
+            t.count += 1
+            f.start_ns = m.log_time if not f.count else min(f.start_ns, m.log_time)
+            f.end_ns = max(f.end_ns, m.log_time)
+            f.count += 1
         out_files.append(f)
         rep.files.append(fpath.name)
         rep.messages += f.count

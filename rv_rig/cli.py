@@ -728,7 +728,8 @@ def cmd_bag(args: argparse.Namespace) -> int:
             print(f"rv-rig bag recover: {exc}", file=sys.stderr)
             return 2
         _emit(args, rep.__dict__, f"recovered {rep.messages} messages in {len(rep.files)} file(s) of {rep.bag} "
-                                  f"({rep.truncated_files} file(s) were cut short); metadata.yaml rebuilt")
+                                  f"({rep.truncated_files} file(s) were cut short, {rep.rewritten_files} rewritten); "
+                                  "metadata.yaml rebuilt")
         return 0
     from contextlib import closing
 

@@ -209,6 +209,44 @@ def test_bag_killed_with_sigkill_recovers_95_percent(tmp_path):
     n = sum(len(v) for v in got.values())
     print(f"\nwritten before SIGKILL >= {written}, recovered {n} ({n / written:.1%})")
     assert n >= 0.95 * written
+    mcap_bytes = {f.name: f.read_bytes() for f in (tmp_path / "killed").glob("*.mcap")}
+    again = recover(tmp_path / "killed")  # a bag already whole: its files are left as they are
+    assert (again.truncated_files, again.rewritten_files, again.messages) == (0, 0, rep.messages)
+    assert {f.name: f.read_bytes() for f in (tmp_path / "killed").glob("*.mcap")} == mcap_bytes
+
+
+def test_recover_leaves_a_whole_file_as_it_is_and_rewrites_one_without_its_footer(tmp_path):
+    """`bag recover` on a whole bag rebuilds metadata.yaml but leaves its MCAP file byte for byte (it rewrote and
+    rechunked it); a file cut at a record boundary, its summary and footer lost, is rewritten: it reads whole after."""
+    import shutil
+
+    from rv_rig.bag import recover
+
+    bag = tmp_path / "seed002_run"
+    shutil.copytree("bags/seed002_run", bag)
+    mcap = next(bag.glob("*.mcap"))
+    data = mcap.read_bytes()
+    (bag / "metadata.yaml").unlink()
+    rep = recover(bag)
+    assert (rep.truncated_files, rep.rewritten_files, rep.messages) == (0, 0, 249)
+    assert mcap.read_bytes() == data and (bag / "metadata.yaml").exists()
+    assert sum(len(v) for v in blocks_from_bag(bag).values()) == 249
+    summary_start = _summary_offset(data)
+    assert 0 < summary_start < len(data)
+    mcap.write_bytes(data[:summary_start])  # the data section whole, the summary, footer and end magic gone
+    rep = recover(bag)
+    assert rep.rewritten_files == 1 and rep.messages == 249
+    assert sum(len(v) for v in blocks_from_bag(bag).values()) == 249
+
+
+def _summary_offset(data: bytes) -> int:
+    """Where an MCAP file's summary section starts (its footer's summary_start; the footer is the 29 bytes before
+    the 8-byte end magic: opcode, length, summary_start, summary_offset_start, summary_crc)."""
+    import struct
+
+    footer = data[-8 - 29:-8]
+    assert footer[0] == 0x02  # the footer's opcode
+    return struct.unpack_from("<Q", footer, 9)[0]
 
 
 @pytest.mark.parametrize("kind", ["truncated", "corrupt", "empty", "foreign", "missing", "other_suffix",
