@@ -28,7 +28,8 @@ from rv_msgs_py import codec
 from rv_msgs_py.blocks import SequenceTracker
 from rv_msgs_py.contract import BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_figures, topic
 from rv_msgs_py.files import unwritable, written_whole
-from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace
+from rv_msgs_py.ros import (NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace,
+                            warn_unknown_parameters)
 
 
 class AnalysisNode(Node):
@@ -48,6 +49,7 @@ class AnalysisNode(Node):
         p("summary_file", "", d("write the final counts and figures here (JSON) on shutdown"))
         p("block_reliability", "reliable", d("reliable (the contract's) | best_effort (a rig driver that publishes its "
                                              "blocks best effort, which a reliable subscription does not match)"))
+        warn_unknown_parameters(self)
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         reliability = g("block_reliability")
         if reliability not in ("reliable", "best_effort"):

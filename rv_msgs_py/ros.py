@@ -44,6 +44,27 @@ def param_descriptor(text: str, lo: float | None = None, hi: float | None = None
     return d
 
 
+def warn_unknown_parameters(node: object) -> list[str]:
+    """Warn, one line, of the parameter overrides given to `node` (`--ros-args -p`, a parameters file) that name
+    none of its parameters, each with the closest one it has where one is near (`fidelty`: fidelity?); rclpy
+    ignores them without a word, so that a typo ran the default. Not refused: a parameters file's `/**` section
+    may hold other nodes' parameters. Returns the names, sorted. Call it once the node's parameters are declared."""
+    import difflib
+
+    # rclpy keeps a node's overrides there (Humble to Jazzy), with no public accessor
+    overrides = getattr(node, "_parameter_overrides", None) or {}
+    declared = set(node.list_parameters([], 0).names)
+    unknown = sorted(n for n in overrides if n not in declared)
+    if unknown:
+        said = []
+        for n in unknown:
+            near = difflib.get_close_matches(n, sorted(declared), n=1, cutoff=0.7)
+            said.append(f"{n} (did you mean {near[0]}?)" if near else n)
+        node.get_logger().warning(f"ignoring parameter(s) {', '.join(said)}: {node.get_name()} has no such "
+                                  "parameter")
+    return unknown
+
+
 NAMESPACE_PARAM_HELP = ("namespace of the contract's topics ('': the node's own ROS namespace, as `--ros-args -r "
                         "__ns:=/rig2` sets it, and /rv for a node in the root namespace)")
 
@@ -247,6 +268,16 @@ class _StopWhileBuilding:
             os.close(read_fd)
 
 
+def _startup_hint(exc: BaseException) -> str:
+    """What to do about a start-up error where rclpy's own message leaves it out: an integer given for a
+    floating-point parameter (`-p window_s:=2`, which rclpy refuses as of the wrong type)."""
+    from rclpy.exceptions import InvalidParameterTypeException
+
+    if isinstance(exc, InvalidParameterTypeException) and "of type 'INTEGER', expecting type 'DOUBLE'" in str(exc):
+        return " (a floating-point parameter: give its value with a decimal point, e.g. 2.0 for 2)"
+    return ""
+
+
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
              argv: list[str] | None = None, drain_s: float = 0.0, stop_while_building: bool = False) -> int:
     """Run a node (see the module's docstring). stop_while_building: a signal while factory() runs ends it there
@@ -274,7 +305,7 @@ def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object
         if stop and building is not None:  # its StartupInterrupted, or the error one swallowed by C code left
             text, code = str(StartupInterrupted(stop[0])), 0
         else:
-            text, code = f"refusing to start: {exc}", 2
+            text, code = f"refusing to start: {exc}{_startup_hint(exc)}", 2
         print(f"{name}: {text}", file=sys.stderr)
         rclpy.try_shutdown()
         return code

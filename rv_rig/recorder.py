@@ -27,7 +27,8 @@ from rclpy.qos import QoSProfile
 from rv_msgs_py.blocks import SequenceTracker
 from rv_msgs_py.contract import (BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
-from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, new_peer_endpoints, other_type_text, param_descriptor, topic_namespace
+from rv_msgs_py.ros import (NAMESPACE_PARAM_HELP, new_peer_endpoints, other_type_text, param_descriptor, topic_namespace,
+                            warn_unknown_parameters)
 from rv_rig.qos import from_rclpy
 
 OFFER_POLL_S = 0.5  # s between looks at each topic's publishers and their offered QoS
@@ -70,6 +71,7 @@ class RecorderNode(Node):
         p("context_file", "", d("JSON of the run's context (preset, program, ...) for the bag's MCAP metadata"))
         p("offer_grace_s", 2.0, d("hold a topic's first messages at most this long for its publishers' QoS offers, s",
                                   0.0, 60.0))
+        warn_unknown_parameters(self)
         from rv_rig.bag import Rosbag2Writer
 
         g = lambda n: self.get_parameter(n).value  # noqa: E731

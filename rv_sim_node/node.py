@@ -37,7 +37,8 @@ from rv_msgs_py.blocks import SampleBlock
 from rv_msgs_py.contract import (BLOCK_STREAMS, DEFAULT_BLOCK_S, DEFAULT_DISPLAY_RATE_HZ,
                                  FLANGE_FRAMES, MAX_DISPLAY_RATE_HZ, TOPICS, block_topic, qos_blocks, qos_clock,
                                  qos_commands, qos_display, qos_figures, topic)
-from rv_msgs_py.ros import NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace
+from rv_msgs_py.ros import (NAMESPACE_PARAM_HELP, QosWatch, param_descriptor, topic_namespace,
+                            warn_unknown_parameters)
 from rv_msgs_py.units import kelvin_to_celsius
 from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note, still_preparing_note
@@ -83,6 +84,7 @@ class SimNode(Node):
                                        integer=True))
         p("wait_timeout_s", 30.0, d("give up waiting for subscribers after this long from the model being ready "
                                     "(autostart), from sim/start or from sim/reset, s", 0.0, 3600.0))
+        warn_unknown_parameters(self)
         g = lambda n: self.get_parameter(n).value  # noqa: E731
         self.ns = topic_namespace(self, g("namespace"))
         self.pacing = g("pacing")

@@ -336,6 +336,8 @@ def test_bad_startup_parameters_refuse_to_start(ros_env, tmp_path):
          ["refusing to start", "accelerometer.bandwidth_hz = 10000.0", "5760"]),
         # the analysis node's and the recorder's parameters
         ("rv_analysis.node", {"ratio": 0.5}, ["refusing to start", "ratio", "0.5", "Min: 1.0"]),
+        ("rv_analysis.node", {"window_s": 2}, ["refusing to start", "'window_s' to '2' of type 'INTEGER', expecting "
+                                               "type 'DOUBLE'", "give its value with a decimal point, e.g. 2.0 for 2"]),
         ("rv_analysis.node", {"teeth": [16, 32]}, ["refusing to start", "teeth = [16, 32]", "4 tooth counts"]),
         ("rv_analysis.node", {"summary_file": str(tmp_path / "no_such_dir" / "summary.json")},
          ["refusing to start", "no_such_dir/summary.json': cannot be written"]),
@@ -349,6 +351,29 @@ def test_bad_startup_parameters_refuse_to_start(ros_env, tmp_path):
     for p, (module, params, words) in zip(procs, cases):
         out = wait(p, 120)
         assert p.returncode == 2 and all(w in out for w in words), (module, params, out)
+
+
+def test_a_parameter_a_node_has_not_is_named_in_a_warning_with_the_closest_it_has(ros_env, tmp_path):
+    """rclpy ignores an override of a parameter a node never declares without a word, so that a typo (`fidelty`)
+    ran the default. Each node warns of them at start-up, naming the nearest parameter it has, and runs on."""
+    sim = start("rv_sim_node.node", ros_env, fidelty="bending_torsional", duration_s=0.01, pacing="fast",
+                exit_when_done=True)
+    analysis = start("rv_analysis.node", ros_env, widow_s=2.0, zzz=1)
+    recorder = start("rv_rig.recorder", ros_env, output=str(tmp_path / "bag"), splitsize_mb=3.0)
+    try:
+        sim_out = wait(sim, 120)
+        time.sleep(1.0)
+    finally:
+        outs = [stop(analysis), stop(recorder)]
+    assert sim.returncode == 0, sim_out
+    assert "[rv_sim_node]: ignoring parameter(s) fidelty (did you mean fidelity?): rv_sim_node has no such " \
+           "parameter\n" in sim_out and ", torsional, pacing fast" in sim_out, sim_out
+    assert "[rv_analysis_node]: ignoring parameter(s) widow_s (did you mean window_s?), zzz: rv_analysis_node has " \
+           "no such parameter\n" in outs[0] and "window 1.0 s" in outs[0], outs[0]
+    assert "[rv_recorder]: ignoring parameter(s) splitsize_mb (did you mean split_size_mb?): rv_recorder has no " \
+           "such parameter\n" in outs[1], outs[1]
+    for out in (sim_out, *outs):  # the parameters they have: no warning
+        assert out.count("ignoring parameter(s)") == 1, out
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["sigterm", "sigint"])
