@@ -55,6 +55,15 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _noise_seed(text: str) -> int:
+    from rv_sim_node.rig.config import SEED_MAX
+
+    value = int(text)
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be an integer in 0..{SEED_MAX}, got {value}")
+    return value
+
+
 def _positive_finite(text: str) -> float:
     value = float(text)
     if not (value > 0 and math.isfinite(value)):
@@ -889,7 +898,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--bags", default="bags", help="directory for the bag (default bags/)")
     sp.add_argument("--rig-config", default=None, help="rig YAML (drive, load, sensors: their rates, resolutions, "
                                                        "noise; see examples/rig_config.yaml)")
-    sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0, or the rig config's)")
+    sp.add_argument("--seed", type=_noise_seed, default=None, help="sensor noise seed (default 0, or the rig config's)")
     sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
     sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     sp.add_argument("--background-nice", type=_nice_increment, default=None,
@@ -903,7 +912,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--program", default=None, help="test program name or YAML file (rig with sensors)")
     sp.add_argument("--variant", type=int, default=None, help="index of the program's reducer variant")
     sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
-    sp.add_argument("--seed", type=int, default=None, help="sensor noise seed (default 0, or the rig config's)")
+    sp.add_argument("--seed", type=_noise_seed, default=None, help="sensor noise seed (default 0, or the rig config's)")
     sp.add_argument("--rig-config", default=None, help="rig YAML (drive, load, sensors; see examples/rig_config.yaml)")
     sp.add_argument("--input-rpm", type=float, default=1215.0,
                     help="input speed of the constant-speed case, rpm (default 1215)")

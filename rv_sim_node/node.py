@@ -44,6 +44,7 @@ from rv_sim_node.dynamics import SimulationDiverged
 from rv_sim_node.dynamics.integrator import PreparingHeartbeat, kernel_cache_note, still_preparing_note
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig, load_program
+from rv_sim_node.rig.config import SEED_MAX
 from rv_sim_node.rig.rig import describe_settling
 
 
@@ -62,7 +63,7 @@ class SimNode(Node):
         p("preset", "seed002_rv", d("reducer preset name or YAML file"))
         p("program", "seed002_run", d("test program name or YAML file; empty: obey the command topics"))
         p("fidelity", "torsional", d("torsional | bending_torsional"))
-        p("seed", -1, d("sensor noise seed (-1: the rig config's, default 0)", -1, 2 ** 31 - 1, integer=True))
+        p("seed", -1, d("sensor noise seed (-1: the rig config's, default 0)", -1, SEED_MAX, integer=True))
         p("rig_config", "", d("rig YAML (drive, load, sensors); the rate and seed parameters, where set, override "
                               "its own"))
         p("namespace", "", d(NAMESPACE_PARAM_HELP))

@@ -456,6 +456,10 @@ def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_
     (["run", "--background-nice", "25"], ["--background-nice", "0-19", "25"]),
     (["run", "--background-nice", "-1"], ["--background-nice", "0-19", "-1"]),
     (["run", "--rig-config", "no_rig.yaml"], ["no_rig.yaml", "cannot read rig config"]),
+    # a negative seed reached numpy's generator (a ValueError traceback, after the model's preparation)
+    (["simulate", "seed002_rv", "--program", "seed002_run", "--seed", "-4", "--out", "x.npz"],
+     ["--seed", "must be an integer in 0..2147483647, got -4"]),
+    (["run", "--seed", "3000000000"], ["--seed", "must be an integer in 0..2147483647, got 3000000000"]),
 ])
 def test_bad_input_is_one_clear_error(argv, words, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)

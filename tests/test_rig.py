@@ -381,6 +381,23 @@ def test_example_rig_config_loads_and_reaches_the_sensors():
     assert rig.acc.true_v_per_m_s2 / (rig.acc.nominal_m_s2_per_v ** -1) == pytest.approx(1.02)
 
 
+@pytest.mark.parametrize("seed", [-1, 2 ** 31, 1.5, True])
+def test_a_noise_seed_out_of_its_range_is_refused_by_name(tmp_path, seed):
+    """The sensors' noise seed, given to the rig (the library's `Rig(seed=)`, the CLI's --seed) or in a rig YAML:
+    0..2^31 - 1, the sim node's parameter's range (a negative one reached numpy's generator: a ValueError
+    traceback)."""
+    from rv_sim_node.rig.config import SEED_MAX, default_rig_config, load_rig_config
+
+    red = load_reducer("seed002_rv")
+    with pytest.raises(ParameterError) as err:
+        default_rig_config(red, seed=seed)
+    assert err.value.problems[0].field == "seed" and f"0..{SEED_MAX}" in str(err.value)
+    assert default_rig_config(red, seed=SEED_MAX).seed == SEED_MAX
+    (tmp_path / "rig.yaml").write_text(f"seed: {seed}\n")
+    with pytest.raises(ParameterError, match="seed"):
+        load_rig_config(tmp_path / "rig.yaml", red)
+
+
 @pytest.mark.parametrize("sensors, field, words", [
     ({"output_encoder": {"rate_hz": 5000.0}}, "sensors.output_encoder.rate_hz", ["5000", "input_encoder.rate_hz"]),
     ({"input_torque": {"range_nm": 20.0, "noise_rms_nm": 0.01, "rate_hz": 2000.0, "bandwidth_hz": 500.0},

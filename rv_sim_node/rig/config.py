@@ -13,6 +13,8 @@ from rv_sim_node.params.reducer import Reducer
 from rv_sim_node.params.schema import build, spec
 from rv_sim_node.params.yamlfile import read_yaml_file, require_mapping
 
+SEED_MAX = 2 ** 31 - 1  # the top of a noise seed: the sim node's `seed` parameter's (a ROS integer range's) top
+
 
 @dataclass(frozen=True, kw_only=True)
 class DriveConfig:
@@ -143,12 +145,15 @@ class RigConfig:
                                         doc="the room's temperature (-40 to 60 C): the case's at the start where the "
                                             "reducer gives none (friction.case_temperature_k), and the heat "
                                             "balance's sink (housing.thermal_capacity_j_per_k)")
-    seed: int = spec(0, lo=0)
+    seed: int = spec(0, lo=0, hi=SEED_MAX, doc="the sensors' noise seed")
 
 
 def default_rig_config(reducer: Reducer, base: RigConfig | None = None, seed: int | None = None) -> RigConfig:
     """Fill what scales with the reducer's rating: torque flanges (output range 3x rated, input range 4x rated input
-    torque, noise 0.02 % of range) and the machines' torque limits (3x rated)."""
+    torque, noise 0.02 % of range) and the machines' torque limits (3x rated). seed: the sensors' noise seed
+    instead of base's (0 to SEED_MAX; ParameterError otherwise)."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX):
+        raise ParameterError("rig config", [Problem("seed", seed, f"must be an integer in 0..{SEED_MAX}")])
     cfg = base or RigConfig()
     from rv_sim_node.kinematics import reduction_ratio
 
