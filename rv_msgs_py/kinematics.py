@@ -18,10 +18,12 @@ def ratio_from_teeth(z_sun: int, z_planet: int, z_pin: int, z_cycloid: int) -> f
 
 @dataclass(frozen=True)
 class CharacteristicFrequencies:
-    """Characteristic frequencies in Hz at a given input speed (magnitudes); `orders` divides by the output's."""
+    """Characteristic frequencies in Hz at a given input speed (magnitudes); `orders`: in orders of the output
+    revolution. teeth: (z_sun, z_planet, z_pin, z_cycloid)."""
 
     input_rpm: float
     ratio: float
+    teeth: tuple[int, int, int, int]
     input_shaft_hz: float
     output_hz: float
     crank_rotation_hz: float
@@ -35,8 +37,9 @@ class CharacteristicFrequencies:
                                   "second_stage_mesh_hz", "pin_pass_hz")}
 
     def orders(self) -> dict[str, float]:
-        """Each frequency in orders of the output revolution."""
-        return {k: v / self.output_hz for k, v in self.frequencies_hz().items()}
+        """Each frequency in orders of the output revolution: the same at every speed, 0 rpm too (the frequencies
+        with the output at one revolution per second; dividing by the output's frequency failed at 0 rpm)."""
+        return characteristic_frequencies_from_teeth(*self.teeth, 60.0 * self.ratio).frequencies_hz()
 
 
 def characteristic_frequencies_from_teeth(z_sun: int, z_planet: int, z_pin: int, z_cycloid: int, input_rpm: float
@@ -47,5 +50,5 @@ def characteristic_frequencies_from_teeth(z_sun: int, z_planet: int, z_pin: int,
     f_in = abs(input_rpm) / 60.0
     f_out = f_in / i
     f_crank = (f_in - f_out) * z_sun / z_planet
-    return CharacteristicFrequencies(float(input_rpm), i, f_in, f_out, f_crank, z_sun * (f_in - f_out),
-                                     z_cycloid * f_crank, z_pin * f_crank)
+    return CharacteristicFrequencies(float(input_rpm), i, (z_sun, z_planet, z_pin, z_cycloid), f_in, f_out, f_crank,
+                                     z_sun * (f_in - f_out), z_cycloid * f_crank, z_pin * f_crank)
