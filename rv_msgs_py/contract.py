@@ -58,6 +58,23 @@ DEFAULT_DISPLAY_RATE_HZ = 200.0
 MAX_DISPLAY_RATE_HZ = 1000.0
 
 
+def namespace_problem(namespace: str) -> str | None:
+    """Why `namespace` cannot hold the contract's topics, or None: ROS 2's name rules (tokens of letters, digits and
+    underscores, none starting with a digit, between single slashes; absolute, or relative to the node's own
+    namespace) and not the root, where /diagnostics is (the contract's topics are always under a namespace)."""
+    import re
+
+    tokens = namespace[1:].split("/") if namespace.startswith("/") else namespace.split("/")
+    if not namespace.strip("/"):
+        return "the root: the contract's topics go under a namespace (e.g. /rv, the default)"
+    bad = [t for t in tokens if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", t)]
+    if bad:
+        what = "an empty token (a doubled or trailing slash)" if "" in bad else f"the token {bad[0]!r}"
+        return (f"{what}: a ROS 2 namespace is tokens of letters, digits and underscores, none starting with a "
+                f"digit, between single slashes")
+    return None
+
+
 def topic(namespace: str, name: str) -> str:
     """Absolute topic name under the namespace ('/rv' + 'blocks/encoders' -> '/rv/blocks/encoders')."""
     if name.startswith("/"):

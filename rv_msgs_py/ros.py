@@ -73,9 +73,12 @@ def topic_namespace(node: object, value: str) -> str:
     """The namespace of the contract's topics for `node`: the `namespace` parameter's value, or, left empty, the
     node's own ROS namespace (`__ns`), /rv for a node in the root one (the contract's topics are never at the root,
     where /diagnostics is)."""
-    from rv_msgs_py.contract import DEFAULT_NAMESPACE
+    from rv_msgs_py.contract import DEFAULT_NAMESPACE, namespace_problem
 
     if value:
+        problem = namespace_problem(value)
+        if problem:  # refused here, naming the parameter, not by rcl's "Invalid topic name" at the first topic
+            raise ValueError(f"parameter namespace = {value!r}: {problem}")
         return value
     own = node.get_namespace()
     return own if own and own != "/" else DEFAULT_NAMESPACE

@@ -64,6 +64,16 @@ def _noise_seed(text: str) -> int:
     return value
 
 
+def _topic_namespace(text: str) -> str:
+    from rv_msgs_py.contract import namespace_problem
+
+    problem = namespace_problem(text)
+    if problem:
+        raise argparse.ArgumentTypeError(f"{text!r} is {problem}" if problem.startswith("the root") else
+                                         f"{text!r} holds {problem}")
+    return text
+
+
 def _positive_finite(text: str) -> float:
     value = float(text)
     if not (value > 0 and math.isfinite(value)):
@@ -899,7 +909,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--rig-config", default=None, help="rig YAML (drive, load, sensors: their rates, resolutions, "
                                                        "noise; see examples/rig_config.yaml)")
     sp.add_argument("--seed", type=_noise_seed, default=None, help="sensor noise seed (default 0, or the rig config's)")
-    sp.add_argument("--namespace", default="/rv", help="ROS namespace of the rig's topics (default /rv)")
+    sp.add_argument("--namespace", type=_topic_namespace, default="/rv",
+                    help="ROS namespace of the rig's topics (default /rv)")
     sp.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
     sp.add_argument("--background-nice", type=_nice_increment, default=None,
                     help="how much lower (nice, 0-19) the recorder's and the analysis node's CPU priority is than the "

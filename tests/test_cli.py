@@ -161,6 +161,18 @@ def test_statics_gives_the_catalogue_figures_and_the_curve_through_the_lost_moti
     assert "--output-position-deg = inf: must be a finite angle" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("position_deg", [-360.0, -180.0, 180.0, 360.0])
+def test_statics_solves_at_every_output_position_it_allows(position_deg, capsys):
+    """Far from the zero angle (the input locked at 81 x 360 deg = 509 rad) the internal forces' roundoff alone
+    exceeded the static solve's absolute 1e-8 tolerance: 'did not converge: residual 2.4e-08' at 360 deg, within
+    the allowed [-360, 360]. seed002_rv's RV meshes: the same rigidity at every position (within 0.1 %)."""
+    assert main(["statics", "seed002_rv", "--points", "5", "--output-position-deg", f"{position_deg:g}", "--json"]
+                ) == 0
+    d = _json(capsys)
+    assert d["output_position_deg"] == position_deg
+    assert d["torsional_rigidity_nm_per_arcmin"] == pytest.approx(225.0, rel=2e-3)
+
+
 def test_simulate_constant_case_writes_the_time_series(tmp_path, capsys):
     out = tmp_path / "run.npz"
     rc = main(["simulate", "seed002_rv", "--duration", "0.01", "--output-rate", "10000", "--out", str(out), "--json"])
@@ -438,6 +450,9 @@ def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_
     (["kinematics", "no_such_preset"], ["no_such_preset"]),
     (["kinematics", "seed002_rv", "--input-rpm", "nan"], ["--input-rpm", "nan"]),
     (["modes", "seed002_rv", "--count", "0"], ["--count", "0"]),
+    # an infinite load made the static solve's tolerance infinite: "modes at inf Nm", exit code 0
+    (["modes", "seed002_rv", "--load-nm", "inf"], ["load_nm = inf: must be a finite torque, N.m"]),
+    (["modes", "seed002_rv", "--load-nm", "nan"], ["load_nm = nan: must be a finite torque, N.m"]),
     (["simulate", "seed002_rv", "--duration", "0", "--out", "x.npz"], ["duration_s", "0"]),
     (["simulate", "seed002_rv", "--duration", "-1", "--out", "x.npz"], ["duration_s", "-1"]),
     (["simulate", "seed002_rv", "--duration", "1e-6", "--out", "x.npz"], ["duration", "sample"]),
@@ -456,6 +471,8 @@ def test_stream_tables_that_are_not_what_their_layout_says_are_clear_errors(tmp_
     (["run", "--background-nice", "25"], ["--background-nice", "0-19", "25"]),
     (["run", "--background-nice", "-1"], ["--background-nice", "0-19", "-1"]),
     (["run", "--rig-config", "no_rig.yaml"], ["no_rig.yaml", "cannot read rig config"]),
+    (["run", "--namespace", "/a//b"], ["--namespace", "'/a//b' holds an empty token (a doubled or trailing slash)"]),
+    (["run", "--namespace", "/"], ["--namespace", "'/' is the root"]),
     # a negative seed reached numpy's generator (a ValueError traceback, after the model's preparation)
     (["simulate", "seed002_rv", "--program", "seed002_run", "--seed", "-4", "--out", "x.npz"],
      ["--seed", "must be an integer in 0..2147483647, got -4"]),

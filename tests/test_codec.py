@@ -176,3 +176,22 @@ def test_a_block_of_one_sample_takes_its_period_from_its_stream():
     # one sample alone has no period
     with pytest.raises(ValueError, match="no sample period"):
         assemble(singles[:1])
+
+
+@pytest.mark.parametrize("namespace, problem", [
+    ("/rv", None), ("rv2", None), ("/rig_2/rv", None), ("/_x", None),
+    ("/", "the root"), ("", "the root"), ("//", "the root"),
+    ("/a//b", "an empty token"), ("/rv/", "an empty token"), ("rv/", "an empty token"),
+    ("/1abc", "the token '1abc'"), ("/rv~x", "the token 'rv~x'"), ("/r v", "the token 'r v'"), ("/rv-2", "the token"),
+])
+def test_a_topic_namespace_follows_ros_2_name_rules_and_is_not_the_root(namespace, problem):
+    """The namespace the contract's topics go under (`rv-rig run --namespace`, the nodes' `namespace`): rcl's
+    name rules, checked before any topic is made (a bad one failed at the nodes' first topic, as rcl's
+    "Invalid topic name", after the run had started them), and never the root, where /diagnostics is."""
+    from rv_msgs_py.contract import block_topic, namespace_problem
+
+    got = namespace_problem(namespace)
+    if problem is None:
+        assert got is None and block_topic(namespace, "encoders").endswith("/blocks/encoders")
+    else:
+        assert got is not None and got.startswith(problem), got

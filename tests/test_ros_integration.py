@@ -336,6 +336,8 @@ def test_bad_startup_parameters_refuse_to_start(ros_env, tmp_path):
          ["refusing to start", "accelerometer.bandwidth_hz = 10000.0", "5760"]),
         # the analysis node's and the recorder's parameters
         ("rv_analysis.node", {"ratio": 0.5}, ["refusing to start", "ratio", "0.5", "Min: 1.0"]),
+        ("rv_analysis.node", {"namespace": "/1abc"},
+         ["refusing to start: parameter namespace = '/1abc': the token '1abc': a ROS 2 namespace is tokens"]),
         ("rv_analysis.node", {"window_s": 2}, ["refusing to start", "'window_s' to '2' of type 'INTEGER', expecting "
                                                "type 'DOUBLE'", "give its value with a decimal point, e.g. 2.0 for 2"]),
         ("rv_analysis.node", {"teeth": [16, 32]}, ["refusing to start", "teeth = [16, 32]", "4 tooth counts"]),

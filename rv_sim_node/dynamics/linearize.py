@@ -57,12 +57,20 @@ class StaticSolveError(RuntimeError):
     """The static equilibrium did not converge."""
 
 
+ROUNDOFF_ULPS = 16.0  # static_equilibrium's floor on its tolerance, in units of the internal forces' roundoff
+
+
 def static_equilibrium(model: Model, ext: np.ndarray, held: list[int], q_start: np.ndarray | None = None,
                        mean_only: bool = True, tol_force: float = 1e-8, max_iter: int = 100) -> np.ndarray:
     """Solve F_int(q) + ext = 0 on the free DOFs, the held DOFs kept at q_start (Levenberg-Marquardt damped Newton).
 
-    tol_force is relative to the largest external load (N or Nm).
+    tol_force is relative to the largest external load (N or Nm), and never below the roundoff of the internal
+    forces themselves at q (ROUNDOFF_ULPS times eps times the largest row of |K| |q|): far from the zero angle their
+    rounding alone exceeds an absolute 1e-8 (rv-rig statics at an output position of 180 deg, the input at 254 rad:
+    a residual floor of 1.2e-8 N.m, 2.4e-8 at 360 deg, where it was refused as not converged).
     """
+    if not np.all(np.isfinite(ext)):  # its tolerance, relative to the load, would be infinite or NaN
+        raise StaticSolveError("static equilibrium: a non-finite external load")
     q = np.zeros(model.n) if q_start is None else np.array(q_start, float)
     free = np.array([i for i in range(model.n) if i not in held])
     v = np.zeros(model.n)
@@ -77,10 +85,14 @@ def static_equilibrium(model: Model, ext: np.ndarray, held: list[int], q_start: 
     # stiffness yet, e.g. a disc inside its pin clearance, gets a small fraction of the mean diagonal).
     r = residual(q)
     best_q, best_r = q.copy(), np.max(np.abs(r))
-    for _ in range(max_iter):
-        if best_r <= tol_force * scale:
+    limit = tol_force * scale
+    for it in range(max_iter):
+        if best_r <= limit:
             return best_q
         k_mat, _ = tangent(model, q, v, mean_only)
+        if it == 0:
+            rounding = ROUNDOFF_ULPS * np.finfo(float).eps * np.max((np.abs(k_mat) @ np.abs(q))[free])
+            limit = max(limit, float(rounding))
         kff = k_mat[np.ix_(free, free)]
         reg = np.mean(np.abs(np.diag(kff))) * 1e-6
         try:
@@ -104,7 +116,7 @@ def static_equilibrium(model: Model, ext: np.ndarray, held: list[int], q_start: 
         err = np.max(np.abs(r))
         if err < best_r:
             best_q, best_r = q.copy(), err
-    if best_r > tol_force * scale:
+    if best_r > limit:
         # Newton chatters when few contacts carry the load (inside clearances): Powell's hybrid method from the best
         # iterate, with the tangent as its Jacobian, is more robust there.
         import scipy.optimize
@@ -126,6 +138,6 @@ def static_equilibrium(model: Model, ext: np.ndarray, held: list[int], q_start: 
             best_q = best_q.copy()
             best_q[free] = sol.x
             best_r = r_sol
-    if best_r > tol_force * scale:
+    if best_r > limit:
         raise StaticSolveError(f"static equilibrium did not converge: residual {best_r:.3g} (N or Nm)")
     return best_q

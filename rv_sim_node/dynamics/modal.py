@@ -13,6 +13,7 @@ import scipy.linalg
 
 from rv_sim_node.dynamics.assembly import Model, Tables, pack
 from rv_sim_node.dynamics.linearize import static_equilibrium, tangent
+from rv_sim_node.params.errors import ParameterError, Problem
 
 
 @dataclass
@@ -80,6 +81,8 @@ def modal_analysis(model: Model, load_nm: float | None = None, held: list[int] |
     the free-free system has one rigid-body mode at 0 Hz, which is counted and left out).
     """
     load = model.reducer.rated.torque_nm if load_nm is None else load_nm
+    if not math.isfinite(load):  # an infinite load made the static solve's tolerance infinite: "modes at inf Nm"
+        raise ParameterError("modal analysis", [Problem("load_nm", load, "must be a finite torque, N.m")])
     q0 = loaded_state(model, load)
     k_full, _ = tangent(model, q0, mean_only=True)
     held = model.held if held is None else held
