@@ -917,3 +917,26 @@ def test_disc_on_its_orbit_takes_the_orbit_dof(preset):
         internal_forces(q, v, False, f_fast, *force_work(model.n, t), *t.as_tuple())
         internal_forces(q, v, False, f_slow, *force_work(model.n, general), *general.as_tuple())
         np.testing.assert_allclose(f_fast, f_slow, rtol=1e-9, atol=1e-9 * np.max(np.abs(f_slow)))
+
+
+def test_a_steady_run_whose_samples_would_not_fit_in_memory_is_refused_before_it_steps(monkeypatch):
+    """A steady run records every output sample in memory: `rv-rig simulate --duration 1e9` grew until the OOM
+    killer ended it (and the machine's other processes with it). Refused at once, naming the duration, where its
+    samples would take more than half the memory available; a run that fits goes on."""
+    from rv_sim_node.dynamics import integrator
+    from rv_sim_node.params import ParameterError
+
+    have = integrator.available_memory_bytes()
+    assert have is not None and have > 2 ** 20  # Linux: /proc/meminfo's MemAvailable
+    model = build_model(load_reducer("seed002_rv"))
+    per_sample = integrator.recorded_bytes(model, 1)
+    assert per_sample == 8 * (7 * model.n + 3 * (len(model.springs) + len(model.bearings) + len(model.meshes)
+                                                  + len(model.rings)) + 8)
+    monkeypatch.setattr(integrator, "available_memory_bytes", lambda: 200 * per_sample)  # 100 samples may fit
+    sim = Simulator(model)
+    with pytest.raises(ParameterError) as err:
+        sim.run_steady(SteadyCase(1215.0, 412.0, 0.0101, output_rate_hz=10000.0))  # 101 samples
+    p = err.value.problems[0]
+    assert p.field == "duration_s" and p.value == 0.0101 and "101 samples at output_rate_hz = 10000" in p.reason
+    assert "more than 50% of the" in p.reason
+    assert len(sim.run_steady(SteadyCase(1215.0, 412.0, 0.01, output_rate_hz=10000.0)).t_s) == 100

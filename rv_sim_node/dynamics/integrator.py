@@ -66,6 +66,28 @@ TOL_Q_SMOOTH = 5e-10
 
 
 # The integrator's settings: their ranges (spec metadata, for range_problems; None, where allowed, takes the default)
+MEMORY_SHARE = 0.5  # the most of the memory available that a steady run's recorded samples may take
+
+
+def available_memory_bytes() -> int | None:
+    """The memory available to a new allocation (Linux: /proc/meminfo's MemAvailable), bytes; None where unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def recorded_bytes(model: Model, samples: int) -> int:
+    """What `samples` recorded states of a steady run take, bytes: q, v, a (twice while the chunks are joined),
+    the internal forces, every element's three figures and a few series more (TE, twist, stiffness, time)."""
+    elements = len(model.springs) + len(model.bearings) + len(model.meshes) + len(model.rings)
+    return 8 * samples * (7 * model.n + 3 * elements + 8)
+
+
 SETTING_RULES: dict[str, dict] = {
     "resolve_hz": {"lo": 0.0, "lo_open": True, "note": " Hz (or none: the fidelity's default)"},
     "points_per_period": {"lo": 2.0},
@@ -615,6 +637,12 @@ class Simulator:
             raise ParameterError("steady case", [Problem("duration_s", case.duration_s, (
                 f"shorter than one output sample period ({1.0 / case.output_rate_hz:.6g} s at output_rate_hz = "
                 f"{case.output_rate_hz:g})"))])
+        need, have = recorded_bytes(m, n_total // record_every), available_memory_bytes()
+        if have is not None and need > MEMORY_SHARE * have:  # refused now, not killed by the OOM killer hours on
+            raise ParameterError("steady case", [Problem("duration_s", case.duration_s, (
+                f"its {n_total // record_every} samples at output_rate_hz = {case.output_rate_hz:g} would take "
+                f"{need / 2 ** 30:.3g} GiB, more than {MEMORY_SHARE:.0%} of the {have / 2 ** 30:.3g} GiB of memory "
+                "available: a shorter run, or a lower output rate"))])
         # the kernel's first call in a process loads it from the cache (~60 ms) or compiles it: made here with no
         # steps (the state stays as it is), so that the stats' wall time and real-time factor are the stepping's
         stepper.advance(0, held_fn, ext_fn, record_every)
