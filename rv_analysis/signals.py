@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.signal
 
+from rv_analysis.spectra import require_sample_rate
 from rv_msgs_py.blocks import SampleBlock, channel_column, starts_new_run, stream_period_s
 
 
@@ -134,8 +135,7 @@ def lowpass(x: np.ndarray, fs_hz: float, cutoff_hz: float, order: int = 4) -> np
     sample's value so that a series that starts steady has no start-up step. Two signals through it keep their
     time alignment (same delay), which is what a ratio of them, like eq. (8)'s stiffness, needs."""
     x = np.asarray(x, float)
-    if not (np.isfinite(fs_hz) and fs_hz > 0.0):
-        raise ValueError(f"sample rate {fs_hz!r} Hz: must be finite and > 0")
+    require_sample_rate(fs_hz)
     if not (np.isfinite(cutoff_hz) and 0.0 < cutoff_hz < 0.5 * fs_hz):
         raise ValueError(f"low-pass cut-off {cutoff_hz!r} Hz: must lie in (0, {0.5 * fs_hz:g}) Hz (Nyquist)")
     if len(x) == 0:

@@ -17,8 +17,16 @@ class Peak:
     label: str
 
 
+def require_sample_rate(fs_hz: float) -> None:
+    """ValueError unless fs_hz is a sample rate (finite and > 0, Hz): the functions that take one say so first,
+    instead of a ZeroDivisionError or numpy's "cannot convert float NaN to integer" further in."""
+    if not (np.isfinite(fs_hz) and fs_hz > 0.0):
+        raise ValueError(f"sample rate {fs_hz!r} Hz: must be finite and > 0")
+
+
 def amplitude_spectrum(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
     """Single-sided amplitude spectrum (Hann window, amplitude-corrected): a sine of amplitude A reads A."""
+    require_sample_rate(fs)
     x = np.asarray(x, float)
     f, pxx = scipy.signal.periodogram(x - np.mean(x), fs=fs, window="hann", scaling="spectrum", detrend=False)
     return f, np.sqrt(2.0 * pxx)
@@ -26,6 +34,7 @@ def amplitude_spectrum(x: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray
 
 def welch_psd(x: np.ndarray, fs: float, seg_s: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
     """Welch power spectral density ((unit)^2/Hz), Hann segments of seg_s with 50 % overlap."""
+    require_sample_rate(fs)
     n = max(16, min(len(x), int(round(seg_s * fs))))
     return scipy.signal.welch(np.asarray(x, float), fs=fs, nperseg=n, window="hann")
 

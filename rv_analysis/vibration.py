@@ -12,7 +12,7 @@ import scipy.fft
 import scipy.stats
 
 from rv_analysis.results import Result, invalid
-from rv_analysis.spectra import Peak, find_peaks, order_spectrum, welch_psd
+from rv_analysis.spectra import Peak, find_peaks, order_spectrum, require_sample_rate, welch_psd
 from rv_msgs_py.units import STANDARD_GRAVITY_M_S2
 
 # ISO 10816-1 class I (small machines up to 15 kW, the size of a reducer bench): zone boundaries A/B, B/C, C/D in
@@ -41,6 +41,7 @@ def _bandpass(x: np.ndarray, fs: float, lo: float, hi: float) -> np.ndarray:
 
 def velocity_from_acceleration(a: np.ndarray, fs: float, lo: float, hi: float) -> np.ndarray:
     """Velocity in the band [lo, hi] Hz by integration in the frequency domain (a / (j omega), band-limited)."""
+    require_sample_rate(fs)
     n = a.shape[0]
     spec = scipy.fft.rfft(a - a.mean(axis=0), axis=0)
     f = scipy.fft.rfftfreq(n, 1.0 / fs)
@@ -77,6 +78,7 @@ def vibration_figures(accel_m_s2: np.ndarray, fs: float, t0_s: float = 0.0,
                       n_peaks: int = 10) -> VibrationResult:
     """Figures of one or more acceleration axes (columns) sampled at fs. input_angle_rad (same samples) adds the
     order spectrum of the strongest axis against the input shaft."""
+    require_sample_rate(fs)
     a = np.asarray(accel_m_s2, float)
     if a.ndim == 1:
         a = a[:, None]

@@ -609,3 +609,20 @@ def test_vibration_of_a_live_window_drops_the_oldest_sample_to_a_fast_fft_length
     assert r.rms_m_s2 == pytest.approx(0.1 / math.sqrt(2), rel=1e-6)
     short = vibration_figures(a[:1009], fs, 2.0)  # 1009 -> 1000 would drop 0.9 %: kept whole
     assert short.t_start_s == 2.0
+
+
+@pytest.mark.parametrize("fs", [0.0, -5.0, float("nan"), float("inf")])
+def test_the_functions_that_take_a_sample_rate_refuse_one_that_is_none_by_name(fs):
+    """scipy.signal's way: an array and an explicit sample rate; one that is not finite and > 0 is a ValueError
+    naming it (vibration_figures raised ZeroDivisionError at 0 Hz and "cannot convert float NaN to integer" at
+    NaN)."""
+    from rv_analysis.signals import lowpass
+    from rv_analysis.spectra import amplitude_spectrum, welch_psd
+    from rv_analysis.vibration import velocity_from_acceleration, vibration_figures
+
+    x = np.sin(np.arange(1000) * 0.1)
+    calls = [lambda: vibration_figures(x, fs), lambda: velocity_from_acceleration(x[:, None], fs, 10.0, 1000.0),
+             lambda: amplitude_spectrum(x, fs), lambda: welch_psd(x, fs), lambda: lowpass(x, fs, 100.0)]
+    for call in calls:
+        with pytest.raises(ValueError, match=r"sample rate .* Hz: must be finite and > 0"):
+            call()
