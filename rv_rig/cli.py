@@ -940,8 +940,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--quiet", action="store_true", help="no progress output")
     sp = add("sweep", cmd_sweep, "a tolerance or operating-point study (grid or Monte Carlo over the reducer's "
                                  "parameters, speed and load) on a process pool or a Dask cluster; resumable")
-    sp.add_argument("study", help="study YAML file (or a shipped study name: seed000_errors, rv40e_efficiency_map, "
-                    "rv40e_lubricant_losses)")
+    from rv_rig.studies import shipped_studies
+
+    sp.add_argument("study", help=f"study YAML file, or a shipped study's name ({', '.join(shipped_studies())})")
     sp.add_argument("--executor", choices=["local", "dask"], default="local",
                     help="local: a process pool on this machine; dask: a Dask cluster (default local)")
     sp.add_argument("--workers", type=_positive_int, default=None, help="processes (default: the cores; dask: 2)")

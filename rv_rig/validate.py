@@ -82,7 +82,7 @@ def seed001_table2(fidelity: str = "torsional") -> dict:
 
 
 def seed000_sweeps(progress: Progress | None = None) -> dict:
-    """Seed 000's five sweeps, run as the shipped study studies/seed000_errors.yaml (rv-rig sweep's machinery): K of
+    """Seed 000's five sweeps, run as the shipped study rv_rig/studies/seed000_errors.yaml (rv-rig sweep's machinery): K of
     eq. (8) in the full band and below the study's low-pass cut-off, beside the paper's figures."""
     import tempfile
 
@@ -125,7 +125,7 @@ def seed000_sweeps(progress: Progress | None = None) -> dict:
                      f"{sw['lowpass']['pp_slope']:.4g} {sw['slope_unit']}")
     ripple = _seed000_full_band_ripple(study)
     k_ratio = studies[0]["lowpass"]["mean_nm_per_arcmin"][0] / SEED000_SWEEPS["e_rep_m"].mean_nm_per_arcmin[0]
-    return {"study": f"seed 000 section 4 (studies/seed000_errors.yaml: {study.preset}, torsional, "
+    return {"study": f"seed 000 section 4 (rv_rig/studies/seed000_errors.yaml: {study.preset}, torsional, "
                      f"{study.input_rpm:g} rpm, {study.load_nm:g} Nm, {study.duration_s - study.settle_s:g} s window, "
                      f"step {studies[0]['h_s'] * 1e6:.3g} us)",
             "lowpass_hz": study.stiffness_lowpass_hz, "sweeps": studies, "full_band_ripple": ripple,

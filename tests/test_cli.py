@@ -360,7 +360,7 @@ def test_simulate_refuses_an_out_it_cannot_write_before_it_runs(tmp_path, capsys
 
 
 @pytest.mark.parametrize("argv, flag", [(["run", "--bags"], "--bags"),
-                                        (["sweep", "studies/seed000_errors.yaml", "--quiet", "--out"], "--out")])
+                                        (["sweep", "rv_rig/studies/seed000_errors.yaml", "--quiet", "--out"], "--out")])
 def test_run_and_sweep_refuse_an_output_directory_they_cannot_write_before_they_start(tmp_path, capsys, argv,
                                                                                      flag):
     """The main job's bag directory and a sweep's output: under a file, one line naming the option, exit code 2,

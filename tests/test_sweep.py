@@ -323,3 +323,20 @@ def test_an_unreachable_dask_scheduler_is_one_clear_error():
     ex = DaskExecutor(f"tcp://127.0.0.1:{port}", connect_timeout_s=2.0)
     with pytest.raises(ExecutorError, match=f"no Dask scheduler answers at tcp://127.0.0.1:{port}"):
         next(ex.run(study, []))
+
+
+def test_every_shipped_study_loads_by_name_and_lives_in_one_place():
+    """The studies ship as package data (rv_rig/studies), loadable by name; the repository holds no second copy
+    (a top-level studies/ held the same four files, which a change to one would have left behind)."""
+    from pathlib import Path
+
+    from rv_rig.studies import shipped_studies
+    from rv_rig.sweep.study import load_study
+
+    names = shipped_studies()
+    assert names == ["rv40e_case_temperature", "rv40e_efficiency_map", "rv40e_lubricant_losses", "seed000_errors"]
+    for name in names:
+        assert load_study(name).name
+    repo = Path(__file__).resolve().parents[1]
+    copies = [p for p in repo.rglob("*.yaml") if p.stem in names and ".venv" not in p.parts and "build" not in p.parts]
+    assert sorted(p.relative_to(repo).as_posix() for p in copies) == [f"rv_rig/studies/{n}.yaml" for n in names]

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from rv_rig.studies import shipped_studies
 from rv_sim_node.dynamics import SteadyCase
 from rv_sim_node.dynamics.integrator import SETTING_RULES
 from rv_sim_node.params import ParameterError, Problem, load_reducer
@@ -383,13 +384,15 @@ def parse_study(data: object, source: str) -> Study:
 
 
 def load_study(path: str | Path) -> Study:
+    """A study from a YAML file, or a shipped one by name (shipped_studies)."""
     p = Path(path)
     if not p.exists():
         from importlib import resources
 
         q = Path(str(resources.files("rv_rig.studies").joinpath(f"{path}.yaml")))
         if not q.exists():
-            raise ParameterError(str(path), [Problem("<file>", str(path), "no such study file or shipped study")])
+            raise ParameterError(str(path), [Problem("<file>", str(path), "no such study file or shipped study "
+                                                     f"(shipped: {', '.join(shipped_studies())})")])
         p = q
     return parse_study(read_yaml_file(p, "study"), str(p))
 

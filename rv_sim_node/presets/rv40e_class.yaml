@@ -88,4 +88,4 @@ friction:  # rolling-bearing friction, M = mu F d / 2 (params.Friction; the valu
   # their coefficients for this class. With pin_coefficient 0.05, an assumption, the efficiency at 1215 rpm and rated
   # load is 0.925 torsional, 0.908 bending-torsional (docs/measurements.md, round 28). No lubricant moment either
   # (viscous_factor_f0; Palmgren's M0): f0, the needle sets' pitch diameter and the grease's base-oil viscosity are
-  # not in the stored sources; studies/rv40e_lubricant_losses.yaml shows the map with assumed ones.
+  # not in the stored sources; rv_rig/studies/rv40e_lubricant_losses.yaml shows the map with assumed ones.

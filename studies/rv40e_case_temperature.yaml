@@ -1,1 +1,0 @@
-../rv_rig/studies/rv40e_case_temperature.yaml

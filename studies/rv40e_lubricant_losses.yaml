@@ -1,1 +1,0 @@
-../rv_rig/studies/rv40e_lubricant_losses.yaml

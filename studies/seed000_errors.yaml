@@ -1,1 +1,0 @@
-../rv_rig/studies/seed000_errors.yaml
