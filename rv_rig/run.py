@@ -15,7 +15,10 @@ import time
 from collections.abc import Iterable
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
+
+if TYPE_CHECKING:
+    from rv_analysis.figures import ReducerInfo
 
 
 def ros_env(domain_id: int | None = None) -> dict[str, str]:
@@ -48,6 +51,19 @@ BACKGROUND_NICE = 10
 # sent one from here, s
 INTERRUPT_GRACE_S = 2.0
 MAX_NICE = 19
+# a bag of up to this many bytes is analysed whole at the run's end (the figures a 1 s live window cannot hold: a
+# hysteresis cycle, an output revolution's TE): ~80 ms per MiB here (rv40e_class's 8 s hysteresis run: 5.2 MiB in
+# 0.42 s); a larger one (a 30 min temperature rise) is left to `rv-rig analyze BAG`, named in the summary
+WHOLE_RUN_MAX_BYTES = 256 * 2 ** 20
+# the whole run's figures the summary prints where they are valid: (family, key, label, format)
+WHOLE_RUN_FIGURES = (("hysteresis", "rigidity_nm_per_arcmin", "torsional rigidity", "{:.2f} Nm/arcmin"),
+                     ("hysteresis", "lost_motion_arcmin", "lost motion", "{:.3f} arcmin"),
+                     ("hysteresis", "hysteresis_loss_arcmin", "hysteresis loss", "{:.4f} arcmin"),
+                     ("lost_motion", "lost_motion_max_arcmin", "lost motion at positions, max", "{:.3f} arcmin"),
+                     ("stiffness", "mean_nm_per_arcmin", "dynamic stiffness", "{:.2f} Nm/arcmin"),
+                     ("te", "peak_to_peak_arcsec", "TE p-p", "{:.3f} arcsec"),
+                     ("vibration", "rms_g", "vibration", "{:.4f} g"),
+                     ("efficiency", "efficiency", "efficiency", "{:.4f}"))
 
 
 def lower_priority(pid: int, increment: int) -> int | None:
@@ -86,6 +102,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     Returns the exit code (0: every node ended cleanly, the bag reads back, nothing lost)."""
     if not 0 <= background_nice <= MAX_NICE:
         raise ValueError(f"background_nice = {background_nice}: must be 0-{MAX_NICE}")
+    from rv_analysis.figures import ReducerInfo
     from rv_sim_node.kinematics import reduction_ratio, stage_teeth
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import load_program
@@ -194,7 +211,9 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         code = procs["sim"].returncode if procs["sim"].returncode is not None else code
     rc = _summary(bag, summary_file, code, json_out,
                   {name: procs[name].returncode for name in ("analysis", "recorder")}, sim_health,
-                  interrupted=signal.Signals(interrupted[0]).name if interrupted else None)
+                  interrupted=signal.Signals(interrupted[0]).name if interrupted else None,
+                  whole_run=(namespace, ReducerInfo(reduction_ratio(red), red.rated.torque_nm,
+                                                    (teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid))))
     return 128 + interrupted[0] if interrupted else rc
 
 
@@ -391,11 +410,40 @@ def _figure_text(figures: dict, family: str, key: str, label: str, value_text: s
     return f"{label} {value_text.format(v)}"
 
 
+def _whole_run(bag: Path, namespace: str, info: ReducerInfo) -> tuple[dict | None, str]:
+    """The batch figures over the whole bag, as `rv-rig analyze` gives them (analyze's to_dict), or None and why
+    not: a bag over WHOLE_RUN_MAX_BYTES, or one that holds no block streams to analyse."""
+    from rv_analysis.bagreader import BagError, blocks_from_bag
+    from rv_analysis.figures import analyze
+
+    size = sum(f.stat().st_size for f in bag.glob("*.mcap"))
+    if size > WHOLE_RUN_MAX_BYTES:
+        return None, (f"{size / 2 ** 20:.0f} MiB of samples, more than the {WHOLE_RUN_MAX_BYTES / 2 ** 20:.0f} MiB "
+                      f"analysed here: `rv-rig analyze {bag}`")
+    try:
+        return analyze(blocks_from_bag(bag, namespace), info).to_dict(), ""
+    except (BagError, ValueError) as exc:
+        return None, f"not analysed ({exc})"
+
+
+def _whole_run_text(figures: dict) -> str:
+    """The valid ones of WHOLE_RUN_FIGURES, "label value" each."""
+    said = []
+    for family, key, label, fmt in WHOLE_RUN_FIGURES:
+        r = figures.get(family) or {}
+        v = r.get(key)
+        if r.get("valid") and isinstance(v, (int, float)) and math.isfinite(v):
+            said.append(f"{label} {fmt.format(v)}")
+    return ", ".join(said) or "no valid figures"
+
+
 def _summary(bag: Path, summary_file: Path, code: int | None, json_out: bool, exit_codes: dict[str, int | None],
-             sim_health: dict[str, str] | None = None, interrupted: str | None = None) -> int:
-    """Print the bag's topics, the sim's account of its schedule (sim_health: its last /diagnostics values) and the
-    analysis's counts and last figures; 0 only if the sim, the analysis and the recorder all ended cleanly, the bag
-    reads back and no sample was lost. interrupted: the signal's name that cut the run short, if one did."""
+             sim_health: dict[str, str] | None = None, interrupted: str | None = None,
+             whole_run: tuple[str, ReducerInfo] | None = None) -> int:
+    """Print the bag's topics, the sim's account of its schedule (sim_health: its last /diagnostics values), the
+    analysis's counts and last figures and, given whole_run = (namespace, reducer info), the figures over the whole
+    bag (_whole_run); 0 only if the sim, the analysis and the recorder all ended cleanly, the bag reads back and no
+    sample was lost. interrupted: the signal's name that cut the run short, if one did."""
     counts = {}
     recorded_health: dict[str, str] = {}
     try:
@@ -424,10 +472,13 @@ def _summary(bag: Path, summary_file: Path, code: int | None, json_out: bool, ex
     # the sim's last status as the bag recorded it (the recorder subscribed before the sim started), else as this
     # process saw it: a late-matched subscriber can miss a short program's only, final /diagnostics
     sim = _sim_schedule(recorded_health) or _sim_schedule(sim_health or {})
+    whole, whole_note = (None, "")
+    if whole_run is not None and "error" not in counts:
+        whole, whole_note = _whole_run(bag, *whole_run)
     summary = {"bag": str(bag), "sim_exit_code": code, "interrupted": interrupted, "exit_codes": exit_codes,
                "bag_message_counts": counts,
                "sim_schedule": sim, "analysis_counts": analysis.get("counts"), "final_figures": analysis.get("figures"),
-               "failures": failures}
+               "whole_run_figures": whole, "whole_run_note": whole_note, "failures": failures}
     if json_out:
         from rv_analysis.results import dumps_strict
 
@@ -454,6 +505,9 @@ def _summary(bag: Path, summary_file: Path, code: int | None, json_out: bool, ex
                 _figure_text(fig, "efficiency", "efficiency", "efficiency", "{:.4f}"),
                 _figure_text(fig, "thermal", "case_temperature_end_c", "case", "{:.2f} C")
                 + _settling_text(fig.get("thermal") or {}))))
+        if whole is not None or whole_note:
+            print("  whole run (the bag, as `rv-rig analyze` reads it): "
+                  + (_whole_run_text(whole) if whole is not None else whole_note))
     for f in failures:
         print(f"rv-rig run: {f}", file=sys.stderr)
     return 0 if not failures else 1

@@ -546,6 +546,37 @@ def test_the_main_job_s_text_summary_says_why_a_last_figure_is_missing(tmp_path,
     assert "vibration n/a (no vibration figures)" in capsys.readouterr().out
 
 
+
+def test_the_main_job_s_summary_gives_the_whole_run_s_figures_from_its_bag(tmp_path, capsys, monkeypatch):
+    """A 1 s live window holds no hysteresis cycle (4 s each): `rv-rig run --program hysteresis` ended without the
+    rigidity and lost motion it is run for. The summary analyses the bag whole, as `rv-rig analyze` does, and gives
+    its valid figures (rv40e_class's sample bag: 115.3 N.m/arcmin, 0.45 arcmin, as analyze reads it); a bag over
+    WHOLE_RUN_MAX_BYTES is left to `rv-rig analyze`, named."""
+    from rv_analysis.bagreader import blocks_from_bag
+    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_rig import run as run_module
+
+    info = ReducerInfo(81.0, 412.0, (16, 32, 40, 39))
+    counts = {s: {"samples": 1, "messages": 1, "missing": 0, "gaps": 0} for s in ("encoders", "torque")}
+    summary_file = tmp_path / "analysis.json"
+    summary_file.write_text(json.dumps({"counts": counts, "figures": {}}))
+    bag = Path("bags/rv40e_hysteresis")
+    batch = analyze(blocks_from_bag(bag), info).to_dict()["hysteresis"]
+    assert run_module._summary(bag, summary_file, 0, False, {"analysis": 0, "recorder": 0},
+                               whole_run=("/rv", info)) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("  whole run"))
+    assert line.startswith("  whole run (the bag, as `rv-rig analyze` reads it): torsional rigidity "
+                           f"{batch['rigidity_nm_per_arcmin']:.2f} Nm/arcmin, lost motion "
+                           f"{batch['lost_motion_arcmin']:.3f} arcmin, hysteresis loss "), line
+    assert 100.0 < batch["rigidity_nm_per_arcmin"] < 130.0 and 0.3 < batch["lost_motion_arcmin"] < 0.6
+    assert "TE p-p" not in line  # no steady load in a torque cycle: an invalid figure is left out
+    monkeypatch.setattr(run_module, "WHOLE_RUN_MAX_BYTES", 1000)
+    run_module._summary(bag, summary_file, 0, True, {"analysis": 0, "recorder": 0}, whole_run=("/rv", info))
+    d = json.loads(capsys.readouterr().out)
+    assert d["whole_run_figures"] is None
+    assert d["whole_run_note"].endswith(f"MiB of samples, more than the 0 MiB analysed here: `rv-rig analyze {bag}`")
+
+
 @pytest.mark.parametrize("text, value", [("-412", -412.0), ("-0.5", -0.5), ("-1e3", -1000.0), ("-4.12E2", -412.0),
                                          ("-.5e-1", -0.05), ("-5e+9", -5e9)])
 def test_negative_values_in_any_float_notation_are_values_not_options(text, value):

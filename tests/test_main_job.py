@@ -75,6 +75,15 @@ def test_rv_rig_run_prints_live_figures_and_writes_a_bag_that_reads_back(ros_env
     assert math.isfinite(fig["te"]["peak_to_peak_arcsec"]) and fig["te"]["peak_to_peak_arcsec"] > 0
     assert 0 < fig["vibration"]["rms_g"] < 1 and fig["vibration"]["iso_zone"] in "ABCD"
 
+    # the whole run, from the bag at the run's end: the batch figures of the same bag (rv-rig analyze's)
+    from rv_analysis.bagreader import blocks_from_bag
+    from rv_analysis.figures import ReducerInfo, analyze
+
+    batch = analyze(blocks_from_bag(bag_dir), ReducerInfo(81.0, rated, (16, 32, 40, 39))).to_dict()
+    whole = summary["whole_run_figures"]
+    assert summary["whole_run_note"] == "" and whole["te"]["peak_to_peak_arcsec"] == batch["te"]["peak_to_peak_arcsec"]
+    assert whole["stiffness"]["mean_nm_per_arcmin"] == batch["stiffness"]["mean_nm_per_arcmin"]
+
 
 def test_rv_rig_run_on_a_rig_config_samples_at_its_rates_and_records_them(ros_env, tmp_path):
     """`rv-rig run --rig-config`: the sim node samples at the file's rates (its rate parameters left to the file;
