@@ -65,7 +65,6 @@ TOL_Q_WITH_CLEARANCES = 5e-11
 TOL_Q_SMOOTH = 5e-10
 
 
-# The integrator's settings: their ranges (spec metadata, for range_problems; None, where allowed, takes the default)
 MEMORY_SHARE = 0.5  # the most of the memory available that a steady run's recorded samples may take
 
 
@@ -88,6 +87,7 @@ def recorded_bytes(model: Model, samples: int) -> int:
     return 8 * samples * (7 * model.n + 3 * elements + 8)
 
 
+# The integrator's settings: their ranges (spec metadata, for range_problems; None, where allowed, takes the default)
 SETTING_RULES: dict[str, dict] = {
     "resolve_hz": {"lo": 0.0, "lo_open": True, "note": " Hz (or none: the fidelity's default)"},
     "points_per_period": {"lo": 2.0},
