@@ -55,15 +55,12 @@ MAX_NICE = 19
 # hysteresis cycle, an output revolution's TE): ~80 ms per MiB here (rv40e_class's 8 s hysteresis run: 5.2 MiB in
 # 0.42 s); a larger one (a 30 min temperature rise) is left to `rv-rig analyze BAG`, named in the summary
 WHOLE_RUN_MAX_BYTES = 256 * 2 ** 20
-# the whole run's figures the summary prints where they are valid: (family, key, label, format)
-WHOLE_RUN_FIGURES = (("hysteresis", "rigidity_nm_per_arcmin", "torsional rigidity", "{:.2f} Nm/arcmin"),
-                     ("hysteresis", "lost_motion_arcmin", "lost motion", "{:.3f} arcmin"),
-                     ("hysteresis", "hysteresis_loss_arcmin", "hysteresis loss", "{:.4f} arcmin"),
-                     ("lost_motion", "lost_motion_max_arcmin", "lost motion at positions, max", "{:.3f} arcmin"),
-                     ("stiffness", "mean_nm_per_arcmin", "dynamic stiffness", "{:.2f} Nm/arcmin"),
-                     ("te", "peak_to_peak_arcsec", "TE p-p", "{:.3f} arcsec"),
-                     ("vibration", "rms_g", "vibration", "{:.4f} g"),
-                     ("efficiency", "efficiency", "efficiency", "{:.4f}"))
+# the whole run's figures the summary prints where they are valid, labelled as `rv-rig compare` labels them
+# (rv_analysis.compare.METRICS)
+WHOLE_RUN_FIGURES = {("stiffness", "mean_nm_per_arcmin"), ("hysteresis", "rigidity_nm_per_arcmin"),
+                     ("hysteresis", "lost_motion_arcmin"), ("hysteresis", "hysteresis_loss_arcmin"),
+                     ("lost_motion", "lost_motion_max_arcmin"), ("te", "peak_to_peak_arcsec"), ("vibration", "rms_g"),
+                     ("efficiency", "efficiency")}
 
 
 def lower_priority(pid: int, increment: int) -> int | None:
@@ -427,13 +424,16 @@ def _whole_run(bag: Path, namespace: str, info: ReducerInfo) -> tuple[dict | Non
 
 
 def _whole_run_text(figures: dict) -> str:
-    """The valid ones of WHOLE_RUN_FIGURES, "label value" each."""
+    """The valid ones of WHOLE_RUN_FIGURES, "label value unit" each, in compare's order."""
+    from rv_analysis.compare import METRICS
+
     said = []
-    for family, key, label, fmt in WHOLE_RUN_FIGURES:
+    for family, key, label, unit in METRICS:
         r = figures.get(family) or {}
         v = r.get(key)
-        if r.get("valid") and isinstance(v, (int, float)) and math.isfinite(v):
-            said.append(f"{label} {fmt.format(v)}")
+        if (family, key) in WHOLE_RUN_FIGURES and r.get("valid") and isinstance(v, (int, float)) \
+                and math.isfinite(v):
+            said.append(f"{label} {v:.5g}" + (f" {unit}" if unit else ""))
     return ", ".join(said) or "no valid figures"
 
 

@@ -565,9 +565,9 @@ def test_the_main_job_s_summary_gives_the_whole_run_s_figures_from_its_bag(tmp_p
     assert run_module._summary(bag, summary_file, 0, False, {"analysis": 0, "recorder": 0},
                                whole_run=("/rv", info)) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("  whole run"))
-    assert line.startswith("  whole run (the bag, as `rv-rig analyze` reads it): torsional rigidity "
-                           f"{batch['rigidity_nm_per_arcmin']:.2f} Nm/arcmin, lost motion "
-                           f"{batch['lost_motion_arcmin']:.3f} arcmin, hysteresis loss "), line
+    assert line.startswith("  whole run (the bag, as `rv-rig analyze` reads it): dynamic stiffness mean "), line
+    assert (f", torsional rigidity {batch['rigidity_nm_per_arcmin']:.5g} N.m/arcmin, lost motion "
+            f"{batch['lost_motion_arcmin']:.5g} arcmin, hysteresis loss ") in line, line
     assert 100.0 < batch["rigidity_nm_per_arcmin"] < 130.0 and 0.3 < batch["lost_motion_arcmin"] < 0.6
     assert "TE p-p" not in line  # no steady load in a torque cycle: an invalid figure is left out
     monkeypatch.setattr(run_module, "WHOLE_RUN_MAX_BYTES", 1000)
