@@ -27,8 +27,8 @@ from rclpy.qos import QoSProfile
 from rv_msgs_py.blocks import SequenceTracker
 from rv_msgs_py.contract import (BLOCK_STREAMS, TOPICS, block_topic, qos_blocks, qos_commands,
                                  qos_display, qos_figures, topic)
-from rv_msgs_py.ros import (NAMESPACE_PARAM_HELP, new_peer_endpoints, other_type_text, param_descriptor, topic_namespace,
-                            warn_unknown_parameters)
+from rv_msgs_py.ros import (NAMESPACE_PARAM_HELP, new_peer_endpoints, other_type_text, param_descriptor,
+                            topic_namespace, warn_unknown_parameters)
 from rv_rig.qos import from_rclpy
 
 OFFER_POLL_S = 0.5  # s between looks at each topic's publishers and their offered QoS

@@ -82,8 +82,8 @@ def seed001_table2(fidelity: str = "torsional") -> dict:
 
 
 def seed000_sweeps(progress: Progress | None = None) -> dict:
-    """Seed 000's five sweeps, run as the shipped study rv_rig/studies/seed000_errors.yaml (rv-rig sweep's machinery): K of
-    eq. (8) in the full band and below the study's low-pass cut-off, beside the paper's figures."""
+    """Seed 000's five sweeps, run as the shipped study rv_rig/studies/seed000_errors.yaml (rv-rig sweep's
+    machinery): K of eq. (8) in the full band and below the study's low-pass cut-off, beside the paper's figures."""
     import tempfile
 
     from rv_rig.sweep.executors import LocalExecutor

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from rv_rig.studies import shipped_studies
+from rv_rig.studies import shipped_studies, shipped_study_file
 from rv_sim_node.dynamics import SteadyCase
 from rv_sim_node.dynamics.integrator import SETTING_RULES
 from rv_sim_node.params import ParameterError, Problem, load_reducer
@@ -387,10 +387,8 @@ def load_study(path: str | Path) -> Study:
     """A study from a YAML file, or a shipped one by name (shipped_studies)."""
     p = Path(path)
     if not p.exists():
-        from importlib import resources
-
-        q = Path(str(resources.files("rv_rig.studies").joinpath(f"{path}.yaml")))
-        if not q.exists():
+        q = shipped_study_file(str(path))
+        if q is None:
             raise ParameterError(str(path), [Problem("<file>", str(path), "no such study file or shipped study "
                                                      f"(shipped: {', '.join(shipped_studies())})")])
         p = q

@@ -637,10 +637,11 @@ class Simulator:
             raise ParameterError("steady case", [Problem("duration_s", case.duration_s, (
                 f"shorter than one output sample period ({1.0 / case.output_rate_hz:.6g} s at output_rate_hz = "
                 f"{case.output_rate_hz:g})"))])
-        need, have = recorded_bytes(m, n_total // record_every), available_memory_bytes()
+        samples = n_total // record_every
+        need, have = recorded_bytes(m, samples), available_memory_bytes()
         if have is not None and need > MEMORY_SHARE * have:  # refused now, not killed by the OOM killer hours on
             raise ParameterError("steady case", [Problem("duration_s", case.duration_s, (
-                f"its {n_total // record_every} samples at output_rate_hz = {case.output_rate_hz:g} would take "
+                f"its {samples} samples at output_rate_hz = {case.output_rate_hz:g} would take "
                 f"{need / 2 ** 30:.3g} GiB, more than {MEMORY_SHARE:.0%} of the {have / 2 ** 30:.3g} GiB of memory "
                 "available: a shorter run, or a lower output rate"))])
         # the kernel's first call in a process loads it from the cache (~60 ms) or compiles it: made here with no
