@@ -12,17 +12,24 @@ import time
 from pathlib import Path
 
 from rv_analysis.bagreader import blocks_from_bag
-from rv_analysis.figures import ReducerInfo, analyze
+from rv_analysis.figures import analyze
+from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, block_topic
 from rv_rig.bag import Rosbag2Writer, block_to_cdr
+from rv_rig.reducer_info import reducer_info
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig
 
+BLOCK_TYPE = "sensor_msgs/msg/PointCloud2"
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=20.0)
-    args = ap.parse_args()
-    rig = Rig(load_reducer("seed002_rv"))
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=20.0, help="seconds of rig data to record (default 20)")
+    args = ap.parse_args(argv)
+    if not 0.2 <= args.seconds <= 3600:  # TE needs 0.1 s of steady load after the load's first settling
+        ap.error(f"--seconds {args.seconds}: must be 0.2-3600")
+    red = load_reducer("seed002_rv")
+    rig = Rig(red)
     rig.command(input_speed_rpm=1215, load_torque_nm=412)
     msgs = []
     from rosbags.typesys import Stores, get_typestore
@@ -30,14 +37,16 @@ def main() -> None:
     store = get_typestore(Stores.ROS2_JAZZY)
     while rig.t < args.seconds:
         for b in rig.advance(0.01):
-            msgs.append((f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(store, b)))
+            msgs.append((block_topic(DEFAULT_NAMESPACE, b.stream), int(b.t0_s * 1e9) + 1, block_to_cdr(store, b)))
+    # every stream the rig made (the case thermometer's since 12-24), each under its contract topic
+    streams = [s for s in BLOCK_STREAMS if any(m[0] == block_topic(DEFAULT_NAMESPACE, s) for m in msgs)]
     mb = sum(len(m[2]) for m in msgs) / 2 ** 20
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         w = Rosbag2Writer(Path(tmp) / "ours", context={"bench": "bags"})
-        for s in ("encoders", "torque", "accel"):
-            w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2", {"history": 1, "depth": 500,
-                                                                            "reliability": 1, "durability": 2})
+        for s in streams:
+            w.add_topic(block_topic(DEFAULT_NAMESPACE, s), BLOCK_TYPE, {"history": 1, "depth": 500,
+                                                                         "reliability": 1, "durability": 2})
         for topic, t, data in msgs:
             w.write(topic, t, data)
         w.close()
@@ -46,22 +55,25 @@ def main() -> None:
 
         t0 = time.perf_counter()
         with Writer(Path(tmp) / "rosbags", version=9, storage_plugin=StoragePlugin.MCAP) as rw:
-            conns = {s: rw.add_connection(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2", typestore=store)
-                     for s in ("encoders", "torque", "accel")}
+            conns = {block_topic(DEFAULT_NAMESPACE, s): rw.add_connection(block_topic(DEFAULT_NAMESPACE, s),
+                                                                         BLOCK_TYPE, typestore=store)
+                     for s in streams}
             for topic, t, data in msgs:
-                rw.write(conns[topic.rsplit("/", 1)[1]], t, data)
+                rw.write(conns[topic], t, data)
         theirs = time.perf_counter() - t0
         size_ours = sum(f.stat().st_size for f in (Path(tmp) / "ours").glob("*.mcap")) / 2 ** 20
         size_theirs = sum(f.stat().st_size for f in (Path(tmp) / "rosbags").glob("*.mcap")) / 2 ** 20
-        print(f"record {len(msgs)} block messages ({mb:.1f} MB, {args.seconds:g} s of rig data):")
+        print(f"record {len(msgs)} block messages ({mb:.1f} MB, {args.seconds:g} s of rig data; streams "
+              f"{', '.join(streams)}):")
         print(f"  rv-rig writer (zstd): {len(msgs) / ours:9.0f} msg/s, {mb / ours:7.1f} MB/s, file {size_ours:.1f} MB")
         print(f"  rosbags writer alone: {len(msgs) / theirs:9.0f} msg/s, {mb / theirs:7.1f} MB/s, file "
               f"{size_theirs:.1f} MB")
         t0 = time.perf_counter()
         st = blocks_from_bag(Path(tmp) / "ours")
-        rep = analyze(st, ReducerInfo(81.0, 412.0, (16, 32, 40, 39)))
+        rep = analyze(st, reducer_info(red))
         wall = time.perf_counter() - t0
-        assert rep.te is not None
+        if rep.te is None or not set(st) >= set(streams):
+            raise SystemExit(f"bench_bags: the bag did not read back whole (streams {sorted(st)}, TE {rep.te})")
         print(f"offline analysis (read + every figure): {args.seconds:g} s of data in {wall:.2f} s = "
               f"{args.seconds / wall * 60 / 3600:.2f} hours of rig data per minute")
 

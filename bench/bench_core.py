@@ -1,13 +1,25 @@
 """Dynamics-core speed benchmark; prints its figures and the solve_ivp baseline measured in the same run.
 
     python bench/bench_core.py [--json]
+
+The same as `rv-rig bench core` (rv_rig.bench.bench_core).
 """
 
+from __future__ import annotations
+
+import argparse
 import json
-import sys
 
 from rv_rig.bench import bench_core, format_core
 
-if __name__ == "__main__":
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", action="store_true", help="print JSON instead of a report")
+    args = ap.parse_args(argv)
     result = bench_core()
-    print(json.dumps(result, indent=2) if "--json" in sys.argv else format_core(result))
+    print(json.dumps(result, indent=2) if args.json else format_core(result))
+
+
+if __name__ == "__main__":
+    main()

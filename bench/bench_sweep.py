@@ -1,11 +1,12 @@
 """Sweep throughput: cases per minute with 1 and 2 workers, local process pool and Dask LocalCluster, on the same
 study (seed000_errors, 25 cases), so that the scaling with cores is visible.
 
-    python bench/bench_sweep.py
+    python bench/bench_sweep.py [--study NAME_OR_FILE]
 """
 
 from __future__ import annotations
 
+import argparse
 import tempfile
 import time
 from pathlib import Path
@@ -15,8 +16,12 @@ from rv_rig.sweep.run import run_study
 from rv_rig.sweep.study import load_study
 
 
-def main() -> None:
-    study = load_study("seed000_errors")
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--study", default="seed000_errors", help="a shipped study or a study file (default "
+                    "seed000_errors)")
+    args = ap.parse_args(argv)
+    study = load_study(args.study)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name, ex in (("local", LocalExecutor(1)), ("local", LocalExecutor(2)), ("dask", DaskExecutor(workers=1)),

@@ -143,8 +143,9 @@ def bench_rig(sim_s: float = 2.0, repeats: int = REPEATS, control_period_s: floa
 
 def _bench_heat_balance(sim_s: float, repeats: int, control_period_s: float) -> dict:
     """The cost of the rig's heat balance (rig.thermal: the friction's heat at every HEAT_STRIDE-th step, two force
-    evaluations each): rv40e_class (bearing friction, its case's capacity and resistance) at 1215 rpm and rated load in the sim
-    node's control periods, against the same reducer with its case held, by turns; the best of `repeats` each."""
+    evaluations each): rv40e_class (bearing friction, its case's capacity and resistance) at 1215 rpm and rated load
+    in the sim node's control periods, against the same reducer with its case held, by turns; the best of `repeats`
+    each."""
     import dataclasses
 
     from rv_sim_node.params import load_reducer

@@ -604,12 +604,12 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
                 raise SourceError(f"{source} was recorded with preset {meta['preset']!r}, which is not available "
                                   "here: give --preset (or --ratio and --rated-torque-nm)") from None
     if red is not None:
-        from rv_sim_node.kinematics import reduction_ratio, stage_teeth
+        from rv_rig.reducer_info import reducer_info
 
-        t = stage_teeth(red)
-        teeth = (t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
-        meta.setdefault("ratio", reduction_ratio(red))
-        meta.setdefault("rated_torque_nm", red.rated.torque_nm)
+        known = reducer_info(red)
+        teeth = known.teeth
+        meta.setdefault("ratio", known.ratio)
+        meta.setdefault("rated_torque_nm", known.rated_torque_nm)
     ratio = ratio or meta.get("ratio")
     rated = rated or meta.get("rated_torque_nm")
     if ratio is None or rated is None:

@@ -99,8 +99,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     Returns the exit code (0: every node ended cleanly, the bag reads back, nothing lost)."""
     if not 0 <= background_nice <= MAX_NICE:
         raise ValueError(f"background_nice = {background_nice}: must be 0-{MAX_NICE}")
-    from rv_analysis.figures import ReducerInfo
-    from rv_sim_node.kinematics import reduction_ratio, stage_teeth
+    from rv_rig.reducer_info import reducer_info
     from rv_sim_node.params import load_reducer
     from rv_sim_node.rig import load_program
     from rv_sim_node.rig.program import segments
@@ -117,7 +116,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     # context records the sensors the run has
     rig_cfg = default_rig_config(red, load_rig_config(rig_config, red) if rig_config else None, seed=seed)
     rig_config_path = str(Path(rig_config).resolve()) if rig_config else ""  # absolute, as the bag context keeps it
-    teeth = stage_teeth(red)
+    info = reducer_info(red)
     env = ros_env()
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     bag = Path(bag_dir) / f"{preset}_{prog.name}_{stamp}"
@@ -158,8 +157,8 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
         "recorder": subprocess.Popen([py, "-m", "rv_rig.recorder", *_params(
             output=str(bag), namespace=namespace, context_file=str(context_file))], env=env, stdout=out),
         "analysis": subprocess.Popen([py, "-m", "rv_analysis.node", *_params(
-            namespace=namespace, ratio=reduction_ratio(red), rated_torque_nm=red.rated.torque_nm,
-            teeth=[teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid], summary_file=str(summary_file),
+            namespace=namespace, ratio=info.ratio, rated_torque_nm=info.rated_torque_nm,
+            teeth=list(info.teeth), summary_file=str(summary_file),
             use_sim_time=(pacing == "fast"))], env=env, stdout=out),
     }
     niced = {name: lower_priority(p.pid, background_nice) for name, p in procs.items()}
@@ -182,8 +181,8 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
                 raise RuntimeError(f"the {name} exited at start (code {procs[name].returncode}): "
                                    "see its messages above")
         if not interrupted:
-            code, sim_health = _watch(procs, namespace, env, segments(prog, red.rated.torque_nm,
-                                                                      reduction_ratio(red)), log, interrupted)
+            code, sim_health = _watch(procs, namespace, env, segments(prog, info.rated_torque_nm, info.ratio),
+                                      log, interrupted)
         if interrupted:
             print(f"rv-rig run: interrupted ({signal.Signals(interrupted[0]).name}): stopping the nodes; the bag "
                   f"keeps what was recorded", file=log)
@@ -209,8 +208,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     rc = _summary(bag, summary_file, code, json_out,
                   {name: procs[name].returncode for name in ("analysis", "recorder")}, sim_health,
                   interrupted=signal.Signals(interrupted[0]).name if interrupted else None,
-                  whole_run=(namespace, ReducerInfo(reduction_ratio(red), red.rated.torque_nm,
-                                                    (teeth.z_sun, teeth.z_planet, teeth.z_pin, teeth.z_cycloid))))
+                  whole_run=(namespace, info))
     return 128 + interrupted[0] if interrupted else rc
 
 

@@ -191,7 +191,8 @@ def _hold_windows(speeds_rpm: list[float]) -> list[tuple[float, float]]:
 def seed001_vibration(fidelity: str = "bending_torsional", progress: Progress | None = None) -> dict:
     """Housing vibration of rv320e at seed 001's speeds, damping 0.03 and 0.06: RMS trend (Table 4's trend) and
     peak acceleration beside Table 5."""
-    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_analysis.figures import analyze
+    from rv_rig.reducer_info import reducer_info
     from rv_sim_node.rig import Rig
     from rv_sim_node.rig.program import apply_variant
 
@@ -202,7 +203,7 @@ def seed001_vibration(fidelity: str = "bending_torsional", progress: Progress | 
     for zeta in (0.03, 0.06):
         run = Rig(apply_variant(red, {"damping_ratio": zeta}), prog, fidelity=fidelity).collect()
         for rpm, win in zip(speeds, _hold_windows(speeds)):
-            v = analyze({"accel": run.streams["accel"]}, ReducerInfo(81.0, red.rated.torque_nm), t_range=win).vibration
+            v = analyze({"accel": run.streams["accel"]}, reducer_info(red), t_range=win).vibration
             rows.append({"damping_ratio": zeta, "input_rpm": rpm, "rms_m_s2": v.rms_m_s2, "peak_g": v.peak_g,
                          "velocity_rms_mm_s": v.velocity_rms_mm_s, "paper_peak_g": SEED001_TABLE5_G[rpm]})
             if progress:
@@ -222,7 +223,8 @@ def seed002_te_peaks(progress: Progress | None = None) -> dict:
     peaks beside seed 002 Table 4."""
     import math
 
-    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_analysis.figures import analyze
+    from rv_rig.reducer_info import reducer_info
     from rv_sim_node.rig import Rig, load_program
 
     base = load_reducer("seed002_rv")
@@ -232,7 +234,7 @@ def seed002_te_peaks(progress: Progress | None = None) -> dict:
     out = []
     for label, red in cases.items():
         run = Rig(red, load_program("seed002_run")).collect()
-        te = analyze(run.streams, ReducerInfo(81.0, 412.0, (16, 32, 40, 39)), t_range=(0.2, 0.8)).te
+        te = analyze(run.streams, reducer_info(red), t_range=(0.2, 0.8)).te
         out.append({"case": label, "te_peak_to_peak_arcsec": te.peak_to_peak_arcsec,
                     "te_window_s": [te.t_start_s, te.t_end_s],
                     "peaks": [{"hz": p.frequency, "arcsec": p.amplitude, "label": p.label} for p in te.peaks]})
@@ -247,11 +249,13 @@ def seed002_te_peaks(progress: Progress | None = None) -> dict:
 
 
 def rv40e_hysteresis(progress: Progress | None = None) -> dict:
-    from rv_analysis.figures import ReducerInfo, analyze
+    from rv_analysis.figures import analyze
+    from rv_rig.reducer_info import reducer_info
     from rv_sim_node.rig import Rig, load_program
 
-    run = Rig(load_reducer("rv40e_class"), load_program("hysteresis")).collect()
-    h = analyze(run.streams, ReducerInfo(81.0, 412.0)).hysteresis
+    red = load_reducer("rv40e_class")
+    run = Rig(red, load_program("hysteresis")).collect()
+    h = analyze(run.streams, reducer_info(red)).hysteresis
     if progress:
         progress(f"rv40e_class hysteresis: {h.rigidity_nm_per_arcmin:.2f} Nm/arcmin, LM {h.lost_motion_arcmin:.3f}'")
     return {"study": "rv40e_class through the hysteresis program (simulated sensors)",

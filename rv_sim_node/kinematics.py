@@ -34,6 +34,10 @@ class StageTeeth:
     z_pin: int
     z_cycloid: int
 
+    def as_tuple(self) -> tuple[int, int, int, int]:
+        """(z_sun, z_planet, z_pin, z_cycloid): the order of ratio_from_teeth and rv_analysis's ReducerInfo.teeth."""
+        return (self.z_sun, self.z_planet, self.z_pin, self.z_cycloid)
+
 
 def stage_teeth(reducer: Reducer) -> StageTeeth:
     """Tooth counts of either reducer type."""
@@ -45,12 +49,10 @@ def stage_teeth(reducer: Reducer) -> StageTeeth:
 
 def reduction_ratio(reducer: Reducer) -> float:
     """Exact reduction ratio of a reducer."""
-    t = stage_teeth(reducer)
-    return ratio_from_teeth(t.z_sun, t.z_planet, t.z_pin, t.z_cycloid)
+    return ratio_from_teeth(*stage_teeth(reducer).as_tuple())
 
 
 def characteristic_frequencies(reducer: Reducer, input_rpm: float) -> CharacteristicFrequencies:
     """Input shaft, output, crank rotation relative to the carrier, first-stage mesh, cycloid-pin (or PRVT) mesh,
     pin pass. Seed 002 Table 4 at 1215 rpm: 20.25, 0.25, 10, 320, 390, 400 Hz."""
-    t = stage_teeth(reducer)
-    return characteristic_frequencies_from_teeth(t.z_sun, t.z_planet, t.z_pin, t.z_cycloid, input_rpm)
+    return characteristic_frequencies_from_teeth(*stage_teeth(reducer).as_tuple(), input_rpm)
