@@ -553,6 +553,27 @@ def test_rv40e_class_static_figures_in_catalogue_class():
     assert 0.3 <= fig.lost_motion_arcmin <= 0.6
 
 
+def test_rv40e_class_holds_the_values_its_calibration_script_prints():
+    """The preset says its crank-bearing stiffness and pin clearance come from studies/calibrate_rv40e_class.py: the
+    script, run as the preset's notes say, prints them as the file holds them (the clearance was once 1.77321e-6
+    against the script's 1.76321e-6: lost motion 0.451 instead of the 0.450 aimed at), and its targets are met."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    out = subprocess.run([sys.executable, str(root / "studies" / "calibrate_rv40e_class.py")], capture_output=True,
+                         text=True, timeout=600, check=True).stdout
+    printed = dict(re.findall(r"^(crank_bearing_stiffness_n_m|pin_clearance_m): (\S+)$", out, re.M))
+    red = load_reducer("rv40e_class")
+    assert set(printed) == {"crank_bearing_stiffness_n_m", "pin_clearance_m"}, out
+    # the file's values are the printed ones (5 decimals of the mantissa)
+    assert f"{red.cranks.crank_bearing_stiffness_n_m:.5e}" == printed["crank_bearing_stiffness_n_m"]
+    assert f"{red.second_stage.pin_clearance_m:.5e}" == printed["pin_clearance_m"]
+    assert "torsional rigidity 115.00 Nm/arcmin, lost motion 0.450 arcmin" in out
+
+
 @pytest.mark.parametrize("preset", list_presets())
 def test_bending_torsional_is_never_stiffer_and_differs_by_the_crank_support_bearings(preset):
     """Freeing DOFs cannot stiffen an assembly (Rayleigh): the bending-torsional twist at rated load, input locked, is

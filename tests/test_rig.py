@@ -198,7 +198,7 @@ def test_te_accuracy_turns_the_output_a_revolution_each_way_and_holds_between():
 def test_lost_motion_program_gives_the_lost_motion_at_four_output_positions():
     """rv40e_class through the lost_motion program (input clamped, +-5 % rated cycles at four output positions 90
     deg apart): rv-rig analyze's lost-motion section has four positions, each with the static lost motion the
-    statics solver gives (0.451 arcmin; the nominal reducer is the same at every position)."""
+    statics solver gives (0.450 arcmin; the nominal reducer is the same at every position)."""
     from rv_sim_node.statics import static_figures
 
     red = load_reducer("rv40e_class")

@@ -51,7 +51,7 @@ second_stage:
   youngs_modulus_gpa: 219
   poisson_ratio: 0.3
   contact_damping_ratio: 0.03
-  pin_clearance_m: 1.77321e-6  # calibrated: studies/calibrate_rv40e_class.py
+  pin_clearance_m: 1.76321e-6  # calibrated: studies/calibrate_rv40e_class.py
   disc_mass_kg: 0.65
   disc_inertia_kg_m2: 1.2e-3
 cranks:
