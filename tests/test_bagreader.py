@@ -143,6 +143,32 @@ def test_sample_bags_in_bags_folder():
     assert {p.label for p in rep.te.peaks} >= {"first_stage_mesh_hz"}
 
 
+def test_the_sample_bags_are_what_their_script_makes_of_the_code_today(tmp_path):
+    """bags/make_samples.py regenerated into a temporary folder gives the committed bags' samples, stream by stream,
+    and their context (its host and start time aside): a change of the model, the sensors or a preset that moves them must
+    regenerate them (as rv40e_class's pin clearance did on 12-25)."""
+    import runpy
+
+    from rv_analysis.bagreader import run_context
+
+    root = Path(__file__).resolve().parent.parent
+    runpy.run_path(str(root / "bags" / "make_samples.py"), run_name="make_samples")["main"](["--out", str(tmp_path)])
+    for name in ("seed002_run", "rv40e_hysteresis"):
+        committed, fresh = blocks_from_bag(root / "bags" / name), blocks_from_bag(tmp_path / name)
+        assert set(committed) == set(fresh), name
+        for stream in committed:
+            a, b = committed[stream], fresh[stream]
+            assert len(a) == len(b), (name, stream)
+            assert [x.t0_s for x in a] == pytest.approx([x.t0_s for x in b], abs=1e-9)
+            np.testing.assert_allclose(np.concatenate([x.data for x in a]), np.concatenate([x.data for x in b]),
+                                       rtol=1e-9, atol=1e-12, err_msg=f"{name} {stream}: regenerate the sample bags")
+        ctx_a, ctx_b = run_context(root / "bags" / name), run_context(tmp_path / name)
+        for ctx in (ctx_a, ctx_b):  # where and when it ran aside
+            ctx.pop("start_time_utc", None)
+            ctx.pop("host", None)
+        assert ctx_a == ctx_b, name
+
+
 def test_writer_splits_by_size_and_readers_agree(tmp_path, rig_blocks):
     from rosbags.highlevel import AnyReader
 
