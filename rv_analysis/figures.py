@@ -15,7 +15,8 @@ import numpy as np
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result, invalid
 from rv_analysis.signals import (DEFAULT_TARE_BAND, Aligned, AngleTare, NoOverlapError, Stream, StreamReport, align,
-                                 assemble, in_window, no_load_tare, steady_tail_start, unwrap_stream)
+                                 assemble, in_window, no_load_tare, steady_tail_start, tail_ripple,
+                                 unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
                                    dynamic_stiffness, hysteresis_figures, lost_motion_at_positions)
 from rv_analysis.te import TEResult, transmission_error
@@ -36,6 +37,15 @@ CASE_TEMPERATURE = "case_temperature_k"
 # at most 0.2 % of the rated twist in the tail (0.22 arcsec on seed002_rv); the simulated flange's smoothed torque
 # stays within 0.09 N.m (0.02 %) of its final value once the load has settled (seed000_prvt: 0.18 N.m, 0.06 %).
 STEADY_LOAD_FRACTION = 0.002
+# A rig's load machine may hold its mean but ripple about it (cogging, its own controller) at a few tens of Hz, which
+# the 10 ms mean leaves in: a 20 Hz ripple of +-0.12 % of rated read as "not steady", and real rig data gave no TE.
+# Where the 10 ms mean's tail is too short, the mean is judged again over RIPPLE_SMOOTH_S (a triangle 100 ms wide:
+# 20 Hz and its multiples are taken out, any line above 20 Hz is left at under 5 % of its amplitude, and a ramp still
+# shows) with the same band, and the TE is taken over that tail, saying how much the load ripples there: the ripple's
+# elastic twist (on seed002_rv, 1 % of rated p-p twists it 1.09 arcsec p-p) is then part of the TE, as on any rig. Up to MAX_LOAD_RIPPLE_FRACTION of rated peak to peak; beyond it the
+# twist would swamp the TE, and none is given.
+RIPPLE_SMOOTH_S = 0.05
+MAX_LOAD_RIPPLE_FRACTION = 0.01
 MIN_STEADY_S = 0.1  # shortest steady stretch that gives a TE (one crank revolution of seed002_rv at 1215 rpm)
 # Efficiency and speed ripple are taken at steady running: over the tail of steady load (above) whose input speed,
 # smoothed the same way, also stays within this fraction of its final value (a speed controller's ripple stays well
@@ -240,14 +250,54 @@ def tare_from_streams(data: dict[str, SampleBlock | list[SampleBlock] | Stream],
                         info.ratio, info.rated_torque_nm, aligned.t_s)
 
 
-def _steady_load_start(al: Aligned, ok: np.ndarray, info: ReducerInfo) -> int:
-    """Index where the window's steady-load tail begins (output torque within STEADY_LOAD_FRACTION of rated); 0
-    without a torque stream or a rating."""
+@dataclass(frozen=True)
+class SteadyLoad:
+    """The window's steady-load tail: its first sample, whether it is long enough (MIN_STEADY_S, or half a shorter
+    window), the load's ripple over it (N.m peak to peak of the 10 ms mean taken twice, a triangle 20 ms wide; NaN:
+    not measured) when its 100 ms mean, not that one, is what stays within the band, how the tail was judged (for
+    the figures' notes), and, where a ripple too large refused it, why."""
+
+    start: int
+    long_enough: bool
+    ripple_nm: float = math.nan
+    judged: str = f"output torque within +-{STEADY_LOAD_FRACTION:.1%} of rated"
+    refusal: str = ""
+
+
+def _tail_long_enough(t_s: np.ndarray, start: int) -> bool:
+    if start == 0:
+        return True
+    span = float(t_s[-1] - t_s[start]) if start < len(t_s) - 1 else 0.0
+    return span >= min(MIN_STEADY_S, 0.5 * float(t_s[-1] - t_s[0]))
+
+
+def _steady_load(al: Aligned, ok: np.ndarray, info: ReducerInfo) -> SteadyLoad:
+    """Where the window's steady-load tail begins: output torque (a 10 ms mean taken twice) within
+    STEADY_LOAD_FRACTION of rated, else, where that tail is too short, its mean over RIPPLE_SMOOTH_S within the same
+    band with a ripple up to MAX_LOAD_RIPPLE_FRACTION of rated peak to peak; all of it without a torque stream or a
+    rating."""
     col = f"{TQ}.{OUT_TQ}"
     rated = info.rated_torque_nm
-    if col in al.columns and math.isfinite(rated) and rated > 0.0:
-        return steady_tail_start(al.t_s, np.where(ok, al[col], np.nan), STEADY_LOAD_FRACTION * rated)
-    return 0
+    if not (col in al.columns and math.isfinite(rated) and rated > 0.0):
+        return SteadyLoad(0, True)
+    t, x = al.t_s, np.where(ok, al[col], np.nan)
+    band = STEADY_LOAD_FRACTION * rated
+    start = steady_tail_start(t, x, band)
+    if _tail_long_enough(t, start):
+        return SteadyLoad(start, True)
+    mean_start = steady_tail_start(t, x, band, smooth_s=RIPPLE_SMOOTH_S)
+    if mean_start >= start or not _tail_long_enough(t, mean_start):
+        return SteadyLoad(start, False)
+    ripple = tail_ripple(t, x, mean_start)
+    if not ripple <= MAX_LOAD_RIPPLE_FRACTION * rated:
+        return SteadyLoad(start, False, ripple, refusal=(
+            f"; its {2e3 * RIPPLE_SMOOTH_S:.0f} ms mean is steady over {t[mean_start]:.3f}-{t[-1]:.3f} s, but its "
+            f"20 ms mean ripples {ripple / rated:.2%} of rated peak to peak there (at most "
+            f"{MAX_LOAD_RIPPLE_FRACTION:.0%})"))
+    return SteadyLoad(mean_start, True, ripple, (
+        f"output torque's {2e3 * RIPPLE_SMOOTH_S:.0f} ms mean within +-{STEADY_LOAD_FRACTION:.1%} of rated; its "
+        f"20 ms mean ripples {ripple / rated:.2%} of rated peak to peak ({ripple:.3g} N.m) about it, whose elastic "
+        f"twist is in the TE"))
 
 
 def _efficiency_at_steady_running(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: np.ndarray,
@@ -257,7 +307,8 @@ def _efficiency_at_steady_running(al: Aligned, th_in: np.ndarray, th_out: np.nda
     (seed002_run's bag over its whole 0.8 s: 0.99925 against 0.99999 at steady running, seed002_rv having no
     friction) and its speed change as ripple (input 1.11 against 0.0045)."""
     t_all = al.t_s
-    start = _steady_load_start(al, ok, info)
+    load = _steady_load(al, ok, info)
+    start = load.start
     w_in = np.gradient(th_in, t_all) if len(t_all) > 2 else np.zeros_like(t_all)
     w_in = np.where(ok, w_in, np.nan)
     w_end = w_in[ok][-1] if np.any(ok) else math.nan
@@ -268,18 +319,17 @@ def _efficiency_at_steady_running(al: Aligned, th_in: np.ndarray, th_out: np.nda
                                          "efficiency without rotation", float(t_all[0]), float(t_all[-1]))
     start = max(start, steady_tail_start(t_all, w_in, STEADY_SPEED_FRACTION * abs(w_end)))
     sel = np.arange(len(t_all)) >= start
-    span = float(t_all[-1] - t_all[min(start, len(t_all) - 1)])
-    if start > 0 and span < min(MIN_STEADY_S, 0.5 * float(t_all[-1] - t_all[0])):
+    if not (load.long_enough and _tail_long_enough(t_all, start)):
         return invalid(EfficiencyResult, f"no steady running (input speed within +-{STEADY_SPEED_FRACTION:.1%}, "
                                          f"output torque within +-{STEADY_LOAD_FRACTION:.1%} of rated) for "
                                          f"{MIN_STEADY_S:g} s at the end of the window: a speed or load change would "
-                                         f"count as a loss", float(t_all[0]), float(t_all[-1]))
+                                         f"count as a loss{load.refusal}", float(t_all[0]), float(t_all[-1]))
     sel &= ok
     res = efficiency_figures(t_all[sel], th_in[sel], th_out[sel], al[f"{TQ}.{IN_TQ}"][sel], al[f"{TQ}.{OUT_TQ}"][sel],
                              min_input_rpm=MIN_EFFICIENCY_RPM)
     if start > 0 and res.valid:
         steady = (f"over the steady running {t_all[start]:.3f}-{t_all[-1]:.3f} s (input speed within "
-                  f"+-{STEADY_SPEED_FRACTION:.1%}, output torque within +-{STEADY_LOAD_FRACTION:.1%} of rated)")
+                  f"+-{STEADY_SPEED_FRACTION:.1%}, {load.judged.removesuffix(', whose elastic twist is in the TE')})")
         res.reason = "; ".join(x for x in (steady, res.reason) if x)
     rated = info.rated_torque_nm
     if (math.isfinite(res.output_torque_mean_nm) and math.isfinite(rated) and rated > 0.0
@@ -298,21 +348,20 @@ def _te_at_steady_load(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: n
     """TE over the window's steady-load tail (all of it without a torque stream or a rating, or when the load is
     steady throughout), over its longest valid run when it has gaps; its lines are labelled from the input speed
     over those samples (not the window's mean, which a run-up before them lowers)."""
-    start = _steady_load_start(al, ok, info)
+    load = _steady_load(al, ok, info)
+    start = load.start
     t, a, b, v = al.t_s[start:], th_in[start:], th_out[start:], ok[start:]
-    span = float(t[-1] - t[0]) if len(t) > 1 else 0.0
-    if start > 0 and span < min(MIN_STEADY_S, 0.5 * float(al.t_s[-1] - al.t_s[0])):
+    if not load.long_enough:
         return invalid(TEResult, f"the load is not steady (within +-{STEADY_LOAD_FRACTION:.1%} of rated) for "
-                                 f"{MIN_STEADY_S:g} s at the end of the window: TE would be the elastic twist",
-                       float(al.t_s[0]), float(al.t_s[-1]))
+                                 f"{MIN_STEADY_S:g} s at the end of the window: TE would be the elastic twist"
+                                 f"{load.refusal}", float(al.t_s[0]), float(al.t_s[-1]))
     rpm = float(rad_s_to_rpm((a[v][-1] - a[v][0]) / (t[v][-1] - t[v][0]))) if np.sum(v) > 1 else math.nan
     chars = info.characteristic_hz(rpm)
     res = transmission_error(t, a, b, info.ratio, chars) if np.all(v) else \
         _te_longest_run(t, a, b, v, info.ratio, chars)
     if start > 0:
         before = "a gap or NaN ends the steady stretch" if not np.all(ok[:start]) else "before it the load changes"
-        note = (f"TE over the steady-load tail {t[0]:.3f}-{t[-1]:.3f} s (output torque within "
-                f"+-{STEADY_LOAD_FRACTION:.1%} of rated); {before}")
+        note = f"TE over the steady-load tail {t[0]:.3f}-{t[-1]:.3f} s ({load.judged}); {before}"
         res.reason = "; ".join(x for x in (res.reason, note) if x)
     if not np.all(ok):
         res.valid = False  # as every figure of a window with gaps

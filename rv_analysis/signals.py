@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+import math
+
 import numpy as np
 import scipy.signal
 
@@ -203,6 +205,20 @@ def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: flo
     off = ~(np.abs(mean[:last + 1] - mean[last]) <= band)  # NaN counts as off
     idx = np.nonzero(off)[0]
     return int(idx[-1] + 1) if len(idx) else 0
+
+
+def tail_ripple(t_s: np.ndarray, x: np.ndarray, start: int, smooth_s: float = 0.01) -> float:
+    """Peak-to-peak of x smoothed over smooth_s as steady_tail_start smooths it, over samples start.. up to the last
+    one both windows cover whole (a load's ripple about its mean, with sensor noise and lines far above 1/smooth_s
+    left out); NaN where no such sample is finite."""
+    n = len(x)
+    if n == 0:
+        return math.nan
+    mean, w = _smoothed(t_s, x, smooth_s)
+    last = n - 1 - w if n - 1 - w >= start else n - 1
+    seg = mean[start:last + 1]
+    seg = seg[np.isfinite(seg)]
+    return float(np.ptp(seg)) if len(seg) else math.nan
 
 
 def unwrap_angle(angle_rad: np.ndarray, t_s: np.ndarray | None = None) -> np.ndarray:

@@ -490,6 +490,38 @@ def test_te_is_taken_at_steady_load_not_through_a_load_ramp():
     assert not gap.te.valid and "gap or NaN" in gap.te.reason and gap.te.t_start_s > 0.3
 
 
+def test_te_under_a_load_that_ripples_about_a_steady_mean_says_how_much():
+    """A load machine that holds its mean but ripples about it (here 20 Hz, +-0.12 % of rated: cogging, its own
+    controller) is steady enough for a TE: the 10 ms mean leaves the ripple in, and it used to give none ("not
+    steady"), so that real rig data never got one. The mean is then judged over a 100 ms triangle, and the TE, taken
+    after the load ramp, says how much the load ripples: its elastic twist is in the TE, and no more than that. A
+    ripple beyond 1 % of rated peak to peak still gives no TE, saying why; a load that never settles neither."""
+    def rippled(amplitude_fraction, ramp=True):
+        def load(t):
+            mean = 412.0 * np.clip((t - 0.1) / 0.2, 0.0, 1.0) if ramp else np.full_like(t, 412.0)
+            return mean + amplitude_fraction * 412.0 * np.sin(2 * np.pi * 20.0 * t)
+        return _by_stream(_rig_like_blocks(1.0, load_nm=load))
+
+    rep = analyze(rippled(0.0012), INFO)
+    assert rep.te.valid, rep.te.reason
+    # the ripple as the 20 ms triangle leaves it (20 Hz at 0.875 of its amplitude): 0.21 % of rated
+    assert "20 ms mean ripples 0.21% of rated peak to peak" in rep.te.reason
+    assert "elastic twist is in the TE" in rep.te.reason
+    assert 0.3 < rep.te.t_start_s < 0.42  # after the ramp (the 100 ms mean settles up to 0.1 s later)
+    ripple_twist_pp_arcsec = 2 * 0.0012 * 412.0 / 115.0 * 60.0
+    assert 1.0 < rep.te.peak_to_peak_arcsec < 1.0 + ripple_twist_pp_arcsec + 0.01
+    assert rep.efficiency.valid and "ripples 0.21% of rated" in rep.efficiency.reason
+    assert "elastic twist" not in rep.efficiency.reason
+    # the same load without the ripple: the 10 ms judgement, as before
+    plain = analyze(_by_stream(_rig_like_blocks(1.0, load_nm=lambda t: 412.0 * np.clip((t - 0.1) / 0.2, 0.0, 1.0))),
+                    INFO)
+    assert plain.te.valid and "ripples" not in plain.te.reason and plain.te.t_start_s < rep.te.t_start_s
+    too_much = analyze(rippled(0.006, ramp=False), INFO)  # 1.2 % of rated peak to peak, 1.05 % in the 20 ms mean
+    assert not too_much.te.valid
+    assert "ripples 1.05% of rated peak to peak there (at most 1%)" in too_much.te.reason
+    assert not too_much.efficiency.valid and "(at most 1%)" in too_much.efficiency.reason
+
+
 def _run_up_blocks(speed_rad_s, seconds=1.0, efficiency=0.85, j_in_kgm2=2e-3, load_nm=412.0, no_load_nm=0.0):
     """A drive that runs up along speed_rad_s(t) (the input's speed, rad/s) against a steady load: the input torque
     is the inertia's J dw/dt plus the load over the ratio and the efficiency (plus no_load_nm, a drag)."""
