@@ -42,7 +42,7 @@ STEADY_LOAD_FRACTION = 0.002
 # Where the 10 ms mean's tail is too short, the mean is judged again over RIPPLE_SMOOTH_S (a triangle 100 ms wide:
 # 20 Hz and its multiples are taken out, any line above 20 Hz is left at under 5 % of its amplitude, and a ramp still
 # shows) with the same band, and the TE is taken over that tail, saying how much the load ripples there: the ripple's
-# elastic twist (on seed002_rv, 1 % of rated p-p twists it 1.09 arcsec p-p) is then part of the TE, as on any rig.
+# elastic twist (on seed002_rv, 1 % of rated p-p twists it 1.10 arcsec p-p) is then part of the TE, as on any rig.
 # Up to MAX_LOAD_RIPPLE_FRACTION of rated peak to peak; beyond it the twist would swamp the TE, and none is given.
 RIPPLE_SMOOTH_S = 0.05
 MAX_LOAD_RIPPLE_FRACTION = 0.01
