@@ -39,7 +39,7 @@ CASE_TEMPERATURE = "case_temperature_k"
 STEADY_LOAD_FRACTION = 0.002
 # A rig's load machine may hold its mean but ripple about it (cogging, its own controller) at a few tens of Hz, which
 # the 10 ms mean leaves in: a 20 Hz ripple of +-0.12 % of rated read as "not steady", and real rig data gave no TE.
-# Where the 10 ms mean's tail is too short, the mean is judged again over RIPPLE_SMOOTH_S (a triangle 100 ms wide:
+# Where it gives the longer tail, the mean is judged over RIPPLE_SMOOTH_S (a triangle 100 ms wide:
 # 20 Hz and its multiples are taken out, any line above 20 Hz is left at under 5 % of its amplitude, and a ramp still
 # shows) with the same band, and the TE is taken over that tail, saying how much the load ripples there: the ripple's
 # elastic twist (on seed002_rv, 1 % of rated p-p twists it 1.10 arcsec p-p) is then part of the TE, as on any rig.
@@ -273,9 +273,10 @@ def _tail_long_enough(t_s: np.ndarray, start: int) -> bool:
 
 def _steady_load(al: Aligned, ok: np.ndarray, info: ReducerInfo) -> SteadyLoad:
     """Where the window's steady-load tail begins: output torque (a 10 ms mean taken twice) within
-    STEADY_LOAD_FRACTION of rated, else, where that tail is too short, its mean over RIPPLE_SMOOTH_S within the same
+    STEADY_LOAD_FRACTION of rated, or, where it gives the longer tail, its mean over RIPPLE_SMOOTH_S within the same
     band with a ripple up to MAX_LOAD_RIPPLE_FRACTION of rated peak to peak; all of it without a torque stream or a
-    rating."""
+    rating. A load without a ripple gives the same tail as before the longer mean was looked at: after a ramp, the
+    longer mean settles later."""
     col = f"{TQ}.{OUT_TQ}"
     rated = info.rated_torque_nm
     if not (col in al.columns and math.isfinite(rated) and rated > 0.0):
@@ -283,14 +284,15 @@ def _steady_load(al: Aligned, ok: np.ndarray, info: ReducerInfo) -> SteadyLoad:
     t, x = al.t_s, np.where(ok, al[col], np.nan)
     band = STEADY_LOAD_FRACTION * rated
     start = steady_tail_start(t, x, band)
-    if _tail_long_enough(t, start):
-        return SteadyLoad(start, True)
-    mean_start = steady_tail_start(t, x, band, smooth_s=RIPPLE_SMOOTH_S)
-    if mean_start >= start or not _tail_long_enough(t, mean_start):
-        return SteadyLoad(start, False)
+    # the longer mean's tail where it is the longer one: a load steady but for its ripple (whose last excursion from
+    # the band, wherever the ripple's phase puts it, would otherwise cut the tail short: 0.136 s of a 2 s export)
+    mean_start = steady_tail_start(t, x, band, smooth_s=RIPPLE_SMOOTH_S) if start > 0 else 0
+    long_enough = _tail_long_enough(t, start)
+    if not (mean_start < start and _tail_long_enough(t, mean_start)):
+        return SteadyLoad(start, long_enough)
     ripple = tail_ripple(t, x, mean_start)
     if not ripple <= MAX_LOAD_RIPPLE_FRACTION * rated:
-        return SteadyLoad(start, False, ripple, refusal=(
+        return SteadyLoad(start, long_enough, refusal="" if long_enough else (
             f"; its {2e3 * RIPPLE_SMOOTH_S:.0f} ms mean is steady over {t[mean_start]:.3f}-{t[-1]:.3f} s, but its "
             f"20 ms mean ripples {ripple / rated:.2%} of rated peak to peak there (at most "
             f"{MAX_LOAD_RIPPLE_FRACTION:.0%})"))
@@ -327,7 +329,7 @@ def _efficiency_at_steady_running(al: Aligned, th_in: np.ndarray, th_out: np.nda
     sel &= ok
     res = efficiency_figures(t_all[sel], th_in[sel], th_out[sel], al[f"{TQ}.{IN_TQ}"][sel], al[f"{TQ}.{OUT_TQ}"][sel],
                              min_input_rpm=MIN_EFFICIENCY_RPM)
-    if start > 0 and res.valid:
+    if (start > 0 or math.isfinite(load.ripple_nm)) and res.valid:
         steady = (f"over the steady running {t_all[start]:.3f}-{t_all[-1]:.3f} s (input speed within "
                   f"+-{STEADY_SPEED_FRACTION:.1%}, {load.judged.removesuffix(', whose elastic twist is in the TE')})")
         res.reason = "; ".join(x for x in (steady, res.reason) if x)
@@ -363,6 +365,8 @@ def _te_at_steady_load(al: Aligned, th_in: np.ndarray, th_out: np.ndarray, ok: n
         before = "a gap or NaN ends the steady stretch" if not np.all(ok[:start]) else "before it the load changes"
         note = f"TE over the steady-load tail {t[0]:.3f}-{t[-1]:.3f} s ({load.judged}); {before}"
         res.reason = "; ".join(x for x in (res.reason, note) if x)
+    elif math.isfinite(load.ripple_nm):  # steady throughout, but for its ripple
+        res.reason = "; ".join(x for x in (res.reason, f"TE over the whole window ({load.judged})") if x)
     if not np.all(ok):
         res.valid = False  # as every figure of a window with gaps
     return res

@@ -516,6 +516,12 @@ def test_te_under_a_load_that_ripples_about_a_steady_mean_says_how_much():
     plain = analyze(_by_stream(_rig_like_blocks(1.0, load_nm=lambda t: 412.0 * np.clip((t - 0.1) / 0.2, 0.0, 1.0))),
                     INFO)
     assert plain.te.valid and "ripples" not in plain.te.reason and plain.te.t_start_s < rep.te.t_start_s
+    # steady throughout but for the ripple: the whole window, not the stretch after the ripple's last excursion
+    # from the 10 ms band (wherever its phase at the end puts that)
+    whole = analyze(rippled(0.0012, ramp=False), INFO)
+    assert whole.te.valid and whole.te.t_start_s == 0.0
+    assert whole.te.reason.startswith("TE over the whole window (output torque's 100 ms mean within +-0.2% of rated")
+    assert any(abs(p.frequency - 20.0) < 1.5 for p in whole.te.peaks)  # the ripple's twist, seen for what it is
     too_much = analyze(rippled(0.006, ramp=False), INFO)  # 1.2 % of rated peak to peak, 1.05 % in the 20 ms mean
     assert not too_much.te.valid
     assert "ripples 1.05% of rated peak to peak there (at most 1%)" in too_much.te.reason
