@@ -14,7 +14,7 @@ import numpy as np
 
 from rv_analysis.efficiency import EfficiencyResult, efficiency_figures
 from rv_analysis.results import Result, invalid
-from rv_analysis.signals import (DEFAULT_TARE_BAND, Aligned, AngleTare, NoOverlapError, Stream, StreamReport, align,
+from rv_analysis.signals import (Aligned, AngleTare, NoOverlapError, Stream, StreamReport, align,
                                  assemble, in_window, no_load_tare, steady_tail_start, tail_ripple,
                                  unwrap_stream)
 from rv_analysis.stiffness import (LOW_LOAD_FRACTION, DynamicStiffnessResult, HysteresisResult, LostMotionResult,
@@ -328,20 +328,11 @@ def _efficiency_at_steady_running(al: Aligned, th_in: np.ndarray, th_out: np.nda
                                          f"count as a loss{load.refusal}", float(t_all[0]), float(t_all[-1]))
     sel &= ok
     res = efficiency_figures(t_all[sel], th_in[sel], th_out[sel], al[f"{TQ}.{IN_TQ}"][sel], al[f"{TQ}.{OUT_TQ}"][sel],
-                             min_input_rpm=MIN_EFFICIENCY_RPM)
+                             min_input_rpm=MIN_EFFICIENCY_RPM, rated_torque_nm=info.rated_torque_nm)
     if (start > 0 or math.isfinite(load.ripple_nm)) and res.valid:
         steady = (f"over the steady running {t_all[start]:.3f}-{t_all[-1]:.3f} s (input speed within "
                   f"+-{STEADY_SPEED_FRACTION:.1%}, {load.judged.removesuffix(', whose elastic twist is in the TE')})")
         res.reason = "; ".join(x for x in (steady, res.reason) if x)
-    rated = info.rated_torque_nm
-    if (math.isfinite(res.output_torque_mean_nm) and math.isfinite(rated) and rated > 0.0
-            and abs(res.output_torque_mean_nm) <= DEFAULT_TARE_BAND * rated):
-        # no load: no output power to speak of, and the input torque is what turning the reducer takes
-        res.no_load_running_torque_nm = res.input_torque_mean_nm * math.copysign(1.0, res.input_speed_rpm)
-        res.efficiency, res.valid = math.nan, False
-        res.reason = (f"no load (output torque {res.output_torque_mean_nm:.3g} N.m, within {DEFAULT_TARE_BAND:.0%} "
-                      f"of rated): no efficiency; the input torque {res.no_load_running_torque_nm:.4g} N.m at "
-                      f"{res.input_speed_rpm:.5g} rpm is the no-load running torque")
     return res
 
 

@@ -580,6 +580,16 @@ def test_at_no_load_the_efficiency_gives_way_to_the_no_load_running_torque():
     loaded = analyze(_run_up_blocks(lambda t: np.full_like(t, top)), INFO).efficiency
     assert loaded.valid and math.isnan(loaded.no_load_running_torque_nm)
     assert loaded.output_torque_mean_nm == pytest.approx(412.0) and loaded.efficiency == pytest.approx(0.85)
+    # the rule is efficiency_figures' own, given the rating (a sweep's cases call it directly): without one, a
+    # ratio of powers, whatever it is
+    from rv_analysis.efficiency import efficiency_figures
+
+    b = _run_up_blocks(lambda t: np.full_like(t, top), load_nm=0.0, no_load_nm=0.06)
+    enc, tq = (np.concatenate([x.data for x in b[k]]) for k in ("encoders", "torque"))
+    t = np.arange(len(enc)) / 1e4
+    direct = efficiency_figures(t, enc[:, 0], enc[:, 1], tq[:, 0], tq[:, 1], rated_torque_nm=412.0)
+    assert math.isnan(direct.efficiency) and direct.no_load_running_torque_nm == pytest.approx(0.06, rel=1e-9)
+    assert math.isnan(efficiency_figures(t, enc[:, 0], enc[:, 1], tq[:, 0], tq[:, 1]).no_load_running_torque_nm)
 
 
 def test_nan_marks_the_window_invalid_and_missing_channels_reported():

@@ -131,6 +131,9 @@ def test_a_study_varies_the_case_temperature_in_celsius(tmp_path):
     t_cold, t_warm = (torque[k] for k in sorted(torque))
     nu0 = walther_viscosity_m2_s(273.15, *VG100)
     assert t_cold / t_warm == pytest.approx((nu0 / VG100[0]) ** (2.0 / 3.0), rel=0.02)
+    # at no load the table has no efficiency (its cases were -0.0009 to 0.002: the load's speed ripple over the
+    # input power), as the analysis of a run gives none, and the cases are whole: their figure is the torque
+    assert all(math.isnan(e) for e in t["efficiency"]) and all(t["ok"])
 
 
 def test_simulate_reports_the_viscosity_it_took_at_the_case_temperature(tmp_path, capsys):

@@ -32,9 +32,14 @@ def evaluate_case(study: Study, case: Case) -> dict:
                    "dynamic_stiffness_pp_nm_per_arcmin": k.peak_to_peak_nm_per_arcmin,
                    "te_pp_arcsec": te.peak_to_peak_arcsec, "te_rms_arcsec": te.rms_arcsec,
                    "twist_mean_arcmin": k.mean_twist_arcmin}
+        no_load = False
         if "efficiency" in study.figures or "input_torque_mean_nm" in study.figures:
+            # as the analysis of a run: no efficiency at no load (the output power's ratio to the input's is then
+            # the load's speed ripple), whose case gives the no-load running torque instead
             eff = efficiency_figures(res.t_s[sel], res.theta_in_rad[sel], res.theta_out_rad[sel],
-                                     res.torque_in_nm[sel], res.torque_out_nm[sel])
+                                     res.torque_in_nm[sel], res.torque_out_nm[sel],
+                                     rated_torque_nm=red.rated.torque_nm)
+            no_load = math.isfinite(eff.no_load_running_torque_nm)
             figures["efficiency"] = eff.efficiency
             figures["input_torque_mean_nm"] = eff.input_torque_mean_nm
         if study.stiffness_lowpass_hz is not None:
@@ -47,7 +52,7 @@ def evaluate_case(study: Study, case: Case) -> dict:
         row["unconverged_steps"] = int(res.stats["unconverged_steps"])
         row["steps"] = int(res.stats["steps"])
         row["h_s"] = float(res.plan.h_s)
-        row["ok"] = bool(all(math.isfinite(row[f]) for f in study.figures))
+        row["ok"] = bool(all(math.isfinite(row[f]) for f in study.figures if not (no_load and f == "efficiency")))
         row["error"] = ""
     except Exception as exc:  # noqa: BLE001 - one failed case is a row, not a failed study
         row.update({f: np.nan for f in study.figures})
