@@ -36,6 +36,18 @@ METRICS = [("stiffness", "mean_nm_per_arcmin", "dynamic stiffness mean", "N.m/ar
            ("thermal", "rise_rate_k_per_min", "case temperature rise rate", "K/min")]
 # metrics on an interval scale (degrees Celsius): their difference is a figure, their ratio is not
 NO_RELATIVE = {"case_temperature_mean_c"}
+# A relative difference beyond this (+-1000 %) says only that A is near zero against B (a signed figure: a mean twist
+# of -1.5e-5 arcmin against 1.75, a rise rate of -2e-12 K/min against 0.3 gave 11774930 % and 1.3e13 %): it is left
+# out, the two figures and their difference stand.
+MAX_RELATIVE = 10.0
+
+
+def relative_difference(a: float, b: float) -> float:
+    """(b - a) / |a|, NaN where a is zero or not finite or the ratio exceeds MAX_RELATIVE."""
+    if not (math.isfinite(a) and math.isfinite(b)) or a == 0.0:
+        return math.nan
+    rel = (b - a) / abs(a)
+    return rel if abs(rel) <= MAX_RELATIVE else math.nan
 
 
 def figure_text(value: float, spec: str) -> str:
@@ -55,7 +67,7 @@ def metrics_table(a: AnalysisReport, b: AnalysisReport) -> tuple[list[dict], lis
         va, vb = float(getattr(ra, key)), float(getattr(rb, key))
         diff = vb - va
         rows.append({"metric": label, "unit": unit, "A": va, "B": vb, "difference": diff,
-                     "relative": diff / abs(va) if va and math.isfinite(va) and key not in NO_RELATIVE else math.nan,
+                     "relative": relative_difference(va, vb) if key not in NO_RELATIVE else math.nan,
                      "valid": bool(ra.valid and rb.valid)})
     return rows, missing
 

@@ -74,6 +74,16 @@ def test_compare_sim_with_rig_csv_reports_metrics_and_what_is_missing(sim_run, t
     assert "| TE peak-to-peak |" in report and (out / "te_one_revolution.png").exists()
 
 
+def test_a_relative_difference_is_given_only_where_it_says_more_than_that_a_is_near_zero():
+    from rv_analysis.compare import MAX_RELATIVE, relative_difference
+
+    assert relative_difference(224.75, 227.0) == pytest.approx(2.25 / 224.75)
+    assert relative_difference(-2.0, 1.0) == pytest.approx(1.5)  # signed: against |A|
+    assert relative_difference(1.0, 1.0 + MAX_RELATIVE) == pytest.approx(MAX_RELATIVE)
+    for a, b in ((-1.4867e-05, 1.7506), (-2.3157e-12, 0.3), (0.0, 1.0), (float("nan"), 1.0), (1.0, float("inf"))):
+        assert math.isnan(relative_difference(a, b)), (a, b)
+
+
 def _csv_as_parquet(csv_path, parquet_path, **changes):
     """The CSV's table as a DAQ's Parquet export would hold it: the same column names, float64 (changes: a column
     replaced by another array, e.g. of another type)."""
