@@ -103,10 +103,44 @@ def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
     print(dumps_strict(data, indent=2) if args.json else text)
 
 
+def _reducer_fields_text(docs: list) -> str:
+    """The reducer file's fields, one line each, under their section's heading (a section with variants once per
+    variant)."""
+    lines = ["Reducer file fields (YAML). A field's name ends with its SI unit; the same quantity in a customary",
+             "unit takes that unit's suffix instead (eccentricity_m or eccentricity_mm). Every preset's file",
+             "(rv_sim_node/presets/) is a template; a file is given wherever a preset's name is.",
+             "Columns: field, SI unit ('1': a pure number), default ('required'; 'none': left out), allowed range",
+             "([ ] closed, ( ) open; '-': any value), meaning and the customary units' names."]
+    heading = None
+    width = max(len(d.path.rsplit(".", 1)[-1]) for d in docs)
+    for d in docs:
+        section = d.path.rsplit(".", 1)[0] if "." in d.path else "(top level)"
+        head = f"{section}" + (f" ({d.variant})" if d.variant else "")
+        if head != heading:
+            lines += ["", head]
+            heading = head
+        name = d.path.rsplit(".", 1)[-1]
+        default = ("required" if d.required else "none" if d.default is None else "''" if d.default == "" else
+                   f"{d.default:.6g}" if isinstance(d.default, float) else str(d.default))
+        also = f"; also {', '.join(d.customary_names)}" if d.customary_names else ""
+        doc = "; ".join(x for x in (d.doc, also.removeprefix("; ")) if x)
+        lines.append(f"  {name:<{width}}  {d.unit:<8} {default:<14} {d.range or '-':<22} {doc}".rstrip())
+    return "\n".join(lines)
+
+
 def cmd_presets(args: argparse.Namespace) -> int:
     from rv_sim_node.kinematics import reduction_ratio
     from rv_sim_node.params import list_presets, load_reducer
 
+    if args.fields:
+        import dataclasses
+
+        from rv_sim_node.params.reducer import Reducer
+        from rv_sim_node.params.schema import field_docs
+
+        docs = field_docs(Reducer)
+        _emit(args, {"fields": [dataclasses.asdict(d) for d in docs]}, _reducer_fields_text(docs))
+        return 0
     rows = []
     for name in list_presets():
         r = load_reducer(name)
@@ -870,7 +904,11 @@ def build_parser() -> argparse.ArgumentParser:
         sp.set_defaults(fn=fn)
         return sp
 
-    add("presets", cmd_presets, "list the shipped reducer presets")
+    sp = add("presets", cmd_presets, "list the shipped reducer presets")
+    sp.add_argument("--fields", action="store_true",
+                    help="instead, every field of a reducer file (the reference for writing one: a preset's file, "
+                         "rv_sim_node/presets/NAME.yaml, is a template): its section, SI unit and the suffixes that "
+                         "take it in a customary unit, default or required, allowed range and meaning")
     sp = add("kinematics", cmd_kinematics, "exact ratio and characteristic frequencies of a preset")
     sp.add_argument("preset", help="preset name or YAML file")
     sp.add_argument("--input-rpm", type=float, default=1215.0, help="input speed, rpm (default 1215)")

@@ -1,6 +1,7 @@
 """Each kind of invalid parameter file gives its own clear error naming the field, the value and the reason."""
 
 import copy
+import re
 import math
 
 import pytest
@@ -47,6 +48,26 @@ def test_compound_unit_suffixes_read_as_their_units(base):
     assert red.first_stage.single_tooth_stiffness_n_m == pytest.approx(si.first_stage.single_tooth_stiffness_n_m,
                                                                        rel=1e-12)
     assert red.cranks.torsional_stiffness_nm_rad == pytest.approx(2.5e5, rel=1e-12)
+
+
+def test_a_heat_capacity_per_degree_celsius_is_per_kelvin_with_no_offset():
+    """J/C is J/K: a degree Celsius is a kelvin's step. The temperature's edge unit (_k read as _c, offset by 273.15 K)
+    once matched the "_k" that "_per_k" ends with, so that thermal_capacity_j_per_c: 4200 was read as 4473.15 J/K; a
+    temperature in C still takes its offset, from the file and from --set alike."""
+    from rv_rig.sweep.study import apply_settings
+
+    data = yaml.safe_load(preset_path("rv40e_class").read_text(encoding="utf-8"))
+    housing = data["housing"]
+    housing["thermal_capacity_j_per_c"] = housing.pop("thermal_capacity_j_per_k")
+    housing["lubricant_thermal_capacity_j_per_c"] = 1000.0
+    housing["lubricant_to_case_resistance_k_w"] = 0.1
+    red = reducer_from_dict(data)
+    assert red.housing.thermal_capacity_j_per_k == 4200.0
+    assert red.housing.lubricant_thermal_capacity_j_per_k == 1000.0
+    data["friction"]["case_temperature_c"] = 30.0
+    assert reducer_from_dict(data).friction.case_temperature_k == pytest.approx(303.15)
+    red = apply_settings(load_reducer("rv40e_class"), ["housing.thermal_capacity_j_per_c=5000"])
+    assert red.housing.thermal_capacity_j_per_k == 5000.0
 
 
 def test_tooth_difference_must_be_one(base):
@@ -155,3 +176,52 @@ def test_shortening_coefficient(base):
     base["second_stage"]["eccentricity_mm"] = 1.7  # K1 = 1.7 * 40 / 64 > 1
     probs, _ = problems(base)
     assert any("shortening coefficient" in p.reason for p in probs)
+
+
+def _flat_keys(data: dict, path: str = "") -> list[str]:
+    out = []
+    for k, v in data.items():
+        p = f"{path}.{k}" if path else k
+        out += _flat_keys(v, p) if isinstance(v, dict) else [p]
+    return out
+
+
+def test_the_reducer_fields_reference_is_what_the_loader_takes(capsys):
+    """`rv-rig presets --fields` lists the reducer file's fields (the reference for writing one): every key of every
+    preset file is one of them (by its SI name or a customary unit's), and each one it calls required is one whose
+    absence the loader names as missing."""
+    import json
+
+    from rv_rig.cli import main
+    from rv_sim_node.params import list_presets
+    from rv_sim_node.params.reducer import Reducer
+    from rv_sim_node.params.schema import field_docs
+
+    docs = field_docs(Reducer)
+    names = {d.path for d in docs} | {d.path.rsplit(".", 1)[0] + "." + n if "." in d.path else n
+                                      for d in docs for n in d.customary_names}
+    for preset in list_presets():
+        data = yaml.safe_load(preset_path(preset).read_text(encoding="utf-8"))
+        assert set(_flat_keys(data)) <= names, (preset, set(_flat_keys(data)) - names)
+    base = yaml.safe_load(preset_path("seed002_rv").read_text(encoding="utf-8"))
+    required = [d for d in docs if d.required and d.variant in ("", "type: cycloid") and d.path != "second_stage.type"]
+    assert {"rated.torque_nm", "cranks.crank_bearing_stiffness_n_m", "second_stage.z_pin"} <= {d.path for d in required}
+    for d in required:
+        data = copy.deepcopy(base)
+        section, _, key = d.path.rpartition(".")
+        holder = data[section] if section else data
+        for k in (key, *d.customary_names):
+            holder.pop(k, None)
+        with pytest.raises(ParameterError, match=f"- {re.escape(d.path)} = None: required field is missing"):
+            reducer_from_dict(data)
+    # the ranges are the loader's: just outside one fails naming it
+    ecc = next(d for d in docs if d.path == "second_stage.eccentricity_m" and d.variant == "type: cycloid")
+    assert ecc.unit == "m" and ecc.range == "[0.0001, 0.02]" and "eccentricity_mm" in ecc.customary_names
+    assert next(d for d in docs if d.path == "housing.thermal_capacity_j_per_k").unit == "J/K"
+    assert main(["presets", "--fields"]) == 0
+    text = capsys.readouterr().out
+    assert "second_stage (type: cycloid)" in text and "second_stage (type: small_tooth_difference_involute)" in text
+    assert "  eccentricity_m " in text and "(0.0, inf)" in text and "inf]" not in text
+    assert main(["presets", "--fields", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["fields"]
+    assert [r["path"] for r in rows] == [d.path for d in docs] and rows[0]["required"] is True

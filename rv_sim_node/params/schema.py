@@ -11,7 +11,7 @@ import dataclasses
 import math
 import types
 import typing
-from dataclasses import MISSING, field
+from dataclasses import MISSING, dataclass, field
 from typing import Any, Literal, get_args, get_origin
 
 from rv_msgs_py.units import ZERO_CELSIUS_K
@@ -28,6 +28,9 @@ EDGE_UNITS: dict[str, dict[str, float]] = {
     "_nm_rad": {"_nm_arcmin": 10800.0 / math.pi},
     "_m2_s": {"_mm2_s": 1e-6},  # kinematic viscosity: mm2/s = cSt
     "_k": {"_c": 1.0},  # temperature: degrees Celsius, offset by EDGE_OFFSETS
+    # per kelvin (a heat capacity): a kelvin and a degree Celsius are the same step, with no offset. Without this
+    # entry the temperature's "_k" above matched, and thermal_capacity_j_per_c: 4200 was read as 4473.15 J/K.
+    "_per_k": {"_per_c": 1.0},
 }
 # edge suffix -> what to add after the factor (SI = edge value * factor + offset)
 EDGE_OFFSETS: dict[str, float] = {"_c": ZERO_CELSIUS_K}
@@ -46,8 +49,8 @@ def spec(default: Any = MISSING, *, lo: float | None = None, hi: float | None = 
 
 def _range_text(meta: dict) -> str:
     lo, hi = meta.get("lo"), meta.get("hi")
-    left = "(" if meta.get("lo_open") else "["
-    right = ")" if meta.get("hi_open") else "]"
+    left = "(" if meta.get("lo_open") or lo is None else "["  # an infinite end is never in the range
+    right = ")" if meta.get("hi_open") or hi is None else "]"
     return f"{left}{'-inf' if lo is None else _short(lo)}, {'inf' if hi is None else _short(hi)}{right}"
 
 
@@ -238,3 +241,87 @@ def build(cls: type, data: dict, path: str, problems: list[Problem]) -> Any:
     if check is not None and len(problems) == n_before:
         check(path, problems)
     return obj
+
+
+# the SI unit a field's name ends with, longest suffix first (a stiffness's _n_m before a length's _m)
+SI_UNIT_OF_SUFFIX: dict[str, str] = {
+    "_nm_rad": "N.m/rad", "_j_per_k": "J/K", "_kg_m2": "kg.m^2", "_m2_s": "m^2/s", "_rad_s": "rad/s", "_n_m": "N/m",
+    "_m_s": "m/s", "_k_w": "K/W", "_nm": "N.m", "_pa": "Pa", "_kg": "kg", "_rad": "rad", "_m": "m", "_k": "K",
+}
+
+
+@dataclass(frozen=True)
+class FieldDoc:
+    """One field of a parameter file, for the reference of writing one: its dotted path (a section's fields under
+    the section's name), the variant of a section that has several (second_stage's `type`), its type, SI unit (or
+    "1": a pure number, "count", "text"), the names that give it in a customary unit instead (eccentricity_mm for
+    eccentricity_m), whether it is required, its default, its allowed range in SI units and its one-line doc."""
+
+    path: str
+    variant: str
+    type: str
+    unit: str
+    customary_names: tuple[str, ...]
+    required: bool
+    default: Any
+    range: str
+    doc: str
+
+
+def _unit_of(name: str, tp: Any) -> str:
+    if tp is str or tp == list[str]:
+        return "text"
+    if tp is int:
+        return "count"
+    for suffix, unit in sorted(SI_UNIT_OF_SUFFIX.items(), key=lambda item: -len(item[0])):
+        if name.endswith(suffix):
+            return unit
+    return "1"
+
+
+def _edge_names(name: str) -> tuple[str, ...]:
+    """The other names a file may give field `name` under (its customary units), as _find_key accepts them."""
+    for si_suffix, edges in sorted(EDGE_UNITS.items(), key=lambda item: -len(item[0])):
+        if name.endswith(si_suffix):
+            return tuple(name[: -len(si_suffix)] + edge for edge in edges)
+    return ()
+
+
+def _type_name(tp: Any) -> str:
+    args = [a for a in get_args(tp) if a is not type(None)]
+    if get_origin(tp) is list:
+        return f"list of {args[0].__name__}"
+    if get_origin(tp) is Literal:
+        return "text"
+    if args and (get_origin(tp) is types.UnionType or get_origin(tp) is typing.Union):
+        return _type_name(args[0]) if len(args) == 1 else " or ".join(_type_name(a) for a in args)
+    return getattr(tp, "__name__", str(tp))
+
+
+def field_docs(cls: type, path: str = "", variant: str = "") -> list[FieldDoc]:
+    """Every field of dataclass `cls` and of its sections, in the file's order: the reference of a parameter file.
+    A section that may be one of several dataclasses (a union, told apart by their `type`) lists each one's fields
+    under its variant."""
+    hints = typing.get_type_hints(cls)
+    out: list[FieldDoc] = []
+    for f in dataclasses.fields(cls):
+        fpath = f"{path}.{f.name}" if path else f.name
+        tp = hints[f.name]
+        members = [a for a in (get_args(tp) or (tp,)) if dataclasses.is_dataclass(a)]
+        if members:  # a section: its fields, under each variant where it has several
+            for m in members:
+                tag = getattr(m, "TYPE_TAG", "")
+                out += field_docs(m, fpath, f"type: {tag}" if len(members) > 1 and tag else variant)
+            continue
+        if f.name == "type" and hasattr(cls, "TYPE_TAG"):
+            out.append(FieldDoc(fpath, variant, "text", "text", (), True, cls.TYPE_TAG, "", f"{cls.TYPE_TAG!r}"))
+            continue
+        required = f.default is MISSING and f.default_factory is MISSING
+        default = None if required else (f.default if f.default is not MISSING else f.default_factory())
+        meta = dict(f.metadata)
+        numeric = _type_name(tp) in ("float", "int")
+        rng = _range_text(meta) if numeric and (meta.get("lo") is not None or meta.get("hi") is not None) else ""
+        plain = [a for a in get_args(tp) if a is not type(None)] or [tp]
+        out.append(FieldDoc(fpath, variant, _type_name(tp), _unit_of(f.name, plain[0]), _edge_names(f.name),
+                            required, default, rng, meta.get("doc", "")))
+    return out
