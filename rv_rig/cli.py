@@ -103,14 +103,23 @@ def _emit(args: argparse.Namespace, data: dict, text: str) -> None:
     print(dumps_strict(data, indent=2) if args.json else text)
 
 
-def _reducer_fields_text(docs: list) -> str:
-    """The reducer file's fields, one line each, under their section's heading (a section with variants once per
+FIELD_FILES = ("reducer", "rig")
+FIELD_FILE_INTRO = {
+    "reducer": ["Reducer file fields (YAML). A field's name ends with its SI unit; the same quantity in a customary",
+                "unit takes that unit's suffix instead (eccentricity_m or eccentricity_mm). Every preset's file",
+                "(rv_sim_node/presets/) is a template; a file is given wherever a preset's name is."],
+    "rig": ["Rig config fields (YAML, `--rig-config`, the sim node's `rig_config`): the drive, the load machine and",
+            "the sensors (examples/rig_config.yaml holds them all). A section left out takes the defaults (the",
+            "torque flanges sized to the reducer); a section given needs its 'required' fields. A field's name ends",
+            "with its SI unit, or a customary unit's suffix takes it instead (ambient_temperature_c)."]}
+
+
+def _fields_text(kind: str, docs: list) -> str:
+    """A parameter file's fields, one line each, under their section's heading (a section with variants once per
     variant)."""
-    lines = ["Reducer file fields (YAML). A field's name ends with its SI unit; the same quantity in a customary",
-             "unit takes that unit's suffix instead (eccentricity_m or eccentricity_mm). Every preset's file",
-             "(rv_sim_node/presets/) is a template; a file is given wherever a preset's name is.",
-             "Columns: field, SI unit ('1': a pure number), default ('required'; 'none': left out), allowed range",
-             "([ ] closed, ( ) open; '-': any value), meaning and the customary units' names."]
+    lines = FIELD_FILE_INTRO[kind] + [
+        "Columns: field, SI unit ('1': a pure number), default ('required'; 'none': left out), allowed range",
+        "([ ] closed, ( ) open; '-': any value), meaning and the customary units' names."]
     heading = None
     width = max(len(d.path.rsplit(".", 1)[-1]) for d in docs)
     for d in docs:
@@ -137,9 +146,11 @@ def cmd_presets(args: argparse.Namespace) -> int:
 
         from rv_sim_node.params.reducer import Reducer
         from rv_sim_node.params.schema import field_docs
+        from rv_sim_node.rig.config import RigConfig
 
-        docs = field_docs(Reducer)
-        _emit(args, {"fields": [dataclasses.asdict(d) for d in docs]}, _reducer_fields_text(docs))
+        docs = field_docs(Reducer if args.fields == "reducer" else RigConfig)
+        _emit(args, {"file": args.fields, "fields": [dataclasses.asdict(d) for d in docs]},
+              _fields_text(args.fields, docs))
         return 0
     rows = []
     for name in list_presets():
@@ -905,10 +916,11 @@ def build_parser() -> argparse.ArgumentParser:
         return sp
 
     sp = add("presets", cmd_presets, "list the shipped reducer presets")
-    sp.add_argument("--fields", action="store_true",
+    sp.add_argument("--fields", nargs="?", const="reducer", choices=FIELD_FILES, default=None,
                     help="instead, every field of a reducer file (the reference for writing one: a preset's file, "
-                         "rv_sim_node/presets/NAME.yaml, is a template): its section, SI unit and the suffixes that "
-                         "take it in a customary unit, default or required, allowed range and meaning")
+                         "rv_sim_node/presets/NAME.yaml, is a template), or with 'rig' of a rig config "
+                         "(examples/rig_config.yaml): its section, SI unit and the names that take it in a customary "
+                         "unit, default or required, allowed range and meaning")
     sp = add("kinematics", cmd_kinematics, "exact ratio and characteristic frequencies of a preset")
     sp.add_argument("preset", help="preset name or YAML file")
     sp.add_argument("--input-rpm", type=float, default=1215.0, help="input speed, rpm (default 1215)")

@@ -225,3 +225,35 @@ def test_the_reducer_fields_reference_is_what_the_loader_takes(capsys):
     assert main(["presets", "--fields", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["fields"]
     assert [r["path"] for r in rows] == [d.path for d in docs] and rows[0]["required"] is True
+
+
+def test_the_rig_config_fields_reference_is_what_the_loader_takes(capsys, tmp_path):
+    """`rv-rig presets --fields rig`: every key of the example rig configs is one of its fields, each in its unit
+    (Hz, g, mV/g, K), and a torque flange's section, given, needs the two it calls required."""
+    import json
+
+    from rv_rig.cli import main
+    from rv_sim_node.params.schema import field_docs
+    from rv_sim_node.rig.config import RigConfig, load_rig_config
+
+    docs = field_docs(RigConfig)
+    names = {d.path for d in docs} | {d.path.rsplit(".", 1)[0] + "." + n if "." in d.path else n
+                                      for d in docs for n in d.customary_names}
+    for example in ("examples/rig_config.yaml", "examples/rig_config_slow_logging.yaml"):
+        keys = set(_flat_keys(yaml.safe_load(open(example, encoding="utf-8"))))
+        assert keys and keys <= names, (example, keys - names)
+    unit = {d.path: d.unit for d in docs}
+    assert unit["sensors.accelerometer.rate_hz"] == "Hz" and unit["sensors.accelerometer.range_g"] == "g"
+    assert unit["sensors.accelerometer.sensitivity_mv_per_g"] == "mV/g" and unit["ambient_temperature_k"] == "K"
+    required = {d.path for d in docs if d.required}
+    assert required == {f"sensors.{s}.{f}" for s in ("input_torque", "output_torque") for f in ("range_nm",
+                                                                                               "noise_rms_nm")}
+    red = load_reducer("seed002_rv")
+    partial = tmp_path / "rig.yaml"
+    partial.write_text(yaml.safe_dump({"sensors": {"input_torque": {"bandwidth_hz": 500.0}}}), encoding="utf-8")
+    with pytest.raises(ParameterError) as err:
+        load_rig_config(partial, red)
+    assert "sensors.input_torque.range_nm = None: required field is missing" in str(err.value)
+    assert main(["presets", "--fields", "rig", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["file"] == "rig" and [r["path"] for r in out["fields"]] == [d.path for d in docs]

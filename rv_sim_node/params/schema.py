@@ -247,6 +247,8 @@ def build(cls: type, data: dict, path: str, problems: list[Problem]) -> Any:
 SI_UNIT_OF_SUFFIX: dict[str, str] = {
     "_nm_rad": "N.m/rad", "_j_per_k": "J/K", "_kg_m2": "kg.m^2", "_m2_s": "m^2/s", "_rad_s": "rad/s", "_n_m": "N/m",
     "_m_s": "m/s", "_k_w": "K/W", "_nm": "N.m", "_pa": "Pa", "_kg": "kg", "_rad": "rad", "_m": "m", "_k": "K",
+    "_hz": "Hz", "_s": "s", "_w": "W", "_kelvin": "K", "_percent": "%", "_mv_per_g": "mV/g",
+    "_g_per_sqrt_hz": "g/sqrt(Hz)", "_v": "V", "_g": "g",
 }
 
 
