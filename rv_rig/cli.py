@@ -601,6 +601,7 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     src = Path(source)
     meta: dict = {}
     bag_preset: str | None = None  # the preset a bag's recorded context names
+    bag_reducer: dict | None = None  # the reducer's fields as the run had them (rv-rig's bags since 12-22)
     parquet = src.suffix.lower() == ".parquet"
     try:
         if parquet or src.suffix.lower() in (".csv", ".txt"):
@@ -616,8 +617,10 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
             streams, meta = load_stream_tables(src)
         elif src.is_dir() or src.suffix in (".mcap", ".db3"):
             streams = blocks_from_bag(src, namespace)
-            recorded = run_context(src).get("preset")
+            context = run_context(src)
+            recorded = context.get("preset")
             bag_preset = recorded if isinstance(recorded, str) else None
+            bag_reducer = context["reducer"] if isinstance(context.get("reducer"), dict) else None
             meta = {"preset": bag_preset} if bag_preset else {}
         elif src.suffix.lower() == ".npz" or not src.exists():
             try:
@@ -637,7 +640,17 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
     if preset:
         meta = dict(meta, preset=preset)
     teeth, red = None, None
-    if meta.get("preset"):
+    if not preset and bag_reducer is not None:
+        # the reducer as the run had it (its --set changes included), so that a bag needs no file beside it: a run
+        # on a reducer file that has since moved was refused as "not available here"
+        from rv_sim_node.params import ParameterError
+        from rv_sim_node.params.reducer import reducer_from_dict
+
+        try:
+            red = reducer_from_dict(bag_reducer, f"{source}'s recorded reducer")
+        except ParameterError:
+            red = None  # another version's fields: the preset by its name, below
+    if red is None and meta.get("preset"):
         from rv_sim_node.params import ParameterError, load_reducer
 
         try:

@@ -7,6 +7,7 @@ import json
 import math
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -19,6 +20,14 @@ from typing import TYPE_CHECKING, TextIO
 
 if TYPE_CHECKING:
     from rv_analysis.figures import ReducerInfo
+
+
+def bag_label(preset: str) -> str:
+    """The reducer's part of a run's bag name: the preset's name, or a reducer file's stem ('/work/my_rv.yaml' ->
+    'my_rv'; the whole path made the bag's directory that path plus a suffix, beside the file and outside --bags),
+    with anything but letters, digits, '-' and '_' made '_'."""
+    name = Path(preset).stem if preset.lower().endswith((".yaml", ".yml")) or os.sep in preset else preset
+    return re.sub(r"[^A-Za-z0-9_-]", "_", name) or "reducer"
 
 
 def ros_env(domain_id: int | None = None) -> dict[str, str]:
@@ -119,7 +128,7 @@ def run(preset: str, program: str, fidelity: str, pacing: str, bag_dir: str, see
     info = reducer_info(red)
     env = ros_env()
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    bag = Path(bag_dir) / f"{preset}_{prog.name}_{stamp}"
+    bag = Path(bag_dir) / f"{bag_label(preset)}_{prog.name}_{stamp}"
     summary_file = Path(tempfile.mkdtemp(prefix="rv-rig-run-")) / "analysis.json"
     py = sys.executable
     log = sys.stderr

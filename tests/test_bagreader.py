@@ -145,8 +145,8 @@ def test_sample_bags_in_bags_folder():
 
 def test_the_sample_bags_are_what_their_script_makes_of_the_code_today(tmp_path):
     """bags/make_samples.py regenerated into a temporary folder gives the committed bags' samples, stream by stream,
-    and their context (its host and start time aside): a change of the model, the sensors or a preset that moves them must
-    regenerate them (as rv40e_class's pin clearance did on 12-25)."""
+    and their context (its host and start time aside): a change of the model, the sensors or a preset that moves
+    them must regenerate them (as rv40e_class's pin clearance did on 12-25)."""
     import runpy
 
     from rv_analysis.bagreader import run_context
@@ -401,6 +401,32 @@ def test_analyze_takes_the_reducer_from_the_bag_s_recorded_context(tmp_path, rig
     assert main(["analyze", str(tmp_path / "elsewhere"), "--ratio", "81", "--rated-torque-nm", "412", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["streams"]["encoders"]["samples"] > 0
     assert run_context(tmp_path / "no_such_bag") == {}
+
+
+def test_a_bag_whose_reducer_file_has_gone_is_analysed_with_the_reducer_it_recorded(tmp_path, rig_blocks, capsys):
+    """`rv-rig run` records the reducer's fields as the run had them (a file's, --set changes included): `analyze`
+    takes those, so that a run on a reducer file that has since moved is still analysed (it was refused as "not
+    available here"), with the recorded figures, not a preset's of the same name as it stands today. A recorded
+    reducer this version cannot read leaves the preset's name to go by, as before."""
+    import dataclasses
+    import json
+
+    from rv_rig.cli import _load_source, main
+
+    red = load_reducer("seed002_rv")
+    changed = dataclasses.replace(red, rated=dataclasses.replace(red.rated, torque_nm=500.0))
+    _write_rv_rig_bag(tmp_path / "moved", rig_blocks, context={"preset": str(tmp_path / "gone" / "my_rv.yaml"),
+                                                                "reducer": dataclasses.asdict(changed)})
+    _, info, _ = _load_source(str(tmp_path / "moved"), None, None, None, None)
+    assert info.rated_torque_nm == 500.0 and info.ratio == pytest.approx(81.0) and info.teeth == (16, 32, 40, 39)
+    assert main(["analyze", str(tmp_path / "moved"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["stiffness"]["mean_nm_per_arcmin"] > 150.0
+    _, info, _ = _load_source(str(tmp_path / "moved"), None, "seed002_rv", None, None)  # the user's --preset rules
+    assert info.rated_torque_nm == 412.0
+    _write_rv_rig_bag(tmp_path / "old", rig_blocks, context={"preset": "rv999_elsewhere",
+                                                              "reducer": {"name": "from another version"}})
+    assert main(["analyze", str(tmp_path / "old")]) == 2
+    assert "recorded with preset 'rv999_elsewhere'" in capsys.readouterr().err
 
 
 def _strict_json(text: str):

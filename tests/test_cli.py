@@ -598,6 +598,19 @@ def test_a_load_beyond_the_reducer_is_a_clear_failure(tmp_path, capsys):
     assert "Traceback" not in err and "load" in err
 
 
+def test_a_run_on_a_reducer_file_names_its_bag_after_the_file_inside_the_bags_folder():
+    """The bag's directory is --bags/<label>_<program>_<time>: a reducer file's path made it that path plus a suffix,
+    beside the file and outside --bags."""
+    from pathlib import Path
+
+    from rv_rig.run import bag_label
+
+    assert bag_label("seed002_rv") == "seed002_rv"
+    assert bag_label("/work/designs/my_rv.yaml") == "my_rv" and bag_label("designs/v2.YML") == "v2"
+    assert bag_label("odd name (2).yaml") == "odd_name__2_"
+    assert (Path("bags") / f"{bag_label('/abs/my_rv.yaml')}_seed002_run_T").parent == Path("bags")
+
+
 def test_bench_core_reports_paired_rounds_and_the_accuracy(monkeypatch):
     from rv_rig.bench import bench_core, format_core
     r = bench_core(sim_s_torsional=0.01, sim_s_bending=0.004, sim_s_ivp=0.002, repeats=2, first_step_runs=1)
