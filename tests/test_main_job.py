@@ -96,7 +96,8 @@ def test_rv_rig_run_on_a_rig_config_samples_at_its_rates_and_records_them(ros_en
                        "accelerometer": {"rate_hz": 51200.0}}, "seed": 4}
     (tmp_path / "rig.yaml").write_text(yaml.safe_dump(rig))
     proc = subprocess.run([sys.executable, "-m", "rv_rig.cli", "run", "--bags", str(tmp_path), "--pacing", "fast",
-                           "--rig-config", str(tmp_path / "rig.yaml"), "--set", "friction.crank_bearings.coefficient=0.003",
+                           "--rig-config", str(tmp_path / "rig.yaml"),
+                           "--set", "friction.crank_bearings.coefficient=0.003",
                            "--set", "friction.crank_bearings.bore_diameter_mm=26", "--json"], env=ros_env,
                           capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
