@@ -3,9 +3,9 @@ a test-chosen domain (the network rule); the physics tests here import no rclpy.
 
 The kernel bounds test (test_kernel_bounds.py) compiles the kernel a second time, bounds-checked, for 1-2 minutes on
 a cold cache (its helpers compiled as calls, not inlined: kernel.FORCE_INLINE). It starts as a background process
-once collection has chosen it, so that the compile runs on this machine's second core beside the rest of the suite; its test then waits for it and judges its output. Tests that
-need the host's timing (every rclpy test, through `ros_env`) wait for it to end first, so that it never competes
-with a realtime node."""
+once collection has chosen it, so that the compile runs on this machine's second core beside the rest of the suite;
+its test then waits for it and judges its output. Tests that need the host's timing (every rclpy test, through
+`ros_env`) wait for it to end first, so that it never competes with a realtime node."""
 
 from __future__ import annotations
 

@@ -4,8 +4,8 @@ out-of-range write does raise there. The kernel runs unchecked and without refer
 array's end reads or writes whatever lies there, silently (it did: work arrays sized from partial tables, a table row
 taken from a NaN state). Checked, it raises IndexError. The checked build compiles once into .numba_boundscheck/
 (1-2 min: its helpers are compiled as calls, not inlined, kernel.FORCE_INLINE; it never shares a cache with the
-unchecked build), later runs load it. The run starts in the background at collection (conftest.py), beside the rest of the
-suite; this test waits for it."""
+unchecked build), later runs load it. The run starts in the background at collection (conftest.py), beside the
+rest of the suite; this test waits for it."""
 
 from __future__ import annotations
 
