@@ -258,8 +258,11 @@ def _simulate_program(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    from rv_sim_node.kinematics import stage_teeth
+
     meta = {"preset": args.preset, "program": prog.name, "fidelity": args.fidelity, "seed": rig.config.seed,
-            "ratio": rig.model.ratio, "rated_torque_nm": red.rated.torque_nm, "step_log": run.step_log,
+            "ratio": rig.model.ratio, "rated_torque_nm": red.rated.torque_nm,
+            "teeth": list(stage_teeth(red).as_tuple()), "step_log": run.step_log,
             "variant": prog.variants[args.variant] if args.variant is not None else None,
             "settings": list(args.set)}
     files = None
@@ -650,15 +653,20 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
             red = reducer_from_dict(bag_reducer, f"{source}'s recorded reducer")
         except ParameterError:
             red = None  # another version's fields: the preset by its name, below
-    if red is None and meta.get("preset"):
+    teeth_recorded = meta.get("teeth")
+    own_figures = (not preset and bag_preset is None and meta.get("ratio") is not None
+                   and meta.get("rated_torque_nm") is not None)
+    if red is None and meta.get("preset") and not (own_figures and teeth_recorded):
         from rv_sim_node.params import ParameterError, load_reducer
 
         try:
             red = load_reducer(meta["preset"])
         except ParameterError:
-            if preset or not bag_preset:  # the user's preset, or a simulate file's: its own error
+            if own_figures:  # a simulate file's own ratio and rating stand (its reducer file has moved)
+                red = None
+            elif preset or not bag_preset:  # the user's preset: its own error
                 raise
-            if ratio is None or rated is None:  # else the user's figures stand in for the missing preset
+            elif ratio is None or rated is None:  # else the user's figures stand in for the missing preset
                 raise SourceError(f"{source} was recorded with preset {meta['preset']!r}, which is not available "
                                   "here: give --preset (or --ratio and --rated-torque-nm)") from None
     if red is not None:
@@ -668,6 +676,8 @@ def _load_source(source: str, mapping: str | None, preset: str | None, ratio: fl
         teeth = known.teeth
         meta.setdefault("ratio", known.ratio)
         meta.setdefault("rated_torque_nm", known.rated_torque_nm)
+    if own_figures and isinstance(teeth_recorded, list) and len(teeth_recorded) == 4:
+        teeth = tuple(int(z) for z in teeth_recorded)  # the run's own (a variant's, --set's), as its ratio
     ratio = ratio or meta.get("ratio")
     rated = rated or meta.get("rated_torque_nm")
     if ratio is None or rated is None:

@@ -598,6 +598,29 @@ def test_a_load_beyond_the_reducer_is_a_clear_failure(tmp_path, capsys):
     assert "Traceback" not in err and "load" in err
 
 
+def test_a_program_run_on_a_reducer_file_is_analysed_after_the_file_has_moved(tmp_path, capsys):
+    """A `simulate --program` file keeps the run's own ratio, rating and teeth: `analyze` reads them, so the run of a
+    reducer file is analysed, its TE lines labelled, after that file has moved (it ended in the loader's "cannot read
+    reducer"). A --preset given is the user's and is still loaded, its errors its own."""
+    import json
+    import shutil
+
+    from rv_sim_node.params import preset_path
+
+    design = tmp_path / "my_rv.yaml"
+    shutil.copy(preset_path("seed002_rv"), design)
+    out = tmp_path / "run.npz"
+    assert main(["simulate", str(design), "--program", "seed002_run", "--duration", "0.5", "--quiet",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    design.unlink()
+    assert main(["analyze", str(out), "--json"]) == 0
+    te = json.loads(capsys.readouterr().out)["te"]
+    assert te["valid"] and te["peaks"][0]["label"] == "first_stage_mesh_hz"
+    assert main(["analyze", str(out), "--preset", str(design)]) == 2
+    assert "cannot read reducer" in capsys.readouterr().err
+
+
 def test_a_run_on_a_reducer_file_names_its_bag_after_the_file_inside_the_bags_folder():
     """The bag's directory is --bags/<label>_<program>_<time>: a reducer file's path made it that path plus a suffix,
     beside the file and outside --bags."""
