@@ -56,10 +56,32 @@ class YamlFileError(ValueError):
         self.why = why
 
 
+# A number with an exponent but no decimal point or no exponent sign (1e8, 2.5e6, 1e+8): YAML 1.2 reads it as a
+# float, pyyaml's YAML 1.1 as a string, so that `crank_bearing_stiffness_n_m: [1e8, 2e8]` in a study was refused as
+# "'1e8': must be a finite number". read_yaml's loader takes it as the float it is.
+EXPONENT_FLOAT = r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"
+
+
+def _loader() -> type:
+    """pyyaml's SafeLoader with YAML 1.2's floats of an exponent (EXPONENT_FLOAT) added, as its own subclass (the
+    resolver table is the class's: SafeLoader itself is left as it is)."""
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(EXPONENT_FLOAT), list("-+0123456789."))
+    return Loader
+
+
 def read_yaml(path: str | Path, what: str) -> Any:
     """The YAML document in `path` (None for an empty file); YamlFileError for a file that cannot be read (the OS's
     reason), is not UTF-8 text (where the first bad byte is) or is not valid YAML (the line and column, pyyaml's
-    problem in one line). what: the kind of file, in the reasons ("rig config": "cannot read rig config: ...")."""
+    problem in one line). what: the kind of file, in the reasons ("rig config": "cannot read rig config: ...").
+    A number written with an exponent is a float however it is written (1e8: EXPONENT_FLOAT)."""
     import yaml
 
     p = Path(path)
@@ -70,7 +92,7 @@ def read_yaml(path: str | Path, what: str) -> Any:
     except UnicodeDecodeError as exc:
         raise YamlFileError(p, f"byte {exc.start}", f"not UTF-8 text ({exc.reason}): a {what} file is YAML") from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_loader())  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "unknown position"

@@ -340,3 +340,50 @@ def test_every_shipped_study_loads_by_name_and_lives_in_one_place():
     repo = Path(__file__).resolve().parents[1]
     copies = [p for p in repo.rglob("*.yaml") if p.stem in names and ".venv" not in p.parts and "build" not in p.parts]
     assert sorted(p.relative_to(repo).as_posix() for p in copies) == [f"rv_rig/studies/{n}.yaml" for n in names]
+
+
+def test_a_number_with_an_exponent_is_a_number_in_every_yaml_file(tmp_path):
+    """pyyaml (YAML 1.1) reads 1e8 as a string; YAML 1.2, and anyone writing a stiffness, reads a number: a study's
+    `[1e8, 2e8]` was refused as "'1e8': must be a finite number". read_yaml, the one reader of every parameter file,
+    takes it as the float, and a quoted '1e8' stays the text it says it is."""
+    from rv_msgs_py.files import read_yaml
+
+    f = tmp_path / "forms.yaml"
+    f.write_text("a: 1e8\nb: 2.5e6\nc: 1e+8\nd: -3E-2\ne: 123\nf: '1e8'\ng: e8\nh: .5e3\n", encoding="utf-8")
+    assert read_yaml(f, "test") == {"a": 1e8, "b": 2.5e6, "c": 1e8, "d": -0.03, "e": 123, "f": "1e8", "g": "e8",
+                                    "h": 500.0}
+    assert isinstance(read_yaml(f, "test")["e"], int)
+    study = tmp_path / "study.yaml"
+    study.write_text(
+        "name: k_crank\ndescription: crank bearings\npreset: seed002_rv\n"
+        "operating_point: {input_rpm: 1215, load_percent_rated: 100, duration_s: 0.1, settle_s: 0.05}\n"
+        "figures: [twist_mean_arcmin]\n"
+        "grid: {mode: one_at_a_time, parameters: {cranks.crank_bearing_stiffness_n_m: [1e8, 2e8]}}\n",
+        encoding="utf-8")
+    st = load_study(study)
+    assert st.values["cranks.crank_bearing_stiffness_n_m"] == [1e8, 2e8]
+
+
+def test_a_study_s_reducer_file_is_found_beside_the_study(tmp_path, monkeypatch):
+    """`preset: my_rv.yaml` in designs/k.yaml is designs/my_rv.yaml, from whatever directory the study is run (it
+    was looked for in the working directory only); a path that is not beside it is still taken as given."""
+    import shutil
+
+    from rv_sim_node.params import preset_path
+
+    designs = tmp_path / "designs"
+    designs.mkdir()
+    shutil.copy(preset_path("seed002_rv"), designs / "my_rv.yaml")
+    text = ("name: k\ndescription: d\npreset: my_rv.yaml\n"
+            "operating_point: {input_rpm: 1215, load_percent_rated: 100, duration_s: 0.1, settle_s: 0.05}\n"
+            "figures: [twist_mean_arcmin]\n"
+            "grid: {mode: one_at_a_time, parameters: {cranks.crank_bearing_stiffness_n_m: [1.0e+8, 2.0e+8]}}\n")
+    (designs / "k.yaml").write_text(text, encoding="utf-8")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    st = load_study(designs / "k.yaml")
+    assert st.reducer.first_stage.z_sun == 16
+    (designs / "lost.yaml").write_text(text.replace("my_rv.yaml", "nowhere/my_rv.yaml"), encoding="utf-8")
+    with pytest.raises(ParameterError, match="nowhere/my_rv.yaml"):
+        load_study(designs / "lost.yaml")

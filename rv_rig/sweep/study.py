@@ -261,6 +261,18 @@ def _integrator_settings(block: object, problems: list[Problem]) -> dict[str, fl
     return out
 
 
+def _beside(study_file: str, preset: str) -> str:
+    """A reducer file named by a relative path is the study file's neighbour (`preset: my_rv.yaml` beside
+    designs/k_study.yaml), where it is there; else the path as given (from the working directory), or a preset's
+    name. It was the working directory's only: the same study run from elsewhere could not find its reducer."""
+    p = Path(preset)
+    if p.suffix.lower() in (".yaml", ".yml") and not p.is_absolute():
+        beside = Path(study_file).parent / p
+        if beside.is_file():
+            return str(beside)
+    return preset
+
+
 def parse_study(data: object, source: str) -> Study:
     problems: list[Problem] = []
     data = require_mapping(data, source)
@@ -272,6 +284,7 @@ def parse_study(data: object, source: str) -> Study:
     if not isinstance(preset, str) or not preset.strip():
         problems.append(Problem("preset", preset, "required: a preset name (rv-rig presets) or a reducer YAML file"))
         raise ParameterError(source, problems)
+    preset = _beside(source, preset)
     try:
         reducer = load_reducer(preset)
     except ParameterError as exc:  # the preset's own problems, each named, with the study's found so far
