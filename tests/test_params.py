@@ -48,6 +48,13 @@ def test_compound_unit_suffixes_read_as_their_units(base):
     assert red.first_stage.single_tooth_stiffness_n_m == pytest.approx(si.first_stage.single_tooth_stiffness_n_m,
                                                                        rel=1e-12)
     assert red.cranks.torsional_stiffness_nm_rad == pytest.approx(2.5e5, rel=1e-12)
+    # per degree and per arcsec too, through the stiffness's own suffix: the angle's _rad (a shorter suffix) once
+    # took ..._nm_deg as degrees, reading 1000 N.m/deg as 17.5 N.m/rad
+    for edge, per_rad in (("nm_deg", 180.0 / math.pi), ("nm_arcsec", 648000.0 / math.pi)):
+        data = copy.deepcopy(base)
+        data["cranks"][f"torsional_stiffness_{edge}"] = 1000.0
+        assert reducer_from_dict(data).cranks.torsional_stiffness_nm_rad == pytest.approx(1000.0 * per_rad,
+                                                                                          rel=1e-12)
 
 
 def test_a_heat_capacity_per_degree_celsius_is_per_kelvin_with_no_offset():

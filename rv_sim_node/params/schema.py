@@ -25,7 +25,7 @@ EDGE_UNITS: dict[str, dict[str, float]] = {
     "_pa": {"_mpa": 1e6, "_gpa": 1e9},
     "_kg_m2": {"_kg_mm2": 1e-6, "_kg_cm2": 1e-4},
     "_n_m": {"_n_mm": 1e3, "_n_um": 1e6},
-    "_nm_rad": {"_nm_arcmin": 10800.0 / math.pi},
+    "_nm_rad": {"_nm_arcmin": 10800.0 / math.pi, "_nm_deg": 180.0 / math.pi, "_nm_arcsec": 648000.0 / math.pi},
     "_m2_s": {"_mm2_s": 1e-6},  # kinematic viscosity: mm2/s = cSt
     "_k": {"_c": 1.0},  # temperature: degrees Celsius, offset by EDGE_OFFSETS
     # per kelvin (a heat capacity): a kelvin and a degree Celsius are the same step, with no offset. Without this
@@ -108,18 +108,26 @@ def check_fields(obj: Any, source: str) -> None:
         raise ParameterError(source, problems)
 
 
+def _edge_units(name: str) -> tuple[str, dict[str, float]]:
+    """(stem, {edge suffix: factor to SI}) of the longest SI suffix of EDGE_UNITS that field `name` ends with, or
+    (name, {}): a stiffness's _n_m before a length's _m, so that _n_um reads as N/um, not as um. Only that suffix's
+    edges: a shorter one's read a torsional stiffness given as ..._nm_deg or ..._nm_arcsec through the angle's
+    _rad, as degrees, not per degree (1000 N.m/deg as 17.5 N.m/rad instead of 57296)."""
+    for si_suffix, edges in sorted(EDGE_UNITS.items(), key=lambda item: -len(item[0])):
+        if name.endswith(si_suffix):
+            return name[: -len(si_suffix)], edges
+    return name, {}
+
+
 def _find_key(name: str, data: dict) -> tuple[str | None, float, float]:
     """Which key of `data` supplies field `name`, and the factor and the offset to SI (SI = value * factor +
     offset)."""
     if name in data:
         return name, 1.0, 0.0
-    # the longest SI suffix first: a stiffness's _n_m before a length's _m, so that _n_um reads as N/um, not as um
-    for si_suffix, edges in sorted(EDGE_UNITS.items(), key=lambda item: -len(item[0])):
-        if name.endswith(si_suffix):
-            stem = name[: -len(si_suffix)]
-            for edge_suffix, factor in edges.items():
-                if stem + edge_suffix in data:
-                    return stem + edge_suffix, factor, EDGE_OFFSETS.get(edge_suffix, 0.0)
+    stem, edges = _edge_units(name)
+    for edge_suffix, factor in edges.items():
+        if stem + edge_suffix in data:
+            return stem + edge_suffix, factor, EDGE_OFFSETS.get(edge_suffix, 0.0)
     return None, 1.0, 0.0
 
 
@@ -283,10 +291,8 @@ def _unit_of(name: str, tp: Any) -> str:
 
 def _edge_names(name: str) -> tuple[str, ...]:
     """The other names a file may give field `name` under (its customary units), as _find_key accepts them."""
-    for si_suffix, edges in sorted(EDGE_UNITS.items(), key=lambda item: -len(item[0])):
-        if name.endswith(si_suffix):
-            return tuple(name[: -len(si_suffix)] + edge for edge in edges)
-    return ()
+    stem, edges = _edge_units(name)
+    return tuple(stem + edge for edge in edges)
 
 
 def _type_name(tp: Any) -> str:
