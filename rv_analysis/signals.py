@@ -7,9 +7,8 @@ marked invalid, and the estimators refuse or split windows that contain them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-
 import math
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.signal

@@ -5,6 +5,7 @@ one error for every way the file itself can fail (read_yaml)."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -62,9 +63,10 @@ class YamlFileError(ValueError):
 EXPONENT_FLOAT = r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"
 
 
+@functools.cache
 def _loader() -> type:
     """pyyaml's SafeLoader with YAML 1.2's floats of an exponent (EXPONENT_FLOAT) added, as its own subclass (the
-    resolver table is the class's: SafeLoader itself is left as it is)."""
+    resolver table is the class's: SafeLoader itself is left as it is); made once, at the first file read."""
     import re
 
     import yaml

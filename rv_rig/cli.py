@@ -258,11 +258,12 @@ def _simulate_program(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    from rv_sim_node.kinematics import stage_teeth
+    from rv_rig.reducer_info import reducer_info
 
+    info = reducer_info(red)  # the run's reducer (its variant's, --set's): what analyze needs of it
     meta = {"preset": args.preset, "program": prog.name, "fidelity": args.fidelity, "seed": rig.config.seed,
-            "ratio": rig.model.ratio, "rated_torque_nm": red.rated.torque_nm,
-            "teeth": list(stage_teeth(red).as_tuple()), "step_log": run.step_log,
+            "ratio": info.ratio, "rated_torque_nm": info.rated_torque_nm, "teeth": list(info.teeth),
+            "step_log": run.step_log,
             "variant": prog.variants[args.variant] if args.variant is not None else None,
             "settings": list(args.set)}
     files = None
