@@ -22,10 +22,6 @@ from rv_sim_node.rig.program import parse_program
 HERE = Path(__file__).resolve().parent
 
 
-BLOCK_TYPE = "sensor_msgs/msg/PointCloud2"
-SAMPLES = ("seed002_run", "rv40e_hysteresis")
-
-
 def write(folder: Path, name: str, preset: str, program, streams=BLOCK_STREAMS) -> Path:
     out = folder / name
     if out.exists():
@@ -35,9 +31,7 @@ def write(folder: Path, name: str, preset: str, program, streams=BLOCK_STREAMS) 
     w = Rosbag2Writer(out, context={"preset": preset, "program": program.name,
                                     "program_steps": [s.describe() for s in program.steps], "seed": 0,
                                     "generator": "bags/make_samples.py"})
-    for s in streams:
-        w.add_topic(block_topic(DEFAULT_NAMESPACE, s), BLOCK_TYPE,
-                    {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
+    w.add_block_topics(streams)
     for blocks in rig.blocks(block_s=0.01):
         for b in blocks:
             if b.stream in streams:

@@ -14,12 +14,10 @@ from pathlib import Path
 from rv_analysis.bagreader import blocks_from_bag
 from rv_analysis.figures import analyze
 from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, block_topic
-from rv_rig.bag import Rosbag2Writer, block_to_cdr
+from rv_rig.bag import BLOCK_MSGTYPE, Rosbag2Writer, block_to_cdr
 from rv_rig.reducer_info import reducer_info
 from rv_sim_node.params import load_reducer
 from rv_sim_node.rig import Rig
-
-BLOCK_TYPE = "sensor_msgs/msg/PointCloud2"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -44,9 +42,7 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         w = Rosbag2Writer(Path(tmp) / "ours", context={"bench": "bags"})
-        for s in streams:
-            w.add_topic(block_topic(DEFAULT_NAMESPACE, s), BLOCK_TYPE, {"history": 1, "depth": 500,
-                                                                         "reliability": 1, "durability": 2})
+        w.add_block_topics(streams)
         for topic, t, data in msgs:
             w.write(topic, t, data)
         w.close()
@@ -56,7 +52,7 @@ def main(argv: list[str] | None = None) -> None:
         t0 = time.perf_counter()
         with Writer(Path(tmp) / "rosbags", version=9, storage_plugin=StoragePlugin.MCAP) as rw:
             conns = {block_topic(DEFAULT_NAMESPACE, s): rw.add_connection(block_topic(DEFAULT_NAMESPACE, s),
-                                                                         BLOCK_TYPE, typestore=store)
+                                                                         BLOCK_MSGTYPE, typestore=store)
                      for s in streams}
             for topic, t, data in msgs:
                 rw.write(conns[topic], t, data)

@@ -16,10 +16,18 @@ from typing import TYPE_CHECKING
 
 import yaml
 
+from rv_msgs_py.contract import BLOCK_STREAMS, DEFAULT_NAMESPACE, block_topic
+
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
     from rv_msgs_py.blocks import SampleBlock
+
+
+BLOCK_MSGTYPE = "sensor_msgs/msg/PointCloud2"
+# rv_msgs_py.contract.qos_blocks() as a publisher offers it, in rmw's enum values (keep_last 500, reliable, volatile):
+# for bags written without rclpy (the sample bags, the bag benchmark, tests); a test checks it against the contract
+BLOCK_QOS_OFFER = {"history": 1, "depth": 500, "reliability": 1, "durability": 2}
 
 
 def qos_yaml(q: dict) -> list[dict]:
@@ -124,6 +132,13 @@ class Rosbag2Writer:
         self.topics[name] = _Topic(name, msgtype, qos_yaml(qos or {}))
         if not deferred:
             self._register(self.topics[name])
+
+    def add_block_topics(self, streams: tuple[str, ...] | list[str] = BLOCK_STREAMS,
+                         namespace: str = DEFAULT_NAMESPACE) -> None:
+        """The contract's block topics of `streams` under `namespace`, each as a PointCloud2 publisher offering the
+        contract's block QoS (BLOCK_QOS_OFFER): a bag written without ROS, as the recorder writes a rig's."""
+        for stream in streams:
+            self.add_topic(block_topic(namespace, stream), BLOCK_MSGTYPE, BLOCK_QOS_OFFER)
 
     def set_offered_qos(self, name: str, offers: list[dict]) -> bool:
         """The QoS each of the topic's publishers offered (qos_yaml's dicts), for its channels and metadata.yaml;

@@ -33,9 +33,7 @@ def _write_rv_rig_bag(path, blocks, **writer_kwargs):
     from rv_rig.bag import Rosbag2Writer, block_to_cdr
 
     w = Rosbag2Writer(path, **writer_kwargs)
-    for s in BLOCK_STREAMS:
-        w.add_topic(f"/rv/blocks/{s}", "sensor_msgs/msg/PointCloud2",
-                    {"history": 1, "depth": 500, "reliability": 1, "durability": 2})
+    w.add_block_topics()
     for b in blocks:
         w.write(f"/rv/blocks/{b.stream}", int(b.t0_s * 1e9) + 1, block_to_cdr(w.store, b))
     w.close()

@@ -119,6 +119,16 @@ def test_offers_written_by_our_bag_writer_read_back_and_are_followed(tmp_path):
     assert ch.source == "recorded" and ch.profile == QosProfile(1, 7, 2, 2)
 
 
+def test_the_block_offer_of_bags_written_without_ros_is_the_contract_s_block_qos():
+    """Rosbag2Writer.add_block_topics (the sample bags, the bag benchmark, tests) offers BLOCK_QOS_OFFER, written out
+    because those bags need no rclpy: it is the contract's qos_blocks() (rclpy.qos imported here, no node made)."""
+    from rv_msgs_py.contract import qos_blocks
+    from rv_rig.bag import BLOCK_QOS_OFFER
+    from rv_rig.qos import from_rclpy
+
+    assert QosProfile(**BLOCK_QOS_OFFER) == BLOCKS == from_rclpy(qos_blocks())
+
+
 def test_deferred_channels_keep_metadata_and_channels_alike(tmp_path):
     """A recorder's topics take their offers until their first message, then keep them: rosbags matches a channel
     to its metadata.yaml topic by the offers too, so a later change would hide the topic's messages. Channels are
