@@ -184,6 +184,16 @@ def held_stretches(t_s: np.ndarray, angle_rad: np.ndarray, max_speed_rad_s: floa
     return [(int(a), int(b)) for a, b in zip(starts, ends) if t[b - 1] - t[a] >= min_s]
 
 
+def _smoothed_to_last_whole(t_s: np.ndarray, x: np.ndarray, smooth_s: float, start: int) -> tuple[np.ndarray, int]:
+    """x smoothed as _smoothed does, and the last sample both windows cover whole (its triangle reaches the last
+    sample; the last sample itself where none from `start` on is): the judgements below stop there, since nearer the
+    end the windows are one-sided and a ripple no longer averages out (one-sided, seed000_prvt's last value was
+    1.25 N.m off its steady mean)."""
+    mean, w = _smoothed(t_s, x, smooth_s)
+    n = len(x)
+    return mean, (n - 1 - w if n - 1 - w >= start else n - 1)
+
+
 def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: float = 0.01) -> int:
     """Index where the trailing stretch of x begins over which x, smoothed over smooth_s (a centred moving mean
     taken twice: a triangular window 2 smooth_s wide, so that mesh-frequency ripple and sensor noise do not count),
@@ -194,11 +204,7 @@ def steady_tail_start(t_s: np.ndarray, x: np.ndarray, band: float, smooth_s: flo
     n = len(x)
     if n == 0:
         return 0
-    mean, w = _smoothed(t_s, x, smooth_s)
-    # judged against the last value both windows cover whole (its triangle reaches the last sample), over the
-    # samples up to it: nearer the end the windows are one-sided and the ripple no longer averages out (one-sided,
-    # seed000_prvt's last value was 1.25 N.m off its steady mean)
-    last = n - 1 - w if n - 1 - w >= 0 else n - 1
+    mean, last = _smoothed_to_last_whole(t_s, x, smooth_s, 0)
     if not np.isfinite(mean[last]):
         return n
     off = ~(np.abs(mean[:last + 1] - mean[last]) <= band)  # NaN counts as off
@@ -210,11 +216,9 @@ def tail_ripple(t_s: np.ndarray, x: np.ndarray, start: int, smooth_s: float = 0.
     """Peak-to-peak of x smoothed over smooth_s as steady_tail_start smooths it, over samples start.. up to the last
     one both windows cover whole (a load's ripple about its mean, with sensor noise and lines far above 1/smooth_s
     left out); NaN where no such sample is finite."""
-    n = len(x)
-    if n == 0:
+    if len(x) == 0:
         return math.nan
-    mean, w = _smoothed(t_s, x, smooth_s)
-    last = n - 1 - w if n - 1 - w >= start else n - 1
+    mean, last = _smoothed_to_last_whole(t_s, x, smooth_s, start)
     seg = mean[start:last + 1]
     seg = seg[np.isfinite(seg)]
     return float(np.ptp(seg)) if len(seg) else math.nan
