@@ -30,14 +30,16 @@ def main(argv: list[str] | None = None) -> None:
     rig = Rig(red)
     rig.command(input_speed_rpm=1215, load_torque_nm=412)
     msgs = []
+    made = set()
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
     while rig.t < args.seconds:
         for b in rig.advance(0.01):
+            made.add(b.stream)
             msgs.append((block_topic(DEFAULT_NAMESPACE, b.stream), int(b.t0_s * 1e9) + 1, block_to_cdr(store, b)))
     # every stream the rig made (the case thermometer's since 12-24), each under its contract topic
-    streams = [s for s in BLOCK_STREAMS if any(m[0] == block_topic(DEFAULT_NAMESPACE, s) for m in msgs)]
+    streams = [s for s in BLOCK_STREAMS if s in made]
     mb = sum(len(m[2]) for m in msgs) / 2 ** 20
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
