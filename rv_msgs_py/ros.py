@@ -283,9 +283,10 @@ def _startup_hint(exc: BaseException) -> str:
 
 def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object], None] | None = None,
              argv: list[str] | None = None, drain_s: float = 0.0, stop_while_building: bool = False) -> int:
-    """Run a node (see the module's docstring). stop_while_building: a signal while factory() runs ends it there
-    (for a node whose build holds nothing that needs closing, and can take long: the sim's model preparation);
-    otherwise the signal is acted upon once the node is built, so that its cleanup runs (a recorder's bag)."""
+    """Run a node (see the module's docstring). stop_while_building: a signal while factory() runs ends it there,
+    and the process with it, code 0 (for a node whose build holds nothing that needs closing, and can take long: the
+    sim's model preparation); otherwise the signal is acted upon once the node is built, so that its cleanup runs (a
+    recorder's bag)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
@@ -305,12 +306,21 @@ def run_node(factory: Callable[[], object], name: str, cleanup: Callable[[object
         with building if building is not None else contextlib.nullcontext():
             node = factory()
     except (StartupInterrupted, Exception) as exc:  # noqa: BLE001 - any bad startup parameter: a clear line
-        if stop and building is not None:  # its StartupInterrupted, or the error one swallowed by C code left
+        stopped = bool(stop and building is not None)  # its StartupInterrupted, or the error one swallowed by C left
+        if stopped:
             text, code = str(StartupInterrupted(stop[0])), 0
         else:
             text, code = f"refusing to start: {exc}{_startup_hint(exc)}", 2
         print(f"{name}: {text}", file=sys.stderr)
         rclpy.try_shutdown()
+        if stopped:
+            # the build was cut off inside whatever it was making (a numba compile's llvmlite objects, half built):
+            # their finalizers at the interpreter's exit printed llvmlite's "Exception ignored ... AttributeError:
+            # 'PassBuilder' object has no attribute '_as_parameter_'" traceback after the clean stop line. The
+            # process ends here, as the watchdog ends it, with nothing of the build's left to close
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
         return code
     code = 0
     executor = SingleThreadedExecutor()
